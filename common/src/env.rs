@@ -1,0 +1,251 @@
+//! One simulated dead-end episode, Gymnasium-style: `reset(seed)` / `step(action)`.
+//!
+//! A step applies the command along its exact arc unless the footprint would touch an
+//! obstacle anywhere along it (checked at sub-steps of at most `collision_substep`
+//! metres of corner travel); a blocked step leaves the pose unchanged, counts one
+//! collision and pays the collision reward. The `max_collisions`-th collision ends the
+//! episode as a crash. Reaching within `goal_radius` of the goal ends it as a success.
+//! Both are *terminated*; running out of `max_steps` is *truncated*.
+
+use crate::geometry::{Pose, Vec2};
+use crate::kinematics::{Command, RobotSpec, Twist};
+use crate::lidar::{Lidar, LidarSpec};
+use crate::observation::{self, OBS_DIM};
+use crate::obstacles::ObstacleField;
+use crate::reward::{RewardConfig, StepEvents};
+use crate::scenario::Scenario;
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// Simulator settings; every default is the value shown.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EnvConfig {
+    /// The robot (JetAcker defaults). Scenarios carry the robot their controls were made
+    /// for; the environment uses this one.
+    pub robot: RobotSpec,
+    pub lidar: LidarSpec,
+    pub reward: RewardConfig,
+    /// Episode length limit, steps (500).
+    pub max_steps: u32,
+    /// Success radius around the goal, m (0.2).
+    pub goal_radius: f64,
+    /// The collision that ends the episode as a crash (10th).
+    pub max_collisions: u32,
+    /// Largest corner travel between two collision checks within a step, m (0.05).
+    pub collision_substep: f64,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        Self {
+            robot: RobotSpec::default(),
+            lidar: LidarSpec::default(),
+            reward: RewardConfig::default(),
+            max_steps: 500,
+            goal_radius: 0.2,
+            max_collisions: 10,
+            collision_substep: 0.05,
+        }
+    }
+}
+
+/// The parts of a scenario the simulator needs, compiled once and shared.
+#[derive(Debug, Clone)]
+pub struct Task {
+    pub start: Pose,
+    pub goal: Vec2,
+    pub field: ObstacleField,
+}
+
+impl Task {
+    pub fn from_scenario(s: &Scenario) -> Self {
+        Self {
+            start: s.start,
+            goal: s.goal,
+            field: ObstacleField::new(&s.obstacles),
+        }
+    }
+}
+
+/// Per-step facts beside the observation and reward.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepInfo {
+    /// This step's move was blocked.
+    pub collided: bool,
+    /// Collisions so far in the episode.
+    pub collisions: u32,
+    pub reached_goal: bool,
+    pub crashed: bool,
+    /// Steps taken so far in the episode.
+    pub steps: u32,
+    pub pose: Pose,
+}
+
+/// Result of one step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepOutcome {
+    pub obs: [f32; OBS_DIM],
+    pub reward: f64,
+    /// Goal reached or crashed.
+    pub terminated: bool,
+    /// Step limit reached without termination.
+    pub truncated: bool,
+    pub info: StepInfo,
+}
+
+/// A single dead-end environment.
+#[derive(Debug, Clone)]
+pub struct DeadEndEnv {
+    cfg: EnvConfig,
+    task: Arc<Task>,
+    lidar: Lidar,
+    rng: Xoshiro256PlusPlus,
+    ranges: Vec<f32>,
+    pose: Pose,
+    prev: Twist,
+    collisions: u32,
+    steps: u32,
+    done: bool,
+}
+
+impl DeadEndEnv {
+    pub fn new(task: Arc<Task>, cfg: EnvConfig) -> Self {
+        Self {
+            lidar: Lidar::new(cfg.lidar),
+            rng: Xoshiro256PlusPlus::seed_from_u64(0),
+            ranges: Vec::with_capacity(cfg.lidar.beams),
+            pose: task.start,
+            prev: Twist::default(),
+            collisions: 0,
+            steps: 0,
+            done: false,
+            cfg,
+            task,
+        }
+    }
+
+    pub fn from_scenario(s: &Scenario, cfg: EnvConfig) -> Self {
+        Self::new(Arc::new(Task::from_scenario(s)), cfg)
+    }
+
+    pub fn config(&self) -> &EnvConfig {
+        &self.cfg
+    }
+    pub fn pose(&self) -> Pose {
+        self.pose
+    }
+    pub fn task(&self) -> &Arc<Task> {
+        &self.task
+    }
+    /// The last LiDAR scan (ranges, m).
+    pub fn ranges(&self) -> &[f32] {
+        &self.ranges
+    }
+
+    /// Swaps in another task; the next `reset` starts it.
+    pub fn set_task(&mut self, task: Arc<Task>) {
+        self.task = task;
+        self.done = true;
+    }
+
+    /// Starts an episode at the task's start pose; `seed` fixes the LiDAR noise.
+    pub fn reset(&mut self, seed: u64) -> [f32; OBS_DIM] {
+        self.rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        self.pose = self.task.start;
+        self.prev = Twist::default();
+        self.collisions = 0;
+        self.steps = 0;
+        self.done = false;
+        self.observe()
+    }
+
+    fn observe(&mut self) -> [f32; OBS_DIM] {
+        let mut obs = [0.0f32; OBS_DIM];
+        self.lidar.scan_into(
+            &self.task.field,
+            &self.pose,
+            &mut self.rng,
+            &mut self.ranges,
+        );
+        observation::build(
+            &self.ranges,
+            &self.pose,
+            self.task.goal,
+            self.prev,
+            &mut obs,
+        );
+        obs
+    }
+
+    /// Whether moving from `from` under `twist` for one period touches an obstacle.
+    fn blocked(&self, from: &Pose, twist: Twist) -> bool {
+        let robot = &self.cfg.robot;
+        let reach = (robot.length - robot.rear_overhang).hypot(robot.width / 2.0);
+        let travel = (twist.v.abs() + twist.omega.abs() * reach) * robot.dt;
+        let n = ((travel / self.cfg.collision_substep).ceil() as usize).max(1);
+        (1..=n).any(|j| {
+            let p = robot.integrate(from, twist, robot.dt * j as f64 / n as f64);
+            self.task.field.collides(&robot.footprint(&p))
+        })
+    }
+
+    /// Advances one control period. `action` is (v̂, δ̂); values outside [−1, 1] are
+    /// clamped and non-finite ones read as 0. Stepping a finished episode panics in debug
+    /// builds and returns a zero-reward terminal outcome otherwise.
+    pub fn step(&mut self, action: [f32; 2]) -> StepOutcome {
+        debug_assert!(!self.done, "step() on a finished episode: call reset()");
+        let robot = self.cfg.robot;
+        let cmd = Command::new(action[0] as f64, action[1] as f64).sanitized();
+        let twist = robot.twist(cmd);
+        let (d_before, _) = observation::goal_bearing(&self.pose, self.task.goal);
+        let collided = if self.done {
+            false
+        } else if self.blocked(&self.pose, twist) {
+            self.collisions += 1;
+            true
+        } else {
+            self.pose = robot.integrate(&self.pose, twist, robot.dt);
+            false
+        };
+        self.steps += 1;
+        let (d_after, theta) = observation::goal_bearing(&self.pose, self.task.goal);
+        let crashed = collided && self.collisions >= self.cfg.max_collisions;
+        let reached_goal = !collided && d_after <= self.cfg.goal_radius;
+        let reward = if self.done {
+            0.0
+        } else {
+            self.cfg.reward.reward(&StepEvents {
+                v: twist.v,
+                omega: twist.omega,
+                theta,
+                distance_before: d_before,
+                distance_after: d_after,
+                collided,
+                crashed,
+                reached_goal,
+            })
+        };
+        self.prev = twist;
+        let terminated = self.done || crashed || reached_goal;
+        let truncated = !terminated && self.steps >= self.cfg.max_steps;
+        self.done = terminated || truncated;
+        let obs = self.observe();
+        StepOutcome {
+            obs,
+            reward,
+            terminated,
+            truncated,
+            info: StepInfo {
+                collided,
+                collisions: self.collisions,
+                reached_goal,
+                crashed,
+                steps: self.steps,
+                pose: self.pose,
+            },
+        }
+    }
+}

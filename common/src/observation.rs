@@ -1,0 +1,96 @@
+//! The paper's 45-D observation:
+//! `[20 bin minima ‖ 20 bin maxima ‖ d, cos θ, sin θ ‖ v_{t−1}, ω_{t−1}]`.
+//!
+//! Ranges are clipped at 4.0 m (+∞ and NaN read 4.0), the 360 beams are grouped into 20
+//! consecutive bins of 18 (bin 0 = beams 0–17, starting straight ahead and turning
+//! counter-clockwise), d is the distance from the rear axle to the goal, θ the angle
+//! from the heading to the goal (wrapped to (−π, π]), and (v, ω) the previous step's
+//! commanded velocities. No normalisation, as in the paper's code.
+
+use crate::geometry::{Pose, Vec2, wrap_angle};
+use crate::kinematics::Twist;
+
+/// Length of the observation vector.
+pub const OBS_DIM: usize = 45;
+/// LiDAR bins (minima and maxima each).
+pub const LIDAR_BINS: usize = 20;
+/// Index of the goal distance d.
+pub const GOAL_DISTANCE: usize = 2 * LIDAR_BINS;
+/// Index of cos θ (sin θ follows).
+pub const GOAL_COS: usize = GOAL_DISTANCE + 1;
+pub const GOAL_SIN: usize = GOAL_DISTANCE + 2;
+/// Index of the previous v (previous ω follows).
+pub const PREV_V: usize = GOAL_DISTANCE + 3;
+pub const PREV_OMEGA: usize = GOAL_DISTANCE + 4;
+
+/// Clipping distance for ranges, m (paper: 4.0).
+pub const RANGE_CLIP: f32 = 4.0;
+
+/// Goal bearing from a pose: (distance d, angle θ from heading to goal).
+pub fn goal_bearing(pose: &Pose, goal: Vec2) -> (f64, f64) {
+    let d = goal - pose.position();
+    (d.norm(), wrap_angle(d.y.atan2(d.x) - pose.theta))
+}
+
+/// Writes the observation for a scan, pose, goal and previous twist into `out`.
+/// `ranges.len()` must be a multiple of 20 (360 beams: bins of 18).
+pub fn build(ranges: &[f32], pose: &Pose, goal: Vec2, prev: Twist, out: &mut [f32; OBS_DIM]) {
+    let per_bin = ranges.len() / LIDAR_BINS;
+    debug_assert_eq!(per_bin * LIDAR_BINS, ranges.len());
+    for (b, chunk) in ranges.chunks_exact(per_bin).enumerate() {
+        let mut lo = RANGE_CLIP;
+        let mut hi = 0.0f32;
+        for &r in chunk {
+            // NaN fails `r < RANGE_CLIP` and so reads as the clip value, like +∞.
+            let r = if r < RANGE_CLIP { r } else { RANGE_CLIP };
+            lo = lo.min(r);
+            hi = hi.max(r);
+        }
+        out[b] = lo;
+        out[LIDAR_BINS + b] = hi;
+    }
+    let (d, theta) = goal_bearing(pose, goal);
+    out[GOAL_DISTANCE] = d as f32;
+    out[GOAL_COS] = theta.cos() as f32;
+    out[GOAL_SIN] = theta.sin() as f32;
+    out[PREV_V] = prev.v as f32;
+    out[PREV_OMEGA] = prev.omega as f32;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layout_and_clipping() {
+        let mut ranges = vec![f32::INFINITY; 360];
+        ranges[0] = 1.0; // bin 0
+        ranges[17] = 3.0; // bin 0
+        ranges[18] = 9.0; // bin 1, clipped
+        ranges[359] = f32::NAN; // bin 19 reads clip
+        ranges[350] = 0.5; // bin 19
+        let mut out = [0.0; OBS_DIM];
+        let pose = Pose::new(1.0, 1.0, std::f64::consts::FRAC_PI_2);
+        build(
+            &ranges,
+            &pose,
+            Vec2::new(0.0, 1.0),
+            Twist {
+                v: 0.5,
+                omega: -1.0,
+            },
+            &mut out,
+        );
+        assert_eq!(out[0], 1.0);
+        assert_eq!(out[20], 4.0); // max of bin 0 includes clipped +∞ beams
+        assert_eq!(out[1], 4.0);
+        assert_eq!(out[19], 0.5);
+        assert_eq!(out[39], 4.0);
+        assert!((out[GOAL_DISTANCE] - 1.0).abs() < 1e-6);
+        // goal due −x, robot faces +y: θ = +90°
+        assert!(out[GOAL_COS].abs() < 1e-6);
+        assert!((out[GOAL_SIN] - 1.0).abs() < 1e-6);
+        assert_eq!(out[PREV_V], 0.5);
+        assert_eq!(out[PREV_OMEGA], -1.0);
+    }
+}

@@ -1,0 +1,141 @@
+//! Obstacles as scenarios store them (walls as thin boxes, cylinders) and the
+//! compiled form the simulator queries for collisions and ray casts.
+
+use crate::geometry::{OrientedBox, Vec2};
+use serde::{Deserialize, Serialize};
+
+/// A straight wall: a box `length` × `thickness` × `height` centred at (x, y), long axis
+/// along `yaw`. Poses are world-frame, metres and radians.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Wall {
+    pub x: f64,
+    pub y: f64,
+    pub yaw: f64,
+    pub length: f64,
+    pub thickness: f64,
+    pub height: f64,
+}
+
+impl Wall {
+    pub fn as_box(&self) -> OrientedBox {
+        OrientedBox {
+            center: Vec2::new(self.x, self.y),
+            yaw: self.yaw,
+            half_length: self.length / 2.0,
+            half_width: self.thickness / 2.0,
+        }
+    }
+}
+
+/// An upright cylinder (post) centred at (x, y).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Cylinder {
+    pub x: f64,
+    pub y: f64,
+    pub radius: f64,
+    pub height: f64,
+}
+
+impl Cylinder {
+    pub fn center(&self) -> Vec2 {
+        Vec2::new(self.x, self.y)
+    }
+}
+
+/// Every obstacle of one scenario.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Obstacles {
+    pub walls: Vec<Wall>,
+    pub cylinders: Vec<Cylinder>,
+}
+
+impl Obstacles {
+    pub fn len(&self) -> usize {
+        self.walls.len() + self.cylinders.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// One wall box prepared for queries: the box, its corners (counter-clockwise) and a
+/// bounding circle for the broad phase.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PreparedBox {
+    pub shape: OrientedBox,
+    pub corners: [Vec2; 4],
+    pub radius: f64,
+}
+
+/// Obstacles compiled for fast collision and distance queries and ray casting.
+#[derive(Debug, Clone)]
+pub struct ObstacleField {
+    pub(crate) boxes: Vec<PreparedBox>,
+    pub(crate) circles: Vec<(Vec2, f64)>,
+}
+
+impl ObstacleField {
+    pub fn new(obstacles: &Obstacles) -> Self {
+        let boxes = obstacles
+            .walls
+            .iter()
+            .map(|w| {
+                let shape = w.as_box();
+                PreparedBox {
+                    corners: shape.corners(),
+                    radius: shape.bounding_radius(),
+                    shape,
+                }
+            })
+            .collect();
+        let circles = obstacles
+            .cylinders
+            .iter()
+            .map(|c| (c.center(), c.radius))
+            .collect();
+        Self { boxes, circles }
+    }
+
+    /// Whether a footprint box overlaps any obstacle (touching counts).
+    pub fn collides(&self, footprint: &OrientedBox) -> bool {
+        let fr = footprint.bounding_radius();
+        let fc = footprint.center;
+        self.boxes.iter().any(|b| {
+            let reach = fr + b.radius;
+            (b.shape.center - fc).norm_sq() <= reach * reach && footprint.intersects_box(&b.shape)
+        }) || self.circles.iter().any(|&(c, r)| {
+            let reach = fr + r;
+            (c - fc).norm_sq() <= reach * reach && footprint.intersects_circle(c, r)
+        })
+    }
+
+    /// Smallest distance from a footprint box to any obstacle (0 when overlapping,
+    /// infinity without obstacles).
+    pub fn clearance(&self, footprint: &OrientedBox) -> f64 {
+        self.clearance_below(footprint, f64::INFINITY)
+    }
+
+    /// `min(bound, clearance(footprint))`, skipping obstacles whose bounding circles
+    /// already put them at least `bound` away (the usual case along a path).
+    pub fn clearance_below(&self, footprint: &OrientedBox, bound: f64) -> f64 {
+        let fr = footprint.bounding_radius();
+        let fc = footprint.center;
+        let mut best = bound;
+        for b in &self.boxes {
+            let reach = best + fr + b.radius;
+            if (b.shape.center - fc).norm_sq() < reach * reach {
+                best = best.min(footprint.distance_to_box(&b.shape));
+            }
+        }
+        for &(c, r) in &self.circles {
+            let reach = best + fr + r;
+            if (c - fc).norm_sq() < reach * reach {
+                best = best.min((footprint.distance_to_point(c) - r).max(0.0));
+            }
+        }
+        best
+    }
+}

@@ -1,0 +1,150 @@
+//! N environments stepped together with automatic reset, for actors.
+//!
+//! When an episode ends, the step's result carries its final observation in
+//! `final_obs[i]` (what a replay buffer needs as the last next-observation) while
+//! `obs[i]` is already the first observation of the next episode. Env `i`'s `k`-th
+//! episode runs task `(i + k·N) mod T` with LiDAR-noise seed `mix(seed, i, k)`, so a
+//! vectorised run is reproducible from its seed.
+
+use crate::env::{DeadEndEnv, EnvConfig, StepInfo, Task};
+use crate::observation::OBS_DIM;
+use std::sync::Arc;
+
+/// Statistics of a finished episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeStats {
+    pub env: usize,
+    pub task: usize,
+    pub episode_return: f64,
+    pub steps: u32,
+    pub collisions: u32,
+    pub reached_goal: bool,
+    pub crashed: bool,
+    pub truncated: bool,
+}
+
+/// What one vectorised step produced (buffers are reused between steps).
+#[derive(Debug, Clone, Default)]
+pub struct VecStep {
+    /// N × 45 observations, row-major.
+    pub obs: Vec<f32>,
+    pub rewards: Vec<f32>,
+    pub terminated: Vec<bool>,
+    pub truncated: Vec<bool>,
+    /// For envs whose episode ended this step: the terminal observation.
+    pub final_obs: Vec<Option<[f32; OBS_DIM]>>,
+    /// Episodes that ended this step.
+    pub finished: Vec<EpisodeStats>,
+    pub infos: Vec<StepInfo>,
+}
+
+pub struct VecEnv {
+    envs: Vec<DeadEndEnv>,
+    tasks: Vec<Arc<Task>>,
+    task_of: Vec<usize>,
+    episode_of: Vec<u64>,
+    returns: Vec<f64>,
+    seed: u64,
+    out: VecStep,
+}
+
+/// SplitMix64 finaliser over (seed, env, episode).
+fn mix(seed: u64, env: u64, episode: u64) -> u64 {
+    let mut z = seed
+        ^ env.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ episode.wrapping_mul(0xD1B5_4A32_D192_ED03);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+impl VecEnv {
+    /// `n` environments cycling through `tasks` (must be non-empty).
+    pub fn new(tasks: Vec<Arc<Task>>, n: usize, cfg: EnvConfig, seed: u64) -> Self {
+        assert!(!tasks.is_empty(), "VecEnv needs at least one task");
+        let envs = (0..n)
+            .map(|i| DeadEndEnv::new(tasks[i % tasks.len()].clone(), cfg))
+            .collect();
+        Self {
+            envs,
+            task_of: (0..n).map(|i| i % tasks.len()).collect(),
+            episode_of: vec![0; n],
+            returns: vec![0.0; n],
+            tasks,
+            seed,
+            out: VecStep::default(),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.envs.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.envs.is_empty()
+    }
+    pub fn envs(&self) -> &[DeadEndEnv] {
+        &self.envs
+    }
+
+    /// Resets every env to its first episode; returns N × 45 observations.
+    pub fn reset(&mut self) -> &[f32] {
+        let n = self.envs.len();
+        self.out.obs.resize(n * OBS_DIM, 0.0);
+        for i in 0..n {
+            self.episode_of[i] = 0;
+            self.returns[i] = 0.0;
+            self.task_of[i] = i % self.tasks.len();
+            self.envs[i].set_task(self.tasks[self.task_of[i]].clone());
+            let o = self.envs[i].reset(mix(self.seed, i as u64, 0));
+            self.out.obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(&o);
+        }
+        &self.out.obs
+    }
+
+    /// Steps every env with its action (one (v̂, δ̂) per env).
+    pub fn step(&mut self, actions: &[[f32; 2]]) -> &VecStep {
+        let n = self.envs.len();
+        assert_eq!(actions.len(), n, "one action per environment");
+        let out = &mut self.out;
+        out.obs.resize(n * OBS_DIM, 0.0);
+        out.rewards.resize(n, 0.0);
+        out.terminated.resize(n, false);
+        out.truncated.resize(n, false);
+        out.final_obs.resize(n, None);
+        out.infos.resize(n, StepInfo::default());
+        out.finished.clear();
+        for i in 0..n {
+            let r = self.envs[i].step(actions[i]);
+            self.returns[i] += r.reward;
+            out.rewards[i] = r.reward as f32;
+            out.terminated[i] = r.terminated;
+            out.truncated[i] = r.truncated;
+            out.infos[i] = r.info;
+            let row = &mut out.obs[i * OBS_DIM..(i + 1) * OBS_DIM];
+            if r.terminated || r.truncated {
+                out.final_obs[i] = Some(r.obs);
+                out.finished.push(EpisodeStats {
+                    env: i,
+                    task: self.task_of[i],
+                    episode_return: self.returns[i],
+                    steps: r.info.steps,
+                    collisions: r.info.collisions,
+                    reached_goal: r.info.reached_goal,
+                    crashed: r.info.crashed,
+                    truncated: r.truncated,
+                });
+                self.returns[i] = 0.0;
+                self.episode_of[i] += 1;
+                let k = self.episode_of[i];
+                self.task_of[i] = (i + k as usize * n) % self.tasks.len();
+                self.envs[i].set_task(self.tasks[self.task_of[i]].clone());
+                let o = self.envs[i].reset(mix(self.seed, i as u64, k));
+                row.copy_from_slice(&o);
+            } else {
+                out.final_obs[i] = None;
+                row.copy_from_slice(&r.obs);
+            }
+        }
+        &self.out
+    }
+}

@@ -1,0 +1,59 @@
+//! Replaying an instance's seed controls on the robot in the simulator (LiDAR and
+//! collisions on): the proof that the instance is escapable.
+
+use crate::env::{DeadEndEnv, EnvConfig};
+use crate::scenario::Scenario;
+use rayon::prelude::*;
+
+/// How one replay went.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Replay {
+    pub id: String,
+    pub reached_goal: bool,
+    pub collisions: u32,
+    /// Steps until the goal was reached (or all controls were used).
+    pub steps: usize,
+    /// Largest distance between the simulated pose and the stored seed pose, m.
+    pub max_deviation: f64,
+}
+
+impl Replay {
+    pub fn feasible(&self) -> bool {
+        self.reached_goal && self.collisions == 0
+    }
+}
+
+/// Replays the controls of one scenario with the given simulator settings (the
+/// scenario's own robot is used, so the controls mean what they meant when generated).
+pub fn replay(s: &Scenario, cfg: &EnvConfig) -> Replay {
+    let mut cfg = *cfg;
+    cfg.robot = s.robot;
+    let mut env = DeadEndEnv::from_scenario(s, cfg);
+    env.reset(0);
+    let mut out = Replay {
+        id: s.id.clone(),
+        reached_goal: false,
+        collisions: 0,
+        steps: 0,
+        max_deviation: 0.0,
+    };
+    for (k, c) in s.controls.iter().enumerate() {
+        let r = env.step([c.v as f32, c.steer as f32]);
+        out.steps = k + 1;
+        out.collisions = r.info.collisions;
+        if let Some(seed) = s.seed_trajectory.get(k + 1) {
+            let p = env.pose();
+            out.max_deviation = out.max_deviation.max((p.x - seed.x).hypot(p.y - seed.y));
+        }
+        if r.terminated || r.truncated {
+            out.reached_goal = r.info.reached_goal;
+            break;
+        }
+    }
+    out
+}
+
+/// Replays every scenario in parallel.
+pub fn replay_all(scenarios: &[Scenario], cfg: &EnvConfig) -> Vec<Replay> {
+    scenarios.par_iter().map(|s| replay(s, cfg)).collect()
+}

@@ -1,0 +1,452 @@
+//! Simulator behaviour: kinematics, LiDAR against analytic cases, collisions, rewards,
+//! episode ends, observation contents, determinism, vectorised auto-reset.
+
+use deadend_common::env::{DeadEndEnv, EnvConfig, Task};
+use deadend_common::geometry::{OrientedBox, Pose, Vec2};
+use deadend_common::kinematics::{Command, RobotSpec, integrate_arc};
+use deadend_common::lidar::{Lidar, LidarSpec};
+use deadend_common::observation::{GOAL_COS, GOAL_DISTANCE, GOAL_SIN, OBS_DIM, PREV_OMEGA, PREV_V};
+use deadend_common::obstacles::{Cylinder, ObstacleField, Obstacles, Wall};
+use deadend_common::reward::{RewardConfig, RewardKind};
+use deadend_common::vec_env::VecEnv;
+use proptest::prelude::*;
+use std::f64::consts::{PI, TAU};
+use std::sync::Arc;
+
+fn test_rng() -> rand_xoshiro::Xoshiro256PlusPlus {
+    use rand::SeedableRng;
+    rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(42)
+}
+
+fn noiseless() -> LidarSpec {
+    LidarSpec {
+        noise_std: 0.0,
+        ..LidarSpec::default()
+    }
+}
+
+fn wall(a: Vec2, b: Vec2, thickness: f64) -> Wall {
+    let d = b - a;
+    let m = a + d.scale(0.5);
+    Wall {
+        x: m.x,
+        y: m.y,
+        yaw: d.y.atan2(d.x),
+        length: d.norm(),
+        thickness,
+        height: 0.6,
+    }
+}
+
+fn task(obstacles: Obstacles, start: Pose, goal: Vec2) -> Arc<Task> {
+    Arc::new(Task {
+        start,
+        goal,
+        field: ObstacleField::new(&obstacles),
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(512))]
+
+    /// ẏ cos θ − ẋ sin θ = 0 along every arc: the velocity at any point of a step,
+    /// by central differences, has no component across the heading.
+    #[test]
+    fn no_lateral_slip(v in -1.0f64..1.0, steer in -1.0f64..1.0, theta in -PI..PI, frac in 0.05f64..0.95) {
+        let robot = RobotSpec::default();
+        let tw = robot.twist(Command::new(v, steer));
+        let p0 = Pose::new(0.3, -0.2, theta);
+        let h = 1e-6;
+        let t = frac * robot.dt;
+        let a = integrate_arc(&p0, tw.v, tw.omega, t - h);
+        let b = integrate_arc(&p0, tw.v, tw.omega, t + h);
+        let mid = integrate_arc(&p0, tw.v, tw.omega, t);
+        let (xd, yd) = ((b.x - a.x) / (2.0 * h), (b.y - a.y) / (2.0 * h));
+        let lateral = yd * mid.theta.cos() - xd * mid.theta.sin();
+        prop_assert!(lateral.abs() < 1e-6, "lateral speed {lateral}");
+        // and the speed along the heading is v
+        let along = xd * mid.theta.cos() + yd * mid.theta.sin();
+        prop_assert!((along - tw.v).abs() < 1e-6);
+    }
+
+    /// The footprint-vs-box and footprint-vs-disc tests agree with parry2d.
+    #[test]
+    fn collision_tests_agree_with_parry(
+        x in -1.0f64..1.0, y in -1.0f64..1.0, yaw in -PI..PI,
+        ox in -1.0f64..1.0, oy in -1.0f64..1.0, oyaw in -PI..PI,
+        hl in 0.005f64..0.6, hw in 0.005f64..0.3, r in 0.01f64..0.3,
+    ) {
+        use parry2d::math::{Isometry, Vector};
+        use parry2d::shape::{Ball, Cuboid};
+        let robot = RobotSpec::default();
+        let fp = robot.footprint(&Pose::new(x, y, yaw));
+        let other = OrientedBox { center: Vec2::new(ox, oy), yaw: oyaw, half_length: hl, half_width: hw };
+        let iso = |b: &OrientedBox| Isometry::new(Vector::new(b.center.x as f32, b.center.y as f32), b.yaw as f32);
+        let c1 = Cuboid::new(Vector::new(fp.half_length as f32, fp.half_width as f32));
+        let c2 = Cuboid::new(Vector::new(hl as f32, hw as f32));
+        let d = parry2d::query::distance(&iso(&fp), &c1, &iso(&other), &c2).unwrap() as f64;
+        let ours = fp.distance_to_box(&other);
+        prop_assert!((d - ours).abs() < 1e-4, "parry {d} ours {ours}");
+        if d > 1e-4 { prop_assert!(!fp.intersects_box(&other)); }
+        if d == 0.0 { prop_assert!(fp.intersects_box(&other)); }
+        let ball = Ball::new(r as f32);
+        let bi = Isometry::new(Vector::new(ox as f32, oy as f32), 0.0);
+        let db = parry2d::query::distance(&iso(&fp), &c1, &bi, &ball).unwrap() as f64;
+        let ours_b = (fp.distance_to_point(Vec2::new(ox, oy)) - r).max(0.0);
+        prop_assert!((db - ours_b).abs() < 1e-4, "parry {db} ours {ours_b}");
+    }
+}
+
+/// Path curvature never exceeds tan(δ_max)/H, whatever the command.
+#[test]
+fn curvature_bounded_by_steering_limit() {
+    let robot = RobotSpec::default();
+    let bound = robot.max_steer.tan() / robot.wheelbase;
+    for i in -100..=100 {
+        let steer = i as f64 / 50.0; // includes out-of-range commands, which are clamped
+        for v in [-1.0, -0.3, 0.4, 1.0] {
+            let tw = robot.twist(Command::new(v, steer).sanitized());
+            assert!((tw.omega / tw.v).abs() <= bound + 1e-12);
+        }
+    }
+}
+
+/// From the centre of a circular room of radius R (720 thin wall boxes), every beam
+/// reads R − t/2 (the inner face), up to the polygon's chord error.
+#[test]
+fn lidar_in_circular_room() {
+    let (radius, n, t) = (2.0, 720, 0.01);
+    let walls: Vec<Wall> = (0..n)
+        .map(|k| {
+            let a = Vec2::from_angle(k as f64 * TAU / n as f64).scale(radius);
+            let b = Vec2::from_angle((k + 1) as f64 * TAU / n as f64).scale(radius);
+            wall(a, b, t)
+        })
+        .collect();
+    let field = ObstacleField::new(&Obstacles {
+        walls,
+        cylinders: vec![],
+    });
+    let spec = noiseless();
+    let mut lidar = Lidar::new(spec);
+    // The sensor sits mount_x ahead of the rear axle: put the sensor at the origin.
+    let pose = Pose::new(-spec.mount_x, 0.0, 0.0);
+    let scan = lidar.scan(&field, &pose, &mut test_rng());
+    assert_eq!(scan.ranges.len(), 360);
+    let chord_err = radius * (1.0 - (PI / n as f64).cos());
+    for (i, r) in scan.ranges.iter().enumerate() {
+        let expect = radius - t / 2.0;
+        assert!(
+            (*r as f64 - expect).abs() <= chord_err + 1e-5,
+            "beam {i}: {r} vs {expect}"
+        );
+    }
+}
+
+/// A single wall perpendicular to the +x axis at distance D, seen from a robot rotated
+/// by φ: beam k looks at world angle φ + k°, so the beam pointing along +x is k = −φ,
+/// and beam k reads (D − t/2)/cos(angle off the normal) while it still hits the wall.
+#[test]
+fn lidar_single_wall_known_distance_and_angle() {
+    let (d, t, half) = (1.5, 0.02, 3.0);
+    let field = ObstacleField::new(&Obstacles {
+        walls: vec![wall(Vec2::new(d, -half), Vec2::new(d, half), t)],
+        cylinders: vec![],
+    });
+    let spec = noiseless();
+    let mut lidar = Lidar::new(spec);
+    let phi_deg = 30.0f64;
+    let phi = phi_deg.to_radians();
+    // Sensor at the origin with heading φ.
+    let pose = Pose::new(-spec.mount_x * phi.cos(), -spec.mount_x * phi.sin(), phi);
+    let scan = lidar.scan(&field, &pose, &mut test_rng());
+    let face = d - t / 2.0;
+    for (k, r) in scan.ranges.iter().enumerate() {
+        let world = phi + (k as f64).to_radians();
+        let off = deadend_common::geometry::wrap_angle(world);
+        let hit_y = face * off.tan();
+        if off.abs() < PI / 2.0 - 1e-6 && hit_y.abs() < half - 0.05 {
+            let expect = face / off.cos();
+            assert!(
+                (*r as f64 - expect).abs() < 1e-4,
+                "beam {k}: {r} vs {expect}"
+            );
+        } else if off.abs() > PI / 2.0 + 0.01 {
+            assert!(
+                r.is_infinite(),
+                "beam {k} looks away from the wall but read {r}"
+            );
+        }
+    }
+    // The beam straight at the wall (world angle 0) is beam 360 − 30 = 330.
+    assert!((scan.ranges[330] as f64 - face).abs() < 1e-6);
+}
+
+/// A post seen head-on reads centre distance − radius; noise has the configured spread.
+#[test]
+fn lidar_cylinder_and_noise() {
+    let field = ObstacleField::new(&Obstacles {
+        walls: vec![],
+        cylinders: vec![Cylinder {
+            x: 2.0,
+            y: 0.0,
+            radius: 0.1,
+            height: 0.6,
+        }],
+    });
+    let spec = noiseless();
+    let mut lidar = Lidar::new(spec);
+    let pose = Pose::new(-spec.mount_x, 0.0, 0.0);
+    let scan = lidar.scan(&field, &pose, &mut test_rng());
+    assert!((scan.ranges[0] as f64 - 1.9).abs() < 1e-6);
+    assert!(scan.ranges[180].is_infinite());
+    let noisy = LidarSpec {
+        noise_std: 0.01,
+        ..spec
+    };
+    let mut lidar = Lidar::new(noisy);
+    let mut rng = test_rng();
+    let samples: Vec<f64> = (0..4000)
+        .map(|_| lidar.scan(&field, &pose, &mut rng).ranges[0] as f64 - 1.9)
+        .collect();
+    let mean = samples.iter().sum::<f64>() / samples.len() as f64;
+    let sd =
+        (samples.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / samples.len() as f64).sqrt();
+    assert!(mean.abs() < 1e-3, "noise mean {mean}");
+    assert!((sd - 0.01).abs() < 1e-3, "noise sd {sd}");
+}
+
+fn boxed_in_front(gap: f64) -> Obstacles {
+    // A wall across the robot's path `gap` metres ahead of its front bumper.
+    let robot = RobotSpec::default();
+    let front = robot.length - robot.rear_overhang;
+    let x = front + gap + 0.005;
+    Obstacles {
+        walls: vec![wall(Vec2::new(x, -1.0), Vec2::new(x, 1.0), 0.01)],
+        cylinders: vec![],
+    }
+}
+
+#[test]
+fn blocked_step_keeps_pose_counts_and_pays() {
+    let cfg = EnvConfig {
+        lidar: noiseless(),
+        ..EnvConfig::default()
+    };
+    let t = task(
+        boxed_in_front(0.05),
+        Pose::new(0.0, 0.0, 0.0),
+        Vec2::new(-5.0, 0.0),
+    );
+    let mut env = DeadEndEnv::new(t, cfg);
+    env.reset(0);
+    // 0.1 m forward would pass through the wall 0.05 m ahead: blocked.
+    let r = env.step([1.0, 0.0]);
+    assert!(r.info.collided);
+    assert_eq!(r.info.collisions, 1);
+    assert_eq!(env.pose(), Pose::new(0.0, 0.0, 0.0));
+    // paper reward: −100 + |v| + |ω| + v cos θ, goal behind (θ = π)
+    assert!(
+        (r.reward - (-100.0 + 1.0 + 0.0 - 1.0)).abs() < 1e-9,
+        "{}",
+        r.reward
+    );
+    assert!(!r.terminated);
+    // Reversing is free.
+    let r = env.step([-1.0, 0.0]);
+    assert!(!r.info.collided);
+    assert!((env.pose().x + 0.1).abs() < 1e-12);
+    // Nine more blocked steps: the 10th collision is a crash that pays −500.
+    env.reset(0);
+    for k in 1..=10 {
+        let r = env.step([1.0, 0.0]);
+        assert_eq!(r.info.collisions, k);
+        if k < 10 {
+            assert!(!r.terminated && !r.info.crashed);
+        } else {
+            assert!(r.terminated && r.info.crashed && !r.truncated);
+            assert!(
+                (r.reward - (-500.0 + 1.0 - 1.0)).abs() < 1e-9,
+                "{}",
+                r.reward
+            );
+        }
+    }
+}
+
+#[test]
+fn corner_clipping_mid_step_is_a_collision() {
+    // A thin post that the footprint passes over during the step but clears at both the
+    // start and end poses: only the sub-step check catches it.
+    let robot = RobotSpec::default();
+    let front = robot.length - robot.rear_overhang;
+    let post = Cylinder {
+        x: front + 0.05,
+        y: robot.width / 2.0 - 0.01,
+        radius: 0.005,
+        height: 0.6,
+    };
+    // End pose: moved 0.1 m forward; the post then lies inside the footprint's x range.
+    let end = Pose::new(0.1, 0.0, 0.0);
+    let fp_end = robot.footprint(&end);
+    assert!(fp_end.intersects_circle(Vec2::new(post.x, post.y), post.radius));
+    let t = task(
+        Obstacles {
+            walls: vec![],
+            cylinders: vec![post],
+        },
+        Pose::default(),
+        Vec2::new(5.0, 0.0),
+    );
+    let mut env = DeadEndEnv::new(t, EnvConfig::default());
+    env.reset(0);
+    assert!(env.step([1.0, 0.0]).info.collided);
+}
+
+#[test]
+fn goal_terminates_and_step_limit_truncates() {
+    let cfg = EnvConfig {
+        lidar: noiseless(),
+        ..EnvConfig::default()
+    };
+    // Goal 0.45 m straight ahead: after 3 steps of 0.1 m the distance is 0.15 ≤ 0.2.
+    let t = task(Obstacles::default(), Pose::default(), Vec2::new(0.45, 0.0));
+    let mut env = DeadEndEnv::new(t.clone(), cfg);
+    env.reset(0);
+    for _ in 0..2 {
+        let r = env.step([1.0, 0.0]);
+        assert!(!r.terminated && !r.truncated && !r.info.reached_goal);
+        assert!((r.reward - 2.0).abs() < 1e-9); // |v| + v cos 0
+    }
+    let r = env.step([1.0, 0.0]);
+    assert!(r.terminated && r.info.reached_goal && !r.truncated);
+    assert!((r.reward - 502.0).abs() < 1e-9);
+
+    // Standing still never reaches the goal: truncated at exactly 500 steps.
+    let mut env = DeadEndEnv::new(t, cfg);
+    env.reset(0);
+    for k in 1..=500 {
+        let r = env.step([0.0, 0.3]);
+        assert!(!r.terminated);
+        assert_eq!(r.truncated, k == 500);
+    }
+}
+
+#[test]
+fn observation_contents_follow_the_state() {
+    let cfg = EnvConfig {
+        lidar: noiseless(),
+        ..EnvConfig::default()
+    };
+    let t = task(boxed_in_front(0.5), Pose::default(), Vec2::new(0.0, 2.0));
+    let mut env = DeadEndEnv::new(t, cfg);
+    let obs = env.reset(0);
+    assert_eq!(obs.len(), OBS_DIM);
+    // Bin 0 (beams 0–17, ahead): the wall's inner face is 0.5 + (front − mount) ahead.
+    let robot = RobotSpec::default();
+    let face = robot.length - robot.rear_overhang + 0.5 - cfg.lidar.mount_x;
+    assert!((obs[0] as f64 - face).abs() < 1e-5, "{}", obs[0]);
+    // Bin 10 looks backwards at nothing: clipped to 4.
+    assert_eq!(obs[10], 4.0);
+    assert_eq!(obs[30], 4.0);
+    assert!((obs[GOAL_DISTANCE] - 2.0).abs() < 1e-6);
+    assert!(obs[GOAL_COS].abs() < 1e-6 && (obs[GOAL_SIN] - 1.0).abs() < 1e-6);
+    assert_eq!((obs[PREV_V], obs[PREV_OMEGA]), (0.0, 0.0));
+    let r = env.step([-0.5, 1.0]);
+    let tw = robot.twist(Command::new(-0.5, 1.0));
+    assert_eq!(r.obs[PREV_V], tw.v as f32);
+    assert_eq!(r.obs[PREV_OMEGA], tw.omega as f32);
+}
+
+#[test]
+fn progress_reward_cannot_be_farmed_by_circling() {
+    let mk = |kind| EnvConfig {
+        lidar: noiseless(),
+        reward: RewardConfig {
+            kind,
+            ..RewardConfig::default()
+        },
+        ..EnvConfig::default()
+    };
+    let t = task(Obstacles::default(), Pose::default(), Vec2::new(6.0, 0.0));
+    let mut returns = Vec::new();
+    for kind in [RewardKind::Paper, RewardKind::Progress] {
+        let mut env = DeadEndEnv::new(t.clone(), mk(kind));
+        env.reset(0);
+        let mut ret = 0.0;
+        for _ in 0..500 {
+            let r = env.step([1.0, 1.0]); // full-lock circles, radius ≈ 0.28 m
+            assert!(!r.info.collided && !r.info.reached_goal);
+            ret += r.reward;
+        }
+        returns.push(ret);
+    }
+    // The paper's shaping pays for circling more than the goal is worth; progress does not.
+    assert!(returns[0] > 500.0, "paper return {}", returns[0]);
+    assert!(returns[1] < 0.0, "progress return {}", returns[1]);
+}
+
+#[test]
+fn episodes_are_deterministic_given_seed() {
+    let obstacles = boxed_in_front(0.3);
+    let t = task(obstacles, Pose::new(0.0, 0.0, 0.2), Vec2::new(-2.0, 1.0));
+    let run = |seed| {
+        let mut env = DeadEndEnv::new(t.clone(), EnvConfig::default());
+        let mut trace = vec![env.reset(seed).to_vec()];
+        for k in 0..200 {
+            let a = k as f32 * 0.37;
+            let r = env.step([a.sin(), a.cos()]);
+            trace.push(r.obs.to_vec());
+            trace.push(vec![
+                r.reward as f32,
+                r.info.pose.x as f32,
+                r.info.pose.y as f32,
+            ]);
+            if r.terminated || r.truncated {
+                break;
+            }
+        }
+        trace
+    };
+    let bits = |t: Vec<Vec<f32>>| {
+        t.into_iter()
+            .flatten()
+            .map(f32::to_bits)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(run(5)), bits(run(5)));
+    assert_ne!(bits(run(5)), bits(run(6)), "noise must depend on the seed");
+}
+
+#[test]
+fn vec_env_auto_resets_with_final_observation() {
+    let cfg = EnvConfig {
+        lidar: noiseless(),
+        max_steps: 3,
+        ..EnvConfig::default()
+    };
+    let a = task(Obstacles::default(), Pose::default(), Vec2::new(5.0, 0.0));
+    let b = task(
+        Obstacles::default(),
+        Pose::new(1.0, 1.0, 0.0),
+        Vec2::new(5.0, 0.0),
+    );
+    let mut venv = VecEnv::new(vec![a, b], 2, cfg, 9);
+    let first = venv.reset().to_vec();
+    assert_eq!(first.len(), 2 * OBS_DIM);
+    for step in 1..=3 {
+        let out = venv.step(&[[1.0, 0.0], [1.0, 0.0]]);
+        if step < 3 {
+            assert!(out.final_obs.iter().all(Option::is_none));
+            assert!(out.finished.is_empty());
+        } else {
+            assert_eq!(out.truncated, vec![true, true]);
+            assert_eq!(out.finished.len(), 2);
+            // Env 0's final observation: 0.3 m travelled, goal 4.7 m away.
+            let fin = out.final_obs[0].expect("final obs");
+            assert!((fin[GOAL_DISTANCE] - 4.7).abs() < 1e-5);
+            // …while its new observation starts the next episode (task (0+1·2) mod 2 = 0).
+            assert!((out.obs[GOAL_DISTANCE] - 5.0).abs() < 1e-5);
+        }
+    }
+}

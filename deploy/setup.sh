@@ -1,0 +1,98 @@
+#!/usr/bin/env bash
+# Installs everything deadend needs on a fresh Debian machine, idempotently:
+#   - libtorch 2.13.0 (what tch 0.26 expects), taken from PyPI's torch==2.13.0 wheel,
+#     unpacked into a cache outside the clone and linked at .deps/libtorch;
+#   - the two CUDA runtime libraries that the wheel's libtorch_cpu.so names as NEEDED
+#     (libcudart, libcupti), from their PyPI wheels, so CPU-only machines load it too;
+#   - Debian packages the build needs (a C++ compiler for tch's wrapper).
+# A second run only checks stamps and takes about a second.
+#
+# Variables (all optional):
+#   DEADEND_CACHE   where downloads and the unpacked libtorch live
+#                   (default: ${XDG_CACHE_HOME:-$HOME/.cache}/deadend)
+#   DEADEND_CUDA=1  also unpack libtorch's CUDA libraries and their PyPI dependencies
+#                   (for GPU machines; the CPU build leaves them out so that nothing
+#                   links against libraries a CPU machine cannot load)
+set -euo pipefail
+
+TORCH_VERSION=2.13.0
+CUDART_VERSION="13.0.96.*"
+CUPTI_VERSION="13.0.85.*"
+
+repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+cache=${DEADEND_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/deadend}
+flavour=cpu
+[ "${DEADEND_CUDA:-0}" = 1 ] && flavour=cuda
+dest="$cache/libtorch-$TORCH_VERSION-$flavour"
+stamp="$dest/.deadend-complete"
+
+log() { printf 'setup: %s\n' "$*" >&2; }
+
+need_debian() {
+  local missing=()
+  for pkg in "$@"; do
+    dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q 'install ok installed' || missing+=("$pkg")
+  done
+  if [ ${#missing[@]} -gt 0 ]; then
+    log "installing Debian packages: ${missing[*]}"
+    local sudo=""
+    [ "$(id -u)" -ne 0 ] && sudo=sudo
+    $sudo apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}"
+  fi
+}
+
+need_debian g++ unzip python3-pip
+
+pick_python() {
+  for py in python3 /usr/bin/python3; do
+    if command -v "$py" >/dev/null 2>&1 && "$py" -m pip --version >/dev/null 2>&1; then
+      echo "$py"; return 0
+    fi
+  done
+  log "no python3 with pip found"; return 1
+}
+
+if [ ! -f "$stamp" ]; then
+  py=$(pick_python)
+  wheels="$cache/wheels"
+  mkdir -p "$wheels"
+  log "downloading torch==$TORCH_VERSION and CUDA runtime wheels from PyPI into $wheels"
+  "$py" -m pip download -q --no-deps --only-binary=:all: -d "$wheels" \
+    --platform manylinux_2_28_x86_64 --platform manylinux_2_25_x86_64 --platform manylinux_2_17_x86_64 --platform manylinux2014_x86_64 --python-version 3.11 --implementation cp \
+    "torch==$TORCH_VERSION"
+  "$py" -m pip download -q --no-deps --only-binary=:all: -d "$wheels" \
+    --platform manylinux_2_28_x86_64 --platform manylinux_2_25_x86_64 --platform manylinux_2_17_x86_64 --platform manylinux2014_x86_64 --python-version 3.11 --implementation cp \
+    "nvidia-cuda-runtime==$CUDART_VERSION" "nvidia-cuda-cupti==$CUPTI_VERSION"
+  tmp="$dest.partial"
+  rm -rf "$tmp"
+  mkdir -p "$tmp"
+  torch_whl=$(ls "$wheels"/torch-"$TORCH_VERSION"-*.whl | head -n 1)
+  log "unpacking $(basename "$torch_whl")"
+  if [ "$flavour" = cuda ]; then
+    unzip -q "$torch_whl" 'torch/lib/*' 'torch/include/*' 'torch/share/*' -d "$tmp/wheel"
+  else
+    # The CUDA kernels (libtorch_cuda*.so, about 0.5 GB) are left out on CPU machines.
+    unzip -q "$torch_whl" 'torch/include/*' 'torch/share/*' \
+      'torch/lib/libc10.so' 'torch/lib/libtorch_cpu.so' 'torch/lib/libtorch.so' \
+      'torch/lib/libgomp.so.1' 'torch/lib/libshm.so' 'torch/lib/libtorch_global_deps.so' \
+      -d "$tmp/wheel"
+  fi
+  mv "$tmp/wheel/torch/lib" "$tmp/wheel/torch/include" "$tmp/wheel/torch/share" "$tmp/"
+  rm -rf "$tmp/wheel"
+  for whl in "$wheels"/nvidia_cuda_runtime-*.whl "$wheels"/nvidia_cuda_cupti-*.whl; do
+    unzip -q -j -o "$whl" 'nvidia/cu13/lib/libcudart.so.13' 'nvidia/cu13/lib/libcupti.so.13' -d "$tmp/lib" 2>/dev/null || true
+  done
+  for lib in libcudart.so.13 libcupti.so.13; do
+    [ -f "$tmp/lib/$lib" ] || { log "missing $lib after unpacking the CUDA runtime wheels"; exit 1; }
+  done
+  echo "$TORCH_VERSION" > "$tmp/build-version"
+  rm -rf "$dest"
+  mv "$tmp" "$dest"
+  touch "$stamp"
+  log "libtorch $TORCH_VERSION ($flavour) ready in $dest"
+fi
+
+mkdir -p "$repo/.deps"
+ln -sfn "$dest" "$repo/.deps/libtorch"
+log "ok: .deps/libtorch -> $dest"

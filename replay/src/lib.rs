@@ -1,0 +1,1 @@
+//! Sharded replay service (issue 3): ring storage, samplers, rate limiting.

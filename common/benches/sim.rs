@@ -74,7 +74,7 @@ fn generator(c: &mut Criterion) {
                 master_seed: 11,
                 index,
                 tier: Tier::Hard,
-                realization: if index % 2 == 0 {
+                realization: if index.is_multiple_of(2) {
                     Realization::Wall
                 } else {
                     Realization::Cylinder
@@ -84,7 +84,7 @@ fn generator(c: &mut Criterion) {
                 } else {
                     Style::Turning
                 },
-                exit: if index % 3 == 0 {
+                exit: if index.is_multiple_of(3) {
                     ExitDirection::Forward
                 } else {
                     ExitDirection::Reverse

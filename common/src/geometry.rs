@@ -142,7 +142,7 @@ impl OrientedBox {
     }
 
     /// Point expressed in the box frame (origin at the centre).
-    fn to_local(&self, p: Vec2) -> Vec2 {
+    fn local_point(&self, p: Vec2) -> Vec2 {
         let (ax, ay) = self.axes();
         let d = p - self.center;
         Vec2::new(d.dot(ax), d.dot(ay))
@@ -150,14 +150,14 @@ impl OrientedBox {
 
     /// Euclidean distance from a point to the box (0 inside).
     pub fn distance_to_point(&self, p: Vec2) -> f64 {
-        let l = self.to_local(p);
+        let l = self.local_point(p);
         let dx = (l.x.abs() - self.half_length).max(0.0);
         let dy = (l.y.abs() - self.half_width).max(0.0);
         dx.hypot(dy)
     }
 
     pub fn contains_point(&self, p: Vec2) -> bool {
-        let l = self.to_local(p);
+        let l = self.local_point(p);
         l.x.abs() <= self.half_length && l.y.abs() <= self.half_width
     }
 
@@ -183,8 +183,8 @@ impl OrientedBox {
 
     /// Whether the box and a segment overlap.
     pub fn intersects_segment(&self, a: Vec2, b: Vec2) -> bool {
-        let la = self.to_local(a);
-        let lb = self.to_local(b);
+        let la = self.local_point(a);
+        let lb = self.local_point(b);
         // Liang–Barsky clip of the segment against the box in its own frame.
         let d = lb - la;
         let mut t0 = 0.0f64;
@@ -221,8 +221,8 @@ impl OrientedBox {
         }
         let corners = self.corners();
         let mut best = self.distance_to_point(a).min(self.distance_to_point(b));
-        for i in 0..4 {
-            best = best.min(point_segment_distance(corners[i], a, b));
+        for c in corners {
+            best = best.min(point_segment_distance(c, a, b));
         }
         best
     }

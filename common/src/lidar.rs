@@ -55,8 +55,10 @@ pub struct LidarScan {
 #[derive(Debug, Clone)]
 pub struct Lidar {
     spec: LidarSpec,
-    /// Beam directions in the sensor frame.
-    dirs: Vec<Vec2>,
+    /// Beam directions in the sensor frame, as separate x and y tables so the per-face
+    /// loop over a run of beams vectorises.
+    dir_x: Vec<f64>,
+    dir_y: Vec<f64>,
     /// Beams per radian.
     beams_per_rad: f64,
     /// Scratch buffer of exact ranges (f64) reused by `scan_into`.
@@ -65,12 +67,13 @@ pub struct Lidar {
 
 impl Lidar {
     pub fn new(spec: LidarSpec) -> Self {
-        let dirs = (0..spec.beams)
+        let dirs: Vec<Vec2> = (0..spec.beams)
             .map(|i| Vec2::from_angle(i as f64 * TAU / spec.beams as f64))
             .collect();
         Self {
             spec,
-            dirs,
+            dir_x: dirs.iter().map(|d| d.x).collect(),
+            dir_y: dirs.iter().map(|d| d.y).collect(),
             beams_per_rad: spec.beams as f64 / TAU,
             scratch: vec![f64::INFINITY; spec.beams],
         }
@@ -132,28 +135,15 @@ impl Lidar {
                 if span < 0.0 {
                     span += TAU;
                 }
-                let first = (lo * self.beams_per_rad).floor() as isize;
-                let last = ((lo + span) * self.beams_per_rad).floor() as isize + 1;
-                for i in first..=last {
-                    let idx = if i >= n as isize {
-                        i as usize - n
-                    } else if i < 0 {
-                        (i + n as isize) as usize
-                    } else {
-                        i as usize
-                    };
-                    let d = self.dirs[idx];
-                    let denom = d.cross(e);
-                    if denom == 0.0 {
-                        continue;
-                    }
-                    let inv = 1.0 / denom;
-                    let t = pa.cross(e) * inv;
-                    let u = pa.cross(d) * inv;
-                    if t > 0.0 && (0.0..=1.0).contains(&u) && t < ranges[idx] {
-                        ranges[idx] = t;
-                    }
-                }
+                // Angles are ≥ 0, so truncation is floor; one beam of padding each
+                // side absorbs the polynomial's error.
+                let first = (lo * self.beams_per_rad) as usize + n - 1;
+                let last = ((lo + span) * self.beams_per_rad) as usize + n + 1;
+                let pxe = pa.cross(e);
+                for_each_beam_run(first, last, n, |run| {
+                    let (dx, dy) = (&self.dir_x[run.clone()], &self.dir_y[run.clone()]);
+                    face_run(dx, dy, &mut ranges[run], pa, e, pxe);
+                });
             }
         }
 
@@ -170,20 +160,14 @@ impl Lidar {
             }
             let mid = fast_angle(cs);
             let half = (radius / dist).asin();
-            let first = ((mid - half) * self.beams_per_rad).floor() as isize;
-            let last = ((mid + half) * self.beams_per_rad).floor() as isize + 1;
-            for i in first..=last {
-                let idx = i.rem_euclid(n as isize) as usize;
-                let d = self.dirs[idx];
-                let along = d.dot(cs);
-                let disc = along * along - (dist2 - r2);
-                if along > 0.0 && disc >= 0.0 {
-                    let t = along - disc.sqrt();
-                    if t < ranges[idx] {
-                        ranges[idx] = t;
-                    }
-                }
-            }
+            // mid − half > −π/2, so adding n beams keeps the index positive.
+            let first = ((mid - half) * self.beams_per_rad + n as f64) as usize - 1;
+            let last = ((mid + half) * self.beams_per_rad + n as f64) as usize + 1;
+            let c2 = dist2 - r2;
+            for_each_beam_run(first, last, n, |run| {
+                let (dx, dy) = (&self.dir_x[run.clone()], &self.dir_y[run.clone()]);
+                circle_run(dx, dy, &mut ranges[run], cs, c2);
+            });
         }
 
         out.clear();
@@ -216,7 +200,81 @@ impl Lidar {
     }
 }
 
+/// Defines a kernel twice: portable, and compiled for AVX2 (chosen at run time). No
+/// FMA is enabled, so both give bit-identical results and episodes stay reproducible
+/// across machines.
+macro_rules! dispatched_kernel {
+    ($(#[$doc:meta])* fn $name:ident($($arg:ident: $ty:ty),*) $body:block) => {
+        $(#[$doc])*
+        #[inline(always)]
+        fn $name($($arg: $ty),*) {
+            #[inline(always)]
+            fn kernel($($arg: $ty),*) $body
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2")]
+                unsafe fn avx2($($arg: $ty),*) { kernel($($arg),*) }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU supports AVX2, checked just above.
+                    return unsafe { avx2($($arg),*) };
+                }
+            }
+            kernel($($arg),*)
+        }
+    };
+}
+
+dispatched_kernel! {
+    /// Intersects beams (directions `dx`, `dy`) with the visible face pa → pa + e,
+    /// keeping the nearer of each hit and `out`.
+    fn face_run(dx: &[f64], dy: &[f64], out: &mut [f64], pa: Vec2, e: Vec2, pxe: f64) {
+        for i in 0..out.len() {
+            // Ray t·d meets pa + u·e at t = (pa×e)/(d×e), u = (pa×d)/(d×e).
+            let denom = dx[i] * e.y - dy[i] * e.x;
+            let t = pxe / denom;
+            let u = (pa.x * dy[i] - pa.y * dx[i]) / denom;
+            // denom = 0 gives ±∞ or NaN, which every comparison rejects; `&` rather
+            // than `&&` keeps the loop branch-free so it vectorises.
+            let hit = (t > 0.0) & (u >= 0.0) & (u <= 1.0) & (t < out[i]);
+            out[i] = if hit { t } else { out[i] };
+        }
+    }
+}
+
+dispatched_kernel! {
+    /// Intersects beams with a circle whose centre is `cs` (sensor frame), where
+    /// `c2` = |cs|² − r², keeping the nearer hit.
+    fn circle_run(dx: &[f64], dy: &[f64], out: &mut [f64], cs: Vec2, c2: f64) {
+        for i in 0..out.len() {
+            let along = dx[i] * cs.x + dy[i] * cs.y;
+            let disc = along * along - c2;
+            let t = along - disc.max(0.0).sqrt();
+            let hit = (along > 0.0) & (disc >= 0.0) & (t < out[i]);
+            out[i] = if hit { t } else { out[i] };
+        }
+    }
+}
+
+/// Calls `f` with the contiguous index runs (at most two, split at beam 0) covering
+/// beams `first..=last` modulo `n`; both bounds come offset by `n` so they are never
+/// negative.
+#[inline(always)]
+fn for_each_beam_run(first: usize, last: usize, n: usize, mut f: impl FnMut(std::ops::Range<usize>)) {
+    if last + 1 >= first + n {
+        f(0..n);
+        return;
+    }
+    let (a, b) = (first % n, last % n);
+    if a <= b {
+        f(a..b + 1);
+    } else {
+        f(a..n);
+        f(0..b + 1);
+    }
+}
+
 /// Angle of `p` in [0, 2π) to within 2e-5 rad: a minimax atan polynomial on the octant.
+#[inline(always)]
 fn fast_angle(p: Vec2) -> f64 {
     let (ax, ay) = (p.x.abs(), p.y.abs());
     let (num, den) = if ax >= ay { (ay, ax) } else { (ax, ay) };

@@ -113,8 +113,8 @@ impl VecEnv {
         out.final_obs.resize(n, None);
         out.infos.resize(n, StepInfo::default());
         out.finished.clear();
-        for i in 0..n {
-            let r = self.envs[i].step(actions[i]);
+        for (i, &action) in actions.iter().enumerate() {
+            let r = self.envs[i].step(action);
             self.returns[i] += r.reward;
             out.rewards[i] = r.reward as f32;
             out.terminated[i] = r.terminated;

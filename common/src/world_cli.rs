@@ -328,6 +328,11 @@ pub fn scenario_files(path: &Path) -> Result<Vec<PathBuf>, WorldError> {
     Ok(files)
 }
 
+/// (tier, realization, style, exit direction).
+type CellKey = (String, String, String, String);
+/// (instances, feasible, total replay steps, least seed clearance).
+type CellStats = (usize, usize, usize, f64);
+
 fn verify(path: &Path) -> Result<(), WorldError> {
     let mut scenarios = Vec::new();
     for f in scenario_files(path)? {
@@ -336,8 +341,7 @@ fn verify(path: &Path) -> Result<(), WorldError> {
     let t0 = Instant::now();
     let replays = replay_all(&scenarios, &EnvConfig::default());
     let secs = t0.elapsed().as_secs_f64();
-    let mut cells: BTreeMap<(String, String, String, String), (usize, usize, usize, f64)> =
-        BTreeMap::new();
+    let mut cells: BTreeMap<CellKey, CellStats> = BTreeMap::new();
     for (s, r) in scenarios.iter().zip(&replays) {
         let key = (
             s.tier.name().to_string(),

@@ -2,7 +2,7 @@
 //! envelope in light grey, the seed path (forward solid, reverse dashed), the start
 //! footprint as a green box with a heading arrow, and the terminal footprint in red.
 
-use crate::geometry::{OrientedBox, Pose};
+use crate::geometry::OrientedBox;
 use crate::scenario::Scenario;
 use std::fmt::Write;
 
@@ -108,7 +108,7 @@ pub fn render(s: &Scenario) -> String {
         r##"<line x1="{:.4}" y1="{:.4}" x2="{:.4}" y2="{:.4}" stroke="#2ca02c" stroke-width="0.02"/>"##,
         s.start.x, s.start.y, tip.x, tip.y
     );
-    let end = traj.last().map(|p| p.pose()).unwrap_or(Pose::default());
+    let end = traj.last().map(|p| p.pose()).unwrap_or_default();
     let _ = writeln!(
         out,
         r##"<polygon points="{}" fill="#d62728" fill-opacity="0.3" stroke="#d62728" stroke-width="0.012"/>"##,

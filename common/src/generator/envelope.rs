@@ -185,7 +185,7 @@ pub fn cut_ring(ring: &[Vec2], strip: &OrientedBox) -> (Vec<Vec<Vec2>>, usize) {
     // The walk ended back at `start`: what is left joins the first piece.
     if cuts > 0 && !current.is_empty() {
         current.pop();
-        current.extend(pieces[0].drain(..));
+        current.append(&mut pieces[0]);
         pieces[0] = current;
     } else if cuts == 0 {
         pieces.push(current);

@@ -43,9 +43,10 @@ pub struct GeneratorConfig {
     pub start_half_side: f64,
     /// Extra clearance added on every side of the virtual car's footprint, m (0.04).
     pub inflation: f64,
-    /// Footprints are placed along the path at most this far apart, m (0.04).
+    /// Footprints are placed along the path at most this far apart, m (0.03).
     pub densify_step: f64,
-    /// Radius of the morphological closing that smooths the union, m (0.03).
+    /// Radius of the morphological closing that smooths the union: notches narrower than
+    /// twice this are filled, m (0.06).
     pub closing: f64,
     /// Visvalingam–Whyatt minimum triangle area, m² (1e-4).
     pub simplify_area: f64,
@@ -79,8 +80,8 @@ impl Default for GeneratorConfig {
             reverse_exit_fraction: 0.5,
             start_half_side: 2.0,
             inflation: 0.04,
-            densify_step: 0.04,
-            closing: 0.03,
+            densify_step: 0.03,
+            closing: 0.06,
             simplify_area: 1e-4,
             exit_margin: 0.03,
             exit_march_step: 0.01,
@@ -184,11 +185,15 @@ pub fn generate_detailed(
             car_w: car.width,
         });
     }
+    // Benchmark indices pack (generation << 32) | instance; the id spells both out.
+    let number = match spec.stream {
+        Stream::Benchmark => format!("g{}-i{:03}", spec.index >> 32, spec.index & 0xffff_ffff),
+        Stream::Training => format!("i{:06}", spec.index),
+    };
     let id = format!(
-        "{}-{}-i{:06}-{}-{}-{}-{}",
+        "{}-{}-{number}-{}-{}-{}-{}",
         spec.stream.name(),
         spec.master_seed,
-        spec.index,
         spec.tier.name(),
         spec.realization.name(),
         spec.style.name(),

@@ -42,7 +42,7 @@ need_debian() {
   fi
 }
 
-need_debian g++ unzip python3-pip
+need_debian g++ unzip
 
 pick_python() {
   for py in python3 /usr/bin/python3; do
@@ -50,7 +50,8 @@ pick_python() {
       echo "$py"; return 0
     fi
   done
-  log "no python3 with pip found"; return 1
+  need_debian python3-pip >&2
+  echo /usr/bin/python3
 }
 
 if [ ! -f "$stamp" ]; then

@@ -259,7 +259,12 @@ dispatched_kernel! {
 /// beams `first..=last` modulo `n`; both bounds come offset by `n` so they are never
 /// negative.
 #[inline(always)]
-fn for_each_beam_run(first: usize, last: usize, n: usize, mut f: impl FnMut(std::ops::Range<usize>)) {
+fn for_each_beam_run(
+    first: usize,
+    last: usize,
+    n: usize,
+    mut f: impl FnMut(std::ops::Range<usize>),
+) {
     if last + 1 >= first + n {
         f(0..n);
         return;

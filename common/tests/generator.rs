@@ -6,8 +6,7 @@
 use deadend_common::env::EnvConfig;
 use deadend_common::generator::{
     GeneratorConfig, InstanceSpec, benchmark_specs, containment_margin, generate_all,
-    generate_detailed, instance_specs, seed_path::densify, seed_path::SeedPath,
-    virtual_footprint,
+    generate_detailed, instance_specs, seed_path::SeedPath, seed_path::densify, virtual_footprint,
 };
 use deadend_common::kinematics::Command;
 use deadend_common::scenario::{ExitDirection, Realization, Scenario, Style, Tier};
@@ -18,13 +17,21 @@ use std::collections::HashSet;
 
 fn training(count: usize, master: u64) -> Vec<Scenario> {
     let cfg = GeneratorConfig::default();
-    generate_all(&instance_specs(Stream::Training, master, 0, count, None, None, &cfg), &cfg).unwrap()
+    generate_all(
+        &instance_specs(Stream::Training, master, 0, count, None, None, &cfg),
+        &cfg,
+    )
+    .unwrap()
 }
 
 fn seed_path_of(s: &Scenario) -> SeedPath {
     SeedPath {
         poses: s.seed_trajectory.iter().map(|p| p.pose()).collect(),
-        commands: s.controls.iter().map(|c| Command::new(c.v, c.steer)).collect(),
+        commands: s
+            .controls
+            .iter()
+            .map(|c| Command::new(c.v, c.steer))
+            .collect(),
     }
 }
 
@@ -40,7 +47,11 @@ fn training_instances_are_all_escapable() {
         assert!(r.feasible(), "{}: {r:?}", s.id);
         assert_eq!(r.max_deviation, 0.0, "{}: replay left the seed path", s.id);
     }
-    assert_eq!(cells.len(), 24, "every tier × realization × style × exit appears");
+    assert_eq!(
+        cells.len(),
+        24,
+        "every tier × realization × style × exit appears"
+    );
 }
 
 #[test]
@@ -48,7 +59,11 @@ fn robot_fits_virtual_car_with_stated_margin_and_clearance() {
     let cfg = GeneratorConfig::default();
     // Stated margins (docs/generator.md): containment 0.025 m for hard, 0.05 medium,
     // 0.075 easy (the longitudinal one binds), plus `inflation` to the envelope.
-    let expect = [(Tier::Easy, 0.075), (Tier::Medium, 0.05), (Tier::Hard, 0.025)];
+    let expect = [
+        (Tier::Easy, 0.075),
+        (Tier::Medium, 0.05),
+        (Tier::Hard, 0.025),
+    ];
     for (tier, m) in expect {
         let got = containment_margin(&cfg.robot, &tier.virtual_car());
         assert!((got - m).abs() < 1e-12, "{tier:?}: {got}");
@@ -61,10 +76,19 @@ fn robot_fits_virtual_car_with_stated_margin_and_clearance() {
             // Every robot corner lies inside the virtual car with the stated margin.
             for c in robot_box.corners() {
                 let inset = car_box.inflated(-containment_margin(&s.robot, &car) + 1e-9);
-                assert!(inset.contains_point(c), "{}: corner outside the virtual car", s.id);
+                assert!(
+                    inset.contains_point(c),
+                    "{}: corner outside the virtual car",
+                    s.id
+                );
             }
         }
-        assert!(s.seed_clearance >= cfg.min_clearance, "{}: {}", s.id, s.seed_clearance);
+        assert!(
+            s.seed_clearance >= cfg.min_clearance,
+            "{}: {}",
+            s.id,
+            s.seed_clearance
+        );
     }
 }
 
@@ -75,15 +99,27 @@ fn seed_curvature_within_virtual_car_limit_and_commands_in_range() {
         for c in &s.controls {
             assert!(c.v.abs() <= 1.0 && c.steer.abs() <= 1.0);
             let kappa = s.robot.curvature(c.steer);
-            assert!(kappa.abs() <= kmax * (1.0 + 1e-6), "{}: κ {kappa} > {kmax}", s.id);
+            assert!(
+                kappa.abs() <= kmax * (1.0 + 1e-6),
+                "{}: κ {kappa} > {kmax}",
+                s.id
+            );
         }
         // The exit run drives in the instance's exit direction.
         let exit = &s.controls[s.exit_control_index..];
         assert!(!exit.is_empty());
         let sign = s.exit_direction.sign();
-        assert!(exit.iter().all(|c| c.v * sign > 0.0 && c.steer == 0.0), "{}", s.id);
+        assert!(
+            exit.iter().all(|c| c.v * sign > 0.0 && c.steer == 0.0),
+            "{}",
+            s.id
+        );
         // Styles: turning changes direction at least twice; corridor at most twice.
-        let switches = s.controls.windows(2).filter(|w| w[0].v.signum() != w[1].v.signum()).count();
+        let switches = s
+            .controls
+            .windows(2)
+            .filter(|w| w[0].v.signum() != w[1].v.signum())
+            .count();
         match s.style {
             Style::Turning => assert!(switches >= 2, "{}: {switches}", s.id),
             Style::Corridor => assert!(switches <= 2, "{}: {switches}", s.id),
@@ -96,7 +132,15 @@ fn seed_curvature_within_virtual_car_limit_and_commands_in_range() {
 #[test]
 fn cylinder_gaps_block_the_robot_except_the_exit() {
     let cfg = GeneratorConfig::default();
-    let specs = instance_specs(Stream::Training, 31, 0, 150, None, Some(Realization::Cylinder), &cfg);
+    let specs = instance_specs(
+        Stream::Training,
+        31,
+        0,
+        150,
+        None,
+        Some(Realization::Cylinder),
+        &cfg,
+    );
     for spec in specs {
         let (s, detail) = generate_detailed(&spec, &cfg).unwrap();
         assert!(s.obstacles.walls.is_empty());
@@ -118,7 +162,12 @@ fn cylinder_gaps_block_the_robot_except_the_exit() {
             wide += 1;
         }
         assert_eq!(wide, 1, "{}: exit opening {opening}", s.id);
-        assert!(opening >= s.exit.width - 0.02, "{}: opening {opening} < strip {}", s.id, s.exit.width);
+        assert!(
+            opening >= s.exit.width - 0.02,
+            "{}: opening {opening} < strip {}",
+            s.id,
+            s.exit.width
+        );
     }
 }
 
@@ -127,7 +176,15 @@ fn cylinder_gaps_block_the_robot_except_the_exit() {
 #[test]
 fn walls_leave_exactly_one_opening() {
     let cfg = GeneratorConfig::default();
-    let specs = instance_specs(Stream::Training, 32, 0, 150, None, Some(Realization::Wall), &cfg);
+    let specs = instance_specs(
+        Stream::Training,
+        32,
+        0,
+        150,
+        None,
+        Some(Realization::Wall),
+        &cfg,
+    );
     for s in generate_all(&specs, &cfg).unwrap() {
         let ends: Vec<_> = s
             .obstacles
@@ -135,14 +192,20 @@ fn walls_leave_exactly_one_opening() {
             .iter()
             .flat_map(|w| {
                 let b = w.as_box();
-                let ax = deadend_common::Vec2::from_angle(w.yaw).scale(w.length / 2.0 - w.thickness / 2.0);
+                let ax = deadend_common::Vec2::from_angle(w.yaw)
+                    .scale(w.length / 2.0 - w.thickness / 2.0);
                 [b.center - ax, b.center + ax]
             })
             .collect();
         let lonely = ends
             .iter()
             .enumerate()
-            .filter(|(i, p)| !ends.iter().enumerate().any(|(j, q)| j != *i && (**p - *q).norm() < 1e-6))
+            .filter(|(i, p)| {
+                !ends
+                    .iter()
+                    .enumerate()
+                    .any(|(j, q)| j != *i && (**p - *q).norm() < 1e-6)
+            })
             .count();
         assert_eq!(lonely, 2, "{}: {lonely} free wall ends", s.id);
     }
@@ -180,10 +243,16 @@ fn benchmark_design_is_balanced() {
     assert_eq!(specs.len(), 180);
     for tier in Tier::ALL {
         for real in Realization::ALL {
-            let cell: Vec<_> = specs.iter().filter(|s| s.tier == tier && s.realization == real).collect();
+            let cell: Vec<_> = specs
+                .iter()
+                .filter(|s| s.tier == tier && s.realization == real)
+                .collect();
             assert_eq!(cell.len(), 30);
             let turning = cell.iter().filter(|s| s.style == Style::Turning).count();
-            let reverse = cell.iter().filter(|s| s.exit == ExitDirection::Reverse).count();
+            let reverse = cell
+                .iter()
+                .filter(|s| s.exit == ExitDirection::Reverse)
+                .count();
             assert_eq!(turning, 15);
             assert_eq!(reverse, 14);
         }

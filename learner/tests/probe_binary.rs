@@ -8,6 +8,13 @@ fn learner_binary_finds_libtorch_without_library_path() {
         .output()
         .expect("start deadend-learner");
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
-    assert!(stdout.contains("libtorch ok") && stdout.contains("threads 2"), "{stdout}");
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("libtorch ok") && stdout.contains("threads 2"),
+        "{stdout}"
+    );
 }

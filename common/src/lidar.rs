@@ -94,11 +94,11 @@ impl Lidar {
     ) {
         let n = self.spec.beams;
         let origin = pose.transform(Vec2::new(self.spec.mount_x, 0.0));
-        let (s, c) = pose.theta.sin_cos();
+        let (sin, cos) = pose.theta.sin_cos();
         // World → sensor frame: rotate by −θ about the sensor.
         let to_sensor = |p: Vec2| {
             let d = p - origin;
-            Vec2::new(c * d.x + s * d.y, -s * d.x + c * d.y)
+            Vec2::new(cos * d.x + sin * d.y, -sin * d.x + cos * d.y)
         };
         let ranges = &mut self.scratch;
         ranges.iter_mut().for_each(|r| *r = f64::INFINITY);
@@ -110,35 +110,47 @@ impl Lidar {
             if centre.norm_sq() > far * far {
                 continue;
             }
-            let p = b.corners.map(to_sensor);
-            // Angles are computed lazily per corner: a box shows at most two faces.
+            // Box frame in sensor coordinates: centre c, axes ax (length), ay (width).
+            let c = to_sensor(b.shape.center);
+            let ax = Vec2::new(
+                cos * b.axis.x + sin * b.axis.y,
+                -sin * b.axis.x + cos * b.axis.y,
+            );
+            let ay = ax.perp();
+            let (hl, hw) = (b.shape.half_length, b.shape.half_width);
+            // The sensor (the origin) in box coordinates decides which faces it sees: a
+            // face is visible exactly when the sensor lies beyond its line. Faces k run
+            // from corner k to k+1, corners counter-clockwise from rear-right.
+            let (lx, ly) = (-c.dot(ax), -c.dot(ay));
+            let visible = [ly < -hw, lx > hl, ly > hw, lx < -hl];
+            let (hx, hy) = (ax.scale(hl), ay.scale(hw));
+            let p = [c - hx - hy, c + hx - hy, c + hx + hy, c - hx + hy];
+            // At most two faces show; each corner's angle is computed once.
             let mut angle = [f64::NAN; 4];
             for k in 0..4 {
-                let pa = p[k];
-                let kb = (k + 1) % 4;
-                let pb = p[kb];
-                let e = pb - pa;
-                // Corners are counter-clockwise: the outward normal is (e.y, −e.x); a
-                // face is visible only if the sensor lies on its outward side.
-                if pa.x * e.y - pa.y * e.x >= 0.0 {
+                if !visible[k] {
                     continue;
                 }
-                if angle[k].is_nan() {
-                    angle[k] = fast_angle(pa);
+                let kb = (k + 1) % 4;
+                for j in [k, kb] {
+                    if angle[j].is_nan() {
+                        angle[j] = fast_angle(p[j]);
+                    }
                 }
-                if angle[kb].is_nan() {
-                    angle[kb] = fast_angle(pb);
-                }
+                let (pa, pb) = (p[k], p[kb]);
+                let e = pb - pa;
                 // Visible from outside ⇒ seen counter-clockwise from pb to pa.
                 let lo = angle[kb];
                 let mut span = angle[k] - lo;
                 if span < 0.0 {
                     span += TAU;
                 }
-                // Angles are ≥ 0, so truncation is floor; one beam of padding each
-                // side absorbs the polynomial's error.
-                let first = (lo * self.beams_per_rad) as usize + n - 1;
-                let last = ((lo + span) * self.beams_per_rad) as usize + n + 1;
+                // Only beams whose direction lies within the face's arc can hit it.
+                let Some((first, last)) =
+                    beam_span(lo * self.beams_per_rad, (lo + span) * self.beams_per_rad, n)
+                else {
+                    continue;
+                };
                 let pxe = pa.cross(e);
                 for_each_beam_run(first, last, n, |run| {
                     let (dx, dy) = (&self.dir_x[run.clone()], &self.dir_y[run.clone()]);
@@ -160,9 +172,13 @@ impl Lidar {
             }
             let mid = fast_angle(cs);
             let half = (radius / dist).asin();
-            // mid − half > −π/2, so adding n beams keeps the index positive.
-            let first = ((mid - half) * self.beams_per_rad + n as f64) as usize - 1;
-            let last = ((mid + half) * self.beams_per_rad + n as f64) as usize + 1;
+            let Some((first, last)) = beam_span(
+                (mid - half) * self.beams_per_rad,
+                (mid + half) * self.beams_per_rad,
+                n,
+            ) else {
+                continue;
+            };
             let c2 = dist2 - r2;
             for_each_beam_run(first, last, n, |run| {
                 let (dx, dy) = (&self.dir_x[run.clone()], &self.dir_y[run.clone()]);
@@ -200,59 +216,49 @@ impl Lidar {
     }
 }
 
-/// Defines a kernel twice: portable, and compiled for AVX2 (chosen at run time). No
-/// FMA is enabled, so both give bit-identical results and episodes stay reproducible
-/// across machines.
-macro_rules! dispatched_kernel {
-    ($(#[$doc:meta])* fn $name:ident($($arg:ident: $ty:ty),*) $body:block) => {
-        $(#[$doc])*
-        #[inline(always)]
-        fn $name($($arg: $ty),*) {
-            #[inline(always)]
-            fn kernel($($arg: $ty),*) $body
-            #[cfg(target_arch = "x86_64")]
-            {
-                #[target_feature(enable = "avx2")]
-                unsafe fn avx2($($arg: $ty),*) { kernel($($arg),*) }
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    // SAFETY: the CPU supports AVX2, checked just above.
-                    return unsafe { avx2($($arg),*) };
-                }
-            }
-            kernel($($arg),*)
-        }
-    };
-}
-
-dispatched_kernel! {
-    /// Intersects beams (directions `dx`, `dy`) with the visible face pa → pa + e,
-    /// keeping the nearer of each hit and `out`.
-    fn face_run(dx: &[f64], dy: &[f64], out: &mut [f64], pa: Vec2, e: Vec2, pxe: f64) {
-        for i in 0..out.len() {
-            // Ray t·d meets pa + u·e at t = (pa×e)/(d×e), u = (pa×d)/(d×e).
-            let denom = dx[i] * e.y - dy[i] * e.x;
-            let t = pxe / denom;
-            let u = (pa.x * dy[i] - pa.y * dx[i]) / denom;
-            // denom = 0 gives ±∞ or NaN, which every comparison rejects; `&` rather
-            // than `&&` keeps the loop branch-free so it vectorises.
-            let hit = (t > 0.0) & (u >= 0.0) & (u <= 1.0) & (t < out[i]);
-            out[i] = if hit { t } else { out[i] };
-        }
+/// Intersects beams (directions `dx`, `dy`) with the visible face pa → pa + e,
+/// keeping the nearer of each hit and `out`.
+#[inline(always)]
+fn face_run(dx: &[f64], dy: &[f64], out: &mut [f64], pa: Vec2, e: Vec2, pxe: f64) {
+    for i in 0..out.len() {
+        // Ray t·d meets pa + u·e at t = (pa×e)/(d×e), u = (pa×d)/(d×e).
+        let denom = dx[i] * e.y - dy[i] * e.x;
+        let t = pxe / denom;
+        let u = (pa.x * dy[i] - pa.y * dx[i]) / denom;
+        // denom = 0 gives ±∞ or NaN, which every comparison rejects; `&` rather
+        // than `&&` (and no `contains`) keeps the loop branch-free so it vectorises.
+        #[allow(clippy::manual_range_contains)]
+        let hit = (t > 0.0) & (u >= 0.0) & (u <= 1.0) & (t < out[i]);
+        out[i] = if hit { t } else { out[i] };
     }
 }
 
-dispatched_kernel! {
-    /// Intersects beams with a circle whose centre is `cs` (sensor frame), where
-    /// `c2` = |cs|² − r², keeping the nearer hit.
-    fn circle_run(dx: &[f64], dy: &[f64], out: &mut [f64], cs: Vec2, c2: f64) {
-        for i in 0..out.len() {
-            let along = dx[i] * cs.x + dy[i] * cs.y;
-            let disc = along * along - c2;
-            let t = along - disc.max(0.0).sqrt();
-            let hit = (along > 0.0) & (disc >= 0.0) & (t < out[i]);
-            out[i] = if hit { t } else { out[i] };
-        }
+/// Intersects beams with a circle whose centre is `cs` (sensor frame), where
+/// `c2` = |cs|² − r², keeping the nearer hit.
+#[inline(always)]
+fn circle_run(dx: &[f64], dy: &[f64], out: &mut [f64], cs: Vec2, c2: f64) {
+    for i in 0..out.len() {
+        let along = dx[i] * cs.x + dy[i] * cs.y;
+        let disc = along * along - c2;
+        let t = along - disc.max(0.0).sqrt();
+        let hit = (along > 0.0) & (disc >= 0.0) & (t < out[i]);
+        out[i] = if hit { t } else { out[i] };
     }
+}
+
+/// Beams whose index lies in [lo, hi] (fractional beam units, lo > −n), widened by the
+/// polynomial atan2's error (2e-5 rad ≈ 1.2e-3 beams) so no beam that can hit is
+/// missed, as indices offset by `n`; `None` when no beam falls inside.
+#[inline(always)]
+fn beam_span(lo: f64, hi: f64, n: usize) -> Option<(usize, usize)> {
+    const SLACK: f64 = 2e-3;
+    let lo = lo - SLACK + n as f64;
+    let hi = hi + SLACK + n as f64;
+    // Both are positive, so truncation is floor (and avoids a libm call).
+    let fl = lo as usize;
+    let first = if (fl as f64) < lo { fl + 1 } else { fl };
+    let last = hi as usize;
+    (first <= last).then_some((first, last))
 }
 
 /// Calls `f` with the contiguous index runs (at most two, split at beam 0) covering
@@ -269,7 +275,17 @@ fn for_each_beam_run(
         f(0..n);
         return;
     }
-    let (a, b) = (first % n, last % n);
+    // Both lie in [0, 3n): a subtraction or two instead of an integer division.
+    let wrap = |i: usize| {
+        if i >= 2 * n {
+            i - 2 * n
+        } else if i >= n {
+            i - n
+        } else {
+            i
+        }
+    };
+    let (a, b) = (wrap(first), wrap(last));
     if a <= b {
         f(a..b + 1);
     } else {

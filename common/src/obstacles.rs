@@ -61,12 +61,13 @@ impl Obstacles {
     }
 }
 
-/// One wall box prepared for queries: the box, its corners (counter-clockwise) and a
-/// bounding circle for the broad phase.
+/// One wall box prepared for queries: the box, its axis and a bounding circle for the
+/// broad phase.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct PreparedBox {
     pub shape: OrientedBox,
-    pub corners: [Vec2; 4],
+    /// Unit vector along the box's length.
+    pub axis: Vec2,
     pub radius: f64,
 }
 
@@ -85,7 +86,7 @@ impl ObstacleField {
             .map(|w| {
                 let shape = w.as_box();
                 PreparedBox {
-                    corners: shape.corners(),
+                    axis: Vec2::from_angle(shape.yaw),
                     radius: shape.bounding_radius(),
                     shape,
                 }

@@ -450,3 +450,70 @@ fn vec_env_auto_resets_with_final_observation() {
         }
     }
 }
+
+/// Brute force: every beam against every face of every box and every post.
+fn reference_scan(obstacles: &Obstacles, pose: &Pose, spec: &LidarSpec) -> Vec<f64> {
+    let origin = pose.transform(Vec2::new(spec.mount_x, 0.0));
+    (0..spec.beams)
+        .map(|i| {
+            let d = Vec2::from_angle(pose.theta + i as f64 * TAU / spec.beams as f64);
+            let mut best = f64::INFINITY;
+            for w in &obstacles.walls {
+                let c = w.as_box().corners();
+                for k in 0..4 {
+                    let (a, b) = (c[k] - origin, c[(k + 1) % 4] - origin);
+                    let e = b - a;
+                    let den = d.cross(e);
+                    if den.abs() < 1e-15 {
+                        continue;
+                    }
+                    let (t, u) = (a.cross(e) / den, a.cross(d) / den);
+                    if t > 0.0 && (0.0..=1.0).contains(&u) {
+                        best = best.min(t);
+                    }
+                }
+            }
+            for p in &obstacles.cylinders {
+                let c = p.center() - origin;
+                let along = d.dot(c);
+                let disc = along * along - (c.norm_sq() - p.radius * p.radius);
+                if along > 0.0 && disc >= 0.0 {
+                    best = best.min(along - disc.sqrt());
+                }
+            }
+            if best > spec.range_max {
+                f64::INFINITY
+            } else {
+                best.max(spec.range_min)
+            }
+        })
+        .collect()
+}
+
+/// The optimised caster (culling, arcs of beams, vectorised kernels) matches brute
+/// force on generated instances, at every seed pose, for walls and posts.
+#[test]
+fn lidar_matches_brute_force_on_generated_instances() {
+    use deadend_common::generator::{GeneratorConfig, generate_all, instance_specs};
+    use deadend_common::seeds::Stream;
+    let cfg = GeneratorConfig::default();
+    let specs = instance_specs(Stream::Training, 13, 0, 24, None, None, &cfg);
+    let spec = noiseless();
+    let mut lidar = Lidar::new(spec);
+    let mut checked = 0;
+    for s in generate_all(&specs, &cfg).unwrap() {
+        let field = ObstacleField::new(&s.obstacles);
+        for (k, tp) in s.seed_trajectory.iter().enumerate().step_by(3) {
+            // Also turn the robot on the spot, to vary which faces are seen.
+            let pose = Pose::new(tp.x, tp.y, tp.theta + k as f64 * 0.61);
+            let got = lidar.scan(&field, &pose, &mut test_rng()).ranges;
+            let want = reference_scan(&s.obstacles, &pose, &spec);
+            for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+                let ok = (g.is_infinite() && w.is_infinite()) || (*g as f64 - w).abs() < 1e-5;
+                assert!(ok, "{} pose {k} beam {i}: {g} vs {w}", s.id);
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked > 200);
+}

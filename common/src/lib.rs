@@ -18,6 +18,7 @@ pub mod scenario_io;
 pub mod seeds;
 pub mod vec_env;
 pub mod verify;
+pub mod wire;
 pub mod world_cli;
 
 pub use env::{DeadEndEnv, EnvConfig, StepOutcome};

@@ -1,1 +1,13 @@
-//! Sharded replay service (issue 3): ring storage, samplers, rate limiting.
+//! The sharded replay service's core (issue 3): a fixed-capacity ring per shard,
+//! uniform and prioritized sampling, Reverb-style rate limiting, validation of incoming
+//! wire batches, and crash-safe checkpoints. The transport (iceoryx2 / zenoh), the
+//! `deadend-replay` process and its metrics build on these.
+
+pub mod checkpoint;
+pub mod rate_limiter;
+pub mod ring;
+pub mod sampler;
+pub mod shard;
+pub mod sum_tree;
+
+pub use shard::{ReplayShard, ShardConfig, shard_for_actor};

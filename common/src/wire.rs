@@ -1,0 +1,373 @@
+//! Transitions on the wire: a fixed-layout, little-endian record that actors send in
+//! batches, with a header that lets a peer refuse a batch of another layout instead of
+//! misreading it. `docs/wire.md` gives the byte layout for other languages.
+//!
+//! The record is `#[repr(C)]` with explicit padding and no pointers, so a batch is a
+//! plain byte image: shared-memory transports can hand it over without copying and
+//! network transports can send the bytes as they are.
+
+use crate::observation::OBS_DIM;
+
+/// Action dimension (v̂, δ̂).
+pub const ACTION_DIM: usize = 2;
+/// First eight bytes of every batch.
+pub const BATCH_MAGIC: [u8; 8] = *b"DEADTRNS";
+/// Bumped on any change of the header or record layout.
+pub const SCHEMA_VERSION: u16 = 1;
+
+/// One transition (s, a, r, s', terminated, truncated) with its provenance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
+pub struct TransitionRecord {
+    /// Episode number within the actor (offset 0).
+    pub episode_id: u64,
+    /// Version of the policy that chose the action (offset 8).
+    pub policy_version: u64,
+    /// Sending actor (offset 16).
+    pub actor_id: u32,
+    /// Environment within the actor (offset 20).
+    pub env_id: u32,
+    /// Step within the episode, from 0 (offset 24).
+    pub step: u32,
+    /// Observation s (offset 28).
+    pub obs: [f32; OBS_DIM],
+    /// Action a = (v̂, δ̂) ∈ [−1, 1]² (offset 208).
+    pub action: [f32; ACTION_DIM],
+    /// Reward r (offset 216).
+    pub reward: f32,
+    /// Next observation s′ (the terminal one when the episode ended; offset 220).
+    pub next_obs: [f32; OBS_DIM],
+    /// 1 if the episode ended in a terminal state (goal or crash) (offset 400).
+    pub terminated: u8,
+    /// 1 if the episode was cut by the step limit (offset 401).
+    pub truncated: u8,
+    /// Zero (offset 402).
+    pub _pad: [u8; 6],
+}
+
+/// Size of one record on the wire.
+pub const RECORD_SIZE: usize = 408;
+const _: () = assert!(std::mem::size_of::<TransitionRecord>() == RECORD_SIZE);
+const _: () = assert!(std::mem::align_of::<TransitionRecord>() == 8);
+
+/// Size of the batch header.
+pub const HEADER_SIZE: usize = 24;
+
+/// The batch header: magic, schema version, dimensions, record size and count.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BatchHeader {
+    pub schema_version: u16,
+    pub obs_dim: u16,
+    pub action_dim: u16,
+    pub record_size: u16,
+    pub count: u32,
+}
+
+impl BatchHeader {
+    pub fn current(count: usize) -> Self {
+        Self {
+            schema_version: SCHEMA_VERSION,
+            obs_dim: OBS_DIM as u16,
+            action_dim: ACTION_DIM as u16,
+            record_size: RECORD_SIZE as u16,
+            count: count as u32,
+        }
+    }
+
+    pub fn to_bytes(&self) -> [u8; HEADER_SIZE] {
+        let mut b = [0u8; HEADER_SIZE];
+        b[..8].copy_from_slice(&BATCH_MAGIC);
+        b[8..10].copy_from_slice(&self.schema_version.to_le_bytes());
+        b[10..12].copy_from_slice(&self.obs_dim.to_le_bytes());
+        b[12..14].copy_from_slice(&self.action_dim.to_le_bytes());
+        b[14..16].copy_from_slice(&self.record_size.to_le_bytes());
+        b[16..20].copy_from_slice(&self.count.to_le_bytes());
+        b
+    }
+}
+
+/// Why a batch was refused. A refused batch is never partly stored.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum WireError {
+    #[error("batch of {0} bytes is shorter than the {HEADER_SIZE}-byte header")]
+    Truncated(usize),
+    #[error("bad magic {0:?}: not a deadend transition batch")]
+    BadMagic([u8; 8]),
+    #[error("schema version {found}, this build speaks {SCHEMA_VERSION}")]
+    SchemaVersion { found: u16 },
+    #[error(
+        "layout mismatch: peer sends obs {obs}, action {action}, record {record} bytes; expected obs {OBS_DIM}, action {ACTION_DIM}, record {RECORD_SIZE}"
+    )]
+    Layout { obs: u16, action: u16, record: u16 },
+    #[error(
+        "header announces {count} records ({expected} bytes) but the batch carries {actual} bytes"
+    )]
+    Length {
+        count: u32,
+        expected: usize,
+        actual: usize,
+    },
+}
+
+/// Why a single record is refused (counted by reason, never stored).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum RejectReason {
+    /// NaN or ±∞ in an observation, action or reward.
+    NonFinite,
+    /// Action outside [−1, 1]².
+    ActionOutOfBounds,
+    /// `terminated`/`truncated` not 0 or 1, or both set.
+    BadFlags,
+}
+
+impl RejectReason {
+    pub const ALL: [RejectReason; 3] = [
+        RejectReason::NonFinite,
+        RejectReason::ActionOutOfBounds,
+        RejectReason::BadFlags,
+    ];
+    pub fn name(self) -> &'static str {
+        match self {
+            RejectReason::NonFinite => "non_finite",
+            RejectReason::ActionOutOfBounds => "action_out_of_bounds",
+            RejectReason::BadFlags => "bad_flags",
+        }
+    }
+}
+
+impl TransitionRecord {
+    /// A zeroed record.
+    pub fn zeroed() -> Self {
+        Self {
+            episode_id: 0,
+            policy_version: 0,
+            actor_id: 0,
+            env_id: 0,
+            step: 0,
+            obs: [0.0; OBS_DIM],
+            action: [0.0; ACTION_DIM],
+            reward: 0.0,
+            next_obs: [0.0; OBS_DIM],
+            terminated: 0,
+            truncated: 0,
+            _pad: [0; 6],
+        }
+    }
+
+    /// Checks the values a learner would train on.
+    pub fn validate(&self) -> Result<(), RejectReason> {
+        let finite = self
+            .obs
+            .iter()
+            .chain(&self.next_obs)
+            .chain(&self.action)
+            .all(|x| x.is_finite())
+            && self.reward.is_finite();
+        if !finite {
+            return Err(RejectReason::NonFinite);
+        }
+        if self.action.iter().any(|a| a.abs() > 1.0) {
+            return Err(RejectReason::ActionOutOfBounds);
+        }
+        if self.terminated > 1
+            || self.truncated > 1
+            || (self.terminated == 1 && self.truncated == 1)
+        {
+            return Err(RejectReason::BadFlags);
+        }
+        Ok(())
+    }
+
+    /// Writes the record's little-endian byte image.
+    pub fn write_le(&self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.episode_id.to_le_bytes());
+        out.extend_from_slice(&self.policy_version.to_le_bytes());
+        out.extend_from_slice(&self.actor_id.to_le_bytes());
+        out.extend_from_slice(&self.env_id.to_le_bytes());
+        out.extend_from_slice(&self.step.to_le_bytes());
+        for x in &self.obs {
+            out.extend_from_slice(&x.to_le_bytes());
+        }
+        for x in &self.action {
+            out.extend_from_slice(&x.to_le_bytes());
+        }
+        out.extend_from_slice(&self.reward.to_le_bytes());
+        for x in &self.next_obs {
+            out.extend_from_slice(&x.to_le_bytes());
+        }
+        out.push(self.terminated);
+        out.push(self.truncated);
+        out.extend_from_slice(&[0u8; 6]);
+    }
+
+    /// Reads a record from its byte image (`bytes.len() == RECORD_SIZE`).
+    pub fn read_le(bytes: &[u8]) -> Self {
+        debug_assert_eq!(bytes.len(), RECORD_SIZE);
+        let u64_at = |o: usize| u64::from_le_bytes(bytes[o..o + 8].try_into().unwrap());
+        let u32_at = |o: usize| u32::from_le_bytes(bytes[o..o + 4].try_into().unwrap());
+        let f32_at = |o: usize| f32::from_le_bytes(bytes[o..o + 4].try_into().unwrap());
+        let mut r = Self::zeroed();
+        r.episode_id = u64_at(0);
+        r.policy_version = u64_at(8);
+        r.actor_id = u32_at(16);
+        r.env_id = u32_at(20);
+        r.step = u32_at(24);
+        for (i, x) in r.obs.iter_mut().enumerate() {
+            *x = f32_at(28 + 4 * i);
+        }
+        r.action = [f32_at(208), f32_at(212)];
+        r.reward = f32_at(216);
+        for (i, x) in r.next_obs.iter_mut().enumerate() {
+            *x = f32_at(220 + 4 * i);
+        }
+        r.terminated = bytes[400];
+        r.truncated = bytes[401];
+        r
+    }
+}
+
+/// Encodes a batch: header then records.
+pub fn encode_batch(records: &[TransitionRecord]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(HEADER_SIZE + records.len() * RECORD_SIZE);
+    out.extend_from_slice(&BatchHeader::current(records.len()).to_bytes());
+    for r in records {
+        r.write_le(&mut out);
+    }
+    out
+}
+
+/// Checks a batch's header and length; returns the header and the records' bytes.
+pub fn parse_batch(bytes: &[u8]) -> Result<(BatchHeader, &[u8]), WireError> {
+    if bytes.len() < HEADER_SIZE {
+        return Err(WireError::Truncated(bytes.len()));
+    }
+    let magic: [u8; 8] = bytes[..8].try_into().unwrap();
+    if magic != BATCH_MAGIC {
+        return Err(WireError::BadMagic(magic));
+    }
+    let u16_at = |o: usize| u16::from_le_bytes([bytes[o], bytes[o + 1]]);
+    let header = BatchHeader {
+        schema_version: u16_at(8),
+        obs_dim: u16_at(10),
+        action_dim: u16_at(12),
+        record_size: u16_at(14),
+        count: u32::from_le_bytes(bytes[16..20].try_into().unwrap()),
+    };
+    if header.schema_version != SCHEMA_VERSION {
+        return Err(WireError::SchemaVersion {
+            found: header.schema_version,
+        });
+    }
+    if header.obs_dim as usize != OBS_DIM
+        || header.action_dim as usize != ACTION_DIM
+        || header.record_size as usize != RECORD_SIZE
+    {
+        return Err(WireError::Layout {
+            obs: header.obs_dim,
+            action: header.action_dim,
+            record: header.record_size,
+        });
+    }
+    let body = &bytes[HEADER_SIZE..];
+    let expected = header.count as usize * RECORD_SIZE;
+    if body.len() != expected {
+        return Err(WireError::Length {
+            count: header.count,
+            expected,
+            actual: body.len(),
+        });
+    }
+    Ok((header, body))
+}
+
+/// Decodes every record of a valid batch.
+pub fn decode_batch(bytes: &[u8]) -> Result<Vec<TransitionRecord>, WireError> {
+    let (_, body) = parse_batch(bytes)?;
+    Ok(body
+        .chunks_exact(RECORD_SIZE)
+        .map(TransitionRecord::read_le)
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(k: u32) -> TransitionRecord {
+        let mut r = TransitionRecord::zeroed();
+        r.episode_id = 7 + k as u64;
+        r.policy_version = 3;
+        r.actor_id = 2;
+        r.env_id = k;
+        r.step = 11;
+        r.obs = std::array::from_fn(|i| i as f32 * 0.5);
+        r.next_obs = std::array::from_fn(|i| -(i as f32));
+        r.action = [0.25, -1.0];
+        r.reward = -100.5;
+        r.terminated = 1;
+        r
+    }
+
+    #[test]
+    fn byte_image_matches_memory_layout() {
+        // On little-endian machines the encoded record is the struct's own bytes, which
+        // is what lets shared memory carry it without a copy.
+        let r = sample(1);
+        let mut enc = Vec::new();
+        r.write_le(&mut enc);
+        assert_eq!(enc.len(), RECORD_SIZE);
+        if cfg!(target_endian = "little") {
+            // SAFETY: TransitionRecord is repr(C), Copy, without implicit padding.
+            let raw =
+                unsafe { std::slice::from_raw_parts(&r as *const _ as *const u8, RECORD_SIZE) };
+            assert_eq!(raw, &enc[..]);
+        }
+        assert_eq!(TransitionRecord::read_le(&enc), r);
+    }
+
+    #[test]
+    fn round_trip_and_refusals() {
+        let batch: Vec<_> = (0..5).map(sample).collect();
+        let bytes = encode_batch(&batch);
+        assert_eq!(decode_batch(&bytes).unwrap(), batch);
+        let mut bad = bytes.clone();
+        bad[0] = b'X';
+        assert!(matches!(decode_batch(&bad), Err(WireError::BadMagic(_))));
+        let mut bad = bytes.clone();
+        bad[10] = 44; // obs_dim 44
+        assert!(matches!(
+            decode_batch(&bad),
+            Err(WireError::Layout { obs: 44, .. })
+        ));
+        let mut bad = bytes.clone();
+        bad[8] = 2;
+        assert!(matches!(
+            decode_batch(&bad),
+            Err(WireError::SchemaVersion { found: 2 })
+        ));
+        assert!(matches!(
+            decode_batch(&bytes[..bytes.len() - 1]),
+            Err(WireError::Length { .. })
+        ));
+        assert!(matches!(
+            decode_batch(&bytes[..10]),
+            Err(WireError::Truncated(10))
+        ));
+    }
+
+    #[test]
+    fn validation_reasons() {
+        let mut r = sample(0);
+        assert_eq!(r.validate(), Ok(()));
+        r.obs[3] = f32::NAN;
+        assert_eq!(r.validate(), Err(RejectReason::NonFinite));
+        let mut r = sample(0);
+        r.action[1] = 1.5;
+        assert_eq!(r.validate(), Err(RejectReason::ActionOutOfBounds));
+        let mut r = sample(0);
+        r.truncated = 1;
+        assert_eq!(r.validate(), Err(RejectReason::BadFlags));
+        r.reward = f32::INFINITY;
+        assert_eq!(r.validate(), Err(RejectReason::NonFinite));
+    }
+}

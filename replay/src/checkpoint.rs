@@ -1,0 +1,168 @@
+//! Shard checkpoints: the ring, keys, priorities and limiter counters in one file,
+//! CRC-32 checked, written atomically (temporary file, fsync, rename, directory fsync),
+//! so a crash at any moment leaves either the old or the new checkpoint, never a torn one.
+
+use crate::shard::ReplayShard;
+use deadend_common::wire::{RECORD_SIZE, TransitionRecord};
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+const MAGIC: [u8; 8] = *b"DEADRPL1";
+
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: not a replay checkpoint (bad magic)")]
+    BadMagic { path: PathBuf },
+    #[error(
+        "{path}: checksum mismatch (stored {stored:08x}, computed {computed:08x}): the file is damaged"
+    )]
+    Checksum {
+        path: PathBuf,
+        stored: u32,
+        computed: u32,
+    },
+    #[error("{path}: truncated or inconsistent ({0})", .detail)]
+    Corrupt { path: PathBuf, detail: String },
+    #[error("{path}: checkpoint holds capacity {found}, this shard is configured for {expected}")]
+    Capacity {
+        path: PathBuf,
+        found: u64,
+        expected: usize,
+    },
+}
+
+/// Serialises a shard's contents.
+pub fn encode(shard: &ReplayShard) -> Vec<u8> {
+    let (records, keys, next_slot, inserted) = shard.ring().parts();
+    let pri = shard.sampler().priorities(records.len());
+    let mut out = Vec::with_capacity(80 + records.len() * (RECORD_SIZE + 16));
+    out.extend_from_slice(&MAGIC);
+    out.extend_from_slice(&(shard.ring().capacity() as u64).to_le_bytes());
+    out.extend_from_slice(&(records.len() as u64).to_le_bytes());
+    out.extend_from_slice(&(next_slot as u64).to_le_bytes());
+    out.extend_from_slice(&inserted.to_le_bytes());
+    out.extend_from_slice(&shard.limiter().inserts().to_le_bytes());
+    out.extend_from_slice(&shard.limiter().samples().to_le_bytes());
+    out.push(pri.is_some() as u8);
+    out.extend_from_slice(&pri.as_ref().map_or(0.0, |p| p.1).to_le_bytes());
+    for r in records {
+        r.write_le(&mut out);
+    }
+    for k in keys {
+        out.extend_from_slice(&k.to_le_bytes());
+    }
+    if let Some((p, _)) = &pri {
+        for x in p {
+            out.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    let crc = crc32fast::hash(&out);
+    out.extend_from_slice(&crc.to_le_bytes());
+    out
+}
+
+/// Writes a checkpoint atomically.
+pub fn save(shard: &ReplayShard, path: &Path) -> Result<(), CheckpointError> {
+    let bytes = encode(shard);
+    let io = |source| CheckpointError::Io {
+        path: path.into(),
+        source,
+    };
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    fs::create_dir_all(dir).map_err(io)?;
+    let tmp = dir.join(format!(
+        ".{}.partial",
+        path.file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("checkpoint")
+    ));
+    let mut f = fs::File::create(&tmp).map_err(io)?;
+    f.write_all(&bytes).map_err(io)?;
+    f.sync_all().map_err(io)?;
+    drop(f);
+    fs::rename(&tmp, path).map_err(io)?;
+    fs::File::open(dir).and_then(|d| d.sync_all()).map_err(io)?;
+    Ok(())
+}
+
+/// Reads a checkpoint into `shard` (whose configuration must match its capacity).
+pub fn restore(shard: &mut ReplayShard, path: &Path) -> Result<(), CheckpointError> {
+    let bytes = fs::read(path).map_err(|source| CheckpointError::Io {
+        path: path.into(),
+        source,
+    })?;
+    let corrupt = |detail: &str| CheckpointError::Corrupt {
+        path: path.into(),
+        detail: detail.into(),
+    };
+    if bytes.len() < 8 + 6 * 8 + 1 + 8 + 4 {
+        return Err(corrupt("shorter than a header"));
+    }
+    if bytes[..8] != MAGIC {
+        return Err(CheckpointError::BadMagic { path: path.into() });
+    }
+    let (body, tail) = bytes.split_at(bytes.len() - 4);
+    let stored = u32::from_le_bytes(tail.try_into().unwrap());
+    let computed = crc32fast::hash(body);
+    if stored != computed {
+        return Err(CheckpointError::Checksum {
+            path: path.into(),
+            stored,
+            computed,
+        });
+    }
+    let u64_at = |o: usize| u64::from_le_bytes(body[o..o + 8].try_into().unwrap());
+    let capacity = u64_at(8);
+    if capacity as usize != shard.ring().capacity() {
+        return Err(CheckpointError::Capacity {
+            path: path.into(),
+            found: capacity,
+            expected: shard.ring().capacity(),
+        });
+    }
+    let len = u64_at(16) as usize;
+    let next_slot = u64_at(24) as usize;
+    let inserted = u64_at(32);
+    let (lim_inserts, lim_samples) = (u64_at(40), u64_at(48));
+    let has_pri = body[56] == 1;
+    let max_pri = f64::from_le_bytes(body[57..65].try_into().unwrap());
+    let mut o = 65;
+    let need = len * (RECORD_SIZE + 8) + if has_pri { len * 8 } else { 0 };
+    if body.len() != o + need || len > capacity as usize || next_slot >= capacity as usize {
+        return Err(corrupt("sizes do not add up"));
+    }
+    let records: Vec<TransitionRecord> = body[o..o + len * RECORD_SIZE]
+        .chunks_exact(RECORD_SIZE)
+        .map(TransitionRecord::read_le)
+        .collect();
+    o += len * RECORD_SIZE;
+    let keys: Vec<u64> = (0..len).map(|i| u64_at(o + 8 * i)).collect();
+    o += len * 8;
+    let pri: Vec<f64> = if has_pri {
+        (0..len)
+            .map(|i| f64::from_le_bytes(body[o + 8 * i..o + 8 * i + 8].try_into().unwrap()))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    shard.restore_parts(
+        records,
+        keys,
+        next_slot,
+        inserted,
+        &pri,
+        max_pri,
+        lim_inserts,
+        lim_samples,
+    );
+    Ok(())
+}

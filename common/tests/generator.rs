@@ -260,3 +260,18 @@ fn benchmark_design_is_balanced() {
     let idx: HashSet<u64> = specs.iter().map(|s| s.index).collect();
     assert_eq!(idx.len(), 180);
 }
+
+/// Output does not depend on how many threads generate it.
+#[test]
+fn output_is_independent_of_thread_count() {
+    let cfg = GeneratorConfig::default();
+    let specs = instance_specs(Stream::Training, 404, 0, 24, None, None, &cfg);
+    let run = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| scenario_io::to_json(generate_all(&specs, &cfg).unwrap()))
+    };
+    assert_eq!(run(1), run(3));
+}

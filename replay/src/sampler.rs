@@ -8,10 +8,11 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 /// Sampling strategy, chosen by config.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum SamplerConfig {
     /// Every stored transition equally likely (the paper's).
+    #[default]
     Uniform,
     /// Proportional prioritized replay; Ape-X values: α 0.6, β 0.4.
     Prioritized {
@@ -25,12 +26,6 @@ pub enum SamplerConfig {
 
 fn default_epsilon() -> f64 {
     1e-6
-}
-
-impl Default for SamplerConfig {
-    fn default() -> Self {
-        SamplerConfig::Uniform
-    }
 }
 
 /// One sampled transition's bookkeeping.

@@ -41,10 +41,11 @@ pub fn build(ranges: &[f32], pose: &Pose, goal: Vec2, prev: Twist, out: &mut [f3
         let mut lo = RANGE_CLIP;
         let mut hi = 0.0f32;
         for &r in chunk {
-            // NaN fails `r < RANGE_CLIP` and so reads as the clip value, like +∞.
+            // NaN fails `r < RANGE_CLIP` and so reads as the clip value, like +∞. Plain
+            // comparisons (not f32::min/max, whose NaN rules block SIMD) vectorise.
             let r = if r < RANGE_CLIP { r } else { RANGE_CLIP };
-            lo = lo.min(r);
-            hi = hi.max(r);
+            lo = if r < lo { r } else { lo };
+            hi = if r > hi { r } else { hi };
         }
         out[b] = lo;
         out[LIDAR_BINS + b] = hi;

@@ -6,6 +6,7 @@
 
 pub mod env;
 pub mod export;
+pub mod gaussian;
 pub mod generator;
 pub mod geometry;
 pub mod kinematics;

@@ -10,10 +10,10 @@
 //! are intersected exactly. A polynomial atan2 only picks the arc (padded by a beam), so
 //! the reported ranges are exact intersections.
 
+use crate::gaussian::StandardNormal32;
 use crate::geometry::{Pose, Vec2};
 use crate::obstacles::ObstacleField;
 use rand::Rng;
-use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
@@ -63,6 +63,7 @@ pub struct Lidar {
     beams_per_rad: f64,
     /// Scratch buffer of exact ranges (f64) reused by `scan_into`.
     scratch: Vec<f64>,
+    normal: StandardNormal32,
 }
 
 impl Lidar {
@@ -76,6 +77,7 @@ impl Lidar {
             dir_y: dirs.iter().map(|d| d.y).collect(),
             beams_per_rad: spec.beams as f64 / TAU,
             scratch: vec![f64::INFINITY; spec.beams],
+            normal: StandardNormal32::default(),
         }
     }
 
@@ -198,7 +200,7 @@ impl Lidar {
                 f32::INFINITY
             } else {
                 let noisy = if sigma > 0.0 {
-                    r + sigma * rng.sample::<f64, _>(StandardNormal)
+                    r + sigma * self.normal.sample(rng) as f64
                 } else {
                     r
                 };

@@ -109,18 +109,20 @@ impl Sampler {
             }
             Sampler::Prioritized { beta, tree, .. } => {
                 let total = tree.total();
-                // max_j w_j belongs to the least likely item.
-                let p_min = tree.min() / total;
-                let w_max = (len as f64 * p_min).powf(-beta);
-                for _ in 0..n {
-                    let slot = tree.find(rng.random_range(0.0..total)).min(len - 1);
-                    let p = tree.get(slot) / total;
-                    let w = (len as f64 * p).powf(-beta) / w_max;
+                // w_i = (N·P(i))^−β / max_j w_j, and max_j w_j belongs to the least likely
+                // item, so w_i = (p_i / p_min)^−β.
+                let p_min = tree.min();
+                let mut masses: Vec<f64> = (0..n).map(|_| rng.random_range(0.0..total)).collect();
+                let (mut nodes, mut slots) = (Vec::with_capacity(n), Vec::with_capacity(n));
+                tree.find_batch(&mut masses, &mut nodes, &mut slots);
+                for slot in slots {
+                    let slot = slot.min(len - 1);
+                    let p = tree.get(slot);
                     out.push(SampledItem {
                         slot,
                         key: ring.key(slot),
-                        probability: p,
-                        weight: w as f32,
+                        probability: p / total,
+                        weight: (p / p_min).powf(-beta) as f32,
                     });
                 }
             }

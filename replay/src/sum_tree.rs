@@ -60,6 +60,31 @@ impl SumTree {
     }
 }
 
+impl SumTree {
+    /// [`find`](Self::find) for many masses at once, walking the tree level by level
+    /// across all queries so that their cache misses overlap instead of queueing.
+    /// `nodes` is scratch space; on return `out[i]` is the leaf for `masses[i]`.
+    pub fn find_batch(&self, masses: &mut [f64], nodes: &mut Vec<usize>, out: &mut Vec<usize>) {
+        nodes.clear();
+        nodes.resize(masses.len(), 1);
+        let mut width = 1;
+        while width < self.leaves {
+            for (n, mass) in nodes.iter_mut().zip(masses.iter_mut()) {
+                let left = self.sum[2 * *n];
+                if *mass < left || self.sum[2 * *n + 1] == 0.0 {
+                    *n *= 2;
+                } else {
+                    *mass -= left;
+                    *n = 2 * *n + 1;
+                }
+            }
+            width *= 2;
+        }
+        out.clear();
+        out.extend(nodes.iter().map(|n| n - self.leaves));
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -78,6 +103,10 @@ mod tests {
         assert_eq!(t.find(5.99), 2);
         assert_eq!(t.find(6.0), 3);
         assert_eq!(t.find(10.2), 4);
+        let mut masses = vec![0.0, 0.99, 1.0, 5.99, 6.0, 10.2];
+        let (mut nodes, mut out) = (Vec::new(), Vec::new());
+        t.find_batch(&mut masses, &mut nodes, &mut out);
+        assert_eq!(out, vec![0, 0, 1, 2, 3, 4]);
         t.set(4, 7.0);
         assert_eq!(t.min(), 1.0);
         assert_eq!(t.total(), 17.0);

@@ -181,14 +181,13 @@ impl OrientedBox {
         true
     }
 
-    /// Whether the box and a segment overlap.
-    pub fn intersects_segment(&self, a: Vec2, b: Vec2) -> bool {
+    /// The parameter interval [t0, t1] ⊂ [0, 1] of the segment a → b that lies in the
+    /// (closed) box, if any: Liang–Barsky clipping in the box's own frame.
+    pub fn clip_segment(&self, a: Vec2, b: Vec2) -> Option<(f64, f64)> {
         let la = self.local_point(a);
         let lb = self.local_point(b);
-        // Liang–Barsky clip of the segment against the box in its own frame.
         let d = lb - la;
-        let mut t0 = 0.0f64;
-        let mut t1 = 1.0f64;
+        let (mut t0, mut t1) = (0.0f64, 1.0f64);
         for (p, q) in [
             (-d.x, la.x + self.half_length),
             (d.x, self.half_length - la.x),
@@ -197,7 +196,7 @@ impl OrientedBox {
         ] {
             if p == 0.0 {
                 if q < 0.0 {
-                    return false;
+                    return None;
                 }
             } else {
                 let r = q / p;
@@ -207,11 +206,16 @@ impl OrientedBox {
                     t1 = t1.min(r);
                 }
                 if t0 > t1 {
-                    return false;
+                    return None;
                 }
             }
         }
-        true
+        Some((t0, t1))
+    }
+
+    /// Whether the box and a segment overlap (touching counts).
+    pub fn intersects_segment(&self, a: Vec2, b: Vec2) -> bool {
+        self.clip_segment(a, b).is_some()
     }
 
     /// Euclidean distance between the box and a segment (0 if they overlap).

@@ -4,6 +4,7 @@
 //!
 //! One concept per module; the crate carries no learning or transport code.
 
+pub mod atomic_file;
 pub mod env;
 pub mod export;
 pub mod gaussian;

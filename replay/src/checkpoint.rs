@@ -5,7 +5,6 @@
 use crate::shard::ReplayShard;
 use deadend_common::wire::{RECORD_SIZE, TransitionRecord};
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 const MAGIC: [u8; 8] = *b"DEADRPL1";
@@ -69,29 +68,12 @@ pub fn encode(shard: &ReplayShard) -> Vec<u8> {
 
 /// Writes a checkpoint atomically.
 pub fn save(shard: &ReplayShard, path: &Path) -> Result<(), CheckpointError> {
-    let bytes = encode(shard);
-    let io = |source| CheckpointError::Io {
-        path: path.into(),
-        source,
-    };
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    fs::create_dir_all(dir).map_err(io)?;
-    let tmp = dir.join(format!(
-        ".{}.partial",
-        path.file_name()
-            .and_then(|n| n.to_str())
-            .unwrap_or("checkpoint")
-    ));
-    let mut f = fs::File::create(&tmp).map_err(io)?;
-    f.write_all(&bytes).map_err(io)?;
-    f.sync_all().map_err(io)?;
-    drop(f);
-    fs::rename(&tmp, path).map_err(io)?;
-    fs::File::open(dir).and_then(|d| d.sync_all()).map_err(io)?;
-    Ok(())
+    deadend_common::atomic_file::write_atomic(path, &encode(shard)).map_err(|source| {
+        CheckpointError::Io {
+            path: path.into(),
+            source,
+        }
+    })
 }
 
 /// Reads a checkpoint into `shard` (whose configuration must match its capacity).

@@ -249,7 +249,7 @@ fn checkpoint_survives_kill_9() {
     let cfg = open_config(60_000, SamplerConfig::Uniform);
     // A known-good checkpoint is there before the writer starts.
     checkpoint::save(&filled(&cfg, 60_000), &path).unwrap();
-    let partial = dir.path().join(".shard.ckpt.partial");
+    let partial = deadend_common::atomic_file::partial_path(&path);
     let mut torn = 0;
     // Kill at varied moments until two kills have landed mid-write (bounded: 40 tries).
     let mut kills = 0;

@@ -194,35 +194,9 @@ pub fn cut_ring(ring: &[Vec2], strip: &OrientedBox) -> (Vec<Vec<Vec2>>, usize) {
     (pieces, cuts)
 }
 
-/// Parameter interval [t0, t1] ⊂ [0, 1] of segment a→b inside the box, if any
-/// (Liang–Barsky in the box frame).
+/// Parameter interval of segment a→b inside the strip, if it has positive length.
 fn clip_interval(a: Vec2, b: Vec2, strip: &OrientedBox) -> Option<(f64, f64)> {
-    let ax = Vec2::from_angle(strip.yaw);
-    let ay = ax.perp();
-    let la = Vec2::new((a - strip.center).dot(ax), (a - strip.center).dot(ay));
-    let lb = Vec2::new((b - strip.center).dot(ax), (b - strip.center).dot(ay));
-    let d = lb - la;
-    let (mut t0, mut t1) = (0.0f64, 1.0f64);
-    for (p, q) in [
-        (-d.x, la.x + strip.half_length),
-        (d.x, strip.half_length - la.x),
-        (-d.y, la.y + strip.half_width),
-        (d.y, strip.half_width - la.y),
-    ] {
-        if p == 0.0 {
-            if q < 0.0 {
-                return None;
-            }
-        } else {
-            let r = q / p;
-            if p < 0.0 {
-                t0 = t0.max(r);
-            } else {
-                t1 = t1.min(r);
-            }
-        }
-    }
-    (t0 < t1).then_some((t0, t1))
+    strip.clip_segment(a, b).filter(|(t0, t1)| t0 < t1)
 }
 
 #[cfg(test)]

@@ -203,15 +203,14 @@ pub fn generate_detailed(
     let mut last = String::new();
     for attempt in 1..=cfg.max_attempts {
         match try_once(spec, cfg, &car, &mut rng, &id) {
-            Err(why) if std::env::var_os("DEADEND_TRACE_REJECTS").is_some() => {
-                eprintln!("{id} attempt {attempt}: {why}");
-                last = why;
-            }
             Ok((scenario, mut detail)) => {
                 detail.attempts = attempt;
                 return Ok((scenario, detail));
             }
-            Err(why) => last = why,
+            Err(why) => {
+                tracing::debug!(%id, attempt, %why, "instance draw rejected");
+                last = why;
+            }
         }
     }
     Err(GeneratorError::Exhausted {

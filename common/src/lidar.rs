@@ -107,13 +107,12 @@ impl Lidar {
         let reach = self.spec.range_max;
 
         for b in &field.boxes {
-            let centre = b.shape.center - origin;
-            let far = reach + b.radius;
-            if centre.norm_sq() > far * far {
-                continue;
-            }
             // Box frame in sensor coordinates: centre c, axes ax (length), ay (width).
             let c = to_sensor(b.shape.center);
+            let far = reach + b.radius;
+            if c.norm_sq() > far * far {
+                continue;
+            }
             let ax = Vec2::new(
                 cos * b.axis.x + sin * b.axis.y,
                 -sin * b.axis.x + cos * b.axis.y,

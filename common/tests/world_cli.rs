@@ -22,6 +22,21 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+fn write_json(path: &Path, v: &serde_json::Value) {
+    std::fs::write(path, serde_json::to_vec(v).unwrap()).unwrap();
+}
+
+/// `verify PATH` → (exit code, whether stdout has the line `expect`, stdout, stderr).
+fn verify(path: &Path, expect: &str) -> (i32, bool, String, String) {
+    let (code, out, err) = world(&["verify", s(path)]);
+    let has = out.lines().any(|l| l == expect);
+    (code, has, out, err)
+}
+
 #[test]
 fn generate_writes_json_svg_sdf_and_reruns_identically() {
     let dir = tempfile::tempdir().unwrap();
@@ -99,12 +114,9 @@ fn generate_writes_json_svg_sdf_and_reruns_identically() {
         assert!(!first[key].is_null(), "missing {key}");
     }
 
-    let (code, stdout, _) = world(&["verify", s(&a)]);
+    let (code, has, stdout, _) = verify(&a, "verified 12/12 feasible");
     assert_eq!(code, 0);
-    assert!(
-        stdout.lines().any(|l| l == "verified 12/12 feasible"),
-        "{stdout}"
-    );
+    assert!(has, "{stdout}");
 }
 
 #[test]
@@ -172,12 +184,9 @@ fn benchmark_has_five_generations_of_180_all_feasible() {
         );
         assert_eq!(std::fs::read_dir(gen_dir.join("svg")).unwrap().count(), 2);
     }
-    let (code, stdout, err) = world(&["verify", s(dir.path())]);
+    let (code, has, stdout, err) = verify(dir.path(), "verified 900/900 feasible");
     assert_eq!(code, 0, "{err}");
-    assert!(
-        stdout.lines().any(|l| l == "verified 900/900 feasible"),
-        "{stdout}"
-    );
+    assert!(has, "{stdout}");
 }
 
 #[test]
@@ -196,7 +205,7 @@ fn verify_fails_on_an_infeasible_instance() {
     ]);
     assert_eq!(code, 0);
     let path = dir.path().join("scenarios.json");
-    let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    let mut v = read_json(&path);
     // Turn the last instance's exit run around: it now drives into its own dead end.
     let sc = &mut v["scenarios"][2];
     let from = sc["exit_control_index"].as_u64().unwrap() as usize;
@@ -204,13 +213,10 @@ fn verify_fails_on_an_infeasible_instance() {
         let vv = c["v"].as_f64().unwrap();
         c["v"] = serde_json::json!(-vv);
     }
-    std::fs::write(&path, serde_json::to_vec(&v).unwrap()).unwrap();
-    let (code, stdout, stderr) = world(&["verify", s(dir.path())]);
+    write_json(&path, &v);
+    let (code, has, stdout, stderr) = verify(dir.path(), "verified 2/3 feasible");
     assert_eq!(code, 1, "{stdout}{stderr}");
-    assert!(
-        stdout.lines().any(|l| l == "verified 2/3 feasible"),
-        "{stdout}"
-    );
+    assert!(has, "{stdout}");
     assert!(stderr.contains("infeasible:"), "{stderr}");
 }
 
@@ -268,9 +274,9 @@ fn bad_input_is_named_and_exits_2() {
         0
     );
     let path = good.join("scenarios.json");
-    let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    let mut v = read_json(&path);
     v["scenarios"][1]["controls"][4]["steer"] = serde_json::json!(3.5);
-    std::fs::write(&path, serde_json::to_vec(&v).unwrap()).unwrap();
+    write_json(&path, &v);
     let (code, _, err) = world(&["verify", s(&path)]);
     assert_eq!(code, 2);
     assert!(
@@ -280,7 +286,7 @@ fn bad_input_is_named_and_exits_2() {
 
     // A wrong schema tag is refused.
     v["schema"] = serde_json::json!("other/9");
-    std::fs::write(&path, serde_json::to_vec(&v).unwrap()).unwrap();
+    write_json(&path, &v);
     let (code, _, err) = world(&["verify", s(&path)]);
     assert_eq!(code, 2);
     assert!(err.contains("schema"), "{err}");

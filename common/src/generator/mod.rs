@@ -156,8 +156,6 @@ pub fn virtual_footprint(
 pub struct InstanceDetail {
     /// Cylinder runs in boundary order (empty for walls).
     pub cylinder_runs: Vec<Vec<crate::obstacles::Cylinder>>,
-    /// Draws it took.
-    pub attempts: u32,
 }
 
 /// Generates one instance, redrawing (from the instance's own stream) until every check
@@ -203,10 +201,7 @@ pub fn generate_detailed(
     let mut last = String::new();
     for attempt in 1..=cfg.max_attempts {
         match try_once(spec, cfg, &car, &mut rng, &id) {
-            Ok((scenario, mut detail)) => {
-                detail.attempts = attempt;
-                return Ok((scenario, detail));
-            }
+            Ok(found) => return Ok(found),
             Err(why) => {
                 tracing::debug!(%id, attempt, %why, "instance draw rejected");
                 last = why;
@@ -292,7 +287,6 @@ fn try_once(
     // Obstacles.
     let mut detail = InstanceDetail {
         cylinder_runs: Vec::new(),
-        attempts: 0,
     };
     let obstacles = match spec.realization {
         Realization::Wall => {

@@ -2,7 +2,9 @@
 //! observation and rewards, and the generator of guaranteed-escapable dead ends with its
 //! exports (JSON, SDF, SVG).
 //!
-//! One concept per module; the crate carries no learning or transport code.
+//! One concept per module. With the `net` feature it also carries the transports
+//! (iceoryx2, zenoh), the learner's replay client and the `/metrics` server that every
+//! role shares; it never carries learning code.
 
 pub mod atomic_file;
 pub mod env;
@@ -12,12 +14,19 @@ pub mod generator;
 pub mod geometry;
 pub mod kinematics;
 pub mod lidar;
+#[cfg(feature = "net")]
+pub mod metrics_http;
 pub mod observation;
 pub mod obstacles;
+#[cfg(feature = "net")]
+pub mod replay_client;
+pub mod replay_protocol;
 pub mod reward;
 pub mod scenario;
 pub mod scenario_io;
 pub mod seeds;
+#[cfg(feature = "net")]
+pub mod transport;
 pub mod vec_env;
 pub mod verify;
 pub mod wire;

@@ -12,8 +12,9 @@ use crate::observation::OBS_DIM;
 pub const ACTION_DIM: usize = 2;
 /// First eight bytes of every batch.
 pub const BATCH_MAGIC: [u8; 8] = *b"DEADTRNS";
-/// Bumped on any change of the header or record layout.
-pub const SCHEMA_VERSION: u16 = 1;
+/// Bumped on any change of the header or record layout (2: the header carries the
+/// sender's batch sequence number).
+pub const SCHEMA_VERSION: u16 = 2;
 
 /// One transition (s, a, r, s', terminated, truncated) with its provenance.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,7 +54,9 @@ const _: () = assert!(std::mem::align_of::<TransitionRecord>() == 8);
 /// Size of the batch header.
 pub const HEADER_SIZE: usize = 24;
 
-/// The batch header: magic, schema version, dimensions, record size and count.
+/// The batch header: magic, schema version, dimensions, record size, count and the
+/// sender's batch sequence number (consecutive per actor, wrapping), from which a
+/// receiver counts batches lost on the way.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct BatchHeader {
     pub schema_version: u16,
@@ -61,16 +64,18 @@ pub struct BatchHeader {
     pub action_dim: u16,
     pub record_size: u16,
     pub count: u32,
+    pub seq: u32,
 }
 
 impl BatchHeader {
-    pub fn current(count: usize) -> Self {
+    pub fn current(count: usize, seq: u32) -> Self {
         Self {
             schema_version: SCHEMA_VERSION,
             obs_dim: OBS_DIM as u16,
             action_dim: ACTION_DIM as u16,
             record_size: RECORD_SIZE as u16,
             count: count as u32,
+            seq,
         }
     }
 
@@ -82,6 +87,7 @@ impl BatchHeader {
         b[12..14].copy_from_slice(&self.action_dim.to_le_bytes());
         b[14..16].copy_from_slice(&self.record_size.to_le_bytes());
         b[16..20].copy_from_slice(&self.count.to_le_bytes());
+        b[20..24].copy_from_slice(&self.seq.to_le_bytes());
         b
     }
 }
@@ -178,6 +184,26 @@ impl TransitionRecord {
         Ok(())
     }
 
+    /// Writes the record's little-endian byte image into `out` (`RECORD_SIZE` bytes).
+    pub fn write_to(&self, out: &mut [u8]) {
+        assert_eq!(out.len(), RECORD_SIZE);
+        #[cfg(target_endian = "little")]
+        {
+            let mut clean = *self;
+            clean._pad = [0; 6];
+            // SAFETY: repr(C), no implicit padding (asserted size), plain-old-data fields;
+            // on little-endian targets the memory image is the wire image.
+            let image: &[u8; RECORD_SIZE] = unsafe { &*(&clean as *const Self).cast() };
+            out.copy_from_slice(image);
+        }
+        #[cfg(not(target_endian = "little"))]
+        {
+            let mut v = Vec::with_capacity(RECORD_SIZE);
+            self.write_le(&mut v);
+            out.copy_from_slice(&v);
+        }
+    }
+
     /// Writes the record's little-endian byte image.
     pub fn write_le(&self, out: &mut Vec<u8>) {
         out.extend_from_slice(&self.episode_id.to_le_bytes());
@@ -202,7 +228,21 @@ impl TransitionRecord {
 
     /// Reads a record from its byte image (`bytes.len() == RECORD_SIZE`).
     pub fn read_le(bytes: &[u8]) -> Self {
-        debug_assert_eq!(bytes.len(), RECORD_SIZE);
+        assert_eq!(bytes.len(), RECORD_SIZE);
+        #[cfg(target_endian = "little")]
+        {
+            // SAFETY: every bit pattern is a valid TransitionRecord (integers, floats and
+            // bytes only); the read is unaligned because message buffers need not be.
+            let mut r: Self = unsafe { std::ptr::read_unaligned(bytes.as_ptr().cast()) };
+            r._pad = [0; 6];
+            r
+        }
+        #[cfg(not(target_endian = "little"))]
+        Self::read_le_fields(bytes)
+    }
+
+    #[cfg_attr(target_endian = "little", allow(dead_code))]
+    fn read_le_fields(bytes: &[u8]) -> Self {
         let u64_at = |o: usize| u64::from_le_bytes(bytes[o..o + 8].try_into().unwrap());
         let u32_at = |o: usize| u32::from_le_bytes(bytes[o..o + 4].try_into().unwrap());
         let f32_at = |o: usize| f32::from_le_bytes(bytes[o..o + 4].try_into().unwrap());
@@ -226,14 +266,29 @@ impl TransitionRecord {
     }
 }
 
-/// Encodes a batch: header then records.
-pub fn encode_batch(records: &[TransitionRecord]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(HEADER_SIZE + records.len() * RECORD_SIZE);
-    out.extend_from_slice(&BatchHeader::current(records.len()).to_bytes());
-    for r in records {
-        r.write_le(&mut out);
-    }
+/// Bytes of a batch of `count` records.
+pub fn batch_len(count: usize) -> usize {
+    HEADER_SIZE + count * RECORD_SIZE
+}
+
+/// Encodes a batch with sequence number `seq`: header then records.
+pub fn encode_batch(records: &[TransitionRecord], seq: u32) -> Vec<u8> {
+    let mut out = vec![0u8; batch_len(records.len())];
+    encode_batch_into(records, seq, &mut out);
     out
+}
+
+/// Encodes a batch in place, for example straight into a shared-memory loan;
+/// `out.len()` must be `batch_len(records.len())`.
+pub fn encode_batch_into(records: &[TransitionRecord], seq: u32, out: &mut [u8]) {
+    assert_eq!(out.len(), batch_len(records.len()), "batch buffer size");
+    out[..HEADER_SIZE].copy_from_slice(&BatchHeader::current(records.len(), seq).to_bytes());
+    for (r, chunk) in records
+        .iter()
+        .zip(out[HEADER_SIZE..].chunks_exact_mut(RECORD_SIZE))
+    {
+        r.write_to(chunk);
+    }
 }
 
 /// Checks a batch's header and length; returns the header and the records' bytes.
@@ -252,6 +307,7 @@ pub fn parse_batch(bytes: &[u8]) -> Result<(BatchHeader, &[u8]), WireError> {
         action_dim: u16_at(12),
         record_size: u16_at(14),
         count: u32::from_le_bytes(bytes[16..20].try_into().unwrap()),
+        seq: u32::from_le_bytes(bytes[20..24].try_into().unwrap()),
     };
     if header.schema_version != SCHEMA_VERSION {
         return Err(WireError::SchemaVersion {
@@ -323,13 +379,18 @@ mod tests {
             assert_eq!(raw, &enc[..]);
         }
         assert_eq!(TransitionRecord::read_le(&enc), r);
+        assert_eq!(TransitionRecord::read_le_fields(&enc), r);
+        let mut direct = [0u8; RECORD_SIZE];
+        r.write_to(&mut direct);
+        assert_eq!(&direct[..], &enc[..]);
     }
 
     #[test]
     fn round_trip_and_refusals() {
         let batch: Vec<_> = (0..5).map(sample).collect();
-        let bytes = encode_batch(&batch);
+        let bytes = encode_batch(&batch, 0xdead_0001);
         assert_eq!(decode_batch(&bytes).unwrap(), batch);
+        assert_eq!(parse_batch(&bytes).unwrap().0.seq, 0xdead_0001);
         let mut bad = bytes.clone();
         bad[0] = b'X';
         assert!(matches!(decode_batch(&bad), Err(WireError::BadMagic(_))));
@@ -340,10 +401,10 @@ mod tests {
             Err(WireError::Layout { obs: 44, .. })
         ));
         let mut bad = bytes.clone();
-        bad[8] = 2;
+        bad[8] = 1;
         assert!(matches!(
             decode_batch(&bad),
-            Err(WireError::SchemaVersion { found: 2 })
+            Err(WireError::SchemaVersion { found: 1 })
         ));
         assert!(matches!(
             decode_batch(&bytes[..bytes.len() - 1]),

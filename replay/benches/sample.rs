@@ -64,7 +64,7 @@ fn sampling(c: &mut Criterion) {
 
 fn inserting(c: &mut Criterion) {
     let mut shard = full_shard(SamplerConfig::Uniform);
-    let batch = encode_batch(&vec![TransitionRecord::zeroed(); 64]);
+    let batch = encode_batch(&vec![TransitionRecord::zeroed(); 64], 0);
     c.bench_function("insert_wire_batch_64", |b| {
         b.iter(|| black_box(shard.insert_batch(&batch).unwrap().accepted))
     });

@@ -4,9 +4,12 @@
 //! `deadend-replay` process and its metrics build on these.
 
 pub mod checkpoint;
+pub mod cli;
+pub mod metrics;
 pub mod rate_limiter;
 pub mod ring;
 pub mod sampler;
+pub mod service;
 pub mod shard;
 pub mod sum_tree;
 

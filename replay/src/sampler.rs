@@ -53,6 +53,14 @@ pub enum Sampler {
 }
 
 impl Sampler {
+    /// Prioritized replay's β; 0 for uniform sampling.
+    pub fn beta(&self) -> f64 {
+        match self {
+            Sampler::Uniform => 0.0,
+            Sampler::Prioritized { beta, .. } => *beta,
+        }
+    }
+
     pub fn new(cfg: SamplerConfig, capacity: usize) -> Self {
         match cfg {
             SamplerConfig::Uniform => Sampler::Uniform,

@@ -40,20 +40,20 @@ fn bad_records_are_counted_and_never_stored() {
     batch[3].terminated = 1;
     batch[3].truncated = 1;
     batch[4].next_obs[0] = f32::NEG_INFINITY;
-    let out = shard.insert_batch(&encode_batch(&batch)).unwrap();
+    let out = shard.insert_batch(&encode_batch(&batch, 0)).unwrap();
     assert_eq!(out.accepted, 2);
     assert_eq!(out.rejected[&RejectReason::NonFinite], 2);
     assert_eq!(out.rejected[&RejectReason::ActionOutOfBounds], 1);
     assert_eq!(out.rejected[&RejectReason::BadFlags], 1);
     assert_eq!(shard.len(), 2);
     // A batch of another layout is refused whole; the shard keeps running.
-    let mut bytes = encode_batch(&batch);
+    let mut bytes = encode_batch(&batch, 0);
     bytes[10] = 40;
     assert!(shard.insert_batch(&bytes).is_err());
     assert!(shard.insert_batch(b"garbage").is_err());
     assert_eq!(shard.refused_batches(), 2);
     assert_eq!(shard.len(), 2);
-    shard.insert_batch(&encode_batch(&[rec(9)])).unwrap();
+    shard.insert_batch(&encode_batch(&[rec(9)], 1)).unwrap();
     assert_eq!(shard.len(), 3);
 }
 

@@ -1,0 +1,320 @@
+//! The learner's side of the replay service: it keeps every shard streaming sample
+//! batches ahead of need under credit-based flow control, mixes shards in proportion to
+//! their sizes, turns in-shard draw probabilities into importance weights over the
+//! whole replay, sends priority updates back, and measures how long the learner waited.
+//!
+//! Mixing: a learner batch of B takes n_s items from shard s with
+//! (n_s) ~ Multinomial(B, |s| / Σ|s|); importance weights use the global draw
+//! probability P(i) = (|s| / N) · p_s(i), w_i = (N · P(i))^−β / max_j w_j.
+
+use crate::replay_protocol::{Credit, PriorityUpdate, SampleBatch, decode_sample_batch};
+use crate::transport::{Publisher, Subscriber, Topic, Transport, TransportError};
+use crate::wire::TransitionRecord;
+use rand::{Rng, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+/// Client settings; every default is the value shown.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplayClientConfig {
+    /// Number of shards S; the client reads shards 0..S.
+    pub shards: u32,
+    /// Items per learner batch (256).
+    pub batch_size: usize,
+    /// Sample batches each shard may have in flight ahead of use (4).
+    pub window: u32,
+    /// Credits are re-sent at least this often, so a lost credit or a restarted shard
+    /// never stalls the stream (50 ms).
+    pub credit_interval: Duration,
+    /// Seed of the shard-mixing draw.
+    pub seed: u64,
+}
+
+impl Default for ReplayClientConfig {
+    fn default() -> Self {
+        Self {
+            shards: 1,
+            batch_size: 256,
+            window: 4,
+            credit_interval: Duration::from_millis(50),
+            seed: 0,
+        }
+    }
+}
+
+/// One learner batch assembled from the shards.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LearnerBatch {
+    pub records: Vec<TransitionRecord>,
+    /// Shard each item came from.
+    pub shards: Vec<u32>,
+    /// Insert key of each item within its shard (for priority updates).
+    pub keys: Vec<u64>,
+    /// Importance-sampling weights (all 1 for uniform replay).
+    pub weights: Vec<f32>,
+}
+
+struct ShardStream {
+    id: u32,
+    samples: Subscriber,
+    credits: Publisher,
+    priorities: Publisher,
+    /// Epoch of the shard run we hear (0: none yet).
+    epoch: u64,
+    /// One past the last batch we have used up or skipped.
+    consumed_until: u64,
+    last_credit: Option<Instant>,
+    last_granted: u64,
+    queue: VecDeque<SampleBatch>,
+    /// Items of the front batch already handed out.
+    cursor: usize,
+    size: u64,
+    beta: f32,
+    lost_batches: u64,
+}
+
+impl ShardStream {
+    fn queued_items(&self) -> usize {
+        self.queue.iter().map(|b| b.records.len()).sum::<usize>() - self.cursor
+    }
+}
+
+/// Counters of the client.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ReplayClientStats {
+    pub batches_received: u64,
+    /// Sample batches the shards sent that never arrived (sequence gaps).
+    pub batches_lost: u64,
+    /// Messages that were not valid sample batches (counted, skipped).
+    pub bad_messages: u64,
+    pub learner_batches: u64,
+    /// Seconds spent inside [`ReplayClient::next_batch`] waiting for data.
+    pub wait_seconds: f64,
+}
+
+pub struct ReplayClient {
+    cfg: ReplayClientConfig,
+    streams: Vec<ShardStream>,
+    rng: Xoshiro256PlusPlus,
+    pending_counts: Option<Vec<usize>>,
+    stats: ReplayClientStats,
+}
+
+impl ReplayClient {
+    pub fn new(transport: &Transport, cfg: ReplayClientConfig) -> Result<Self, TransportError> {
+        if cfg.shards == 0 || cfg.batch_size == 0 || cfg.window == 0 {
+            return Err(TransportError::Config(
+                "replay client needs shards, batch_size and window ≥ 1".into(),
+            ));
+        }
+        let mut streams = Vec::new();
+        for id in 0..cfg.shards {
+            streams.push(ShardStream {
+                id,
+                samples: transport.subscriber(Topic::Samples(id))?,
+                credits: transport.publisher(Topic::Credits(id))?,
+                priorities: transport.publisher(Topic::Priorities(id))?,
+                epoch: 0,
+                consumed_until: 0,
+                last_credit: None,
+                last_granted: 0,
+                queue: VecDeque::new(),
+                cursor: 0,
+                size: 0,
+                beta: 0.0,
+                lost_batches: 0,
+            });
+        }
+        Ok(Self {
+            rng: Xoshiro256PlusPlus::seed_from_u64(cfg.seed),
+            cfg,
+            streams,
+            pending_counts: None,
+            stats: ReplayClientStats::default(),
+        })
+    }
+
+    pub fn stats(&self) -> ReplayClientStats {
+        self.stats
+    }
+
+    /// Transitions each shard reported holding, by shard.
+    pub fn shard_sizes(&self) -> Vec<u64> {
+        self.streams.iter().map(|s| s.size).collect()
+    }
+
+    /// Takes in whatever the shards have sent and refreshes credits. Cheap; call it
+    /// often (every [`Self::next_batch`] does).
+    pub fn poll(&mut self) -> Result<(), TransportError> {
+        let now = Instant::now();
+        for s in &mut self.streams {
+            loop {
+                let got = s.samples.try_recv_with(decode_sample_batch)?;
+                let Some(decoded) = got else { break };
+                let Ok(batch) = decoded else {
+                    self.stats.bad_messages += 1;
+                    continue;
+                };
+                if batch.header.shard != s.id {
+                    self.stats.bad_messages += 1;
+                    continue;
+                }
+                let h = batch.header;
+                if h.epoch != s.epoch {
+                    // A new shard run: its numbering starts afresh.
+                    s.epoch = h.epoch;
+                    s.consumed_until = h.seq;
+                    s.last_credit = None;
+                } else if h.seq < s.consumed_until {
+                    continue; // stale
+                }
+                let expected = s
+                    .queue
+                    .back()
+                    .map_or(s.consumed_until, |b| b.header.seq + 1);
+                if h.seq > expected {
+                    s.lost_batches += h.seq - expected;
+                    self.stats.batches_lost += h.seq - expected;
+                }
+                s.size = h.shard_size;
+                s.beta = h.beta;
+                self.stats.batches_received += 1;
+                s.queue.push_back(batch);
+            }
+            let granted = s.consumed_until + self.cfg.window as u64;
+            let due = s
+                .last_credit
+                .is_none_or(|t| now.duration_since(t) >= self.cfg.credit_interval);
+            if granted != s.last_granted || due {
+                let credit = Credit {
+                    shard: s.id,
+                    epoch: s.epoch,
+                    granted_until: granted,
+                    window: self.cfg.window,
+                    batch_size: self.cfg.batch_size as u32,
+                };
+                s.credits.send(&credit.to_bytes())?;
+                s.last_granted = granted;
+                s.last_credit = Some(now);
+            }
+        }
+        Ok(())
+    }
+
+    /// Draws how many items each shard contributes, in proportion to shard sizes.
+    fn draw_counts(&mut self) -> Option<Vec<usize>> {
+        let total: u64 = self.streams.iter().map(|s| s.size).sum();
+        if total == 0 {
+            return None;
+        }
+        let mut counts = vec![0usize; self.streams.len()];
+        for _ in 0..self.cfg.batch_size {
+            let mut u = self.rng.random_range(0..total);
+            for (c, s) in counts.iter_mut().zip(&self.streams) {
+                if u < s.size {
+                    *c += 1;
+                    break;
+                }
+                u -= s.size;
+            }
+        }
+        Some(counts)
+    }
+
+    /// A learner batch if the shards' streams hold enough items now.
+    pub fn try_next_batch(&mut self) -> Result<Option<LearnerBatch>, TransportError> {
+        self.poll()?;
+        if self.pending_counts.is_none() {
+            self.pending_counts = self.draw_counts();
+        }
+        let Some(counts) = self.pending_counts.clone() else {
+            return Ok(None);
+        };
+        if counts
+            .iter()
+            .zip(&self.streams)
+            .any(|(&c, s)| s.queued_items() < c)
+        {
+            return Ok(None);
+        }
+        self.pending_counts = None;
+        let mut out = LearnerBatch::default();
+        let mut raw = Vec::with_capacity(self.cfg.batch_size);
+        let mut beta = 0.0f32;
+        for (&c, s) in counts.iter().zip(&mut self.streams) {
+            beta = beta.max(s.beta);
+            for _ in 0..c {
+                let front = s.queue.front().expect("counted items");
+                let i = s.cursor;
+                out.records.push(front.records[i]);
+                out.keys.push(front.keys[i]);
+                out.shards.push(s.id);
+                // N · P(i) = N · (|s| / N) · p_s(i) = |s| · p_s(i)
+                raw.push(s.size as f64 * front.probabilities[i]);
+                s.cursor += 1;
+                if s.cursor == front.records.len() {
+                    let done = s.queue.pop_front().expect("front");
+                    s.consumed_until = s.consumed_until.max(done.header.seq + 1);
+                    s.cursor = 0;
+                }
+            }
+        }
+        // w_i = (N·P(i))^−β / max_j w_j
+        let w: Vec<f64> = raw.iter().map(|&np| np.powf(-(beta as f64))).collect();
+        let max_w = w.iter().cloned().fold(f64::MIN_POSITIVE, f64::max);
+        out.weights = w.iter().map(|&x| (x / max_w) as f32).collect();
+        self.stats.learner_batches += 1;
+        self.poll()?; // hand fresh credit back at once
+        Ok(Some(out))
+    }
+
+    /// Waits up to `timeout` for a learner batch; the time spent waiting is counted.
+    pub fn next_batch(
+        &mut self,
+        timeout: Duration,
+    ) -> Result<Option<LearnerBatch>, TransportError> {
+        if let Some(b) = self.try_next_batch()? {
+            return Ok(Some(b));
+        }
+        let start = Instant::now();
+        let deadline = start + timeout;
+        let result = loop {
+            if let Some(b) = self.try_next_batch()? {
+                break Some(b);
+            }
+            if Instant::now() >= deadline {
+                break None;
+            }
+            std::thread::sleep(Duration::from_micros(100));
+        };
+        self.stats.wait_seconds += start.elapsed().as_secs_f64();
+        Ok(result)
+    }
+
+    /// Sends new priorities (|TD error| per item of `batch`) back to the shards.
+    pub fn send_priorities(
+        &mut self,
+        batch: &LearnerBatch,
+        priorities: &[f64],
+    ) -> Result<(), TransportError> {
+        assert_eq!(priorities.len(), batch.keys.len(), "one priority per item");
+        for s in &mut self.streams {
+            let updates: Vec<(u64, f64)> = batch
+                .shards
+                .iter()
+                .zip(batch.keys.iter().zip(priorities))
+                .filter(|(shard, _)| **shard == s.id)
+                .map(|(_, (&k, &p))| (k, p))
+                .collect();
+            if !updates.is_empty() {
+                let msg = PriorityUpdate {
+                    shard: s.id,
+                    updates,
+                };
+                s.priorities.send(&msg.to_bytes())?;
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,438 @@
+//! One message transport, two backends: `ipc` (iceoryx2 publish-subscribe over shared
+//! memory, one host, zero-copy loans) and `zenoh` (TCP, across hosts). Actors, shards
+//! and the learner talk only through [`Transport`], [`Publisher`] and [`Subscriber`], so
+//! the same code runs on either backend; the backend is a config value.
+//!
+//! Messages are byte strings (the layouts in `docs/wire.md`). Sending never blocks: when
+//! a receiver's queue is full the message is dropped, and the receiver counts the gap
+//! from the senders' sequence numbers ([`GapCounter`]), so memory stays bounded and
+//! every loss is counted.
+
+mod iceoryx;
+mod zenoh_session;
+
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+
+/// Which transport carries the messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Backend {
+    /// iceoryx2 shared memory between processes of one host (the default).
+    #[default]
+    Ipc,
+    /// zenoh over TCP, for processes on several hosts.
+    Zenoh,
+}
+
+/// zenoh's role for this process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ZenohMode {
+    /// Talks directly to the peers it connects to or that connect to it (the default).
+    #[default]
+    Peer,
+    /// Talks through the router or peer named in `connect`.
+    Client,
+}
+
+/// zenoh settings. Multicast scouting is always off: peers are found only through the
+/// endpoints named here.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ZenohConfig {
+    /// `peer` or `client` (peer).
+    pub mode: ZenohMode,
+    /// Endpoints to listen on, e.g. `tcp/127.0.0.1:7447` (none: this process only
+    /// connects out and opens no port).
+    pub listen: Vec<String>,
+    /// Endpoints to connect to, e.g. a shard's `tcp/127.0.0.1:7447` (none).
+    pub connect: Vec<String>,
+}
+
+/// Transport settings, shared by every role; every default is the value shown.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TransportConfig {
+    /// `ipc` or `zenoh` (ipc).
+    pub backend: Backend,
+    /// Prefix of every topic, so that several runs can share a host ("deadend").
+    pub namespace: String,
+    /// Largest message on the data topics, in bytes (1 MiB: a batch of 2,500
+    /// transitions). iceoryx2 sizes its shared memory from it.
+    pub max_message_bytes: usize,
+    /// Messages a subscriber holds before newer ones are dropped (64).
+    pub queue_depth: usize,
+    pub zenoh: ZenohConfig,
+}
+
+impl Default for TransportConfig {
+    fn default() -> Self {
+        Self {
+            backend: Backend::Ipc,
+            namespace: "deadend".into(),
+            max_message_bytes: 1 << 20,
+            queue_depth: 64,
+            zenoh: ZenohConfig::default(),
+        }
+    }
+}
+
+/// The topics of the system; [`Topic::key`] gives the name on either backend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Topic {
+    /// Transition batches from actors into shard `i`.
+    Transitions(u32),
+    /// Sample batches streamed from shard `i` to the learner.
+    Samples(u32),
+    /// Credits from the learner to shard `i` (how many sample batches it may send).
+    Credits(u32),
+    /// Priority updates from the learner to shard `i`.
+    Priorities(u32),
+    /// Policy weights from the learner to actors and evaluators.
+    Weights,
+}
+
+impl Topic {
+    /// `NAMESPACE/transitions/3`, `NAMESPACE/weights`, ...
+    pub fn key(&self, namespace: &str) -> String {
+        match self {
+            Topic::Transitions(i) => format!("{namespace}/transitions/{i}"),
+            Topic::Samples(i) => format!("{namespace}/samples/{i}"),
+            Topic::Credits(i) => format!("{namespace}/credits/{i}"),
+            Topic::Priorities(i) => format!("{namespace}/priorities/{i}"),
+            Topic::Weights => format!("{namespace}/weights"),
+        }
+    }
+
+    /// Largest message and queue depth on this topic. Weights are big and only the
+    /// newest matters; control messages are small.
+    fn limits(&self, cfg: &TransportConfig) -> PortLimits {
+        match self {
+            Topic::Transitions(_) | Topic::Samples(_) => PortLimits {
+                max_message_bytes: cfg.max_message_bytes,
+                queue_depth: cfg.queue_depth,
+            },
+            Topic::Credits(_) | Topic::Priorities(_) => PortLimits {
+                max_message_bytes: 1 << 20,
+                queue_depth: cfg.queue_depth.max(16),
+            },
+            // 2×1024 actor: about 1.1 M f32 parameters.
+            Topic::Weights => PortLimits {
+                max_message_bytes: 16 << 20,
+                queue_depth: 2,
+            },
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct PortLimits {
+    max_message_bytes: usize,
+    queue_depth: usize,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum TransportError {
+    #[error("ipc (iceoryx2) {what}: {detail}")]
+    Ipc { what: &'static str, detail: String },
+    #[error("zenoh {what}: {detail}")]
+    Zenoh { what: &'static str, detail: String },
+    #[error("message of {len} bytes is larger than this topic's limit of {max} bytes")]
+    TooLarge { len: usize, max: usize },
+    #[error("invalid transport config: {0}")]
+    Config(String),
+}
+
+/// An open transport: a iceoryx2 node or a zenoh session.
+pub struct Transport {
+    cfg: TransportConfig,
+    inner: Inner,
+}
+
+enum Inner {
+    Ipc(iceoryx::IpcNode),
+    Zenoh(zenoh_session::ZenohNode),
+}
+
+impl Transport {
+    pub fn open(cfg: &TransportConfig) -> Result<Self, TransportError> {
+        if cfg.namespace.is_empty() || cfg.namespace.contains(['*', '$', '?', '#']) {
+            return Err(TransportError::Config(format!(
+                "namespace {:?} must be non-empty and free of * $ ? #",
+                cfg.namespace
+            )));
+        }
+        if cfg.queue_depth == 0 || cfg.max_message_bytes < 64 {
+            return Err(TransportError::Config(
+                "queue_depth must be ≥ 1 and max_message_bytes ≥ 64".into(),
+            ));
+        }
+        let inner = match cfg.backend {
+            Backend::Ipc => Inner::Ipc(iceoryx::IpcNode::open()?),
+            Backend::Zenoh => Inner::Zenoh(zenoh_session::ZenohNode::open(&cfg.zenoh)?),
+        };
+        Ok(Self {
+            cfg: cfg.clone(),
+            inner,
+        })
+    }
+
+    pub fn config(&self) -> &TransportConfig {
+        &self.cfg
+    }
+
+    pub fn publisher(&self, topic: Topic) -> Result<Publisher, TransportError> {
+        let key = topic.key(&self.cfg.namespace);
+        let limits = topic.limits(&self.cfg);
+        let inner = match &self.inner {
+            Inner::Ipc(n) => PubInner::Ipc(n.publisher(&key, limits)?),
+            Inner::Zenoh(n) => PubInner::Zenoh(n.publisher(&key)?),
+        };
+        Ok(Publisher {
+            inner,
+            max_message_bytes: limits.max_message_bytes,
+            sent: 0,
+            undelivered: 0,
+        })
+    }
+
+    pub fn subscriber(&self, topic: Topic) -> Result<Subscriber, TransportError> {
+        let key = topic.key(&self.cfg.namespace);
+        let limits = topic.limits(&self.cfg);
+        let inner = match &self.inner {
+            Inner::Ipc(n) => SubInner::Ipc(n.subscriber(&key, limits)?),
+            Inner::Zenoh(n) => SubInner::Zenoh(n.subscriber(&key, limits.queue_depth)?),
+        };
+        Ok(Subscriber { inner, received: 0 })
+    }
+}
+
+/// Sends messages on one topic.
+pub struct Publisher {
+    inner: PubInner,
+    max_message_bytes: usize,
+    sent: u64,
+    undelivered: u64,
+}
+
+enum PubInner {
+    Ipc(iceoryx::IpcPublisher),
+    Zenoh(zenoh_session::ZenohPublisher),
+}
+
+impl Publisher {
+    /// Builds a message of `len` bytes in place with `fill` and sends it: straight into
+    /// shared memory on `ipc`, into one buffer handed to the socket on `zenoh`. Never
+    /// blocks; returns whether any receiver took it (on `zenoh` a drop under congestion
+    /// is only seen by the receiver).
+    pub fn send_with(
+        &mut self,
+        len: usize,
+        fill: impl FnOnce(&mut [u8]),
+    ) -> Result<bool, TransportError> {
+        if len > self.max_message_bytes {
+            return Err(TransportError::TooLarge {
+                len,
+                max: self.max_message_bytes,
+            });
+        }
+        let delivered = match &mut self.inner {
+            PubInner::Ipc(p) => p.send_with(len, fill)?,
+            PubInner::Zenoh(p) => p.send_with(len, fill)?,
+        };
+        self.sent += 1;
+        if !delivered {
+            self.undelivered += 1;
+        }
+        Ok(delivered)
+    }
+
+    /// Whether at least one subscriber is connected to this topic now.
+    pub fn has_receivers(&self) -> Result<bool, TransportError> {
+        match &self.inner {
+            PubInner::Ipc(p) => Ok(p.has_receivers()),
+            PubInner::Zenoh(p) => p.has_receivers(),
+        }
+    }
+
+    /// Waits up to `timeout` for a subscriber to appear; returns whether one did. Senders
+    /// call it at start so their first messages do not go to nobody.
+    pub fn wait_for_receivers(&self, timeout: Duration) -> Result<bool, TransportError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if self.has_receivers()? {
+                return Ok(true);
+            }
+            if Instant::now() >= deadline {
+                return Ok(false);
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// Sends a copy of `bytes`.
+    pub fn send(&mut self, bytes: &[u8]) -> Result<bool, TransportError> {
+        self.send_with(bytes.len(), |buf| buf.copy_from_slice(bytes))
+    }
+
+    /// Messages sent.
+    pub fn sent(&self) -> u64 {
+        self.sent
+    }
+    /// Messages that reached no receiver as far as this side can tell (none connected, or
+    /// every receiver's queue full).
+    pub fn undelivered(&self) -> u64 {
+        self.undelivered
+    }
+}
+
+/// Receives messages on one topic.
+pub struct Subscriber {
+    inner: SubInner,
+    received: u64,
+}
+
+enum SubInner {
+    Ipc(iceoryx::IpcSubscriber),
+    Zenoh(zenoh_session::ZenohSubscriber),
+}
+
+impl Subscriber {
+    /// Hands the next queued message, if any, to `f` without copying it on `ipc`.
+    pub fn try_recv_with<R>(
+        &mut self,
+        f: impl FnOnce(&[u8]) -> R,
+    ) -> Result<Option<R>, TransportError> {
+        let r = match &mut self.inner {
+            SubInner::Ipc(s) => s.try_recv_with(f)?,
+            SubInner::Zenoh(s) => s.try_recv_with(f)?,
+        };
+        if r.is_some() {
+            self.received += 1;
+        }
+        Ok(r)
+    }
+
+    /// Like [`Self::try_recv_with`], waiting up to `timeout` for a message.
+    pub fn recv_timeout_with<R>(
+        &mut self,
+        timeout: Duration,
+        f: impl FnOnce(&[u8]) -> R,
+    ) -> Result<Option<R>, TransportError> {
+        if let SubInner::Zenoh(s) = &mut self.inner {
+            let r = s.recv_timeout_with(timeout, f)?;
+            if r.is_some() {
+                self.received += 1;
+            }
+            return Ok(r);
+        }
+        // iceoryx2 delivers into shared memory without waking anyone; poll with a short
+        // back-off (a spin of yields first, then 50 µs naps).
+        let deadline = Instant::now() + timeout;
+        let mut f = Some(f);
+        let mut idle = 0u32;
+        loop {
+            let SubInner::Ipc(s) = &mut self.inner else {
+                unreachable!()
+            };
+            if s.has_message()? {
+                return self.try_recv_with(f.take().expect("called once"));
+            }
+            if Instant::now() >= deadline {
+                return Ok(None);
+            }
+            idle += 1;
+            if idle < 64 {
+                std::thread::yield_now();
+            } else {
+                std::thread::sleep(Duration::from_micros(50));
+            }
+        }
+    }
+
+    /// Messages received.
+    pub fn received(&self) -> u64 {
+        self.received
+    }
+}
+
+/// Counts messages lost between senders and this receiver from the senders' consecutive
+/// sequence numbers (one counter per sender id, wrapping at 2³²). A sender that restarts
+/// from 0 is taken as a restart, not as 4 billion losses.
+#[derive(Debug, Default, Clone)]
+pub struct GapCounter {
+    next: HashMap<u32, u32>,
+    lost: u64,
+}
+
+impl GapCounter {
+    /// Records message `seq` from `sender`; returns how many were lost just before it.
+    pub fn observe(&mut self, sender: u32, seq: u32) -> u64 {
+        let gap = match self.next.get(&sender) {
+            None => 0,
+            Some(&expected) if seq == 0 && expected != 0 => 0, // restart
+            Some(&expected) => {
+                let d = seq.wrapping_sub(expected);
+                // A message older than expected (reordered or duplicated) is no loss.
+                if d > u32::MAX / 2 { 0 } else { d as u64 }
+            }
+        };
+        self.next.insert(sender, seq.wrapping_add(1));
+        self.lost += gap;
+        gap
+    }
+
+    /// Messages lost so far.
+    pub fn lost(&self) -> u64 {
+        self.lost
+    }
+
+    /// Senders seen.
+    pub fn senders(&self) -> usize {
+        self.next.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gap_counter_counts_losses_not_restarts_or_reorders() {
+        let mut g = GapCounter::default();
+        assert_eq!(g.observe(1, 5), 0); // first contact
+        assert_eq!(g.observe(1, 6), 0);
+        assert_eq!(g.observe(1, 9), 2); // 7, 8 lost
+        assert_eq!(g.observe(2, 0), 0);
+        assert_eq!(g.observe(1, 8), 0); // late duplicate
+        assert_eq!(g.observe(1, 0), 0); // sender restarted
+        assert_eq!(g.observe(1, 1), 0);
+        assert_eq!(g.lost(), 2);
+        let mut w = GapCounter::default();
+        w.observe(3, u32::MAX);
+        assert_eq!(w.observe(3, 1), 1); // wrapped past 0, lost 0
+        assert_eq!(g.senders(), 2);
+    }
+
+    #[test]
+    fn topic_keys() {
+        assert_eq!(Topic::Transitions(3).key("run7"), "run7/transitions/3");
+        assert_eq!(Topic::Weights.key("deadend"), "deadend/weights");
+    }
+
+    #[test]
+    fn bad_configs_are_named() {
+        let mut cfg = TransportConfig {
+            namespace: "a/*".into(),
+            ..Default::default()
+        };
+        let e = Transport::open(&cfg).err().unwrap().to_string();
+        assert!(e.contains("namespace"), "{e}");
+        cfg.namespace = "ok".into();
+        cfg.queue_depth = 0;
+        let e = Transport::open(&cfg).err().unwrap().to_string();
+        assert!(e.contains("queue_depth"), "{e}");
+    }
+}

@@ -1,0 +1,150 @@
+//! The `zenoh` backend: one zenoh session per process, TCP links to the endpoints named
+//! in the config, multicast scouting off. Publishers drop under congestion instead of
+//! blocking; subscribers queue up to `queue_depth` messages and then hold the link back,
+//! which makes the sender's zenoh queue fill and drop.
+
+use super::{TransportError, ZenohConfig, ZenohMode};
+use std::time::Duration;
+use zenoh::Wait;
+use zenoh::handlers::{FifoChannel, FifoChannelHandler};
+use zenoh::qos::CongestionControl;
+use zenoh::sample::Sample;
+
+fn err(what: &'static str) -> impl FnOnce(String) -> TransportError {
+    move |detail| TransportError::Zenoh { what, detail }
+}
+
+/// The zenoh config for `cfg`, as JSON5. Everything not named keeps zenoh's default,
+/// except that nothing is discovered by multicast and nothing listens unless asked.
+pub fn zenoh_config_json(cfg: &ZenohConfig) -> String {
+    let mode = match cfg.mode {
+        ZenohMode::Peer => "peer",
+        ZenohMode::Client => "client",
+    };
+    serde_json::json!({
+        "mode": mode,
+        "listen": { "endpoints": cfg.listen },
+        "connect": { "endpoints": cfg.connect },
+        "scouting": {
+            "multicast": { "enabled": false },
+            // Gossip only travels over links we opened, and advertises only our endpoints.
+            "gossip": { "enabled": true },
+        },
+    })
+    .to_string()
+}
+
+pub(super) struct ZenohNode {
+    session: zenoh::Session,
+}
+
+impl ZenohNode {
+    pub(super) fn open(cfg: &ZenohConfig) -> Result<Self, TransportError> {
+        if cfg.mode == ZenohMode::Client && cfg.connect.is_empty() {
+            return Err(TransportError::Config(
+                "zenoh client mode needs at least one `connect` endpoint".into(),
+            ));
+        }
+        for e in cfg.listen.iter().chain(&cfg.connect) {
+            if !e.contains('/') {
+                return Err(TransportError::Config(format!(
+                    "zenoh endpoint {e:?} must look like tcp/127.0.0.1:7447"
+                )));
+            }
+        }
+        let config = zenoh::Config::from_json5(&zenoh_config_json(cfg))
+            .map_err(|e| err("config rejected")(e.to_string()))?;
+        let session = zenoh::open(config)
+            .wait()
+            .map_err(|e| err("session open failed")(e.to_string()))?;
+        Ok(Self { session })
+    }
+
+    pub(super) fn publisher(&self, key: &str) -> Result<ZenohPublisher, TransportError> {
+        let publisher = self
+            .session
+            .declare_publisher(key.to_string())
+            .congestion_control(CongestionControl::Drop)
+            .wait()
+            .map_err(|e| err("publisher declaration failed")(format!("{key}: {e}")))?;
+        Ok(ZenohPublisher {
+            publisher,
+            buf: Vec::new(),
+        })
+    }
+
+    pub(super) fn subscriber(
+        &self,
+        key: &str,
+        queue_depth: usize,
+    ) -> Result<ZenohSubscriber, TransportError> {
+        let subscriber = self
+            .session
+            .declare_subscriber(key.to_string())
+            .with(FifoChannel::new(queue_depth))
+            .wait()
+            .map_err(|e| err("subscriber declaration failed")(format!("{key}: {e}")))?;
+        Ok(ZenohSubscriber { subscriber })
+    }
+}
+
+pub(super) struct ZenohPublisher {
+    publisher: zenoh::pubsub::Publisher<'static>,
+    buf: Vec<u8>,
+}
+
+impl ZenohPublisher {
+    pub(super) fn has_receivers(&self) -> Result<bool, TransportError> {
+        self.publisher
+            .matching_status()
+            .wait()
+            .map(|m| m.matching())
+            .map_err(|e| err("matching status failed")(e.to_string()))
+    }
+
+    pub(super) fn send_with(
+        &mut self,
+        len: usize,
+        fill: impl FnOnce(&mut [u8]),
+    ) -> Result<bool, TransportError> {
+        self.buf.clear();
+        self.buf.resize(len, 0);
+        fill(&mut self.buf);
+        // zenoh takes ownership of the buffer; the next message allocates a fresh one.
+        let payload = std::mem::take(&mut self.buf);
+        self.publisher
+            .put(payload)
+            .wait()
+            .map_err(|e| err("put failed")(e.to_string()))?;
+        Ok(true)
+    }
+}
+
+pub(super) struct ZenohSubscriber {
+    subscriber: zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>,
+}
+
+impl ZenohSubscriber {
+    pub(super) fn try_recv_with<R>(
+        &mut self,
+        f: impl FnOnce(&[u8]) -> R,
+    ) -> Result<Option<R>, TransportError> {
+        match self.subscriber.try_recv() {
+            Ok(Some(sample)) => Ok(Some(f(&sample.payload().to_bytes()))),
+            Ok(None) => Ok(None),
+            Err(e) => Err(err("receive failed")(e.to_string())),
+        }
+    }
+
+    pub(super) fn recv_timeout_with<R>(
+        &mut self,
+        timeout: Duration,
+        f: impl FnOnce(&[u8]) -> R,
+    ) -> Result<Option<R>, TransportError> {
+        match self.subscriber.recv_timeout(timeout) {
+            Ok(Some(sample)) => Ok(Some(f(&sample.payload().to_bytes()))),
+            Ok(None) => Ok(None),
+            Err(e) => Err(err("receive failed")(e.to_string())),
+        }
+    }
+}

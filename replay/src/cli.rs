@@ -1,0 +1,161 @@
+//! The `deadend-replay` command line: flags over an optional TOML config.
+
+use crate::sampler::SamplerConfig;
+use crate::service::{self, ServiceConfig};
+use anyhow::Context;
+use clap::Parser;
+use deadend_common::transport::{Backend, ZenohMode};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+/// One shard of deadend's replay service. Actor `a` sends its transitions to shard
+/// `a mod S`; the learner samples every shard in proportion to its size. Flags override
+/// the TOML config, which overrides the built-in defaults. On start the process prints
+/// one JSON line `{"event":"ready",...}` with its metrics address; SIGTERM or Ctrl-C
+/// writes a final checkpoint and exits 0.
+#[derive(Debug, Parser)]
+#[command(name = "deadend-replay", version)]
+pub struct Cli {
+    /// TOML file with a `ServiceConfig` (see docs/replay.md); flags below override it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// This shard's index I, 0 ≤ I < S.
+    #[arg(long)]
+    pub shard: Option<u32>,
+    /// Number of shards S in the service.
+    #[arg(long)]
+    pub shards: Option<u32>,
+    /// Transitions this shard holds (FIFO eviction beyond it).
+    #[arg(long)]
+    pub capacity: Option<usize>,
+    /// Items per sample batch until the learner asks for another size.
+    #[arg(long)]
+    pub batch_size: Option<usize>,
+    /// `uniform` (the paper's) or `prioritized` (α 0.6, β 0.4 unless the config says otherwise).
+    #[arg(long, value_parser = ["uniform", "prioritized"])]
+    pub sampler: Option<String>,
+    /// Transitions stored before the first sample.
+    #[arg(long)]
+    pub min_size: Option<u64>,
+    /// Target samples per inserted transition.
+    #[arg(long)]
+    pub samples_per_insert: Option<f64>,
+    /// Allowed drift from the target ratio, in samples.
+    #[arg(long)]
+    pub error_buffer: Option<f64>,
+    /// Transport: `ipc` (iceoryx2, this host) or `zenoh` (TCP).
+    #[arg(long, value_enum)]
+    pub backend: Option<Backend>,
+    /// Topic prefix; separate runs on one host use different ones.
+    #[arg(long)]
+    pub namespace: Option<String>,
+    /// zenoh mode (`peer` or `client`).
+    #[arg(long, value_enum)]
+    pub zenoh_mode: Option<ZenohMode>,
+    /// zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable).
+    #[arg(long)]
+    pub listen: Vec<String>,
+    /// zenoh endpoint to connect to (repeatable).
+    #[arg(long)]
+    pub connect: Vec<String>,
+    /// Folder for checkpoints; restored from on start when a checkpoint is there.
+    #[arg(long)]
+    pub checkpoint_dir: Option<PathBuf>,
+    /// Seconds between periodic checkpoints (0: only on shutdown).
+    #[arg(long)]
+    pub checkpoint_interval: Option<f64>,
+    /// Address of the Prometheus `/metrics` endpoint (default 127.0.0.1, free port).
+    #[arg(long)]
+    pub metrics_addr: Option<String>,
+    /// Seed of the sampling RNG.
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
+impl Cli {
+    /// The config these flags describe.
+    pub fn config(&self) -> anyhow::Result<ServiceConfig> {
+        let mut cfg = match &self.config {
+            Some(path) => {
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("cannot read config {}", path.display()))?;
+                toml::from_str(&text)
+                    .with_context(|| format!("invalid config {}", path.display()))?
+            }
+            None => ServiceConfig::default(),
+        };
+        macro_rules! set {
+            ($flag:expr, $field:expr) => {
+                if let Some(v) = $flag.clone() {
+                    $field = v;
+                }
+            };
+        }
+        set!(self.shard, cfg.shard);
+        set!(self.shards, cfg.shards);
+        set!(self.capacity, cfg.storage.capacity);
+        set!(self.batch_size, cfg.storage.batch_size);
+        set!(self.min_size, cfg.storage.rate_limiter.min_size_to_sample);
+        set!(
+            self.samples_per_insert,
+            cfg.storage.rate_limiter.samples_per_insert
+        );
+        set!(self.error_buffer, cfg.storage.rate_limiter.error_buffer);
+        set!(self.backend, cfg.transport.backend);
+        set!(self.namespace, cfg.transport.namespace);
+        set!(self.zenoh_mode, cfg.transport.zenoh.mode);
+        set!(self.checkpoint_interval, cfg.checkpoint.interval_s);
+        set!(self.metrics_addr, cfg.metrics_addr);
+        set!(self.seed, cfg.seed);
+        if let Some(d) = &self.checkpoint_dir {
+            cfg.checkpoint.dir = Some(d.clone());
+        }
+        if !self.listen.is_empty() {
+            cfg.transport.zenoh.listen = self.listen.clone();
+        }
+        if !self.connect.is_empty() {
+            cfg.transport.zenoh.connect = self.connect.clone();
+        }
+        match self.sampler.as_deref() {
+            Some("uniform") => cfg.storage.sampler = SamplerConfig::Uniform,
+            Some("prioritized")
+                if !matches!(cfg.storage.sampler, SamplerConfig::Prioritized { .. }) =>
+            {
+                cfg.storage.sampler = SamplerConfig::Prioritized {
+                    alpha: 0.6,
+                    beta: 0.4,
+                    epsilon: 1e-6,
+                }
+            }
+            _ => {}
+        }
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
+
+/// Runs the command line; the exit code is 0 after a clean shutdown.
+pub fn main_with(cli: Cli) -> anyhow::Result<()> {
+    let cfg = cli.config()?;
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+        signal_hook::flag::register(sig, Arc::clone(&stop))
+            .context("cannot install signal handler")?;
+    }
+    let shard = cfg.shard;
+    let summary = service::run(
+        cfg,
+        stop,
+        Some(Box::new(move |addr, restored| {
+            println!(
+                "{{\"event\":\"ready\",\"shard\":{shard},\"metrics\":\"{addr}\",\"restored\":{restored}}}"
+            );
+        })),
+    )?;
+    println!(
+        "{{\"event\":\"stopped\",\"shard\":{shard},\"size\":{},\"inserts\":{},\"samples\":{},\"checkpoints\":{}}}",
+        summary.size, summary.inserts, summary.samples, summary.checkpoints
+    );
+    Ok(())
+}

@@ -1,0 +1,485 @@
+//! The `deadend-replay` process: one shard of the replay service. One thread runs a
+//! loop that takes in transition batches, streams sample batches to the learner as far
+//! as the learner's credit and the rate limiter allow, applies priority updates, and
+//! checkpoints periodically and on shutdown.
+//!
+//! ```text
+//!  actors ──transitions/I──▶ ┌──────────────┐ ──samples/I──▶ learner
+//!                            │ ReplayShard I│ ◀─credits/I───
+//!                            └──────────────┘ ◀─priorities/I─
+//! ```
+
+use crate::checkpoint;
+use crate::metrics::{ShardMetrics, refusal_reason};
+use crate::shard::{ReplayShard, ShardConfig};
+use anyhow::{Context, bail};
+use deadend_common::metrics_http::{DEFAULT_METRICS_ADDR, MetricsServer};
+use deadend_common::replay_protocol::{
+    Credit, PriorityUpdate, SampleBatchHeader, encode_sample_batch, sample_batch_len,
+};
+use deadend_common::transport::{
+    GapCounter, Publisher, Subscriber, Topic, Transport, TransportConfig,
+};
+use deadend_common::wire::{HEADER_SIZE, RECORD_SIZE, parse_batch};
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Checkpoint settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CheckpointConfig {
+    /// Folder for `shard-I.ckpt` (none: no checkpoints, nothing restored).
+    pub dir: Option<PathBuf>,
+    /// Seconds between periodic checkpoints (300; 0 turns periodic ones off, the one on
+    /// shutdown is still written).
+    pub interval_s: f64,
+}
+
+impl Default for CheckpointConfig {
+    fn default() -> Self {
+        Self {
+            dir: None,
+            interval_s: 300.0,
+        }
+    }
+}
+
+/// Everything one shard process needs; every default is the value shown.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ServiceConfig {
+    /// This shard's index I (0).
+    pub shard: u32,
+    /// Shards S in the service (1). Actor `a` writes to shard `a mod S`.
+    pub shards: u32,
+    pub storage: ShardConfig,
+    pub transport: TransportConfig,
+    pub checkpoint: CheckpointConfig,
+    /// Where `/metrics` is served ("127.0.0.1:0": loopback, a free port, announced on
+    /// stdout).
+    pub metrics_addr: String,
+    /// Seed of the sampling RNG (0).
+    pub seed: u64,
+    /// Transition batches taken in per loop turn before the learner is served (64), so
+    /// a flood of inserts never starves sampling.
+    pub max_batches_per_turn: usize,
+}
+
+impl Default for ServiceConfig {
+    fn default() -> Self {
+        Self {
+            shard: 0,
+            shards: 1,
+            storage: ShardConfig::default(),
+            transport: TransportConfig::default(),
+            checkpoint: CheckpointConfig::default(),
+            metrics_addr: DEFAULT_METRICS_ADDR.into(),
+            seed: 0,
+            max_batches_per_turn: 64,
+        }
+    }
+}
+
+impl ServiceConfig {
+    /// Refuses settings the service cannot run with, naming the field.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        if self.shards == 0 {
+            bail!("shards must be ≥ 1");
+        }
+        if self.shard >= self.shards {
+            bail!(
+                "shard {} is out of range for {} shards",
+                self.shard,
+                self.shards
+            );
+        }
+        if self.storage.capacity == 0 {
+            bail!("storage.capacity must be ≥ 1");
+        }
+        if self.storage.batch_size == 0 || self.storage.batch_size > self.storage.capacity {
+            bail!(
+                "storage.batch_size {} must be between 1 and the capacity {}",
+                self.storage.batch_size,
+                self.storage.capacity
+            );
+        }
+        if sample_batch_len(self.storage.batch_size) > self.transport.max_message_bytes {
+            bail!(
+                "a sample batch of {} items ({} bytes) exceeds transport.max_message_bytes {}",
+                self.storage.batch_size,
+                sample_batch_len(self.storage.batch_size),
+                self.transport.max_message_bytes
+            );
+        }
+        if !(self.checkpoint.interval_s >= 0.0 && self.checkpoint.interval_s.is_finite()) {
+            bail!("checkpoint.interval_s must be ≥ 0");
+        }
+        if self.max_batches_per_turn == 0 {
+            bail!("max_batches_per_turn must be ≥ 1");
+        }
+        Ok(())
+    }
+
+    pub fn checkpoint_path(&self) -> Option<PathBuf> {
+        self.checkpoint
+            .dir
+            .as_ref()
+            .map(|d| d.join(format!("shard-{}.ckpt", self.shard)))
+    }
+}
+
+/// What a finished run reports.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    pub size: usize,
+    pub inserts: u64,
+    pub samples: u64,
+    pub checkpoints: u64,
+}
+
+/// Called once the shard listens: the metrics address and the transitions restored.
+pub type ReadyHook = Box<dyn FnOnce(std::net::SocketAddr, usize) + Send>;
+
+struct Shard {
+    cfg: ServiceConfig,
+    store: ReplayShard,
+    metrics: ShardMetrics,
+    transitions: Subscriber,
+    samples: Publisher,
+    credits: Subscriber,
+    priorities: Subscriber,
+    gaps: GapCounter,
+    rng: Xoshiro256PlusPlus,
+    epoch: u64,
+    next_seq: u64,
+    granted_until: u64,
+    batch_size: usize,
+    /// A batch the limiter held back, kept until it may go in.
+    held: Option<Vec<u8>>,
+    held_since: Option<Instant>,
+    sample_blocked_since: Option<Instant>,
+    checkpoints: u64,
+    sampled: Vec<crate::sampler::SampledItem>,
+    keys: Vec<u64>,
+    probs: Vec<f64>,
+}
+
+/// Runs a shard until `stop` is set, then checkpoints and returns.
+pub fn run(
+    cfg: ServiceConfig,
+    stop: Arc<AtomicBool>,
+    ready: Option<ReadyHook>,
+) -> anyhow::Result<RunSummary> {
+    cfg.validate().context("invalid replay config")?;
+    let mut store = ReplayShard::new(&cfg.storage).context("invalid replay config")?;
+    let mut restored = 0;
+    if let Some(path) = cfg.checkpoint_path() {
+        if path.exists() {
+            checkpoint::restore(&mut store, &path)
+                .with_context(|| format!("cannot restore shard {}", cfg.shard))?;
+            restored = store.len();
+            tracing::info!(path = %path.display(), transitions = restored, "restored checkpoint");
+        }
+        std::fs::create_dir_all(path.parent().expect("file in a dir"))
+            .with_context(|| format!("cannot create checkpoint dir for {}", path.display()))?;
+    }
+    let transport = Transport::open(&cfg.transport)?;
+    let metrics = ShardMetrics::new(cfg.shard)?;
+    metrics.capacity.set(cfg.storage.capacity as i64);
+    metrics.size.set(store.len() as i64);
+    let server = MetricsServer::start(&cfg.metrics_addr, metrics.registry.clone())?;
+    let epoch = loop {
+        // Any non-zero value unlikely to repeat across restarts.
+        let e = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() as u64)
+            .unwrap_or(1)
+            ^ ((std::process::id() as u64) << 32);
+        if e != 0 {
+            break e;
+        }
+    };
+    let mut shard = Shard {
+        transitions: transport.subscriber(Topic::Transitions(cfg.shard))?,
+        samples: transport.publisher(Topic::Samples(cfg.shard))?,
+        credits: transport.subscriber(Topic::Credits(cfg.shard))?,
+        priorities: transport.subscriber(Topic::Priorities(cfg.shard))?,
+        rng: Xoshiro256PlusPlus::seed_from_u64(
+            cfg.seed ^ (cfg.shard as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+        ),
+        batch_size: cfg.storage.batch_size,
+        cfg,
+        store,
+        metrics,
+        gaps: GapCounter::default(),
+        epoch,
+        next_seq: 0,
+        granted_until: 0,
+        held: None,
+        held_since: None,
+        sample_blocked_since: None,
+        checkpoints: 0,
+        sampled: Vec::new(),
+        keys: Vec::new(),
+        probs: Vec::new(),
+    };
+    tracing::info!(
+        shard = shard.cfg.shard,
+        shards = shard.cfg.shards,
+        backend = ?shard.cfg.transport.backend,
+        metrics = %server.addr(),
+        "replay shard up"
+    );
+    if let Some(hook) = ready {
+        hook(server.addr(), restored);
+    }
+    let interval = Duration::from_secs_f64(shard.cfg.checkpoint.interval_s);
+    let mut last_checkpoint = Instant::now();
+    let mut idle_turns = 0u32;
+    while !stop.load(Ordering::Relaxed) {
+        let busy = shard.turn()?;
+        if shard.cfg.checkpoint.dir.is_some()
+            && !interval.is_zero()
+            && last_checkpoint.elapsed() >= interval
+        {
+            shard.checkpoint()?;
+            last_checkpoint = Instant::now();
+        }
+        if busy {
+            idle_turns = 0;
+        } else {
+            // Nothing to do: back off from yielding to 200 µs naps.
+            idle_turns = idle_turns.saturating_add(1);
+            if idle_turns < 32 {
+                std::thread::yield_now();
+            } else {
+                std::thread::sleep(Duration::from_micros(200));
+            }
+        }
+    }
+    if shard.cfg.checkpoint.dir.is_some() {
+        shard.checkpoint()?;
+    }
+    tracing::info!(
+        shard = shard.cfg.shard,
+        size = shard.store.len(),
+        "replay shard stopped"
+    );
+    Ok(RunSummary {
+        size: shard.store.len(),
+        inserts: shard.store.limiter().inserts(),
+        samples: shard.store.limiter().samples(),
+        checkpoints: shard.checkpoints,
+    })
+}
+
+impl Shard {
+    /// One pass over every input; returns whether anything happened.
+    fn turn(&mut self) -> anyhow::Result<bool> {
+        let mut busy = self.take_credits()?;
+        busy |= self.take_priorities()?;
+        busy |= self.take_transitions()?;
+        busy |= self.serve_samples()?;
+        self.metrics.size.set(self.store.len() as i64);
+        Ok(busy)
+    }
+
+    fn take_credits(&mut self) -> anyhow::Result<bool> {
+        let mut any = false;
+        while let Some(msg) = self.credits.try_recv_with(Credit::from_bytes)? {
+            any = true;
+            match msg {
+                Ok(c) if c.shard == self.cfg.shard => {
+                    if c.epoch == self.epoch {
+                        self.granted_until = self.granted_until.max(c.granted_until);
+                    } else {
+                        // The learner has not heard this run yet: open a fresh window.
+                        self.granted_until = self.next_seq + c.window as u64;
+                    }
+                    let max_items = (self.cfg.transport.max_message_bytes
+                        - deadend_common::replay_protocol::SAMPLE_HEADER_SIZE)
+                        / (16 + RECORD_SIZE);
+                    self.batch_size = (c.batch_size as usize).clamp(1, max_items);
+                }
+                _ => self
+                    .metrics
+                    .bad_messages
+                    .with_label_values(&["credits"])
+                    .inc(),
+            }
+        }
+        Ok(any)
+    }
+
+    fn take_priorities(&mut self) -> anyhow::Result<bool> {
+        let mut any = false;
+        let shard = self.cfg.shard;
+        while let Some(msg) = self
+            .priorities
+            .try_recv_with(|b| PriorityUpdate::from_bytes(shard, b))?
+        {
+            any = true;
+            match msg {
+                Ok(u) => {
+                    let n = self.store.update_priorities(&u.updates);
+                    self.metrics.priority_updates.inc_by(n as u64);
+                }
+                Err(_) => self
+                    .metrics
+                    .bad_messages
+                    .with_label_values(&["priorities"])
+                    .inc(),
+            }
+        }
+        Ok(any)
+    }
+
+    fn records_in(bytes: &[u8]) -> usize {
+        bytes.len().saturating_sub(HEADER_SIZE) / RECORD_SIZE
+    }
+
+    fn take_transitions(&mut self) -> anyhow::Result<bool> {
+        if let Some(held) = self.held.take() {
+            if !self.store.can_insert(Self::records_in(&held)) {
+                self.held = Some(held);
+                return Ok(false);
+            }
+            Self::insert_into(&mut self.store, &self.metrics, &mut self.gaps, &held);
+            if let Some(t) = self.held_since.take() {
+                self.metrics
+                    .blocked_seconds
+                    .with_label_values(&["insert"])
+                    .inc_by(t.elapsed().as_secs_f64());
+            }
+        }
+        let mut any = false;
+        for _ in 0..self.cfg.max_batches_per_turn {
+            // The batch is read in place from shared memory on ipc; only one the limiter
+            // holds back is copied out.
+            let got = self.transitions.try_recv_with(|bytes| {
+                if self.store.can_insert(Self::records_in(bytes)) {
+                    Self::insert_into(&mut self.store, &self.metrics, &mut self.gaps, bytes);
+                    None
+                } else {
+                    Some(bytes.to_vec())
+                }
+            })?;
+            match got {
+                None => break,
+                Some(None) => any = true,
+                Some(Some(held)) => {
+                    any = true;
+                    self.held = Some(held);
+                    self.held_since = Some(Instant::now());
+                    break;
+                }
+            }
+        }
+        Ok(any)
+    }
+
+    /// Stores one wire batch, counting refusals, rejects and gaps. An associated
+    /// function so the receive closure can borrow these fields beside the subscriber.
+    fn insert_into(
+        store: &mut ReplayShard,
+        metrics: &ShardMetrics,
+        gaps: &mut GapCounter,
+        bytes: &[u8],
+    ) {
+        match parse_batch(bytes) {
+            Ok((header, body)) => {
+                if body.len() >= RECORD_SIZE {
+                    let actor = u32::from_le_bytes(body[16..20].try_into().unwrap());
+                    metrics
+                        .dropped_batches
+                        .inc_by(gaps.observe(actor, header.seq));
+                }
+            }
+            Err(ref e) => {
+                metrics
+                    .refused_batches
+                    .with_label_values(&[refusal_reason(e)])
+                    .inc();
+                return;
+            }
+        }
+        let out = store.insert_batch(bytes).expect("parsed above");
+        metrics.inserts.inc_by(out.accepted as u64);
+        for (why, n) in out.rejected {
+            metrics
+                .rejected_records
+                .with_label_values(&[why.name()])
+                .inc_by(n as u64);
+        }
+    }
+
+    fn serve_samples(&mut self) -> anyhow::Result<bool> {
+        let mut any = false;
+        while self.next_seq < self.granted_until {
+            let n = self.batch_size;
+            if !self.store.try_sample(n, &mut self.rng, &mut self.sampled) {
+                self.sample_blocked_since.get_or_insert_with(Instant::now);
+                break;
+            }
+            if let Some(t) = self.sample_blocked_since.take() {
+                self.metrics
+                    .blocked_seconds
+                    .with_label_values(&["sample"])
+                    .inc_by(t.elapsed().as_secs_f64());
+            }
+            let header = SampleBatchHeader {
+                shard: self.cfg.shard,
+                epoch: self.epoch,
+                seq: self.next_seq,
+                shard_size: self.store.len() as u64,
+                count: n as u32,
+                beta: self.store.sampler().beta() as f32,
+            };
+            self.keys.clear();
+            self.probs.clear();
+            self.keys.extend(self.sampled.iter().map(|s| s.key));
+            self.probs
+                .extend(self.sampled.iter().map(|s| s.probability));
+            let ring = self.store.ring();
+            let sampled = &self.sampled;
+            let (keys, probs) = (&self.keys, &self.probs);
+            self.samples.send_with(sample_batch_len(n), |buf| {
+                encode_sample_batch(
+                    &header,
+                    keys,
+                    probs,
+                    sampled.iter().map(|s| ring.get(s.slot)),
+                    buf,
+                )
+            })?;
+            self.next_seq += 1;
+            self.metrics.samples.inc_by(n as u64);
+            self.metrics.sample_batches.inc();
+            any = true;
+        }
+        self.metrics
+            .credit_window
+            .set(self.granted_until.saturating_sub(self.next_seq) as i64);
+        Ok(any)
+    }
+
+    fn checkpoint(&mut self) -> anyhow::Result<()> {
+        let Some(path) = self.cfg.checkpoint_path() else {
+            return Ok(());
+        };
+        let start = Instant::now();
+        checkpoint::save(&self.store, &path)
+            .with_context(|| format!("checkpoint of shard {} failed", self.cfg.shard))?;
+        let secs = start.elapsed().as_secs_f64();
+        self.metrics.checkpoint_seconds.observe(secs);
+        self.metrics.last_checkpoint_seconds.set(secs);
+        self.checkpoints += 1;
+        tracing::info!(path = %path.display(), size = self.store.len(), secs, "checkpoint written");
+        Ok(())
+    }
+}

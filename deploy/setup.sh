@@ -4,7 +4,9 @@
 #     unpacked into a cache outside the clone and linked at .deps/libtorch;
 #   - the two CUDA runtime libraries that the wheel's libtorch_cpu.so names as NEEDED
 #     (libcudart, libcupti), from their PyPI wheels, so CPU-only machines load it too;
-#   - Debian packages the build needs (a C++ compiler for tch's wrapper).
+#   - Debian packages the build needs (a C++ compiler for tch's wrapper);
+#   - a Python venv with the independent readers the tests use (deploy/python-requirements.txt),
+#     in the cache and linked at .deps/python.
 # A second run only checks stamps and takes about a second.
 #
 # Variables (all optional):
@@ -97,3 +99,19 @@ fi
 mkdir -p "$repo/.deps"
 ln -sfn "$dest" "$repo/.deps/libtorch"
 log "ok: .deps/libtorch -> $dest"
+
+# The Python readers: one venv per content of the requirements file.
+req="$repo/deploy/python-requirements.txt"
+req_hash=$(sha256sum "$req" | cut -c1-12)
+venv="$cache/python-$req_hash"
+if [ ! -f "$venv/.deadend-complete" ]; then
+  py=$(pick_python)
+  "$py" -c 'import venv' 2>/dev/null || need_debian python3-venv
+  log "creating Python venv $venv from $(basename "$req")"
+  rm -rf "$venv"
+  "$py" -m venv "$venv"
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check --only-binary=:all: -r "$req"
+  touch "$venv/.deadend-complete"
+fi
+ln -sfn "$venv" "$repo/.deps/python"
+log "ok: .deps/python -> $venv"

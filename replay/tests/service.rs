@@ -349,3 +349,217 @@ fn configs_that_could_deadlock_or_do_not_fit_are_refused_at_start() {
     assert_eq!(code, Some(2));
     assert!(err.contains("batch_size"), "{err}");
 }
+
+fn start_shard_with(args: &[&str], ns: &str, ckpt: &std::path::Path) -> Shard {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_deadend-replay"));
+    cmd.args(args)
+        .args(["--backend", "ipc", "--namespace", ns, "--checkpoint-dir"])
+        .arg(ckpt)
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::piped());
+    let mut child = cmd.spawn().unwrap();
+    let mut out = BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    out.read_line(&mut line).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&line).unwrap();
+    std::thread::spawn(move || for _ in out.lines() {});
+    Shard {
+        child,
+        metrics: v["metrics"].as_str().unwrap().parse().unwrap(),
+        restored: v["restored"].as_u64().unwrap() as usize,
+    }
+}
+
+fn ipc(ns: &str) -> TransportConfig {
+    TransportConfig {
+        backend: Backend::Ipc,
+        namespace: ns.into(),
+        ..Default::default()
+    }
+}
+
+fn publish(t: &Transport, shard: u32, actor: u32, records: u32) {
+    let mut p = t.publisher(Topic::Transitions(shard)).unwrap();
+    assert!(p.wait_for_receivers(Duration::from_secs(20)).unwrap());
+    for b in 0..records / 50 {
+        let recs: Vec<_> = (0..50)
+            .map(|k| {
+                let mut r = record(b * 50 + k);
+                r.actor_id = actor;
+                r
+            })
+            .collect();
+        p.send(&encode_batch(&recs, b)).unwrap();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+fn wait_for_size(addr: SocketAddr, n: f64) {
+    let start = Instant::now();
+    while metric(addr, "replay_size", "") < n {
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "shard never reached {n}"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[test]
+fn the_learner_mixes_shards_in_proportion_to_their_sizes() {
+    let ns = format!("mix-{}", std::process::id());
+    let dir = tempfile::tempdir().unwrap();
+    let common = [
+        "--shards",
+        "2",
+        "--capacity",
+        "10000",
+        "--batch-size",
+        "64",
+        "--min-size",
+        "100",
+    ];
+    let mut s0 = start_shard_with(&[&common[..], &["--shard", "0"]].concat(), &ns, dir.path());
+    let mut s1 = start_shard_with(&[&common[..], &["--shard", "1"]].concat(), &ns, dir.path());
+    let t = Transport::open(&ipc(&ns)).unwrap();
+    // Actor 0 → shard 0 with 3000 transitions, actor 1 → shard 1 with 1000.
+    publish(&t, 0, 0, 3000);
+    publish(&t, 1, 1, 1000);
+    wait_for_size(s0.metrics, 3000.0);
+    wait_for_size(s1.metrics, 1000.0);
+    let mut client = ReplayClient::new(
+        &t,
+        ReplayClientConfig {
+            shards: 2,
+            batch_size: 64,
+            seed: 7,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let (mut from0, mut total) = (0usize, 0usize);
+    for _ in 0..40 {
+        let b = client
+            .next_batch(Duration::from_secs(20))
+            .unwrap()
+            .expect("batch");
+        for (r, &s) in b.records.iter().zip(&b.shards) {
+            assert_eq!(r.actor_id, s, "item labelled with the wrong shard");
+        }
+        from0 += b.shards.iter().filter(|&&s| s == 0).count();
+        total += b.shards.len();
+    }
+    let share = from0 as f64 / total as f64;
+    // Expected 0.75; 2560 draws give a standard error of 0.009.
+    assert!((share - 0.75).abs() < 0.04, "shard 0 share {share}");
+    assert_eq!(client.shard_sizes(), vec![3000, 1000]);
+    assert!(sigterm(&mut s0.child).success() && sigterm(&mut s1.child).success());
+}
+
+#[test]
+fn priority_updates_from_the_learner_steer_prioritized_sampling() {
+    let ns = format!("prio-{}", std::process::id());
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = start_shard_with(
+        &[
+            "--capacity",
+            "4000",
+            "--batch-size",
+            "64",
+            "--min-size",
+            "100",
+            "--sampler",
+            "prioritized",
+        ],
+        &ns,
+        dir.path(),
+    );
+    let t = Transport::open(&ipc(&ns)).unwrap();
+    publish(&t, 0, 0, 1000);
+    wait_for_size(s.metrics, 1000.0);
+    let mut client = ReplayClient::new(
+        &t,
+        ReplayClientConfig {
+            batch_size: 64,
+            window: 1,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    // Every sampled item whose index is a multiple of 10 gets priority 100, the rest
+    // 0.001: after enough updates those items should dominate the draws.
+    let mut late_hits = 0usize;
+    let mut late_total = 0usize;
+    let mut low_weight_seen = false;
+    for round in 0..300 {
+        let b = client
+            .next_batch(Duration::from_secs(20))
+            .unwrap()
+            .expect("batch");
+        let prios: Vec<f64> = b
+            .records
+            .iter()
+            .map(|r| {
+                if r.obs[0] as u32 % 10 == 0 {
+                    100.0
+                } else {
+                    0.001
+                }
+            })
+            .collect();
+        client.send_priorities(&b, &prios).unwrap();
+        if round >= 250 {
+            for (r, w) in b.records.iter().zip(&b.weights) {
+                late_total += 1;
+                if r.obs[0] as u32 % 10 == 0 {
+                    late_hits += 1;
+                    low_weight_seen |= *w < 0.5;
+                }
+                assert!(*w > 0.0 && *w <= 1.0);
+            }
+        }
+    }
+    let share = late_hits as f64 / late_total as f64;
+    assert!(
+        share > 0.5,
+        "high-priority share {share} (a tenth of the items)"
+    );
+    assert!(
+        low_weight_seen,
+        "frequent items must get importance weights below 1"
+    );
+    assert!(metric(s.metrics, "replay_priority_updates_total", "") > 1000.0);
+    assert!(sigterm(&mut s.child).success());
+}
+
+#[test]
+fn a_bad_config_file_is_named_and_nothing_starts() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("shard.toml");
+    std::fs::write(&path, "shard = 0\n[storage]\ncapacity = 100\nbogus = 1\n").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_deadend-replay"))
+        .arg("--config")
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("shard.toml") && err.contains("bogus"), "{err}");
+    std::fs::write(
+        &path,
+        "[storage]\ncapacity = 500\nbatch_size = 16\n[transport]\nnamespace = \"cfg\"\n",
+    )
+    .unwrap();
+    let cli = <deadend_replay::cli::Cli as clap::Parser>::try_parse_from([
+        "deadend-replay",
+        "--config",
+        path.to_str().unwrap(),
+        "--capacity",
+        "600",
+    ])
+    .unwrap();
+    let cfg = cli.config().unwrap();
+    assert_eq!(cfg.storage.capacity, 600, "flags override the file");
+    assert_eq!(cfg.storage.batch_size, 16);
+    assert_eq!(cfg.transport.namespace, "cfg");
+}

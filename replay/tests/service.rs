@@ -500,7 +500,7 @@ fn priority_updates_from_the_learner_steer_prioritized_sampling() {
             .records
             .iter()
             .map(|r| {
-                if r.obs[0] as u32 % 10 == 0 {
+                if (r.obs[0] as u32).is_multiple_of(10) {
                     100.0
                 } else {
                     0.001
@@ -511,7 +511,7 @@ fn priority_updates_from_the_learner_steer_prioritized_sampling() {
         if round >= 250 {
             for (r, w) in b.records.iter().zip(&b.weights) {
                 late_total += 1;
-                if r.obs[0] as u32 % 10 == 0 {
+                if (r.obs[0] as u32).is_multiple_of(10) {
                     late_hits += 1;
                     low_weight_seen |= *w < 0.5;
                 }

@@ -29,6 +29,10 @@ pub struct ReplayClientConfig {
     pub credit_interval: Duration,
     /// Seed of the shard-mixing draw.
     pub seed: u64,
+    /// A shard not heard from for this long (shards report their size every 50 ms) is
+    /// left out of the mix until it is heard again; at start the client waits this
+    /// long for every shard before mixing without the silent ones (2 s).
+    pub shard_timeout: Duration,
 }
 
 impl Default for ReplayClientConfig {
@@ -39,6 +43,7 @@ impl Default for ReplayClientConfig {
             window: 4,
             credit_interval: Duration::from_millis(50),
             seed: 0,
+            shard_timeout: Duration::from_secs(2),
         }
     }
 }
@@ -72,6 +77,8 @@ struct ShardStream {
     size: u64,
     beta: f32,
     lost_batches: u64,
+    /// When the shard last reported (a batch or a status message).
+    heard: Option<Instant>,
 }
 
 impl ShardStream {
@@ -99,6 +106,7 @@ pub struct ReplayClient {
     rng: Xoshiro256PlusPlus,
     pending_counts: Option<Vec<usize>>,
     stats: ReplayClientStats,
+    started: Instant,
 }
 
 impl ReplayClient {
@@ -124,6 +132,7 @@ impl ReplayClient {
                 size: 0,
                 beta: 0.0,
                 lost_batches: 0,
+                heard: None,
             });
         }
         Ok(Self {
@@ -132,6 +141,7 @@ impl ReplayClient {
             streams,
             pending_counts: None,
             stats: ReplayClientStats::default(),
+            started: Instant::now(),
         })
     }
 
@@ -166,8 +176,14 @@ impl ReplayClient {
                     s.epoch = h.epoch;
                     s.consumed_until = h.seq;
                     s.last_credit = None;
-                } else if h.seq < s.consumed_until {
+                } else if h.seq < s.consumed_until && h.count > 0 {
                     continue; // stale
+                }
+                s.heard = Some(now);
+                s.size = h.shard_size;
+                s.beta = h.beta;
+                if h.count == 0 {
+                    continue; // a status report: size only
                 }
                 let expected = s
                     .queue
@@ -177,8 +193,6 @@ impl ReplayClient {
                     s.lost_batches += h.seq - expected;
                     self.stats.batches_lost += h.seq - expected;
                 }
-                s.size = h.shard_size;
-                s.beta = h.beta;
                 self.stats.batches_received += 1;
                 s.queue.push_back(batch);
             }
@@ -202,21 +216,36 @@ impl ReplayClient {
         Ok(())
     }
 
-    /// Draws how many items each shard contributes, in proportion to shard sizes.
+    /// Draws how many items each shard contributes, in proportion to shard sizes,
+    /// once every shard has reported (or the start-up grace is over).
     fn draw_counts(&mut self) -> Option<Vec<usize>> {
-        let total: u64 = self.streams.iter().map(|s| s.size).sum();
+        let now = Instant::now();
+        let timeout = self.cfg.shard_timeout;
+        let live: Vec<u64> = self
+            .streams
+            .iter()
+            .map(|s| match s.heard {
+                Some(t) if now.duration_since(t) < timeout => s.size,
+                _ => 0,
+            })
+            .collect();
+        let all_heard = self.streams.iter().all(|s| s.heard.is_some());
+        if !all_heard && now.duration_since(self.started) < timeout {
+            return None;
+        }
+        let total: u64 = live.iter().sum();
         if total == 0 {
             return None;
         }
         let mut counts = vec![0usize; self.streams.len()];
         for _ in 0..self.cfg.batch_size {
             let mut u = self.rng.random_range(0..total);
-            for (c, s) in counts.iter_mut().zip(&self.streams) {
-                if u < s.size {
+            for (c, &size) in counts.iter_mut().zip(&live) {
+                if u < size {
                     *c += 1;
                     break;
                 }
-                u -= s.size;
+                u -= size;
             }
         }
         Some(counts)

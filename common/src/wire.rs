@@ -46,6 +46,11 @@ pub struct TransitionRecord {
     pub _pad: [u8; 6],
 }
 
+// SAFETY: repr(C), fixed size, no pointers or references: valid to place in shared
+// memory and read from another process, which is what iceoryx2's marker asks.
+#[cfg(feature = "net")]
+unsafe impl iceoryx2::prelude::ZeroCopySend for TransitionRecord {}
+
 /// Size of one record on the wire.
 pub const RECORD_SIZE: usize = 408;
 const _: () = assert!(std::mem::size_of::<TransitionRecord>() == RECORD_SIZE);

@@ -163,6 +163,7 @@ struct Shard {
     held: Option<Vec<u8>>,
     held_since: Option<Instant>,
     sample_blocked_since: Option<Instant>,
+    last_status: Option<Instant>,
     checkpoints: u64,
     sampled: Vec<crate::sampler::SampledItem>,
     keys: Vec<u64>,
@@ -223,6 +224,7 @@ pub fn run(
         held: None,
         held_since: None,
         sample_blocked_since: None,
+        last_status: None,
         checkpoints: 0,
         sampled: Vec::new(),
         keys: Vec::new(),
@@ -253,12 +255,15 @@ pub fn run(
         if busy {
             idle_turns = 0;
         } else {
-            // Nothing to do: back off from yielding to 200 µs naps.
+            // Nothing to do: back off from yielding to 200 µs naps, and to 1 ms naps
+            // after a second of quiet, so an idle shard costs next to no CPU.
             idle_turns = idle_turns.saturating_add(1);
             if idle_turns < 32 {
                 std::thread::yield_now();
-            } else {
+            } else if idle_turns < 5000 {
                 std::thread::sleep(Duration::from_micros(200));
+            } else {
+                std::thread::sleep(Duration::from_millis(1));
             }
         }
     }
@@ -285,8 +290,34 @@ impl Shard {
         busy |= self.take_priorities()?;
         busy |= self.take_transitions()?;
         busy |= self.serve_samples()?;
+        self.report_status()?;
         self.metrics.size.set(self.store.len() as i64);
         Ok(busy)
+    }
+
+    /// Every 50 ms, a sample batch of 0 items tells the learner this shard's size and
+    /// epoch, credit or not, so that it mixes shards by their current sizes and notices
+    /// a shard that went silent.
+    fn report_status(&mut self) -> anyhow::Result<()> {
+        if self
+            .last_status
+            .is_some_and(|t| t.elapsed() < Duration::from_millis(50))
+        {
+            return Ok(());
+        }
+        self.last_status = Some(Instant::now());
+        let header = SampleBatchHeader {
+            shard: self.cfg.shard,
+            epoch: self.epoch,
+            seq: self.next_seq,
+            shard_size: self.store.len() as u64,
+            count: 0,
+            beta: self.store.sampler().beta() as f32,
+        };
+        self.samples.send_with(sample_batch_len(0), |buf| {
+            encode_sample_batch(&header, &[], &[], std::iter::empty(), buf)
+        })?;
+        Ok(())
     }
 
     fn take_credits(&mut self) -> anyhow::Result<bool> {
@@ -347,6 +378,13 @@ impl Shard {
         if let Some(held) = self.held.take() {
             if !self.store.can_insert(Self::records_in(&held)) {
                 self.held = Some(held);
+                // Accounted as it accrues, so the metric grows while the block lasts.
+                if let Some(t) = self.held_since.replace(Instant::now()) {
+                    self.metrics
+                        .blocked_seconds
+                        .with_label_values(&["insert"])
+                        .inc_by(t.elapsed().as_secs_f64());
+                }
                 return Ok(false);
             }
             Self::insert_into(&mut self.store, &self.metrics, &mut self.gaps, &held);
@@ -423,7 +461,12 @@ impl Shard {
         while self.next_seq < self.granted_until {
             let n = self.batch_size;
             if !self.store.try_sample(n, &mut self.rng, &mut self.sampled) {
-                self.sample_blocked_since.get_or_insert_with(Instant::now);
+                if let Some(t) = self.sample_blocked_since.replace(Instant::now()) {
+                    self.metrics
+                        .blocked_seconds
+                        .with_label_values(&["sample"])
+                        .inc_by(t.elapsed().as_secs_f64());
+                }
                 break;
             }
             if let Some(t) = self.sample_blocked_since.take() {

@@ -145,6 +145,14 @@ struct Shard {
     restored: usize,
 }
 
+/// A failing test must not leave shard processes behind.
+impl Drop for Shard {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
 fn start_shard(backend: &str, ns: &str, listen: Option<&str>, ckpt: &std::path::Path) -> Shard {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_deadend-replay"));
     cmd.args([
@@ -422,6 +430,31 @@ fn the_learner_mixes_shards_in_proportion_to_their_sizes() {
     let mut s0 = start_shard_with(&[&common[..], &["--shard", "0"]].concat(), &ns, dir.path());
     let mut s1 = start_shard_with(&[&common[..], &["--shard", "1"]].concat(), &ns, dir.path());
     let t = Transport::open(&ipc(&ns)).unwrap();
+    // A learner asking while the shards are empty is held back, and that is measured.
+    let mut early = ReplayClient::new(
+        &t,
+        ReplayClientConfig {
+            shards: 2,
+            batch_size: 64,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(
+        early
+            .next_batch(Duration::from_millis(300))
+            .unwrap()
+            .is_none()
+    );
+    assert!(early.stats().wait_seconds >= 0.3);
+    assert!(
+        metric(
+            s0.metrics,
+            "replay_rate_limiter_blocked_seconds_total",
+            "side=\"sample\""
+        ) > 0.1
+    );
+    drop(early);
     // Actor 0 → shard 0 with 3000 transitions, actor 1 → shard 1 with 1000.
     publish(&t, 0, 0, 3000);
     publish(&t, 1, 1, 1000);
@@ -562,4 +595,35 @@ fn a_bad_config_file_is_named_and_nothing_starts() {
     assert_eq!(cfg.storage.capacity, 600, "flags override the file");
     assert_eq!(cfg.storage.batch_size, 16);
     assert_eq!(cfg.transport.namespace, "cfg");
+}
+
+#[test]
+fn periodic_checkpoints_are_written_while_the_shard_runs() {
+    let ns = format!("periodic-{}", std::process::id());
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = start_shard_with(
+        &["--checkpoint-interval", "0.2", "--capacity", "1000"],
+        &ns,
+        dir.path(),
+    );
+    let t = Transport::open(&ipc(&ns)).unwrap();
+    publish(&t, 0, 0, 200);
+    wait_for_size(s.metrics, 200.0);
+    let start = Instant::now();
+    while metric(s.metrics, "replay_checkpoint_seconds_count", "") < 2.0 {
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "no periodic checkpoints"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // Read while the shard keeps running: a complete, restorable checkpoint.
+    let mut copy = deadend_replay::ReplayShard::new(&deadend_replay::ShardConfig {
+        capacity: 1000,
+        ..Default::default()
+    })
+    .unwrap();
+    deadend_replay::checkpoint::restore(&mut copy, &dir.path().join("shard-0.ckpt")).unwrap();
+    assert_eq!(copy.len(), 200);
+    assert!(sigterm(&mut s.child).success());
 }

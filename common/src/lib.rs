@@ -18,6 +18,8 @@ pub mod lidar;
 pub mod metrics_http;
 pub mod observation;
 pub mod obstacles;
+pub mod pendulum;
+pub mod policy;
 #[cfg(feature = "net")]
 pub mod replay_client;
 pub mod replay_protocol;

@@ -1,5 +1,11 @@
-//! The SAC learner (issue 4 fills in training). What exists now: the libtorch runtime
-//! probe that the setup and CI use to prove libtorch is installed and loadable.
+//! The SAC learner: the algorithm ([`sac`]), its optimizer ([`adam`]), the Pendulum
+//! proof run ([`pendulum_run`]) and the libtorch runtime probe that setup and CI use to
+//! prove libtorch is installed and loadable.
+
+pub mod adam;
+pub mod checkpoint;
+pub mod pendulum_run;
+pub mod sac;
 
 use tch::{Device, Kind, Tensor};
 

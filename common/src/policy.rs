@@ -1,0 +1,450 @@
+//! The SAC actor in pure Rust, for actors and evaluators that must not link libtorch:
+//! an MLP (ReLU hidden layers) with two heads, mean μ(s) and log σ(s) clamped to
+//! [−5, 2], acting through a tanh squash:
+//!
+//! deterministic a = tanh(μ(s)); sampled a = tanh(μ(s) + σ(s)·ε), ε ~ N(0, I).
+//!
+//! Layers are applied to a whole batch of observations at once with one GEMM each
+//! (`matrixmultiply`), so an actor stepping N envs pays one pass per layer, not N.
+//! Weights travel as a [`PolicyWeights`] message (layout in `docs/wire.md`).
+
+use crate::gaussian::StandardNormal32;
+use rand::RngCore;
+
+/// log σ is clamped to this range (as in the learner).
+pub const LOG_STD_MIN: f32 = -5.0;
+pub const LOG_STD_MAX: f32 = 2.0;
+
+pub const WEIGHTS_MAGIC: [u8; 8] = *b"DEADWGTS";
+pub const WEIGHTS_VERSION: u16 = 1;
+const WEIGHTS_HEADER: usize = 40;
+
+/// One fully connected layer, stored as torch's `Linear` stores it: `weight` is
+/// `[outputs][inputs]` row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dense {
+    pub inputs: usize,
+    pub outputs: usize,
+    pub weight: Vec<f32>,
+    pub bias: Vec<f32>,
+}
+
+impl Dense {
+    /// y = x·Wᵀ + b for a batch `x` of `n` rows (`n × inputs`), into `y` (`n × outputs`).
+    fn forward(&self, x: &[f32], n: usize, y: &mut Vec<f32>) {
+        debug_assert_eq!(x.len(), n * self.inputs);
+        y.clear();
+        y.resize(n * self.outputs, 0.0);
+        for row in y.chunks_exact_mut(self.outputs) {
+            row.copy_from_slice(&self.bias);
+        }
+        // SAFETY: the strides describe x (n × inputs, row-major), Wᵀ (inputs × outputs,
+        // read from W's row-major storage) and y (n × outputs, row-major), all in bounds.
+        unsafe {
+            matrixmultiply::sgemm(
+                n,
+                self.inputs,
+                self.outputs,
+                1.0,
+                x.as_ptr(),
+                self.inputs as isize,
+                1,
+                self.weight.as_ptr(),
+                1,
+                self.inputs as isize,
+                1.0,
+                y.as_mut_ptr(),
+                self.outputs as isize,
+                1,
+            );
+        }
+    }
+}
+
+/// The actor's parameters and the policy version they belong to.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PolicyWeights {
+    pub version: u64,
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    pub hidden: Vec<Dense>,
+    pub mean: Dense,
+    pub log_std: Dense,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum PolicyError {
+    #[error("weights message: {0}")]
+    Malformed(String),
+    #[error("layer {layer}: {detail}")]
+    Shape { layer: String, detail: String },
+}
+
+impl PolicyWeights {
+    /// Checks that the layers chain: obs → hidden… → (mean, log σ) of `act_dim`.
+    pub fn validate(&self) -> Result<(), PolicyError> {
+        let shape = |layer: &str, detail: String| PolicyError::Shape {
+            layer: layer.into(),
+            detail,
+        };
+        let mut width = self.obs_dim;
+        for (i, l) in self.hidden.iter().enumerate() {
+            if l.inputs != width {
+                return Err(shape(
+                    &format!("hidden {i}"),
+                    format!("takes {} inputs, gets {width}", l.inputs),
+                ));
+            }
+            width = l.outputs;
+        }
+        for (name, head) in [("mean", &self.mean), ("log_std", &self.log_std)] {
+            if head.inputs != width || head.outputs != self.act_dim {
+                return Err(shape(
+                    name,
+                    format!(
+                        "is {}→{}, expected {width}→{}",
+                        head.inputs, head.outputs, self.act_dim
+                    ),
+                ));
+            }
+        }
+        for (i, l) in self
+            .hidden
+            .iter()
+            .chain([&self.mean, &self.log_std])
+            .enumerate()
+        {
+            if l.weight.len() != l.inputs * l.outputs || l.bias.len() != l.outputs {
+                return Err(shape(
+                    &format!("#{i}"),
+                    "parameter count does not match its shape".into(),
+                ));
+            }
+            if l.weight.iter().chain(&l.bias).any(|x| !x.is_finite()) {
+                return Err(shape(&format!("#{i}"), "holds NaN or ∞".into()));
+            }
+        }
+        Ok(())
+    }
+
+    /// Serialises for broadcast: header, hidden widths, then every layer's W and b.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let layers: Vec<&Dense> = self
+            .hidden
+            .iter()
+            .chain([&self.mean, &self.log_std])
+            .collect();
+        let params: usize = layers.iter().map(|l| l.weight.len() + l.bias.len()).sum();
+        let mut b = Vec::with_capacity(WEIGHTS_HEADER + 4 * self.hidden.len() + 4 * params);
+        b.extend_from_slice(&WEIGHTS_MAGIC);
+        b.extend_from_slice(&WEIGHTS_VERSION.to_le_bytes());
+        b.extend_from_slice(&[0, 0]);
+        b.extend_from_slice(&(self.obs_dim as u32).to_le_bytes());
+        b.extend_from_slice(&(self.act_dim as u32).to_le_bytes());
+        b.extend_from_slice(&(self.hidden.len() as u32).to_le_bytes());
+        b.extend_from_slice(&self.version.to_le_bytes());
+        b.extend_from_slice(&(params as u64).to_le_bytes());
+        for l in &self.hidden {
+            b.extend_from_slice(&(l.outputs as u32).to_le_bytes());
+        }
+        for l in layers {
+            for x in l.weight.iter().chain(&l.bias) {
+                b.extend_from_slice(&x.to_le_bytes());
+            }
+        }
+        b
+    }
+
+    pub fn from_bytes(b: &[u8]) -> Result<Self, PolicyError> {
+        let bad = |m: &str| PolicyError::Malformed(m.into());
+        if b.len() < WEIGHTS_HEADER || b[..8] != WEIGHTS_MAGIC {
+            return Err(bad("not a deadend weights message"));
+        }
+        let u32_at = |o: usize| u32::from_le_bytes(b[o..o + 4].try_into().unwrap()) as usize;
+        let u64_at = |o: usize| u64::from_le_bytes(b[o..o + 8].try_into().unwrap());
+        let version = u16::from_le_bytes([b[8], b[9]]);
+        if version != WEIGHTS_VERSION {
+            return Err(bad(&format!(
+                "format version {version}, expected {WEIGHTS_VERSION}"
+            )));
+        }
+        let (obs_dim, act_dim, n_hidden) = (u32_at(12), u32_at(16), u32_at(20));
+        let policy_version = u64_at(24);
+        let params = u64_at(32) as usize;
+        if n_hidden > 16 || obs_dim == 0 || act_dim == 0 {
+            return Err(bad("implausible shape"));
+        }
+        let widths_end = WEIGHTS_HEADER + 4 * n_hidden;
+        if b.len() != widths_end + 4 * params {
+            return Err(bad(&format!(
+                "{} bytes, header promises {}",
+                b.len(),
+                widths_end.saturating_add(params.saturating_mul(4))
+            )));
+        }
+        let widths: Vec<usize> = (0..n_hidden)
+            .map(|i| u32_at(WEIGHTS_HEADER + 4 * i))
+            .collect();
+        let mut floats = b[widths_end..]
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes(c.try_into().unwrap()));
+        let mut take = |inputs: usize, outputs: usize| -> Result<Dense, PolicyError> {
+            let weight: Vec<f32> = floats.by_ref().take(inputs * outputs).collect();
+            let bias: Vec<f32> = floats.by_ref().take(outputs).collect();
+            if weight.len() != inputs * outputs || bias.len() != outputs {
+                return Err(bad("parameter count does not match the widths"));
+            }
+            Ok(Dense {
+                inputs,
+                outputs,
+                weight,
+                bias,
+            })
+        };
+        let mut hidden = Vec::new();
+        let mut width = obs_dim;
+        for &w in &widths {
+            hidden.push(take(width, w)?);
+            width = w;
+        }
+        let mean = take(width, act_dim)?;
+        let log_std = take(width, act_dim)?;
+        let p = Self {
+            version: policy_version,
+            obs_dim,
+            act_dim,
+            hidden,
+            mean,
+            log_std,
+        };
+        p.validate()?;
+        Ok(p)
+    }
+}
+
+/// Reusable buffers for batched inference.
+#[derive(Debug, Default, Clone)]
+pub struct PolicyScratch {
+    a: Vec<f32>,
+    b: Vec<f32>,
+    mean: Vec<f32>,
+    log_std: Vec<f32>,
+}
+
+impl PolicyScratch {
+    /// μ(s) of the last [`Policy::heads`] call (`n × act_dim`).
+    pub fn mean(&self) -> &[f32] {
+        &self.mean
+    }
+    /// Clamped log σ(s) of the last [`Policy::heads`] call.
+    pub fn log_std(&self) -> &[f32] {
+        &self.log_std
+    }
+}
+
+/// The actor network, ready to act.
+#[derive(Debug, Clone)]
+pub struct Policy {
+    weights: PolicyWeights,
+    normal: StandardNormal32,
+}
+
+impl Policy {
+    pub fn new(weights: PolicyWeights) -> Result<Self, PolicyError> {
+        weights.validate()?;
+        Ok(Self {
+            weights,
+            normal: StandardNormal32::default(),
+        })
+    }
+
+    pub fn weights(&self) -> &PolicyWeights {
+        &self.weights
+    }
+    pub fn version(&self) -> u64 {
+        self.weights.version
+    }
+    pub fn obs_dim(&self) -> usize {
+        self.weights.obs_dim
+    }
+    pub fn act_dim(&self) -> usize {
+        self.weights.act_dim
+    }
+
+    /// μ(s) and clamped log σ(s) for `n` observations (`obs` is `n × obs_dim`); the
+    /// results stay in `scratch.mean` / `scratch.log_std` (`n × act_dim` each).
+    pub fn heads(&self, obs: &[f32], n: usize, scratch: &mut PolicyScratch) {
+        assert_eq!(
+            obs.len(),
+            n * self.weights.obs_dim,
+            "observation batch shape"
+        );
+        let PolicyScratch {
+            a,
+            b,
+            mean,
+            log_std,
+        } = scratch;
+        a.clear();
+        a.extend_from_slice(obs);
+        for layer in &self.weights.hidden {
+            layer.forward(a, n, b);
+            for x in b.iter_mut() {
+                *x = x.max(0.0); // ReLU
+            }
+            std::mem::swap(a, b);
+        }
+        self.weights.mean.forward(a, n, mean);
+        self.weights.log_std.forward(a, n, log_std);
+        for x in log_std.iter_mut() {
+            *x = x.clamp(LOG_STD_MIN, LOG_STD_MAX);
+        }
+    }
+
+    /// Deterministic actions tanh(μ(s)) into `actions` (`n × act_dim`).
+    pub fn mean_actions(
+        &self,
+        obs: &[f32],
+        n: usize,
+        scratch: &mut PolicyScratch,
+        actions: &mut [f32],
+    ) {
+        self.heads(obs, n, scratch);
+        for (a, m) in actions.iter_mut().zip(&scratch.mean) {
+            *a = m.tanh();
+        }
+    }
+
+    /// Sampled actions tanh(μ(s) + σ(s)·ε) with ε drawn from `rng`, into `actions`.
+    pub fn sample_actions<R: RngCore>(
+        &self,
+        obs: &[f32],
+        n: usize,
+        rng: &mut R,
+        scratch: &mut PolicyScratch,
+        actions: &mut [f32],
+    ) {
+        self.heads(obs, n, scratch);
+        for ((a, m), ls) in actions.iter_mut().zip(&scratch.mean).zip(&scratch.log_std) {
+            let eps = self.normal.sample(rng);
+            *a = (m + ls.exp() * eps).tanh();
+        }
+    }
+
+    /// Sampled actions for given noise ε (`n × act_dim`), for tests against the learner.
+    pub fn actions_with_noise(
+        &self,
+        obs: &[f32],
+        n: usize,
+        eps: &[f32],
+        scratch: &mut PolicyScratch,
+        actions: &mut [f32],
+    ) {
+        self.heads(obs, n, scratch);
+        for (((a, m), ls), e) in actions
+            .iter_mut()
+            .zip(&scratch.mean)
+            .zip(&scratch.log_std)
+            .zip(eps)
+        {
+            *a = (m + ls.exp() * e).tanh();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn dense(inputs: usize, outputs: usize, seed: f32) -> Dense {
+        Dense {
+            inputs,
+            outputs,
+            weight: (0..inputs * outputs)
+                .map(|i| ((i as f32 * 0.37 + seed).sin()) * 0.3)
+                .collect(),
+            bias: (0..outputs)
+                .map(|i| (i as f32 + seed).cos() * 0.1)
+                .collect(),
+        }
+    }
+
+    fn weights() -> PolicyWeights {
+        PolicyWeights {
+            version: 9,
+            obs_dim: 5,
+            act_dim: 2,
+            hidden: vec![dense(5, 7, 0.1), dense(7, 6, 0.2)],
+            mean: dense(6, 2, 0.3),
+            log_std: dense(6, 2, 0.4),
+        }
+    }
+
+    /// The same network written as plain loops, one observation at a time.
+    fn naive(w: &PolicyWeights, x: &[f32]) -> (Vec<f32>, Vec<f32>) {
+        let lin = |l: &Dense, x: &[f32]| -> Vec<f32> {
+            (0..l.outputs)
+                .map(|o| {
+                    l.bias[o]
+                        + (0..l.inputs)
+                            .map(|i| l.weight[o * l.inputs + i] * x[i])
+                            .sum::<f32>()
+                })
+                .collect()
+        };
+        let mut h = x.to_vec();
+        for l in &w.hidden {
+            h = lin(l, &h).into_iter().map(|v| v.max(0.0)).collect();
+        }
+        let ls = lin(&w.log_std, &h)
+            .into_iter()
+            .map(|v| v.clamp(LOG_STD_MIN, LOG_STD_MAX))
+            .collect();
+        (lin(&w.mean, &h), ls)
+    }
+
+    #[test]
+    fn batched_gemm_matches_per_row_loops() {
+        let p = Policy::new(weights()).unwrap();
+        let n = 13;
+        let obs: Vec<f32> = (0..n * 5).map(|i| (i as f32 * 0.71).sin() * 3.0).collect();
+        let mut s = PolicyScratch::default();
+        p.heads(&obs, n, &mut s);
+        for r in 0..n {
+            let (m, ls) = naive(p.weights(), &obs[r * 5..r * 5 + 5]);
+            for k in 0..2 {
+                assert!((s.mean[r * 2 + k] - m[k]).abs() < 1e-5);
+                assert!((s.log_std[r * 2 + k] - ls[k]).abs() < 1e-5);
+            }
+        }
+        let mut acts = vec![0.0; n * 2];
+        p.mean_actions(&obs, n, &mut s, &mut acts);
+        assert!(acts.iter().all(|a| a.abs() < 1.0));
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+        let mut sampled = vec![0.0; n * 2];
+        p.sample_actions(&obs, n, &mut rng, &mut s, &mut sampled);
+        assert_ne!(sampled, acts);
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+        let mut again = vec![0.0; n * 2];
+        p.sample_actions(&obs, n, &mut rng, &mut s, &mut again);
+        assert_eq!(sampled, again, "same seed, same actions");
+    }
+
+    #[test]
+    fn weights_round_trip_and_refusals() {
+        let w = weights();
+        let b = w.to_bytes();
+        assert_eq!(PolicyWeights::from_bytes(&b).unwrap(), w);
+        assert!(PolicyWeights::from_bytes(&b[..b.len() - 4]).is_err());
+        let mut bad = b.clone();
+        bad[0] = b'X';
+        assert!(PolicyWeights::from_bytes(&bad).is_err());
+        let mut nan = w.clone();
+        nan.mean.weight[0] = f32::NAN;
+        assert!(PolicyWeights::from_bytes(&nan.to_bytes()).is_err());
+        let mut wrong = w;
+        wrong.mean.inputs = 7;
+        assert!(matches!(wrong.validate(), Err(PolicyError::Shape { .. })));
+    }
+}

@@ -1,0 +1,268 @@
+//! Learner checkpoints: one folder per update count, `DIR/step-000012000/`, holding
+//! `model.safetensors` (actor, critics, target critics, log α, every Adam moment; readable
+//! by Python's `safetensors`/`torch`) and `meta.json` (config, counters, metrics). A
+//! checkpoint is written into a hidden `.partial` folder, fsynced and renamed, so a crash
+//! leaves the previous ones intact. Retention keeps the last N and the best by
+//! evaluation score.
+
+use crate::sac::{Sac, SacConfig};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::{Path, PathBuf};
+use tch::Tensor;
+
+pub const FORMAT: &str = "deadend-sac-checkpoint/1";
+const MODEL: &str = "model.safetensors";
+const META: &str = "meta.json";
+
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: {detail}")]
+    Invalid { path: PathBuf, detail: String },
+    #[error("no checkpoint in {0}")]
+    Empty(PathBuf),
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError + '_ {
+    move |source| CheckpointError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+fn invalid(path: &Path, detail: impl Into<String>) -> CheckpointError {
+    CheckpointError::Invalid {
+        path: path.to_path_buf(),
+        detail: detail.into(),
+    }
+}
+
+/// `meta.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CheckpointMeta {
+    pub format: String,
+    pub config: SacConfig,
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    /// Critic updates done.
+    pub updates: u64,
+    /// Policy version last broadcast.
+    pub policy_version: u64,
+    /// Adam step counts: actor, critic, α.
+    pub adam_steps: [u64; 3],
+    /// Evaluation score when one was measured (higher is better).
+    pub eval_score: Option<f64>,
+    /// Free-form counters (env steps, losses, ...).
+    pub metrics: BTreeMap<String, f64>,
+}
+
+fn named(sac: &Sac) -> Vec<(String, Tensor)> {
+    let mut out = Vec::new();
+    let mut add_store = |prefix: &str, vs: &tch::nn::VarStore| {
+        let mut vars: Vec<_> = vs.variables().into_iter().collect();
+        vars.sort_by(|a, b| a.0.cmp(&b.0));
+        for (n, t) in vars {
+            out.push((format!("{prefix}{n}"), t));
+        }
+    };
+    add_store("", &sac.actor_vs);
+    add_store("critic.", &sac.critic.vs);
+    add_store("critic_target.", &sac.critic_target.vs);
+    out.push(("log_alpha".into(), sac.log_alpha.shallow_clone()));
+    for (name, opt) in [
+        ("actor", &sac.actor_opt),
+        ("critic", &sac.critic_opt),
+        ("alpha", &sac.alpha_opt),
+    ] {
+        let (m, v) = opt.moments();
+        for (i, t) in m.iter().enumerate() {
+            out.push((format!("adam.{name}.m.{i:03}"), t.shallow_clone()));
+        }
+        for (i, t) in v.iter().enumerate() {
+            out.push((format!("adam.{name}.v.{i:03}"), t.shallow_clone()));
+        }
+    }
+    out
+}
+
+fn step_dir(dir: &Path, updates: u64) -> PathBuf {
+    dir.join(format!("step-{updates:09}"))
+}
+
+fn fsync_dir(path: &Path) -> Result<(), CheckpointError> {
+    fs::File::open(path)
+        .and_then(|f| f.sync_all())
+        .map_err(io(path))
+}
+
+/// Writes a checkpoint of `sac` into `dir`; returns its folder.
+pub fn save(
+    sac: &Sac,
+    dir: &Path,
+    policy_version: u64,
+    eval_score: Option<f64>,
+    metrics: BTreeMap<String, f64>,
+) -> Result<PathBuf, CheckpointError> {
+    fs::create_dir_all(dir).map_err(io(dir))?;
+    let final_dir = step_dir(dir, sac.updates);
+    let tmp = dir.join(format!(".step-{:09}.partial", sac.updates));
+    if tmp.exists() {
+        fs::remove_dir_all(&tmp).map_err(io(&tmp))?;
+    }
+    fs::create_dir_all(&tmp).map_err(io(&tmp))?;
+    let tensors: Vec<(String, Tensor)> = named(sac)
+        .into_iter()
+        .map(|(n, t)| (n, t.detach().to_device(tch::Device::Cpu)))
+        .collect();
+    let model = tmp.join(MODEL);
+    Tensor::write_safetensors(&tensors, &model)
+        .map_err(|e| invalid(&model, format!("safetensors write failed: {e}")))?;
+    let meta = CheckpointMeta {
+        format: FORMAT.into(),
+        config: sac.cfg.clone(),
+        obs_dim: sac.obs_dim,
+        act_dim: sac.act_dim,
+        updates: sac.updates,
+        policy_version,
+        adam_steps: [sac.actor_opt.step, sac.critic_opt.step, sac.alpha_opt.step],
+        eval_score,
+        metrics,
+    };
+    let meta_path = tmp.join(META);
+    fs::write(
+        &meta_path,
+        serde_json::to_vec_pretty(&meta).expect("meta serialises"),
+    )
+    .map_err(io(&meta_path))?;
+    for f in [&model, &meta_path] {
+        fs::File::open(f)
+            .and_then(|f| f.sync_all())
+            .map_err(io(f))?;
+    }
+    fsync_dir(&tmp)?;
+    if final_dir.exists() {
+        fs::remove_dir_all(&final_dir).map_err(io(&final_dir))?;
+    }
+    fs::rename(&tmp, &final_dir).map_err(io(&final_dir))?;
+    fsync_dir(dir)?;
+    Ok(final_dir)
+}
+
+/// Reads `meta.json` of a checkpoint folder.
+pub fn read_meta(ckpt: &Path) -> Result<CheckpointMeta, CheckpointError> {
+    let path = ckpt.join(META);
+    let text = fs::read_to_string(&path).map_err(io(&path))?;
+    let meta: CheckpointMeta =
+        serde_json::from_str(&text).map_err(|e| invalid(&path, e.to_string()))?;
+    if meta.format != FORMAT {
+        return Err(invalid(
+            &path,
+            format!("format {:?}, expected {FORMAT:?}", meta.format),
+        ));
+    }
+    Ok(meta)
+}
+
+/// Builds a `Sac` from a checkpoint folder, exactly as it was saved (weights, α,
+/// optimizer moments and counters). `device` overrides where it runs.
+pub fn load(
+    ckpt: &Path,
+    device: crate::sac::DeviceChoice,
+) -> Result<(Sac, CheckpointMeta), CheckpointError> {
+    let meta = read_meta(ckpt)?;
+    let mut cfg = meta.config.clone();
+    cfg.device = device;
+    let mut sac = Sac::new(cfg, meta.obs_dim, meta.act_dim);
+    let model = ckpt.join(MODEL);
+    let stored: BTreeMap<String, Tensor> = Tensor::read_safetensors(&model)
+        .map_err(|e| invalid(&model, e.to_string()))?
+        .into_iter()
+        .collect();
+    let targets = named(&sac);
+    if stored.len() != targets.len() {
+        return Err(invalid(
+            &model,
+            format!(
+                "{} tensors, this configuration has {}",
+                stored.len(),
+                targets.len()
+            ),
+        ));
+    }
+    tch::no_grad(|| -> Result<(), CheckpointError> {
+        for (name, mut dst) in targets {
+            let src = stored
+                .get(&name)
+                .ok_or_else(|| invalid(&model, format!("tensor {name} is missing")))?;
+            if src.size() != dst.size() {
+                return Err(invalid(
+                    &model,
+                    format!("{name}: shape {:?}, expected {:?}", src.size(), dst.size()),
+                ));
+            }
+            dst.copy_(src);
+        }
+        Ok(())
+    })?;
+    sac.updates = meta.updates;
+    sac.actor_opt.step = meta.adam_steps[0];
+    sac.critic_opt.step = meta.adam_steps[1];
+    sac.alpha_opt.step = meta.adam_steps[2];
+    Ok((sac, meta))
+}
+
+/// Checkpoint folders in `dir`, oldest first.
+pub fn list(dir: &Path) -> Result<Vec<PathBuf>, CheckpointError> {
+    let mut out: Vec<PathBuf> = fs::read_dir(dir)
+        .map_err(io(dir))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("step-"))
+                && p.join(META).exists()
+        })
+        .collect();
+    out.sort();
+    Ok(out)
+}
+
+/// The newest checkpoint.
+pub fn latest(dir: &Path) -> Result<PathBuf, CheckpointError> {
+    list(dir)?
+        .pop()
+        .ok_or_else(|| CheckpointError::Empty(dir.to_path_buf()))
+}
+
+/// The checkpoint with the highest evaluation score (the newest among equals).
+pub fn best(dir: &Path) -> Result<PathBuf, CheckpointError> {
+    let mut best: Option<(f64, PathBuf)> = None;
+    for p in list(dir)? {
+        if let Some(s) = read_meta(&p)?.eval_score
+            && best.as_ref().is_none_or(|(b, _)| s >= *b)
+        {
+            best = Some((s, p));
+        }
+    }
+    best.map(|b| b.1)
+        .ok_or_else(|| CheckpointError::Empty(dir.to_path_buf()))
+}
+
+/// Deletes all but the newest `keep_last` checkpoints and the best one.
+pub fn prune(dir: &Path, keep_last: usize) -> Result<(), CheckpointError> {
+    let all = list(dir)?;
+    let best = best(dir).ok();
+    let cut = all.len().saturating_sub(keep_last);
+    for p in &all[..cut] {
+        if Some(p) != best.as_ref() {
+            fs::remove_dir_all(p).map_err(io(p))?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,441 @@
+//! Soft Actor-Critic (Haarnoja et al. 2018, 2019), top to bottom: a tanh-squashed
+//! Gaussian actor, twin Q critics with Polyak-averaged targets, and a temperature α
+//! tuned toward a target entropy. The structure follows CleanRL's `sac_continuous_action`.
+//!
+//! Critic:  y = r + γ(1 − d)·(min_j Q̄_j(s′, ã′) − α log π(ã′|s′)),  ã′ ~ π(·|s′)
+//!          L_Q = Σ_j mean(w·(Q_j(s, a) − y)²)            (w: importance weights, 1 if uniform)
+//! Actor:   L_π = mean(α log π(ã|s) − min_j Q_j(s, ã)),  ã = tanh(μ + σ·ε)
+//! α:       L_α = mean(−log α · (log π(ã|s) + H̄))
+//! Targets: θ̄ ← τθ + (1 − τ)θ̄
+
+use crate::adam::Adam;
+use deadend_common::policy::{Dense, LOG_STD_MAX, LOG_STD_MIN, PolicyWeights};
+use serde::{Deserialize, Serialize};
+use tch::nn::{self, Module};
+use tch::{Device, Kind, Tensor};
+
+/// Where the networks live.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum DeviceChoice {
+    /// CUDA 0 when libtorch sees a GPU, else the CPU.
+    #[default]
+    Auto,
+    Cpu,
+    Cuda,
+}
+
+/// Every SAC hyperparameter, with the `default` preset's value and the paper's beside it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SacConfig {
+    /// Hidden layer widths of actor and critics, ReLU (default [256, 256]; paper [1024, 1024]).
+    pub hidden: Vec<i64>,
+    /// Transitions per update (256; paper 40).
+    pub batch_size: usize,
+    /// Adam learning rate of actor, critics and α (3e-4; paper 1e-4).
+    pub lr: f64,
+    /// Discount γ (0.99; paper 0.99).
+    pub gamma: f64,
+    /// Polyak factor τ of the target critics (0.005; paper 0.005).
+    pub tau: f64,
+    /// Starting temperature α (1.0, CleanRL's log α = 0; paper 0.1).
+    pub initial_alpha: f64,
+    /// Tune α toward the target entropy (true; paper true).
+    pub autotune_alpha: bool,
+    /// Target entropy H̄; none means −|A| (none; paper −2 = −|A| for its 2-D action).
+    pub target_entropy: Option<f64>,
+    /// Critic updates per actor and α update (1, as SB3; CleanRL uses 2).
+    pub policy_frequency: u64,
+    /// Updates between target-network averages (1).
+    pub target_network_frequency: u64,
+    /// Updates between weight broadcasts to actors (10).
+    pub publish_every: u64,
+    /// libtorch intra-op threads on the CPU (1: the actors need the other core).
+    pub threads: i32,
+    pub device: DeviceChoice,
+    /// Seed of libtorch's RNG (initial weights and actor noise) (0).
+    pub seed: u64,
+}
+
+impl Default for SacConfig {
+    fn default() -> Self {
+        Self {
+            hidden: vec![256, 256],
+            batch_size: 256,
+            lr: 3e-4,
+            gamma: 0.99,
+            tau: 0.005,
+            initial_alpha: 1.0,
+            autotune_alpha: true,
+            target_entropy: None,
+            policy_frequency: 1,
+            target_network_frequency: 1,
+            publish_every: 10,
+            threads: 1,
+            device: DeviceChoice::Auto,
+            seed: 0,
+        }
+    }
+}
+
+impl SacConfig {
+    /// The paper's values (REFERENCE.md): 2×1024, batch 40, lr 1e-4, α from 0.1, H̄ = −2.
+    /// Its schedule (500 updates every 2 episodes) belongs to the run, not the update.
+    pub fn paper() -> Self {
+        Self {
+            hidden: vec![1024, 1024],
+            batch_size: 40,
+            lr: 1e-4,
+            initial_alpha: 0.1,
+            target_entropy: Some(-2.0),
+            ..Self::default()
+        }
+    }
+
+    /// `default` or `paper`.
+    pub fn preset(name: &str) -> Option<Self> {
+        match name {
+            "default" => Some(Self::default()),
+            "paper" => Some(Self::paper()),
+            _ => None,
+        }
+    }
+
+    pub fn device(&self) -> Device {
+        match self.device {
+            DeviceChoice::Auto => Device::cuda_if_available(),
+            DeviceChoice::Cpu => Device::Cpu,
+            DeviceChoice::Cuda => Device::Cuda(0),
+        }
+    }
+}
+
+/// A batch on the learner's device; `rewards`, `terminated`, `weights` are `[B, 1]`.
+pub struct SacBatch {
+    pub obs: Tensor,
+    pub actions: Tensor,
+    pub rewards: Tensor,
+    pub next_obs: Tensor,
+    pub terminated: Tensor,
+    pub weights: Option<Tensor>,
+}
+
+impl SacBatch {
+    /// From row-major host arrays of `n` transitions.
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_slices(
+        n: usize,
+        obs: &[f32],
+        actions: &[f32],
+        rewards: &[f32],
+        next_obs: &[f32],
+        terminated: &[f32],
+        weights: Option<&[f32]>,
+        device: Device,
+    ) -> Self {
+        let t = |x: &[f32], cols: usize| {
+            Tensor::from_slice(x)
+                .view([n as i64, cols as i64])
+                .to_device(device)
+        };
+        Self {
+            obs: t(obs, obs.len() / n),
+            actions: t(actions, actions.len() / n),
+            rewards: t(rewards, 1),
+            next_obs: t(next_obs, next_obs.len() / n),
+            terminated: t(terminated, 1),
+            weights: weights.map(|w| t(w, 1)),
+        }
+    }
+}
+
+/// What one update reports.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct UpdateStats {
+    pub critic_loss: f64,
+    pub actor_loss: f64,
+    pub alpha: f64,
+    /// −mean log π(ã|s) of the batch (a sample estimate of the policy's entropy).
+    pub entropy: f64,
+    pub mean_q: f64,
+    /// |TD error| per item, mean over the two critics: the new priorities.
+    pub td_abs: Vec<f32>,
+}
+
+fn mlp(p: nn::Path, input: i64, hidden: &[i64], output: i64) -> nn::Sequential {
+    let mut seq = nn::seq();
+    let mut width = input;
+    for (i, &h) in hidden.iter().enumerate() {
+        seq = seq
+            .add(nn::linear(
+                &p / format!("fc{i}"),
+                width,
+                h,
+                Default::default(),
+            ))
+            .add_fn(|x| x.relu());
+        width = h;
+    }
+    seq.add(nn::linear(&p / "out", width, output, Default::default()))
+}
+
+/// The tanh-squashed Gaussian actor.
+pub struct Actor {
+    hidden: Vec<nn::Linear>,
+    mean: nn::Linear,
+    log_std: nn::Linear,
+}
+
+impl Actor {
+    fn new(p: nn::Path, obs_dim: i64, hidden: &[i64], act_dim: i64) -> Self {
+        let mut layers = Vec::new();
+        let mut width = obs_dim;
+        for (i, &h) in hidden.iter().enumerate() {
+            layers.push(nn::linear(
+                &p / format!("fc{i}"),
+                width,
+                h,
+                Default::default(),
+            ));
+            width = h;
+        }
+        Self {
+            hidden: layers,
+            mean: nn::linear(&p / "mean", width, act_dim, Default::default()),
+            log_std: nn::linear(&p / "log_std", width, act_dim, Default::default()),
+        }
+    }
+
+    /// μ(s) and log σ(s) clamped to [−5, 2].
+    pub fn heads(&self, obs: &Tensor) -> (Tensor, Tensor) {
+        let mut x = obs.shallow_clone();
+        for l in &self.hidden {
+            x = l.forward(&x).relu();
+        }
+        let log_std = self
+            .log_std
+            .forward(&x)
+            .clamp(LOG_STD_MIN as f64, LOG_STD_MAX as f64);
+        (self.mean.forward(&x), log_std)
+    }
+
+    /// ã = tanh(μ + σε) with ε ~ N(0, I), and log π(ã|s) summed over action dims `[B, 1]`.
+    pub fn sample(&self, obs: &Tensor) -> (Tensor, Tensor) {
+        let (mean, log_std) = self.heads(obs);
+        let eps = mean.randn_like();
+        let u = &mean + log_std.exp() * &eps;
+        let action = u.tanh();
+        // log N(u; μ, σ) = −ε²/2 − log σ − log √(2π); tanh's Jacobian: −log(1 − ã² + 1e-6)
+        let jacobian: Tensor = (action.square() * -1.0 + (1.0 + 1e-6)).log();
+        let log_prob =
+            eps.square() * -0.5 - &log_std - 0.5 * (2.0 * std::f64::consts::PI).ln() - jacobian;
+        (action, log_prob.sum_dim_intlist(-1, true, Kind::Float))
+    }
+
+    /// The actor's parameters for the pure-Rust policy.
+    pub fn weights(&self, version: u64) -> PolicyWeights {
+        let dense = |l: &nn::Linear| {
+            let w = l.ws.to_device(Device::Cpu).to_kind(Kind::Float);
+            let size = w.size();
+            Dense {
+                inputs: size[1] as usize,
+                outputs: size[0] as usize,
+                weight: Vec::<f32>::try_from(w.flatten(0, -1)).expect("f32 weights"),
+                bias: Vec::<f32>::try_from(
+                    l.bs.as_ref()
+                        .expect("linear layers have biases")
+                        .to_device(Device::Cpu),
+                )
+                .expect("f32 bias"),
+            }
+        };
+        let hidden: Vec<Dense> = self.hidden.iter().map(dense).collect();
+        let mean = dense(&self.mean);
+        PolicyWeights {
+            version,
+            obs_dim: hidden.first().map_or(mean.inputs, |l| l.inputs),
+            act_dim: mean.outputs,
+            hidden,
+            mean,
+            log_std: dense(&self.log_std),
+        }
+    }
+}
+
+/// Twin Q networks in one variable store.
+pub struct Critic {
+    pub vs: nn::VarStore,
+    q1: nn::Sequential,
+    q2: nn::Sequential,
+}
+
+impl Critic {
+    fn new(device: Device, obs_dim: i64, hidden: &[i64], act_dim: i64) -> Self {
+        let vs = nn::VarStore::new(device);
+        let q1 = mlp(vs.root() / "q1", obs_dim + act_dim, hidden, 1);
+        let q2 = mlp(vs.root() / "q2", obs_dim + act_dim, hidden, 1);
+        Self { vs, q1, q2 }
+    }
+
+    fn q(&self, obs: &Tensor, act: &Tensor) -> (Tensor, Tensor) {
+        let x = Tensor::cat(&[obs, act], 1);
+        (self.q1.forward(&x), self.q2.forward(&x))
+    }
+}
+
+/// The learner's SAC state: networks, optimizers, α and counters.
+pub struct Sac {
+    pub cfg: SacConfig,
+    pub device: Device,
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    pub actor_vs: nn::VarStore,
+    pub actor: Actor,
+    pub critic: Critic,
+    pub critic_target: Critic,
+    pub log_alpha: Tensor,
+    pub actor_opt: Adam,
+    pub critic_opt: Adam,
+    pub alpha_opt: Adam,
+    pub target_entropy: f64,
+    /// Critic updates done.
+    pub updates: u64,
+    /// Target pairs (target, online), fixed order.
+    target_pairs: Vec<(Tensor, Tensor)>,
+}
+
+impl Sac {
+    pub fn new(cfg: SacConfig, obs_dim: usize, act_dim: usize) -> Self {
+        tch::set_num_threads(cfg.threads);
+        tch::manual_seed(cfg.seed as i64);
+        let device = cfg.device();
+        let (o, a) = (obs_dim as i64, act_dim as i64);
+        let actor_vs = nn::VarStore::new(device);
+        let actor = Actor::new(actor_vs.root() / "actor", o, &cfg.hidden, a);
+        let critic = Critic::new(device, o, &cfg.hidden, a);
+        let mut critic_target = Critic::new(device, o, &cfg.hidden, a);
+        critic_target
+            .vs
+            .copy(&critic.vs)
+            .expect("identical critic layouts");
+        critic_target.vs.freeze();
+        let mut target_pairs = Vec::new();
+        let online = critic.vs.variables();
+        let mut names: Vec<_> = online.keys().cloned().collect();
+        names.sort();
+        let target = critic_target.vs.variables();
+        for n in names {
+            target_pairs.push((target[&n].shallow_clone(), online[&n].shallow_clone()));
+        }
+        let log_alpha = Tensor::from_slice(&[cfg.initial_alpha.ln() as f32])
+            .to_device(device)
+            .set_requires_grad(true);
+        let actor_opt = Adam::new(actor_vs.trainable_variables(), cfg.lr);
+        let critic_opt = Adam::new(critic.vs.trainable_variables(), cfg.lr);
+        let alpha_opt = Adam::new(vec![log_alpha.shallow_clone()], cfg.lr);
+        let target_entropy = cfg.target_entropy.unwrap_or(-(act_dim as f64));
+        Self {
+            cfg,
+            device,
+            obs_dim,
+            act_dim,
+            actor_vs,
+            actor,
+            critic,
+            critic_target,
+            log_alpha,
+            actor_opt,
+            critic_opt,
+            alpha_opt,
+            target_entropy,
+            updates: 0,
+            target_pairs,
+        }
+    }
+
+    pub fn alpha(&self) -> f64 {
+        self.log_alpha.exp().double_value(&[0])
+    }
+
+    /// One SAC update from `b`.
+    pub fn update(&mut self, b: &SacBatch) -> UpdateStats {
+        // The actor's noise is a function of (seed, update count), so a resumed run
+        // draws exactly what the uninterrupted one would have.
+        tch::manual_seed((self.cfg.seed ^ self.updates.wrapping_mul(0x9E37_79B9_7F4A_7C15)) as i64);
+        let alpha = self.log_alpha.exp().detach();
+        // Critic target, without gradients.
+        let y = tch::no_grad(|| {
+            let (next_a, next_logp) = self.actor.sample(&b.next_obs);
+            let (q1t, q2t) = self.critic_target.q(&b.next_obs, &next_a);
+            let soft = q1t.minimum(&q2t) - &alpha * next_logp;
+            &b.rewards + (1.0 - &b.terminated) * self.cfg.gamma * soft
+        });
+        let (q1, q2) = self.critic.q(&b.obs, &b.actions);
+        let (e1, e2) = (&q1 - &y, &q2 - &y);
+        let (l1, l2) = match &b.weights {
+            Some(w) => (
+                (w * e1.square()).mean(Kind::Float),
+                (w * e2.square()).mean(Kind::Float),
+            ),
+            None => (e1.square().mean(Kind::Float), e2.square().mean(Kind::Float)),
+        };
+        let critic_loss = l1 + l2;
+        self.critic_opt.zero_grad();
+        critic_loss.backward();
+        self.critic_opt.step();
+        self.updates += 1;
+
+        let mut stats = UpdateStats {
+            critic_loss: critic_loss.double_value(&[]),
+            alpha: alpha.double_value(&[0]),
+            mean_q: tch::no_grad(|| q1.mean(Kind::Float).double_value(&[])),
+            td_abs: Vec::<f32>::try_from(
+                tch::no_grad(|| (e1.abs() + e2.abs()) * 0.5)
+                    .to_device(Device::Cpu)
+                    .flatten(0, -1),
+            )
+            .unwrap_or_default(),
+            ..Default::default()
+        };
+
+        if self.updates.is_multiple_of(self.cfg.policy_frequency) {
+            // The critics are only a path for gradients here: frozen, their weight
+            // gradients are not even computed.
+            self.critic.vs.freeze();
+            let (a, logp) = self.actor.sample(&b.obs);
+            let (q1p, q2p) = self.critic.q(&b.obs, &a);
+            let actor_loss = (&alpha * &logp - q1p.minimum(&q2p)).mean(Kind::Float);
+            self.actor_opt.zero_grad();
+            actor_loss.backward();
+            self.actor_opt.step();
+            self.critic.vs.unfreeze();
+            stats.actor_loss = actor_loss.double_value(&[]);
+            stats.entropy = -logp.mean(Kind::Float).double_value(&[]);
+            if self.cfg.autotune_alpha {
+                let alpha_loss =
+                    (-&self.log_alpha * (logp.detach() + self.target_entropy)).mean(Kind::Float);
+                self.alpha_opt.zero_grad();
+                alpha_loss.backward();
+                self.alpha_opt.step();
+            }
+        }
+        if self
+            .updates
+            .is_multiple_of(self.cfg.target_network_frequency)
+        {
+            let tau = self.cfg.tau;
+            tch::no_grad(|| {
+                for (t, o) in &mut self.target_pairs {
+                    let _ = t.lerp_(o, tau);
+                }
+            });
+        }
+        stats
+    }
+
+    /// The current actor for the pure-Rust policy, stamped with `version`.
+    pub fn policy_weights(&self, version: u64) -> PolicyWeights {
+        self.actor.weights(version)
+    }
+}

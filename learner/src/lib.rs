@@ -6,6 +6,7 @@ pub mod adam;
 pub mod checkpoint;
 pub mod pendulum_run;
 pub mod sac;
+pub mod service;
 
 use tch::{Device, Kind, Tensor};
 

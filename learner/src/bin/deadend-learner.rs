@@ -21,6 +21,10 @@ enum Command {
         #[arg(long, default_value_t = 1)]
         threads: i32,
     },
+    /// Train from the replay shards: sample, update, broadcast weights, checkpoint.
+    /// Prints {"event":"ready",...} with the metrics address, then runs until SIGTERM /
+    /// Ctrl-C or --max-updates, and checkpoints before it exits.
+    Train(TrainArgs),
     /// Train SAC on Pendulum-v1 through the learner's update code and print the
     /// evaluation curve (mean deterministic return of 10 episodes every 2,000 steps).
     Pendulum {
@@ -42,11 +46,145 @@ enum Command {
     },
 }
 
+#[derive(clap::Args)]
+struct TrainArgs {
+    /// TOML file with a LearnerConfig (docs/learner.md); the flags below override it.
+    #[arg(long)]
+    config: Option<std::path::PathBuf>,
+    /// Hyperparameter preset: `default` (2×256, batch 256, lr 3e-4) or `paper` (2×1024, batch 40, lr 1e-4).
+    #[arg(long)]
+    preset: Option<String>,
+    /// Replay shards to sample from (0..S).
+    #[arg(long)]
+    shards: Option<u32>,
+    /// Transport: `ipc` (iceoryx2, this host) or `zenoh`.
+    #[arg(long, value_enum)]
+    backend: Option<deadend_common::transport::Backend>,
+    /// Topic prefix shared with the shards and actors of this run.
+    #[arg(long)]
+    namespace: Option<String>,
+    /// zenoh endpoint to connect to, e.g. a shard's tcp/127.0.0.1:7447 (repeatable).
+    #[arg(long)]
+    connect: Vec<String>,
+    /// Folder for checkpoints.
+    #[arg(long)]
+    checkpoint_dir: Option<std::path::PathBuf>,
+    /// Updates between checkpoints (0: only on shutdown).
+    #[arg(long)]
+    checkpoint_every: Option<u64>,
+    /// Continue from a checkpoint folder, or from the newest checkpoint in a folder.
+    #[arg(long)]
+    resume: Option<std::path::PathBuf>,
+    /// Stop after this many updates.
+    #[arg(long)]
+    max_updates: Option<u64>,
+    /// Updates between weight broadcasts.
+    #[arg(long)]
+    publish_every: Option<u64>,
+    /// libtorch intra-op threads on the CPU.
+    #[arg(long)]
+    threads: Option<i32>,
+    /// `auto` (CUDA when available), `cpu` or `cuda`.
+    #[arg(long, value_enum)]
+    device: Option<deadend_learner::sac::DeviceChoice>,
+    /// Address of /metrics (default 127.0.0.1 with a free port).
+    #[arg(long)]
+    metrics_addr: Option<String>,
+    /// Seed of initial weights and actor noise.
+    #[arg(long)]
+    seed: Option<u64>,
+}
+
+fn train_config(a: &TrainArgs) -> Result<deadend_learner::service::LearnerConfig> {
+    use anyhow::Context;
+    let mut cfg: deadend_learner::service::LearnerConfig = match &a.config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read config {}", p.display()))?;
+            toml::from_str(&text).with_context(|| format!("invalid config {}", p.display()))?
+        }
+        None => Default::default(),
+    };
+    if let Some(p) = &a.preset {
+        cfg.sac = deadend_learner::sac::SacConfig::preset(p)
+            .ok_or_else(|| anyhow::anyhow!("unknown preset {p:?}: use default or paper"))?;
+    }
+    if let Some(v) = a.shards {
+        cfg.shards = v;
+    }
+    if let Some(v) = a.backend {
+        cfg.transport.backend = v;
+    }
+    if let Some(v) = &a.namespace {
+        cfg.transport.namespace = v.clone();
+    }
+    if !a.connect.is_empty() {
+        cfg.transport.zenoh.connect = a.connect.clone();
+    }
+    if let Some(v) = &a.checkpoint_dir {
+        cfg.checkpoint.dir = Some(v.clone());
+    }
+    if let Some(v) = a.checkpoint_every {
+        cfg.checkpoint.every_updates = v;
+    }
+    if let Some(v) = &a.resume {
+        cfg.resume = Some(v.clone());
+    }
+    if let Some(v) = a.max_updates {
+        cfg.max_updates = Some(v);
+    }
+    if let Some(v) = a.publish_every {
+        cfg.sac.publish_every = v;
+    }
+    if let Some(v) = a.threads {
+        cfg.sac.threads = v;
+    }
+    if let Some(v) = a.device {
+        cfg.sac.device = v;
+    }
+    if let Some(v) = &a.metrics_addr {
+        cfg.metrics_addr = v.clone();
+    }
+    if let Some(v) = a.seed {
+        cfg.sac.seed = v;
+    }
+    if cfg.shards == 0 || cfg.sac.publish_every == 0 || cfg.sac.threads < 1 {
+        anyhow::bail!("shards, publish_every and threads must be ≥ 1");
+    }
+    Ok(cfg)
+}
+
 fn main() -> Result<()> {
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| "info,zenoh=warn".into()),
+        )
+        .with_writer(std::io::stderr)
         .init();
     match Cli::parse().command {
+        Command::Train(args) => {
+            let cfg = train_config(&args)?;
+            let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+            for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+                signal_hook::flag::register(sig, std::sync::Arc::clone(&stop))?;
+            }
+            let summary = deadend_learner::service::run(
+                cfg,
+                stop,
+                Some(Box::new(|addr, updates| {
+                    println!(
+                        "{{\"event\":\"ready\",\"metrics\":\"{addr}\",\"updates\":{updates}}}"
+                    );
+                })),
+            )?;
+            println!(
+                "{{\"event\":\"stopped\",\"updates\":{},\"policy_version\":{},\"checkpoint\":{}}}",
+                summary.updates,
+                summary.policy_version,
+                serde_json::to_string(&summary.checkpoint).unwrap_or_default()
+            );
+        }
         Command::Probe { threads } => {
             let rt = deadend_learner::probe_runtime(threads)?;
             println!(

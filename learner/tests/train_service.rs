@@ -1,0 +1,256 @@
+//! The `deadend-learner train` process against a shard played by this test over the
+//! wire (the learner crate knows shards only by their messages): it samples under
+//! credit, updates, broadcasts weights with rising versions that decode into the
+//! pure-Rust policy, exports metrics, checkpoints on exit and resumes from it.
+
+use deadend_common::metrics_http::{metric_value, scrape};
+use deadend_common::policy::{Policy, PolicyWeights};
+use deadend_common::replay_protocol::{
+    Credit, SampleBatchHeader, encode_sample_batch, sample_batch_len,
+};
+use deadend_common::transport::{
+    Backend, Publisher, Subscriber, Topic, Transport, TransportConfig,
+};
+use deadend_common::wire::TransitionRecord;
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+struct FakeShard {
+    credits: Subscriber,
+    samples: Publisher,
+    epoch: u64,
+    next_seq: u64,
+    granted: u64,
+    batch: usize,
+    acting_version: u64,
+}
+
+impl FakeShard {
+    fn record(i: u64, version: u64) -> TransitionRecord {
+        let mut r = TransitionRecord::zeroed();
+        r.obs = std::array::from_fn(|k| ((i as usize * 7 + k) % 13) as f32 * 0.3);
+        r.next_obs = std::array::from_fn(|k| ((i as usize * 5 + k) % 11) as f32 * 0.3);
+        r.action = [((i % 7) as f32 / 3.5) - 0.9, 0.2];
+        r.reward = -1.0 + (i % 3) as f32;
+        r.policy_version = version;
+        r
+    }
+
+    /// Answers credits with sample batches; returns whether it sent anything.
+    fn serve(&mut self) -> bool {
+        while let Some(c) = self.credits.try_recv_with(Credit::from_bytes).unwrap() {
+            let c = c.unwrap();
+            self.batch = c.batch_size as usize;
+            self.granted = if c.epoch == self.epoch {
+                self.granted.max(c.granted_until)
+            } else {
+                self.next_seq + c.window as u64
+            };
+        }
+        let mut sent = false;
+        while self.next_seq < self.granted {
+            let n = self.batch;
+            let recs: Vec<_> = (0..n as u64)
+                .map(|k| Self::record(self.next_seq * 1000 + k, self.acting_version))
+                .collect();
+            let h = SampleBatchHeader {
+                shard: 0,
+                epoch: self.epoch,
+                seq: self.next_seq,
+                shard_size: 10_000,
+                count: n as u32,
+                beta: 0.0,
+            };
+            let keys: Vec<u64> = (0..n as u64).collect();
+            let probs = vec![1.0 / 10_000.0; n];
+            self.samples
+                .send_with(sample_batch_len(n), |b| {
+                    encode_sample_batch(&h, &keys, &probs, recs.iter(), b)
+                })
+                .unwrap();
+            self.next_seq += 1;
+            sent = true;
+        }
+        if !sent {
+            // Status report, as a real shard sends every 50 ms.
+            let h = SampleBatchHeader {
+                shard: 0,
+                epoch: self.epoch,
+                seq: self.next_seq,
+                shard_size: 10_000,
+                count: 0,
+                beta: 0.0,
+            };
+            self.samples
+                .send_with(sample_batch_len(0), |b| {
+                    encode_sample_batch(&h, &[], &[], std::iter::empty(), b)
+                })
+                .unwrap();
+        }
+        sent
+    }
+}
+
+fn spawn_learner(
+    ns: &str,
+    dir: &std::path::Path,
+    extra: &[&str],
+) -> (
+    Child,
+    std::net::SocketAddr,
+    u64,
+    BufReader<std::process::ChildStdout>,
+) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_deadend-learner"))
+        .args([
+            "train",
+            "--shards",
+            "1",
+            "--backend",
+            "ipc",
+            "--namespace",
+            ns,
+        ])
+        .args([
+            "--publish-every",
+            "10",
+            "--checkpoint-every",
+            "0",
+            "--threads",
+            "1",
+            "--device",
+            "cpu",
+        ])
+        .arg("--checkpoint-dir")
+        .arg(dir)
+        .args(extra)
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut out = BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    out.read_line(&mut line).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&line).unwrap_or_else(|e| panic!("{line:?}: {e}"));
+    assert_eq!(v["event"], "ready");
+    (
+        child,
+        v["metrics"].as_str().unwrap().parse().unwrap(),
+        v["updates"].as_u64().unwrap(),
+        out,
+    )
+}
+
+/// Serves the learner until it exits; returns the weight versions seen and its last line.
+fn drive(
+    child: &mut Child,
+    out: BufReader<std::process::ChildStdout>,
+    shard: &mut FakeShard,
+    weights: &mut Subscriber,
+    metrics: std::net::SocketAddr,
+) -> (Vec<u64>, serde_json::Value, bool) {
+    let mut versions = Vec::new();
+    let start = Instant::now();
+    let mut scraped = false;
+    loop {
+        shard.serve();
+        while let Some(w) = weights.try_recv_with(PolicyWeights::from_bytes).unwrap() {
+            let w = w.expect("weights decode");
+            let p = Policy::new(w).expect("valid policy");
+            assert_eq!((p.obs_dim(), p.act_dim()), (45, 2));
+            versions.push(p.version());
+            shard.acting_version = p.version();
+        }
+        if !scraped && versions.len() >= 3 {
+            let text = scrape(metrics).unwrap();
+            assert!(metric_value(&text, "learner_updates_total", "").unwrap() >= 10.0);
+            assert!(metric_value(&text, "learner_policy_version", "").unwrap() >= 1.0);
+            assert!(metric_value(&text, "learner_policy_lag_max", "").is_some());
+            assert!(
+                metric_value(&text, "learner_critic_loss", "")
+                    .unwrap()
+                    .is_finite()
+            );
+            scraped = true;
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            assert!(status.success(), "learner exit {status}");
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(90),
+            "learner did not finish"
+        );
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let last = out
+        .lines()
+        .map(|l| l.unwrap())
+        .filter(|l| l.contains("stopped"))
+        .last()
+        .expect("stopped line");
+    (versions, serde_json::from_str(&last).unwrap(), scraped)
+}
+
+#[test]
+fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
+    let ns = format!("learner-{}", std::process::id());
+    let dir = tempfile::tempdir().unwrap();
+    let t = Transport::open(&TransportConfig {
+        backend: Backend::Ipc,
+        namespace: ns.clone(),
+        max_message_bytes: 1 << 20,
+        ..Default::default()
+    })
+    .unwrap();
+    let mut shard = FakeShard {
+        credits: t.subscriber(Topic::Credits(0)).unwrap(),
+        samples: t.publisher(Topic::Samples(0)).unwrap(),
+        epoch: 77,
+        next_seq: 0,
+        granted: 0,
+        batch: 256,
+        acting_version: 0,
+    };
+    let mut weights = t.subscriber(Topic::Weights).unwrap();
+
+    let (mut child, metrics, start_updates, out) =
+        spawn_learner(&ns, dir.path(), &["--max-updates", "60"]);
+    assert_eq!(start_updates, 0);
+    let (versions, last, scraped) = drive(&mut child, out, &mut shard, &mut weights, metrics);
+    assert!(scraped, "metrics were never checked");
+    assert_eq!(last["updates"], 60);
+    assert_eq!(last["policy_version"], 6);
+    // Version 0 at start, then one per 10 updates, strictly rising.
+    assert!(versions.windows(2).all(|w| w[1] > w[0]), "{versions:?}");
+    assert_eq!(*versions.last().unwrap(), 6);
+    assert!(dir.path().join("step-000000060/model.safetensors").exists());
+
+    let (mut child, metrics, start_updates, out) = spawn_learner(
+        &ns,
+        dir.path(),
+        &["--max-updates", "80", "--resume"]
+            .iter()
+            .copied()
+            .chain([dir.path().to_str().unwrap()])
+            .collect::<Vec<_>>(),
+    );
+    assert_eq!(start_updates, 60, "resumed from the checkpoint");
+    let (versions, last, _) = drive(&mut child, out, &mut shard, &mut weights, metrics);
+    assert_eq!(last["updates"], 80);
+    assert_eq!(last["policy_version"], 8, "versions continue after resume");
+    assert_eq!(versions.first(), Some(&6));
+    assert!(dir.path().join("step-000000080").exists());
+}
+
+#[test]
+fn bad_train_flags_are_refused() {
+    let out = Command::new(env!("CARGO_BIN_EXE_deadend-learner"))
+        .args(["train", "--preset", "huge"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown preset"));
+}

@@ -24,7 +24,7 @@ enum Command {
     /// Train from the replay shards: sample, update, broadcast weights, checkpoint.
     /// Prints {"event":"ready",...} with the metrics address, then runs until SIGTERM /
     /// Ctrl-C or --max-updates, and checkpoints before it exits.
-    Train(TrainArgs),
+    Train(Box<TrainArgs>),
     /// Train SAC on Pendulum-v1 through the learner's update code and print the
     /// evaluation curve (mean deterministic return of 10 episodes every 2,000 steps).
     Pendulum {

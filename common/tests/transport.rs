@@ -140,3 +140,14 @@ fn nothing_is_delivered_without_a_subscriber_and_that_is_counted() {
     assert!(!publisher.send(b"hello").unwrap());
     assert_eq!(publisher.undelivered(), 1);
 }
+
+#[test]
+fn zenoh_client_mode_reaches_a_listening_peer() {
+    let (listen, mut connect) = zenoh_pair("client");
+    connect.zenoh.mode = deadend_common::transport::ZenohMode::Client;
+    round_trip(&listen, &connect);
+    // A client with nowhere to connect to is refused up front.
+    connect.zenoh.connect.clear();
+    let e = Transport::open(&connect).err().unwrap().to_string();
+    assert!(e.contains("client mode needs"), "{e}");
+}

@@ -59,9 +59,13 @@ impl Adam {
                     continue;
                 }
                 let _ = m.lerp_(&g, 1.0 - self.beta1);
-                let _ = v.lerp_(&(&g * &g), 1.0 - self.beta2);
-                let denom = v.sqrt() / bc2.sqrt() + self.eps;
-                let _ = p.addcdiv_(&(&*m * -step_size), &denom);
+                let _ = v.lerp_(&g.square(), 1.0 - self.beta2);
+                // θ += m / d with d = −(√v/√bc2 + ε)/step_size: the same update in two
+                // in-place ops on one temporary instead of four temporaries.
+                let mut d = v.sqrt();
+                let _ = d.g_mul_scalar_(-1.0 / (step_size * bc2.sqrt()));
+                let _ = d.g_add_scalar_(-self.eps / step_size);
+                let _ = p.addcdiv_(m, &d);
             }
         });
     }

@@ -145,7 +145,7 @@ pub enum TransportError {
     Config(String),
 }
 
-/// An open transport: a iceoryx2 node or a zenoh session.
+/// An open transport: an iceoryx2 node or a zenoh session.
 pub struct Transport {
     cfg: TransportConfig,
     inner: Inner,

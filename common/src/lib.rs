@@ -7,6 +7,7 @@
 //! role shares; it never carries learning code.
 
 pub mod atomic_file;
+pub mod checkpoint_store;
 pub mod env;
 pub mod export;
 pub mod gaussian;

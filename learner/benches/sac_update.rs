@@ -1,7 +1,10 @@
 //! Full SAC updates per second (critic, actor, α, targets) on random batches of the
 //! deadend shapes (45-D observation, 2-D action), on the CPU.
 //!
-//! `cargo bench -p deadend-learner --bench sac_update [-- --threads N] [--preset default|paper]`
+//! With `--beside-actor`, a thread steps a hard dead-end instance (an actor's simulator
+//! loop) the whole time, to show how libtorch's threads fare when the cores are shared.
+//!
+//! `cargo bench -p deadend-learner --bench sac_update [-- --threads N] [--preset default|paper] [--beside-actor]`
 
 use deadend_learner::sac::{DeviceChoice, Sac, SacBatch, SacConfig};
 use std::time::{Duration, Instant};
@@ -48,20 +51,65 @@ fn measure(preset: &str, threads: i32) {
     );
 }
 
+/// An actor's simulator loop on a hard wall instance until `stop`; returns steps/s.
+fn actor_loop(stop: std::sync::Arc<std::sync::atomic::AtomicBool>) -> f64 {
+    use deadend_common::env::{DeadEndEnv, EnvConfig};
+    use deadend_common::generator::{GeneratorConfig, InstanceSpec, generate_instance};
+    use deadend_common::scenario::{ExitDirection, Realization, Style, Tier};
+    use deadend_common::seeds::Stream;
+    let spec = InstanceSpec {
+        stream: Stream::Training,
+        master_seed: 7,
+        index: 3,
+        tier: Tier::Hard,
+        realization: Realization::Wall,
+        style: Style::Turning,
+        exit: ExitDirection::Reverse,
+    };
+    let s = generate_instance(&spec, &GeneratorConfig::default()).expect("instance");
+    let mut env = DeadEndEnv::from_scenario(&s, EnvConfig::default());
+    env.reset(1);
+    let t0 = Instant::now();
+    let mut k = 0u64;
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+        let a = k as f32 * 0.7;
+        let r = env.step([a.sin() * 0.6, a.cos()]);
+        if r.terminated || r.truncated {
+            env.reset(k);
+        }
+        k += 1;
+    }
+    k as f64 / t0.elapsed().as_secs_f64()
+}
+
 fn main() {
     let mut threads = vec![1, 2];
     let mut presets = vec!["default".to_string(), "paper".to_string()];
+    let mut beside = false;
     let mut it = std::env::args().skip(1);
     while let Some(a) = it.next() {
         match a.as_str() {
             "--threads" => threads = vec![it.next().unwrap().parse().unwrap()],
             "--preset" => presets = vec![it.next().unwrap()],
+            "--beside-actor" => beside = true,
             _ => {}
         }
     }
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let actor = beside.then(|| {
+        let stop = std::sync::Arc::clone(&stop);
+        std::thread::spawn(move || actor_loop(stop))
+    });
     for p in &presets {
         for &t in &threads {
             measure(p, t);
         }
+    }
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    if let Some(a) = actor {
+        println!(
+            "beside an actor's simulator loop stepping {:.0} env steps/s",
+            a.join().unwrap()
+        );
     }
 }

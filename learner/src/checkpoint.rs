@@ -13,8 +13,7 @@ use std::path::{Path, PathBuf};
 use tch::Tensor;
 
 pub const FORMAT: &str = "deadend-sac-checkpoint/1";
-const MODEL: &str = "model.safetensors";
-const META: &str = "meta.json";
+use deadend_common::checkpoint_store::{META_FILE as META, MODEL_FILE as MODEL};
 
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
@@ -25,8 +24,8 @@ pub enum CheckpointError {
     },
     #[error("{path}: {detail}")]
     Invalid { path: PathBuf, detail: String },
-    #[error("no checkpoint in {0}")]
-    Empty(PathBuf),
+    #[error(transparent)]
+    Store(#[from] deadend_common::checkpoint_store::StoreError),
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError + '_ {
@@ -92,7 +91,7 @@ fn named(sac: &Sac) -> Vec<(String, Tensor)> {
 }
 
 fn step_dir(dir: &Path, updates: u64) -> PathBuf {
-    dir.join(format!("step-{updates:09}"))
+    dir.join(deadend_common::checkpoint_store::step_name(updates))
 }
 
 fn fsync_dir(path: &Path) -> Result<(), CheckpointError> {
@@ -217,52 +216,4 @@ pub fn load(
     Ok((sac, meta))
 }
 
-/// Checkpoint folders in `dir`, oldest first.
-pub fn list(dir: &Path) -> Result<Vec<PathBuf>, CheckpointError> {
-    let mut out: Vec<PathBuf> = fs::read_dir(dir)
-        .map_err(io(dir))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.file_name()
-                .and_then(|n| n.to_str())
-                .is_some_and(|n| n.starts_with("step-"))
-                && p.join(META).exists()
-        })
-        .collect();
-    out.sort();
-    Ok(out)
-}
-
-/// The newest checkpoint.
-pub fn latest(dir: &Path) -> Result<PathBuf, CheckpointError> {
-    list(dir)?
-        .pop()
-        .ok_or_else(|| CheckpointError::Empty(dir.to_path_buf()))
-}
-
-/// The checkpoint with the highest evaluation score (the newest among equals).
-pub fn best(dir: &Path) -> Result<PathBuf, CheckpointError> {
-    let mut best: Option<(f64, PathBuf)> = None;
-    for p in list(dir)? {
-        if let Some(s) = read_meta(&p)?.eval_score
-            && best.as_ref().is_none_or(|(b, _)| s >= *b)
-        {
-            best = Some((s, p));
-        }
-    }
-    best.map(|b| b.1)
-        .ok_or_else(|| CheckpointError::Empty(dir.to_path_buf()))
-}
-
-/// Deletes all but the newest `keep_last` checkpoints and the best one.
-pub fn prune(dir: &Path, keep_last: usize) -> Result<(), CheckpointError> {
-    let all = list(dir)?;
-    let best = best(dir).ok();
-    let cut = all.len().saturating_sub(keep_last);
-    for p in &all[..cut] {
-        if Some(p) != best.as_ref() {
-            fs::remove_dir_all(p).map_err(io(p))?;
-        }
-    }
-    Ok(())
-}
+pub use deadend_common::checkpoint_store::{best, latest, list, prune};

@@ -29,6 +29,10 @@ pub struct LearnerCheckpointConfig {
     pub every_updates: u64,
     /// Checkpoints kept besides the best (3).
     pub keep_last: usize,
+    /// Serve the checkpoints on a zenoh queryable (`NAMESPACE/checkpoints/latest`,
+    /// `.../best`, `.../step/N`) with these endpoints, e.g. listen on
+    /// `tcp/127.0.0.1:7448` (none: not served).
+    pub serve: Option<deadend_common::transport::ZenohConfig>,
 }
 
 impl Default for LearnerCheckpointConfig {
@@ -37,6 +41,7 @@ impl Default for LearnerCheckpointConfig {
             dir: None,
             every_updates: 10_000,
             keep_last: 3,
+            serve: None,
         }
     }
 }
@@ -205,6 +210,22 @@ pub fn run(
         },
     )?;
     let mut weights_out = transport.publisher(Topic::Weights)?;
+    // A separate zenoh session for checkpoint pulls, whatever carries the data.
+    let _checkpoint_server = match (&cfg.checkpoint.serve, &cfg.checkpoint.dir) {
+        (Some(z), Some(dir)) => {
+            let t = Transport::open(&TransportConfig {
+                backend: deadend_common::transport::Backend::Zenoh,
+                zenoh: z.clone(),
+                ..cfg.transport.clone()
+            })?;
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+            let server = deadend_common::checkpoint_store::serve(&t, dir.clone())?;
+            Some((t, server))
+        }
+        (Some(_), None) => anyhow::bail!("checkpoint.serve needs checkpoint.dir"),
+        _ => None,
+    };
     let metrics = LearnerMetrics::new()?;
     let server = MetricsServer::start(&cfg.metrics_addr, metrics.registry.clone())?;
     tracing::info!(device = ?sac.device, threads = sac.cfg.threads, metrics = %server.addr(), "learner up");

@@ -7,6 +7,10 @@ use deadend_learner::sac::{DeviceChoice, Sac, SacBatch, SacConfig};
 use std::collections::BTreeMap;
 use tch::{Device, Kind, Tensor};
 
+/// libtorch's RNG is process-wide and every update reseeds it: tests that update in
+/// parallel threads would draw each other's noise, so they take turns.
+static TORCH_RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn batches() -> Vec<SacBatch> {
     tch::manual_seed(9);
     let f = (Kind::Float, Device::Cpu);
@@ -47,6 +51,7 @@ fn params(sac: &Sac) -> Vec<f32> {
 
 #[test]
 fn resume_continues_exactly_where_it_stopped() {
+    let _turn = TORCH_RNG.lock().unwrap_or_else(|e| e.into_inner());
     let bs = batches();
     let dir = tempfile::tempdir().unwrap();
     let mut a = Sac::new(cfg(), 5, 2);
@@ -77,6 +82,7 @@ fn resume_continues_exactly_where_it_stopped() {
 
 #[test]
 fn retention_keeps_the_last_n_and_the_best() {
+    let _turn = TORCH_RNG.lock().unwrap_or_else(|e| e.into_inner());
     let bs = batches();
     let dir = tempfile::tempdir().unwrap();
     let mut s = Sac::new(cfg(), 5, 2);
@@ -110,6 +116,7 @@ fn retention_keeps_the_last_n_and_the_best() {
 
 #[test]
 fn python_safetensors_reads_the_checkpoint() {
+    let _turn = TORCH_RNG.lock().unwrap_or_else(|e| e.into_inner());
     let python =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../.deps/python/bin/python");
     assert!(python.exists(), "run deploy/setup.sh first");
@@ -142,4 +149,76 @@ print(json.dumps({"n": len(t), "actor_fc0": list(t["actor.fc0.weight"].shape),
     assert!((v["log_alpha"].as_f64().unwrap() - s.alpha().ln()).abs() < 1e-6);
     assert_eq!(v["critic"].as_array().unwrap().len(), 6);
     assert!(v["n"].as_u64().unwrap() > 20);
+}
+
+#[test]
+fn evaluators_pull_latest_best_and_a_step_over_zenoh() {
+    let _turn = TORCH_RNG.lock().unwrap_or_else(|e| e.into_inner());
+    use deadend_common::checkpoint_store;
+    use deadend_common::transport::{Backend, Transport, TransportConfig, ZenohConfig};
+    use std::time::Duration;
+    let bs = batches();
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = Sac::new(cfg(), 5, 2);
+    for score in [-30.0, -10.0, -20.0] {
+        s.update(&bs[0]);
+        checkpoint::save(&s, dir.path(), s.updates, Some(score), BTreeMap::new()).unwrap();
+    }
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let ns = format!("pull-{}", std::process::id());
+    let zenoh = |listen: bool| TransportConfig {
+        backend: Backend::Zenoh,
+        namespace: ns.clone(),
+        zenoh: ZenohConfig {
+            listen: if listen {
+                vec![endpoint.clone()]
+            } else {
+                vec![]
+            },
+            connect: if listen {
+                vec![]
+            } else {
+                vec![endpoint.clone()]
+            },
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let learner = Transport::open(&zenoh(true)).unwrap();
+    let _server = checkpoint_store::serve(&learner, dir.path().to_path_buf()).unwrap();
+    let evaluator = Transport::open(&zenoh(false)).unwrap();
+    let dest = tempfile::tempdir().unwrap();
+    // The first query may race the link coming up: retry briefly.
+    let mut latest = None;
+    for _ in 0..50 {
+        latest = checkpoint_store::pull(&evaluator, "latest", dest.path(), Duration::from_secs(2))
+            .unwrap();
+        if latest.is_some() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let latest = latest.expect("latest pulled");
+    let (pulled, meta) = checkpoint::load(&latest, DeviceChoice::Cpu).unwrap();
+    assert_eq!(meta.updates, 3);
+    assert_eq!(params(&pulled), params(&s), "pulled weights differ");
+    let best = checkpoint_store::pull(&evaluator, "best", dest.path(), Duration::from_secs(5))
+        .unwrap()
+        .unwrap();
+    assert_eq!(checkpoint::read_meta(&best).unwrap().updates, 2);
+    let step1 = checkpoint_store::pull(&evaluator, "step/1", dest.path(), Duration::from_secs(5))
+        .unwrap()
+        .unwrap();
+    assert_eq!(
+        checkpoint::read_meta(&step1).unwrap().eval_score,
+        Some(-30.0)
+    );
+    let none =
+        checkpoint_store::pull(&evaluator, "step/99", dest.path(), Duration::from_secs(5)).unwrap();
+    assert!(none.is_none(), "a missing step is answered as missing");
 }

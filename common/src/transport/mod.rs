@@ -209,6 +209,50 @@ impl Transport {
     }
 }
 
+/// Answers queries while it lives (see [`Transport::serve_queries`]).
+pub struct QueryServer {
+    _inner: zenoh_session::ZenohQueryServer,
+}
+
+impl Transport {
+    /// Answers queries on `NAMESPACE/path/**` with `handler(rest of the key)`; `None`
+    /// replies "nothing here". zenoh only: request-reply across hosts is what zenoh is
+    /// for, and on one host a file path does the same job.
+    pub fn serve_queries(
+        &self,
+        path: &str,
+        handler: impl Fn(&str) -> Option<Vec<u8>> + Send + Sync + 'static,
+    ) -> Result<QueryServer, TransportError> {
+        match &self.inner {
+            Inner::Zenoh(n) => Ok(QueryServer {
+                _inner: n.serve(
+                    &format!("{}/{path}", self.cfg.namespace),
+                    std::sync::Arc::new(handler),
+                )?,
+            }),
+            Inner::Ipc(_) => Err(TransportError::Config(
+                "queries need the zenoh backend".into(),
+            )),
+        }
+    }
+
+    /// Asks `NAMESPACE/path/what` and returns the reply, or `None` when the answer is
+    /// "nothing here" or no answer came within `timeout`.
+    pub fn query(
+        &self,
+        path: &str,
+        what: &str,
+        timeout: Duration,
+    ) -> Result<Option<Vec<u8>>, TransportError> {
+        match &self.inner {
+            Inner::Zenoh(n) => n.query(&format!("{}/{path}/{what}", self.cfg.namespace), timeout),
+            Inner::Ipc(_) => Err(TransportError::Config(
+                "queries need the zenoh backend".into(),
+            )),
+        }
+    }
+}
+
 /// Sends messages on one topic.
 pub struct Publisher {
     inner: PubInner,

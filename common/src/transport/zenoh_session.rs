@@ -88,6 +88,62 @@ impl ZenohNode {
     }
 }
 
+/// A live queryable; dropping it stops answering.
+pub(super) struct ZenohQueryServer {
+    _queryable: zenoh::query::Queryable<()>,
+}
+
+/// Answers a query with bytes, or `None` for "not here".
+pub(super) type QueryHandler = std::sync::Arc<dyn Fn(&str) -> Option<Vec<u8>> + Send + Sync>;
+
+impl ZenohNode {
+    /// Answers `get`s on `prefix/**`; the handler sees the key after `prefix/`.
+    pub(super) fn serve(
+        &self,
+        prefix: &str,
+        handler: QueryHandler,
+    ) -> Result<ZenohQueryServer, TransportError> {
+        let head = format!("{prefix}/");
+        let queryable = self
+            .session
+            .declare_queryable(format!("{prefix}/**"))
+            .callback(move |query| {
+                let key = query.key_expr().clone();
+                let rest = key.as_str().strip_prefix(&head).unwrap_or("");
+                let _ = match handler(rest) {
+                    Some(bytes) => query.reply(key.clone(), bytes).wait(),
+                    None => query.reply_err(format!("nothing at {key}")).wait(),
+                };
+            })
+            .wait()
+            .map_err(|e| err("queryable declaration failed")(format!("{prefix}: {e}")))?;
+        Ok(ZenohQueryServer {
+            _queryable: queryable,
+        })
+    }
+
+    /// The first reply to a `get` on `key` (`None`: an error reply, or none in time).
+    pub(super) fn query(
+        &self,
+        key: &str,
+        timeout: Duration,
+    ) -> Result<Option<Vec<u8>>, TransportError> {
+        let replies = self
+            .session
+            .get(key.to_string())
+            .timeout(timeout)
+            .wait()
+            .map_err(|e| err("query failed")(format!("{key}: {e}")))?;
+        if let Ok(reply) = replies.recv() {
+            return Ok(reply
+                .into_result()
+                .ok()
+                .map(|s| s.payload().to_bytes().into_owned()));
+        }
+        Ok(None)
+    }
+}
+
 pub(super) struct ZenohPublisher {
     publisher: zenoh::pubsub::Publisher<'static>,
     buf: Vec<u8>,

@@ -72,6 +72,10 @@ struct TrainArgs {
     /// Updates between checkpoints (0: only on shutdown).
     #[arg(long)]
     checkpoint_every: Option<u64>,
+    /// Serve checkpoints to evaluators on a zenoh queryable listening here, e.g.
+    /// tcp/127.0.0.1:7448 (NAMESPACE/checkpoints/latest, best, step/N).
+    #[arg(long)]
+    serve_checkpoints: Option<String>,
     /// Continue from a checkpoint folder, or from the newest checkpoint in a folder.
     #[arg(long)]
     resume: Option<std::path::PathBuf>,
@@ -126,6 +130,12 @@ fn train_config(a: &TrainArgs) -> Result<deadend_learner::service::LearnerConfig
     }
     if let Some(v) = a.checkpoint_every {
         cfg.checkpoint.every_updates = v;
+    }
+    if let Some(v) = &a.serve_checkpoints {
+        cfg.checkpoint.serve = Some(deadend_common::transport::ZenohConfig {
+            listen: vec![v.clone()],
+            ..Default::default()
+        });
     }
     if let Some(v) = &a.resume {
         cfg.resume = Some(v.clone());

@@ -1,0 +1,204 @@
+//! A folder of learner checkpoints, `DIR/step-000012000/{model.safetensors, meta.json}`,
+//! as every role sees it without libtorch: listing, `latest`/`best`, retention, and
+//! moving one checkpoint as a single message (a bundle) so evaluators on other hosts
+//! can pull it from the learner's zenoh queryable.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+pub const MODEL_FILE: &str = "model.safetensors";
+pub const META_FILE: &str = "meta.json";
+const BUNDLE_MAGIC: [u8; 8] = *b"DEADCKPT";
+/// The query path under the namespace: `NAMESPACE/checkpoints/{latest,best,step/N}`.
+pub const QUERY_PATH: &str = "checkpoints";
+
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: {detail}")]
+    Invalid { path: PathBuf, detail: String },
+    #[error("no checkpoint {what:?} in {dir}")]
+    Missing { dir: PathBuf, what: String },
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> StoreError + '_ {
+    move |source| StoreError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// The folder name of the checkpoint after `updates` updates.
+pub fn step_name(updates: u64) -> String {
+    format!("step-{updates:09}")
+}
+
+/// Checkpoint folders in `dir` (complete ones: with `meta.json`), oldest first.
+pub fn list(dir: &Path) -> Result<Vec<PathBuf>, StoreError> {
+    let mut out: Vec<PathBuf> = fs::read_dir(dir)
+        .map_err(io(dir))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("step-"))
+                && p.join(META_FILE).exists()
+        })
+        .collect();
+    out.sort();
+    Ok(out)
+}
+
+fn missing(dir: &Path, what: &str) -> StoreError {
+    StoreError::Missing {
+        dir: dir.to_path_buf(),
+        what: what.into(),
+    }
+}
+
+/// The newest checkpoint.
+pub fn latest(dir: &Path) -> Result<PathBuf, StoreError> {
+    list(dir)?.pop().ok_or_else(|| missing(dir, "latest"))
+}
+
+/// The `eval_score` in a checkpoint's `meta.json`, if it has one.
+pub fn eval_score(ckpt: &Path) -> Result<Option<f64>, StoreError> {
+    let path = ckpt.join(META_FILE);
+    let text = fs::read_to_string(&path).map_err(io(&path))?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| StoreError::Invalid {
+        path: path.clone(),
+        detail: e.to_string(),
+    })?;
+    Ok(v.get("eval_score").and_then(|s| s.as_f64()))
+}
+
+/// The checkpoint with the highest evaluation score (the newest among equals).
+pub fn best(dir: &Path) -> Result<PathBuf, StoreError> {
+    let mut best: Option<(f64, PathBuf)> = None;
+    for p in list(dir)? {
+        if let Some(s) = eval_score(&p)?
+            && best.as_ref().is_none_or(|(b, _)| s >= *b)
+        {
+            best = Some((s, p));
+        }
+    }
+    best.map(|b| b.1).ok_or_else(|| missing(dir, "best"))
+}
+
+/// `latest`, `best` or `step/N`.
+pub fn resolve(dir: &Path, what: &str) -> Result<PathBuf, StoreError> {
+    match what {
+        "latest" => latest(dir),
+        "best" => best(dir),
+        _ => {
+            let n: u64 = what
+                .strip_prefix("step/")
+                .and_then(|n| n.parse().ok())
+                .ok_or_else(|| missing(dir, what))?;
+            let p = dir.join(step_name(n));
+            if p.join(META_FILE).exists() {
+                Ok(p)
+            } else {
+                Err(missing(dir, what))
+            }
+        }
+    }
+}
+
+/// Deletes all but the newest `keep_last` checkpoints and the best one.
+pub fn prune(dir: &Path, keep_last: usize) -> Result<(), StoreError> {
+    let all = list(dir)?;
+    let best = best(dir).ok();
+    let cut = all.len().saturating_sub(keep_last);
+    for p in &all[..cut] {
+        if Some(p) != best.as_ref() {
+            fs::remove_dir_all(p).map_err(io(p))?;
+        }
+    }
+    Ok(())
+}
+
+/// One checkpoint as one message: magic, u64 length of meta.json, meta.json, model.
+pub fn bundle(ckpt: &Path) -> Result<Vec<u8>, StoreError> {
+    let meta_path = ckpt.join(META_FILE);
+    let model_path = ckpt.join(MODEL_FILE);
+    let meta = fs::read(&meta_path).map_err(io(&meta_path))?;
+    let model = fs::read(&model_path).map_err(io(&model_path))?;
+    let mut b = Vec::with_capacity(16 + meta.len() + model.len());
+    b.extend_from_slice(&BUNDLE_MAGIC);
+    b.extend_from_slice(&(meta.len() as u64).to_le_bytes());
+    b.extend_from_slice(&meta);
+    b.extend_from_slice(&model);
+    Ok(b)
+}
+
+/// Writes a bundle into `dest/NAME/` (through a hidden `.partial` folder and a rename)
+/// and returns that folder.
+pub fn unbundle(bytes: &[u8], dest: &Path, name: &str) -> Result<PathBuf, StoreError> {
+    let bad = |detail: &str| StoreError::Invalid {
+        path: dest.join(name),
+        detail: detail.into(),
+    };
+    if bytes.len() < 16 || bytes[..8] != BUNDLE_MAGIC {
+        return Err(bad("not a checkpoint bundle"));
+    }
+    let meta_len = u64::from_le_bytes(bytes[8..16].try_into().unwrap()) as usize;
+    if bytes.len() < 16 + meta_len {
+        return Err(bad("bundle shorter than its meta.json"));
+    }
+    let (meta, model) = bytes[16..].split_at(meta_len);
+    serde_json::from_slice::<serde_json::Value>(meta).map_err(|e| bad(&e.to_string()))?;
+    fs::create_dir_all(dest).map_err(io(dest))?;
+    let tmp = dest.join(format!(".{name}.partial"));
+    let out = dest.join(name);
+    let _ = fs::remove_dir_all(&tmp);
+    fs::create_dir_all(&tmp).map_err(io(&tmp))?;
+    fs::write(tmp.join(MODEL_FILE), model).map_err(io(&tmp))?;
+    fs::write(tmp.join(META_FILE), meta).map_err(io(&tmp))?;
+    if out.exists() {
+        fs::remove_dir_all(&out).map_err(io(&out))?;
+    }
+    fs::rename(&tmp, &out).map_err(io(&out))?;
+    Ok(out)
+}
+
+/// Serves `dir` on the learner's zenoh queryable `NAMESPACE/checkpoints/**`.
+#[cfg(feature = "net")]
+pub fn serve(
+    transport: &crate::transport::Transport,
+    dir: PathBuf,
+) -> Result<crate::transport::QueryServer, crate::transport::TransportError> {
+    transport.serve_queries(QUERY_PATH, move |what| {
+        resolve(&dir, what).ok().and_then(|p| bundle(&p).ok())
+    })
+}
+
+/// Why a pull failed.
+#[cfg(feature = "net")]
+#[derive(Debug, thiserror::Error)]
+pub enum PullError {
+    #[error(transparent)]
+    Transport(#[from] crate::transport::TransportError),
+    #[error(transparent)]
+    Store(#[from] StoreError),
+}
+
+/// Pulls checkpoint `what` (`latest`, `best`, `step/N`) from a learner into `dest`;
+/// `None` when the learner has no such checkpoint or did not answer in `timeout`.
+#[cfg(feature = "net")]
+pub fn pull(
+    transport: &crate::transport::Transport,
+    what: &str,
+    dest: &Path,
+    timeout: std::time::Duration,
+) -> Result<Option<PathBuf>, PullError> {
+    let Some(bytes) = transport.query(QUERY_PATH, what, timeout)? else {
+        return Ok(None);
+    };
+    let name = format!("pulled-{}", what.replace('/', "-"));
+    Ok(Some(unbundle(&bytes, dest, &name)?))
+}

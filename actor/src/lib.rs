@@ -1,1 +1,11 @@
-//! Actor processes (issue 5): vectorised simulators, the pure-Rust policy, transitions out.
+//! The actor role: steps simulators on training scenarios with the pure-Rust policy
+//! and ships transitions to the replay shards ([`service`]); its settings ([`config`]),
+//! its scenarios ([`pool`]), its metrics ([`metrics`]) and episode recording
+//! ([`recorder`]). No libtorch here: the policy runs in `deadend_common::policy`.
+
+pub mod cli;
+pub mod config;
+pub mod metrics;
+pub mod pool;
+pub mod recorder;
+pub mod service;

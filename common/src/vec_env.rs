@@ -86,6 +86,18 @@ impl VecEnv {
         &self.envs
     }
 
+    /// Index into the task list of the episode env `i` is playing.
+    pub fn task_index(&self, i: usize) -> usize {
+        self.task_of[i]
+    }
+
+    /// Replaces the task list (must be non-empty); each env keeps its current episode
+    /// and draws its next one from the new list by the same rule.
+    pub fn set_tasks(&mut self, tasks: Vec<Arc<Task>>) {
+        assert!(!tasks.is_empty(), "VecEnv needs at least one task");
+        self.tasks = tasks;
+    }
+
     /// Resets every env to its first episode; returns N × 45 observations.
     pub fn reset(&mut self) -> &[f32] {
         let n = self.envs.len();

@@ -92,6 +92,10 @@ pub enum Topic {
     Priorities(u32),
     /// Policy weights from the learner to actors and evaluators.
     Weights,
+    /// Finished-episode reports from actors to the curriculum coordinator.
+    Episodes,
+    /// The training tier, from the coordinator to every actor.
+    Curriculum,
 }
 
 impl Topic {
@@ -103,6 +107,8 @@ impl Topic {
             Topic::Credits(i) => format!("{namespace}/credits/{i}"),
             Topic::Priorities(i) => format!("{namespace}/priorities/{i}"),
             Topic::Weights => format!("{namespace}/weights"),
+            Topic::Episodes => format!("{namespace}/episodes"),
+            Topic::Curriculum => format!("{namespace}/curriculum"),
         }
     }
 
@@ -122,6 +128,15 @@ impl Topic {
             Topic::Weights => PortLimits {
                 max_message_bytes: 16 << 20,
                 queue_depth: 2,
+            },
+            // Every actor reports each episode; the coordinator drains them often.
+            Topic::Episodes => PortLimits {
+                max_message_bytes: 256,
+                queue_depth: 1024,
+            },
+            Topic::Curriculum => PortLimits {
+                max_message_bytes: 256,
+                queue_depth: 4,
             },
         }
     }

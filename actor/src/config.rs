@@ -1,0 +1,132 @@
+//! The actor's settings (TOML, every default documented) and what the command line
+//! can override.
+
+use deadend_common::env::EnvConfig;
+use deadend_common::generator::GeneratorConfig;
+use deadend_common::metrics_http::DEFAULT_METRICS_ADDR;
+use deadend_common::scenario::Tier;
+use deadend_common::transport::TransportConfig;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// Training scenarios: a pool per tier drawn from the training stream, refreshed as
+/// episodes finish so the actor keeps seeing new dead ends.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PoolConfig {
+    /// Instances in the pool (32).
+    pub size: usize,
+    /// Finished episodes between replacing the oldest instance with a new one (8;
+    /// 0: never). Generating one takes milliseconds, about two episodes' worth of steps.
+    pub refresh_every: u64,
+}
+
+impl Default for PoolConfig {
+    fn default() -> Self {
+        Self {
+            size: 32,
+            refresh_every: 8,
+        }
+    }
+}
+
+/// Episode recording to MCAP.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RecordConfig {
+    /// Folder for `actor-A-episode-N.mcap` files (none: no recording).
+    pub dir: Option<PathBuf>,
+    /// Record env 0's every K-th episode (100).
+    pub every: u64,
+}
+
+impl Default for RecordConfig {
+    fn default() -> Self {
+        Self {
+            dir: None,
+            every: 100,
+        }
+    }
+}
+
+/// Everything an actor process needs; every default is the value shown.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ActorConfig {
+    /// This actor's number; its transitions go to shard `actor_id mod shards` (0).
+    pub actor_id: u32,
+    /// Replay shards in the service (1).
+    pub shards: u32,
+    /// Environments stepped together (16).
+    pub envs: usize,
+    /// Master seed of the training stream; each actor draws its own indices from it (1).
+    pub seed: u64,
+    /// Env steps (summed over envs) of uniformly random actions before acting with the
+    /// policy (5,000). The policy is also not used before the first weights arrive.
+    pub warmup_steps: u64,
+    /// Transitions per batch sent to the shard (256).
+    pub batch_size: usize,
+    /// Tier to start at until the coordinator announces one (easy).
+    pub tier: Tier,
+    /// Stop after this many env steps (none: until SIGTERM).
+    pub max_steps: Option<u64>,
+    pub pool: PoolConfig,
+    pub record: RecordConfig,
+    pub env: EnvConfig,
+    pub generator: GeneratorConfig,
+    pub transport: TransportConfig,
+    /// `/metrics` address ("127.0.0.1:0").
+    pub metrics_addr: String,
+}
+
+impl Default for ActorConfig {
+    fn default() -> Self {
+        Self {
+            actor_id: 0,
+            shards: 1,
+            envs: 16,
+            seed: 1,
+            warmup_steps: 5_000,
+            batch_size: 256,
+            tier: Tier::Easy,
+            max_steps: None,
+            pool: PoolConfig::default(),
+            record: RecordConfig::default(),
+            env: EnvConfig::default(),
+            generator: GeneratorConfig::default(),
+            transport: TransportConfig::default(),
+            metrics_addr: DEFAULT_METRICS_ADDR.into(),
+        }
+    }
+}
+
+/// A setting that cannot work.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("invalid actor config: {0}")]
+pub struct ConfigError(pub String);
+
+impl ActorConfig {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |m: String| Err(ConfigError(m));
+        if self.shards == 0 {
+            return bad("shards must be ≥ 1".into());
+        }
+        if self.envs == 0 {
+            return bad("envs must be ≥ 1".into());
+        }
+        if self.pool.size == 0 {
+            return bad("pool.size must be ≥ 1".into());
+        }
+        let max = deadend_common::wire::batch_len(self.batch_size);
+        if self.batch_size == 0 || max > self.transport.max_message_bytes {
+            return bad(format!(
+                "batch_size {} must be ≥ 1 and fit transport.max_message_bytes {} ({} bytes needed)",
+                self.batch_size, self.transport.max_message_bytes, max
+            ));
+        }
+        if self.record.dir.is_some() && self.record.every == 0 {
+            return bad("record.every must be ≥ 1".into());
+        }
+        Ok(())
+    }
+}

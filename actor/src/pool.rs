@@ -1,0 +1,145 @@
+//! The actor's training scenarios: a pool of instances of the current tier drawn from
+//! the training seed stream (never the benchmark's), each actor from its own range of
+//! indices, with the oldest instance replaced by a fresh one every few episodes.
+
+use deadend_common::env::Task;
+use deadend_common::generator::{GeneratorConfig, generate_instance, instance_specs};
+use deadend_common::scenario::{Scenario, Tier};
+use deadend_common::seeds::Stream;
+use std::sync::Arc;
+
+/// Bits of the instance index below the actor number: 2⁴⁰ instances per actor.
+const ACTOR_SHIFT: u32 = 40;
+
+pub struct TrainingPool {
+    seed: u64,
+    actor_id: u32,
+    generator: GeneratorConfig,
+    tier: Tier,
+    /// Next index to draw, within this actor's range.
+    next: u64,
+    scenarios: Vec<Arc<Scenario>>,
+    tasks: Vec<Arc<Task>>,
+    oldest: usize,
+    failures: u64,
+}
+
+impl TrainingPool {
+    /// A pool of `size` instances of `tier` (size ≥ 1).
+    pub fn new(
+        seed: u64,
+        actor_id: u32,
+        generator: GeneratorConfig,
+        tier: Tier,
+        size: usize,
+    ) -> Self {
+        let mut pool = Self {
+            seed,
+            actor_id,
+            generator,
+            tier,
+            next: 0,
+            scenarios: Vec::with_capacity(size),
+            tasks: Vec::with_capacity(size),
+            oldest: 0,
+            failures: 0,
+        };
+        while pool.scenarios.len() < size.max(1) {
+            let s = pool.draw();
+            pool.tasks.push(Arc::new(Task::from_scenario(&s)));
+            pool.scenarios.push(Arc::new(s));
+        }
+        pool
+    }
+
+    /// The next instance of the current tier from this actor's index range; indices the
+    /// generator gives up on are skipped (and counted).
+    fn draw(&mut self) -> Scenario {
+        loop {
+            let index = ((self.actor_id as u64) << ACTOR_SHIFT) | self.next;
+            self.next += 1;
+            let spec = instance_specs(
+                Stream::Training,
+                self.seed,
+                index,
+                1,
+                Some(self.tier),
+                None,
+                &self.generator,
+            )[0];
+            match generate_instance(&spec, &self.generator) {
+                Ok(s) => return s,
+                Err(e) => {
+                    self.failures += 1;
+                    tracing::warn!(index, error = %e, "training instance skipped");
+                }
+            }
+        }
+    }
+
+    pub fn tier(&self) -> Tier {
+        self.tier
+    }
+    pub fn tasks(&self) -> Vec<Arc<Task>> {
+        self.tasks.clone()
+    }
+    pub fn scenario(&self, i: usize) -> &Arc<Scenario> {
+        &self.scenarios[i]
+    }
+    pub fn len(&self) -> usize {
+        self.scenarios.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.scenarios.is_empty()
+    }
+    /// Instances drawn so far (the pool's and replacements).
+    pub fn drawn(&self) -> u64 {
+        self.next
+    }
+    /// Indices the generator gave up on.
+    pub fn failures(&self) -> u64 {
+        self.failures
+    }
+
+    /// Replaces the oldest instance with a new one.
+    pub fn refresh_one(&mut self) {
+        let s = self.draw();
+        self.tasks[self.oldest] = Arc::new(Task::from_scenario(&s));
+        self.scenarios[self.oldest] = Arc::new(s);
+        self.oldest = (self.oldest + 1) % self.scenarios.len();
+    }
+
+    /// Regenerates the whole pool at `tier`.
+    pub fn switch_tier(&mut self, tier: Tier) {
+        self.tier = tier;
+        for _ in 0..self.scenarios.len() {
+            self.refresh_one();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn training_instances_are_per_actor_deterministic_and_follow_the_tier() {
+        let g = GeneratorConfig::default();
+        let a = TrainingPool::new(5, 0, g, Tier::Easy, 3);
+        let b = TrainingPool::new(5, 0, g, Tier::Easy, 3);
+        let other = TrainingPool::new(5, 1, g, Tier::Easy, 3);
+        for i in 0..3 {
+            assert_eq!(a.scenario(i), b.scenario(i), "same seed, same instances");
+            assert_ne!(a.scenario(i).obstacles, other.scenario(i).obstacles);
+            assert_eq!(a.scenario(i).stream, Stream::Training);
+            assert_eq!(a.scenario(i).tier, Tier::Easy);
+        }
+        let mut c = a;
+        c.refresh_one();
+        assert_ne!(c.scenario(0), b.scenario(0));
+        assert_eq!(c.scenario(1), b.scenario(1));
+        c.switch_tier(Tier::Hard);
+        assert!((0..3).all(|i| c.scenario(i).tier == Tier::Hard));
+        assert_eq!(c.len(), 3);
+    }
+}

@@ -66,6 +66,9 @@ pub struct ActorConfig {
     pub warmup_steps: u64,
     /// Transitions per batch sent to the shard (256).
     pub batch_size: usize,
+    /// Longest wait for room in a full shard queue before a batch is dropped (and
+    /// counted), s (2.0). The wait is how the shard's rate limiter paces actors.
+    pub send_wait_max_s: f64,
     /// Tier to start at until the coordinator announces one (easy).
     pub tier: Tier,
     /// Stop after this many env steps (none: until SIGTERM).
@@ -88,6 +91,7 @@ impl Default for ActorConfig {
             seed: 1,
             warmup_steps: 5_000,
             batch_size: 256,
+            send_wait_max_s: 2.0,
             tier: Tier::Easy,
             max_steps: None,
             pool: PoolConfig::default(),

@@ -23,8 +23,11 @@ pub struct ActorMetrics {
     pub batches_sent: IntCounter,
     pub batches_undelivered: IntCounter,
     pub transitions_sent: IntCounter,
+    /// Seconds spent waiting for room in the shard's queue.
+    pub send_wait_seconds: prometheus::Counter,
     pub recorded_episodes: IntCounter,
-    /// Seconds spent per part of the loop: `sim`, `policy`, `other`.
+    /// Seconds spent per part of the loop: `sim`, `policy`, `send` (handing batches to
+    /// the transport, waits for a full shard queue included), `other`.
     pub seconds: CounterVec,
     pub pool_instances_drawn: IntGauge,
 }
@@ -106,6 +109,10 @@ impl ActorMetrics {
             transitions_sent: reg!(IntCounter::new(
                 "actor_transitions_sent_total",
                 "Transitions sent"
+            )?),
+            send_wait_seconds: reg!(prometheus::Counter::new(
+                "actor_send_wait_seconds_total",
+                "Seconds waiting for room in the shard's queue (its rate limiter holding inserts back)"
             )?),
             recorded_episodes: reg!(IntCounter::new(
                 "actor_recorded_episodes_total",

@@ -87,28 +87,51 @@ struct BatchSender {
     records: Vec<TransitionRecord>,
     size: usize,
     seq: u32,
+    max_wait: Duration,
+    /// Seconds spent in `flush` since the loop last took them.
+    waited: f64,
 }
 
 impl BatchSender {
-    fn push(&mut self, r: TransitionRecord, m: &ActorMetrics) -> anyhow::Result<()> {
+    fn push(
+        &mut self,
+        r: TransitionRecord,
+        m: &ActorMetrics,
+        stop: &AtomicBool,
+    ) -> anyhow::Result<()> {
         self.records.push(r);
         if self.records.len() >= self.size {
-            self.flush(m)?;
+            self.flush(m, stop)?;
         }
         Ok(())
     }
 
-    fn flush(&mut self, m: &ActorMetrics) -> anyhow::Result<()> {
+    /// Sends the waiting records. A full shard queue (the shard's rate limiter holding
+    /// inserts back) is waited out, up to `max_wait`, so that actors slow down to the
+    /// pace the learner sets instead of producing transitions that would be dropped.
+    fn flush(&mut self, m: &ActorMetrics, stop: &AtomicBool) -> anyhow::Result<()> {
         if self.records.is_empty() {
             return Ok(());
         }
         let (records, seq) = (&self.records, self.seq);
-        let delivered = self
-            .out
-            .send_with(batch_len(records.len()), |buf| {
-                encode_batch_into(records, seq, buf)
-            })
-            .context("sending a transition batch")?;
+        let started = Instant::now();
+        let mut pause = Duration::from_micros(200);
+        let delivered = loop {
+            let delivered = self
+                .out
+                .send_with(batch_len(records.len()), |buf| {
+                    encode_batch_into(records, seq, buf)
+                })
+                .context("sending a transition batch")?;
+            if delivered || started.elapsed() >= self.max_wait || stop.load(Ordering::Relaxed) {
+                break delivered;
+            }
+            std::thread::sleep(pause);
+            pause = (pause * 2).min(Duration::from_millis(5));
+        };
+        let waited = started.elapsed().as_secs_f64();
+        m.send_wait_seconds.inc_by(waited);
+        self.waited += waited;
         self.seq = self.seq.wrapping_add(1);
         m.batches_sent.inc();
         m.transitions_sent.inc_by(records.len() as u64);
@@ -146,6 +169,8 @@ pub fn run(
         records: Vec::with_capacity(cfg.batch_size),
         size: cfg.batch_size,
         seq: 0,
+        max_wait: Duration::from_secs_f64(cfg.send_wait_max_s.max(0.0)),
+        waited: 0.0,
     };
     let mut weights_in = transport.subscriber(Topic::Weights)?;
     let mut tier_in = transport.subscriber(Topic::Curriculum)?;
@@ -315,6 +340,7 @@ pub fn run(
                     _pad: [0; 6],
                 },
                 &metrics,
+                &stop,
             )?;
         }
         steps_done += n as u64;
@@ -410,14 +436,16 @@ pub fn run(
                 .seconds
                 .with_label_values(&["policy"])
                 .inc_by(policy_s);
+            let send = std::mem::take(&mut sender.waited);
+            metrics.seconds.with_label_values(&["send"]).inc_by(send);
             metrics
                 .seconds
                 .with_label_values(&["other"])
-                .inc_by((total - sim_s - policy_s).max(0.0));
+                .inc_by((total - sim_s - policy_s - send).max(0.0));
             (sim_s, policy_s, loop_start) = (0.0, 0.0, Instant::now());
         }
     }
-    sender.flush(&metrics)?;
+    sender.flush(&metrics, &stop)?;
     if let Some(r) = recorder.take() {
         // An unfinished episode is still a readable file.
         if let Ok(p) = r.finish() {

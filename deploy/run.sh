@@ -1,14 +1,17 @@
 #!/usr/bin/env bash
-# The main job, for now: generate the held-out benchmark (5 × 180 instances), draw a
-# few instances of each generation as SVG, write the tiled Gazebo worlds, and verify
-# every instance by replaying its seed controls. Output: runs/benchmark (or $1).
+# The main job: generate and verify the held-out benchmark (5 × 180 instances, SVGs,
+# Gazebo worlds) into runs/benchmark, then train with the local fleet of deploy/local.toml
+# (2 shards, the learner, 2 actors) until its budget is spent, ending with the summary.
+# Flags go to deadend-fleet, e.g. `deploy/run.sh --quick` (a few minutes).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
-out=${1:-runs/benchmark}
 bash deploy/setup.sh
 export PATH="$HOME/.cargo/bin:$PATH"
-cargo build --release --locked -p deadend-common --bin deadend-world
+cargo build --release --locked -p deadend-common -p deadend-replay -p deadend-learner \
+    -p deadend-actor -p deadend-fleet --bins
+bench=runs/benchmark
 world=target/release/deadend-world
-"$world" benchmark --out "$out" --svg --svg-limit 4 --sdf
-"$world" verify "$out"
-echo "SVG drawings: $out/generation-*/svg/   Gazebo worlds: $out/generation-*/world.sdf"
+"$world" benchmark --out "$bench" --svg --svg-limit 4 --sdf
+"$world" verify "$bench"
+echo "SVG drawings: $bench/generation-*/svg/   Gazebo worlds: $bench/generation-*/world.sdf"
+target/release/deadend-fleet --config deploy/local.toml "$@"

@@ -1,0 +1,89 @@
+//! `deadend-fleet --config deploy/local.toml [--quick]`: see deploy/fleet/src/fleet.rs.
+
+use anyhow::Context;
+use clap::Parser;
+use deadend_fleet::config::FleetConfig;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+/// Starts a local deadend training fleet (replay shards, the SAC learner, actors and the
+/// curriculum coordinator) from a TOML file, restarts processes that die, prints live
+/// progress, and on Ctrl-C or when the budget is spent stops the actors, then the
+/// learner and the shards (both checkpoint), and prints a summary table.
+#[derive(Debug, Parser)]
+#[command(name = "deadend-fleet", version)]
+struct Cli {
+    /// Fleet file (see deploy/local.toml, every key documented there).
+    #[arg(long, default_value = "deploy/local.toml")]
+    config: PathBuf,
+    /// A few-minute budget: 200,000 env steps or 240 s, whichever first.
+    #[arg(long)]
+    quick: bool,
+    /// Stop after this many env steps (overrides the file).
+    #[arg(long)]
+    env_steps: Option<u64>,
+    /// Stop after this many seconds (overrides the file).
+    #[arg(long)]
+    seconds: Option<f64>,
+    /// Run folder (overrides the file).
+    #[arg(long)]
+    run_dir: Option<PathBuf>,
+    /// Folder of the role binaries (default: this binary's folder).
+    #[arg(long)]
+    bin_dir: Option<PathBuf>,
+    /// Plain log lines instead of the progress bar.
+    #[arg(long)]
+    no_progress: bool,
+}
+
+fn main() -> std::process::ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| "info,zenoh=warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match run(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("deadend-fleet: error: {e:#}");
+            std::process::ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(&cli.config)
+        .with_context(|| format!("cannot read {}", cli.config.display()))?;
+    let mut cfg: FleetConfig =
+        toml::from_str(&text).with_context(|| format!("invalid {}", cli.config.display()))?;
+    if cli.quick {
+        cfg.budget.env_steps = Some(200_000);
+        cfg.budget.seconds = Some(240.0);
+    }
+    if let Some(n) = cli.env_steps {
+        cfg.budget.env_steps = Some(n);
+    }
+    if let Some(s) = cli.seconds {
+        cfg.budget.seconds = Some(s);
+    }
+    if let Some(d) = cli.run_dir {
+        cfg.run_dir = d;
+    }
+    if let Some(d) = cli.bin_dir {
+        cfg.bin_dir = Some(d);
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+        signal_hook::flag::register(sig, Arc::clone(&stop))?;
+    }
+    let summary = deadend_fleet::fleet::run(cfg, stop, !cli.no_progress)?;
+    println!("{}", deadend_fleet::fleet::summary_table(&summary));
+    println!("run folder: {}", summary.run_dir.display());
+    if !summary.clean_shutdown {
+        anyhow::bail!("some processes did not exit cleanly (see the logs)");
+    }
+    Ok(())
+}

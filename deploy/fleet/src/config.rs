@@ -1,0 +1,213 @@
+//! The fleet file (`deploy/local.toml`): what to start and when to stop. Every default
+//! is the value shown; the role binaries keep their own defaults for the rest.
+
+use deadend_common::curriculum::CurriculumConfig;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// When the run ends (whichever comes first; none set: at Ctrl-C only).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Budget {
+    /// Env steps summed over all actors (none).
+    pub env_steps: Option<u64>,
+    /// Learner updates (none).
+    pub updates: Option<u64>,
+    /// Wall-clock seconds from the moment every process is up (none).
+    pub seconds: Option<f64>,
+}
+
+/// The replay shards.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ShardsConfig {
+    /// Shards (2).
+    pub count: u32,
+    /// Transitions per shard (1,000,000).
+    pub capacity: usize,
+    /// `uniform` or `prioritized` ("uniform").
+    pub sampler: String,
+    /// Transitions a shard holds before it serves samples (5,000).
+    pub min_size: u64,
+    /// Samples per inserted transition the rate limiter keeps (8).
+    pub samples_per_insert: f64,
+    /// Allowed drift from that ratio, samples (25,600).
+    pub error_buffer: f64,
+    /// Seconds between periodic shard checkpoints (300; 0: only at shutdown).
+    pub checkpoint_interval_s: f64,
+}
+
+impl Default for ShardsConfig {
+    fn default() -> Self {
+        Self {
+            count: 2,
+            capacity: 1_000_000,
+            sampler: "uniform".into(),
+            min_size: 5_000,
+            samples_per_insert: 8.0,
+            error_buffer: 25_600.0,
+            checkpoint_interval_s: 300.0,
+        }
+    }
+}
+
+/// The actors.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ActorsConfig {
+    /// Actor processes (2).
+    pub count: u32,
+    /// Environments per actor (16).
+    pub envs: usize,
+    /// Random-action env steps per actor before the policy acts (5,000).
+    pub warmup_steps: u64,
+    /// Master seed of the training scenarios; actor A draws its own indices (1).
+    pub seed: u64,
+    /// Record every K-th episode of each actor's env 0 to MCAP (500; 0: none).
+    pub record_every: u64,
+}
+
+impl Default for ActorsConfig {
+    fn default() -> Self {
+        Self {
+            count: 2,
+            envs: 16,
+            warmup_steps: 5_000,
+            seed: 1,
+            record_every: 500,
+        }
+    }
+}
+
+/// The learner.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LearnerSection {
+    /// `default` (2×256) or `paper` (2×1024) ("default").
+    pub preset: String,
+    /// libtorch CPU threads (1).
+    pub threads: u32,
+    /// `auto`, `cpu` or `cuda` ("auto").
+    pub device: String,
+    /// Updates between weight broadcasts (10).
+    pub publish_every: u64,
+    /// Updates between checkpoints (5,000; 0: only at shutdown).
+    pub checkpoint_every: u64,
+    /// Seed of the initial weights and the actor noise (0).
+    pub seed: u64,
+}
+
+impl Default for LearnerSection {
+    fn default() -> Self {
+        Self {
+            preset: "default".into(),
+            threads: 1,
+            device: "auto".into(),
+            publish_every: 10,
+            checkpoint_every: 5_000,
+            seed: 0,
+        }
+    }
+}
+
+/// Restarts and start-up.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SuperviseConfig {
+    /// Restarts of one process before the run gives up (3).
+    pub max_restarts: u32,
+    /// Seconds a process may take to print its ready line (120).
+    pub ready_timeout_s: f64,
+    /// Seconds a process may take to exit after SIGTERM before it is killed (60).
+    pub stop_timeout_s: f64,
+}
+
+impl Default for SuperviseConfig {
+    fn default() -> Self {
+        Self {
+            max_restarts: 3,
+            ready_timeout_s: 120.0,
+            stop_timeout_s: 60.0,
+        }
+    }
+}
+
+/// A local fleet on one host (transport: ipc).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FleetConfig {
+    /// Folder of this run: config, logs, checkpoints, episodes, progress ("runs/local").
+    pub run_dir: PathBuf,
+    /// Topic prefix (none: `fleet-PID`, so that runs on one host never meet).
+    pub namespace: Option<String>,
+    /// Folder holding deadend-replay, deadend-learner and deadend-actor (none: the
+    /// folder of deadend-fleet itself).
+    pub bin_dir: Option<PathBuf>,
+    /// Seconds between progress lines (1).
+    pub progress_interval_s: f64,
+    pub budget: Budget,
+    pub shards: ShardsConfig,
+    pub actors: ActorsConfig,
+    pub learner: LearnerSection,
+    pub curriculum: CurriculumConfig,
+    pub supervise: SuperviseConfig,
+}
+
+impl Default for FleetConfig {
+    fn default() -> Self {
+        Self {
+            run_dir: "runs/local".into(),
+            namespace: None,
+            bin_dir: None,
+            progress_interval_s: 1.0,
+            budget: Budget::default(),
+            shards: ShardsConfig::default(),
+            actors: ActorsConfig::default(),
+            learner: LearnerSection::default(),
+            curriculum: CurriculumConfig::default(),
+            supervise: SuperviseConfig::default(),
+        }
+    }
+}
+
+/// A fleet file that cannot work.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("invalid fleet config: {0}")]
+pub struct FleetConfigError(pub String);
+
+impl FleetConfig {
+    pub fn validate(&self) -> Result<(), FleetConfigError> {
+        let bad = |m: &str| Err(FleetConfigError(m.into()));
+        if self.shards.count == 0 {
+            return bad("shards.count must be ≥ 1");
+        }
+        if self.actors.count == 0 || self.actors.envs == 0 {
+            return bad("actors.count and actors.envs must be ≥ 1");
+        }
+        if !["uniform", "prioritized"].contains(&self.shards.sampler.as_str()) {
+            return bad("shards.sampler must be uniform or prioritized");
+        }
+        if !["default", "paper"].contains(&self.learner.preset.as_str()) {
+            return bad("learner.preset must be default or paper");
+        }
+        if !["auto", "cpu", "cuda"].contains(&self.learner.device.as_str()) {
+            return bad("learner.device must be auto, cpu or cuda");
+        }
+        if self.learner.threads == 0 || self.learner.publish_every == 0 {
+            return bad("learner.threads and learner.publish_every must be ≥ 1");
+        }
+        if self.progress_interval_s.is_nan() || self.progress_interval_s <= 0.0 {
+            return bad("progress_interval_s must be > 0");
+        }
+        if !(0.0..=1.0).contains(&self.curriculum.threshold) || self.curriculum.window == 0 {
+            return bad("curriculum.threshold must lie in [0, 1] and curriculum.window be ≥ 1");
+        }
+        Ok(())
+    }
+
+    pub fn namespace(&self) -> String {
+        self.namespace
+            .clone()
+            .unwrap_or_else(|| format!("fleet-{}", std::process::id()))
+    }
+}

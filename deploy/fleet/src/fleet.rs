@@ -1,0 +1,585 @@
+//! Brings a local fleet up (shards, then the learner, the curriculum coordinator, then
+//! the actors), supervises it (a process that dies is restarted, the learner from its
+//! newest checkpoint, and the restart counted), shows progress, and stops it in order
+//! when the budget is spent or Ctrl-C comes: actors first, then the learner and the
+//! shards, which checkpoint on the way out.
+//!
+//! ```text
+//! RUN_DIR/config.toml        the resolved fleet config
+//!        /logs/NAME.log      each process's output
+//!        /learner/step-N/    learner checkpoints       /shard-I/  shard checkpoints
+//!        /episodes/*.mcap    recorded episodes         /progress.jsonl, /summary.json
+//! ```
+
+use crate::config::FleetConfig;
+use crate::coordinator::{Coordinator, FleetEpisodes};
+use crate::process::{RoleSpec, Supervised};
+use anyhow::{Context, bail};
+use deadend_common::metrics_http::scrape;
+use deadend_common::transport::TransportConfig;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// The sum over every series of `name` in Prometheus text.
+fn metric_sum(text: &str, name: &str) -> f64 {
+    text.lines()
+        .filter(|l| !l.starts_with('#'))
+        .filter_map(|l| {
+            let (series, value) = l.rsplit_once(' ')?;
+            let metric = series.split_once('{').map_or(series, |(m, _)| m);
+            (metric == name)
+                .then(|| value.parse::<f64>().ok())
+                .flatten()
+        })
+        .sum()
+}
+
+/// The sum over the series of `name` that carry `label` (e.g. `part="sim"`).
+fn metric_sum_with(text: &str, name: &str, label: &str) -> f64 {
+    text.lines()
+        .filter(|l| l.contains(label))
+        .map(|l| metric_sum(l, name))
+        .sum()
+}
+
+/// Where an actor's time per env step goes, µs (summed over actors, divided by their
+/// env steps).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct StepCost {
+    pub sim_us: f64,
+    pub policy_us: f64,
+    pub send_us: f64,
+    pub other_us: f64,
+}
+
+/// What a finished run reports (also written to `summary.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct FleetSummary {
+    pub seconds: f64,
+    pub env_steps: u64,
+    pub env_steps_per_second: f64,
+    /// Transitions the shards stored.
+    pub stored: u64,
+    pub updates: u64,
+    pub updates_per_second: f64,
+    pub policy_version: u64,
+    /// Newest version any actor acted with, and the oldest among the actors.
+    pub actor_versions: (u64, u64),
+    pub episodes: u64,
+    pub goals: u64,
+    pub recent_goal_rate: f64,
+    pub tier: String,
+    pub tier_changes: Vec<(String, u64)>,
+    pub restarts: BTreeMap<String, u32>,
+    /// Actor time per env step, from the actors' last scrape.
+    pub step_cost: StepCost,
+    pub learner_checkpoint: Option<String>,
+    /// Every process exited 0 after SIGTERM.
+    pub clean_shutdown: bool,
+    pub stop_reason: String,
+    pub run_dir: PathBuf,
+}
+
+/// One progress sample, a line of `progress.jsonl`.
+#[derive(Debug, Clone, Default, Serialize)]
+struct Progress {
+    t: f64,
+    env_steps: u64,
+    env_steps_per_second: f64,
+    stored: u64,
+    updates: u64,
+    updates_per_second: f64,
+    policy_version: u64,
+    actor_version_min: u64,
+    actor_version_max: u64,
+    episodes: u64,
+    recent_goal_rate: f64,
+    tier: String,
+    restarts: u32,
+    /// Actor seconds by part (sim, policy, send, other), summed over live actors.
+    actor_seconds: [f64; 4],
+    actor_steps_live: u64,
+}
+
+fn binary(dir: &Path, name: &str) -> anyhow::Result<PathBuf> {
+    let p = dir.join(name);
+    if !p.exists() {
+        bail!(
+            "{} not found: build the workspace first (cargo build --release) or set bin_dir",
+            p.display()
+        );
+    }
+    Ok(p)
+}
+
+struct Roles {
+    shards: Vec<Supervised>,
+    learner: Supervised,
+    actors: Vec<Supervised>,
+}
+
+impl Roles {
+    fn all_mut(&mut self) -> impl Iterator<Item = &mut Supervised> {
+        self.shards
+            .iter_mut()
+            .chain(std::iter::once(&mut self.learner))
+            .chain(self.actors.iter_mut())
+    }
+}
+
+fn has_checkpoint(dir: &Path) -> bool {
+    std::fs::read_dir(dir).is_ok_and(|entries| {
+        entries
+            .flatten()
+            .any(|e| e.file_name().to_string_lossy().starts_with("step-"))
+    })
+}
+
+/// Runs the fleet until its budget is spent or `stop` is set.
+pub fn run(
+    cfg: FleetConfig,
+    stop: Arc<AtomicBool>,
+    show_progress: bool,
+) -> anyhow::Result<FleetSummary> {
+    cfg.validate()?;
+    let run_dir = cfg.run_dir.clone();
+    let logs = run_dir.join("logs");
+    std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
+    let namespace = cfg.namespace();
+    let mut resolved = cfg.clone();
+    resolved.namespace = Some(namespace.clone());
+    std::fs::write(
+        run_dir.join("config.toml"),
+        toml::to_string_pretty(&resolved)?,
+    )?;
+    let bin_dir = match &cfg.bin_dir {
+        Some(d) => d.clone(),
+        None => std::env::current_exe()?
+            .parent()
+            .context("launcher has no folder")?
+            .to_path_buf(),
+    };
+    let (replay_bin, learner_bin, actor_bin) = (
+        binary(&bin_dir, "deadend-replay")?,
+        binary(&bin_dir, "deadend-learner")?,
+        binary(&bin_dir, "deadend-actor")?,
+    );
+    let s = &cfg.shards;
+    let shard_spec = |i: u32| RoleSpec {
+        name: format!("shard-{i}"),
+        program: replay_bin.clone(),
+        args: [
+            "--shard",
+            &i.to_string(),
+            "--shards",
+            &s.count.to_string(),
+            "--namespace",
+            &namespace,
+            "--capacity",
+            &s.capacity.to_string(),
+            "--sampler",
+            &s.sampler,
+            "--min-size",
+            &s.min_size.to_string(),
+            "--samples-per-insert",
+            &s.samples_per_insert.to_string(),
+            "--error-buffer",
+            &s.error_buffer.to_string(),
+            "--checkpoint-dir",
+            &run_dir.join(format!("shard-{i}")).to_string_lossy(),
+            "--checkpoint-interval",
+            &s.checkpoint_interval_s.to_string(),
+            "--seed",
+            &(1000 + i as u64).to_string(),
+        ]
+        .map(String::from)
+        .to_vec(),
+    };
+    let l = &cfg.learner;
+    let learner_dir = run_dir.join("learner");
+    let learner_spec = || {
+        let mut args: Vec<String> = [
+            "train",
+            "--shards",
+            &s.count.to_string(),
+            "--namespace",
+            &namespace,
+            "--preset",
+            &l.preset,
+            "--threads",
+            &l.threads.to_string(),
+            "--device",
+            &l.device,
+            "--publish-every",
+            &l.publish_every.to_string(),
+            "--checkpoint-dir",
+            &learner_dir.to_string_lossy(),
+            "--checkpoint-every",
+            &l.checkpoint_every.to_string(),
+            "--seed",
+            &l.seed.to_string(),
+        ]
+        .map(String::from)
+        .to_vec();
+        if has_checkpoint(&learner_dir) {
+            args.extend([
+                "--resume".into(),
+                learner_dir.to_string_lossy().into_owned(),
+            ]);
+        }
+        RoleSpec {
+            name: "learner".into(),
+            program: learner_bin.clone(),
+            args,
+        }
+    };
+    let a = &cfg.actors;
+    let episodes_dir = run_dir.join("episodes");
+    let actor_spec = |i: u32, tier: &str| {
+        let mut args: Vec<String> = [
+            "--actor-id",
+            &i.to_string(),
+            "--shards",
+            &s.count.to_string(),
+            "--envs",
+            &a.envs.to_string(),
+            "--seed",
+            &a.seed.to_string(),
+            "--warmup-steps",
+            &a.warmup_steps.to_string(),
+            "--namespace",
+            &namespace,
+            "--tier",
+            tier,
+        ]
+        .map(String::from)
+        .to_vec();
+        if a.record_every > 0 {
+            args.extend([
+                "--record-dir".into(),
+                episodes_dir.to_string_lossy().into_owned(),
+                "--record-every".into(),
+                a.record_every.to_string(),
+            ]);
+        }
+        RoleSpec {
+            name: format!("actor-{i}"),
+            program: actor_bin.clone(),
+            args,
+        }
+    };
+
+    let ready = Duration::from_secs_f64(cfg.supervise.ready_timeout_s);
+    let started = |spec: RoleSpec| -> anyhow::Result<Supervised> {
+        let mut p = Supervised::start(spec, &logs)?;
+        p.wait_ready(ready)?;
+        tracing::info!(role = %p.spec.name, metrics = ?p.metrics, "up");
+        Ok(p)
+    };
+    let shards = (0..s.count)
+        .map(|i| started(shard_spec(i)))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let learner = started(learner_spec())?;
+    let coordinator_stop = Arc::new(AtomicBool::new(false));
+    let transport = TransportConfig {
+        namespace: namespace.clone(),
+        ..Default::default()
+    };
+    let coordinator = Coordinator::start(&transport, cfg.curriculum, coordinator_stop.clone())?;
+    let start_tier = cfg.curriculum.start.name();
+    let actors = (0..a.count)
+        .map(|i| started(actor_spec(i, start_tier)))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let mut roles = Roles {
+        shards,
+        learner,
+        actors,
+    };
+
+    let bar = if show_progress {
+        let b = match cfg.budget.env_steps {
+            Some(n) => indicatif::ProgressBar::new(n),
+            None => indicatif::ProgressBar::new_spinner(),
+        };
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:30}] {pos}/{len} env steps  {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+        );
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let mut progress_log = std::fs::File::create(run_dir.join("progress.jsonl"))?;
+    let t0 = Instant::now();
+    // Env steps of earlier incarnations of each actor (their counters restart at 0).
+    let mut steps_base = vec![0u64; roles.actors.len()];
+    let mut steps_last = vec![0u64; roles.actors.len()];
+    let mut prev = (Instant::now(), 0u64, 0u64);
+    let mut p = Progress::default();
+    let interval = Duration::from_secs_f64(cfg.progress_interval_s);
+    let stop_reason = loop {
+        if stop.load(Ordering::Relaxed) {
+            break "interrupted".to_string();
+        }
+        std::thread::sleep(interval.min(Duration::from_millis(200)));
+        // Supervision: restart what died.
+        let tier = coordinator.stats().tier;
+        for k in 0..roles.actors.len() + roles.shards.len() + 1 {
+            let (proc_ref, respawn): (&mut Supervised, RoleSpec) = if k < roles.shards.len() {
+                (&mut roles.shards[k], shard_spec(k as u32))
+            } else if k == roles.shards.len() {
+                (&mut roles.learner, learner_spec())
+            } else {
+                let i = k - roles.shards.len() - 1;
+                (&mut roles.actors[i], actor_spec(i as u32, tier.name()))
+            };
+            if let Some(status) = proc_ref.exited()? {
+                if proc_ref.restarts >= cfg.supervise.max_restarts {
+                    bail!(
+                        "{} died ({status}) after {} restarts; giving up (logs in {})",
+                        proc_ref.spec.name,
+                        proc_ref.restarts,
+                        logs.display()
+                    );
+                }
+                tracing::warn!(role = %proc_ref.spec.name, %status, "died; restarting");
+                proc_ref.spec = respawn;
+                proc_ref.restart(&logs)?;
+                proc_ref.wait_ready(ready)?;
+            }
+        }
+        if prev.0.elapsed() < interval {
+            continue;
+        }
+        // Progress from everyone's /metrics.
+        let mut versions = Vec::new();
+        let mut actor_seconds = [0.0; 4];
+        for (i, actor) in roles.actors.iter().enumerate() {
+            let Some(text) = actor.metrics.and_then(|m| scrape(m).ok()) else {
+                continue;
+            };
+            for (k, part) in ["sim", "policy", "send", "other"].iter().enumerate() {
+                actor_seconds[k] +=
+                    metric_sum_with(&text, "actor_seconds_total", &format!("part=\"{part}\""));
+            }
+            let steps = metric_sum(&text, "actor_env_steps_total") as u64;
+            if steps < steps_last[i] {
+                steps_base[i] += steps_last[i];
+            }
+            steps_last[i] = steps;
+            versions.push(metric_sum(&text, "actor_policy_version") as u64);
+        }
+        let env_steps: u64 = steps_base.iter().zip(&steps_last).map(|(b, l)| b + l).sum();
+        let stored: u64 = roles
+            .shards
+            .iter()
+            .filter_map(|s| s.metrics.and_then(|m| scrape(m).ok()))
+            .map(|t| metric_sum(&t, "replay_inserts_total") as u64)
+            .sum();
+        let lt = roles
+            .learner
+            .metrics
+            .and_then(|m| scrape(m).ok())
+            .unwrap_or_default();
+        let updates = metric_sum(&lt, "learner_updates_total") as u64;
+        let dt = prev.0.elapsed().as_secs_f64();
+        let ep: FleetEpisodes = coordinator.stats();
+        p = Progress {
+            t: t0.elapsed().as_secs_f64(),
+            env_steps,
+            env_steps_per_second: env_steps.saturating_sub(prev.1) as f64 / dt,
+            stored,
+            updates,
+            updates_per_second: updates.saturating_sub(prev.2) as f64 / dt,
+            policy_version: metric_sum(&lt, "learner_policy_version") as u64,
+            actor_version_min: versions.iter().copied().min().unwrap_or(0),
+            actor_version_max: versions.iter().copied().max().unwrap_or(0),
+            episodes: ep.episodes,
+            recent_goal_rate: ep.recent_goal_rate,
+            tier: ep.tier.name().into(),
+            restarts: roles.all_mut().map(|r| r.restarts).sum(),
+            actor_seconds,
+            actor_steps_live: steps_last.iter().sum(),
+        };
+        prev = (Instant::now(), env_steps, updates);
+        writeln!(progress_log, "{}", serde_json::to_string(&p)?)?;
+        bar.set_position(env_steps);
+        bar.set_message(format!(
+            "{:.0} steps/s | {} updates ({:.0}/s) | goal {:.0}% | tier {} | v{} (actors {}–{}) | restarts {}",
+            p.env_steps_per_second, p.updates, p.updates_per_second, 100.0 * p.recent_goal_rate,
+            p.tier, p.policy_version, p.actor_version_min, p.actor_version_max, p.restarts
+        ));
+        if !show_progress {
+            tracing::info!(steps = p.env_steps, steps_per_s = p.env_steps_per_second as u64, updates = p.updates, version = p.policy_version, goal_rate = p.recent_goal_rate, tier = %p.tier, "progress");
+        }
+        let b = &cfg.budget;
+        if b.env_steps.is_some_and(|n| env_steps >= n) {
+            break "env-step budget".into();
+        }
+        if b.updates.is_some_and(|n| updates >= n) {
+            break "update budget".into();
+        }
+        if b.seconds.is_some_and(|s| t0.elapsed().as_secs_f64() >= s) {
+            break "time budget".into();
+        }
+    };
+    bar.finish_and_clear();
+    tracing::info!(reason = %stop_reason, "stopping the fleet");
+    let seconds = t0.elapsed().as_secs_f64();
+
+    // Stop order: actors (no more data), learner (checkpoints), shards (checkpoint).
+    let timeout = Duration::from_secs_f64(cfg.supervise.stop_timeout_s);
+    let mut clean = true;
+    for r in roles
+        .actors
+        .iter_mut()
+        .chain(std::iter::once(&mut roles.learner))
+        .chain(roles.shards.iter_mut())
+    {
+        let status = r.stop(timeout)?;
+        if !status.success() {
+            tracing::warn!(role = %r.spec.name, %status, "unclean exit");
+            clean = false;
+        }
+    }
+    coordinator_stop.store(true, Ordering::Relaxed);
+    let ep = coordinator.join()?;
+    let learner_line = roles.learner.stopped_line().unwrap_or_default();
+    let versions: Vec<u64> = roles
+        .actors
+        .iter()
+        .filter_map(|a| a.stopped_line().and_then(|v| v["policy_version"].as_u64()))
+        .collect();
+    let summary = FleetSummary {
+        seconds,
+        env_steps: p.env_steps,
+        env_steps_per_second: p.env_steps as f64 / seconds.max(1e-9),
+        stored: p.stored,
+        updates: learner_line["updates"].as_u64().unwrap_or(p.updates),
+        updates_per_second: p.updates as f64 / seconds.max(1e-9),
+        policy_version: learner_line["policy_version"]
+            .as_u64()
+            .unwrap_or(p.policy_version),
+        actor_versions: (
+            versions.iter().copied().max().unwrap_or(0),
+            versions.iter().copied().min().unwrap_or(0),
+        ),
+        episodes: ep.episodes,
+        goals: ep.goals,
+        recent_goal_rate: ep.recent_goal_rate,
+        tier: ep.tier.name().into(),
+        tier_changes: ep
+            .changes
+            .iter()
+            .map(|(t, n)| (t.name().to_string(), *n))
+            .collect(),
+        step_cost: {
+            let per = |x: f64| 1e6 * x / p.actor_steps_live.max(1) as f64;
+            let [sim, policy, send, other] = p.actor_seconds;
+            StepCost {
+                sim_us: per(sim),
+                policy_us: per(policy),
+                send_us: per(send),
+                other_us: per(other),
+            }
+        },
+        restarts: roles
+            .all_mut()
+            .map(|r| (r.spec.name.clone(), r.restarts))
+            .collect(),
+        learner_checkpoint: learner_line["checkpoint"].as_str().map(String::from),
+        clean_shutdown: clean,
+        stop_reason,
+        run_dir: run_dir.clone(),
+    };
+    std::fs::write(
+        run_dir.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?,
+    )?;
+    Ok(summary)
+}
+
+/// The summary as a Markdown table.
+pub fn summary_table(s: &FleetSummary) -> String {
+    let restarts: u32 = s.restarts.values().sum();
+    let rows = [
+        (
+            "wall time",
+            format!("{:.1} s ({})", s.seconds, s.stop_reason),
+        ),
+        (
+            "env steps",
+            format!("{} ({:.0}/s)", s.env_steps, s.env_steps_per_second),
+        ),
+        ("transitions stored by the shards", s.stored.to_string()),
+        (
+            "learner updates",
+            format!("{} ({:.1}/s)", s.updates, s.updates_per_second),
+        ),
+        (
+            "policy version (learner / actors newest–oldest)",
+            format!(
+                "{} / {}–{}",
+                s.policy_version, s.actor_versions.0, s.actor_versions.1
+            ),
+        ),
+        (
+            "training episodes (goals)",
+            format!("{} ({})", s.episodes, s.goals),
+        ),
+        (
+            "goal rate, last 200 episodes",
+            format!("{:.1} %", 100.0 * s.recent_goal_rate),
+        ),
+        (
+            "tier (changes at episode)",
+            format!("{} {:?}", s.tier, s.tier_changes),
+        ),
+        ("restarts", restarts.to_string()),
+        (
+            "actor time per env step: sim / policy / send (incl. rate-limit waits) / other",
+            format!(
+                "{:.1} / {:.1} / {:.1} / {:.1} µs",
+                s.step_cost.sim_us,
+                s.step_cost.policy_us,
+                s.step_cost.send_us,
+                s.step_cost.other_us
+            ),
+        ),
+        (
+            "learner checkpoint",
+            s.learner_checkpoint
+                .clone()
+                .unwrap_or_else(|| "none".into()),
+        ),
+        ("clean shutdown", s.clean_shutdown.to_string()),
+    ];
+    let mut out = String::from("| | |\n|---|---|\n");
+    for (k, v) in rows {
+        out.push_str(&format!("| {k} | {v} |\n"));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sums_every_series_of_a_metric() {
+        let text = "# HELP x y\nactor_episodes_total{actor=\"0\",tier=\"easy\",outcome=\"goal\"} 3\n\
+                    actor_episodes_total{actor=\"0\",tier=\"hard\",outcome=\"crash\"} 4\n\
+                    actor_episodes_totals 100\nactor_env_steps_total 7\n";
+        assert_eq!(metric_sum(text, "actor_episodes_total"), 7.0);
+        assert_eq!(metric_sum(text, "actor_env_steps_total"), 7.0);
+        assert_eq!(metric_sum(text, "missing"), 0.0);
+    }
+}

@@ -1,0 +1,8 @@
+//! `deadend-fleet`: one command that brings up a local training fleet from a TOML file
+//! (`deploy/local.toml`), supervises it, shows progress and shuts it down in order
+//! ([`fleet`]); the curriculum coordinator ([`coordinator`]) runs inside it.
+
+pub mod config;
+pub mod coordinator;
+pub mod fleet;
+pub mod process;

@@ -1,0 +1,182 @@
+//! One supervised role process: started in its own process group (so a terminal's
+//! Ctrl-C reaches only the launcher, which then stops the fleet in order), its stdout
+//! and stderr appended to `logs/NAME.log`, its JSON `ready` line awaited for the
+//! metrics address, and its `stopped` line kept for the summary.
+
+use anyhow::{Context, bail};
+use serde_json::Value;
+use std::fs::{File, OpenOptions};
+use std::io::{BufRead, BufReader, Write};
+use std::net::SocketAddr;
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// How to start one role, again after a crash.
+#[derive(Debug, Clone)]
+pub struct RoleSpec {
+    /// `shard-0`, `learner`, `actor-1`, ...
+    pub name: String,
+    pub program: PathBuf,
+    pub args: Vec<String>,
+}
+
+#[derive(Debug, Default)]
+struct Lines {
+    ready: Option<Value>,
+    stopped: Option<Value>,
+}
+
+/// A running (or finished) role process.
+pub struct Supervised {
+    pub spec: RoleSpec,
+    child: Child,
+    lines: Arc<Mutex<Lines>>,
+    reader: Option<std::thread::JoinHandle<()>>,
+    /// Times this role was restarted after a crash.
+    pub restarts: u32,
+    pub metrics: Option<SocketAddr>,
+}
+
+fn open_log(path: &Path) -> anyhow::Result<File> {
+    OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .with_context(|| format!("cannot open log {}", path.display()))
+}
+
+impl Supervised {
+    /// Starts the process; its output goes to `log_dir/NAME.log`.
+    pub fn start(spec: RoleSpec, log_dir: &Path) -> anyhow::Result<Self> {
+        let log_path = log_dir.join(format!("{}.log", spec.name));
+        let mut log = open_log(&log_path)?;
+        writeln!(log, "# {} {}", spec.program.display(), spec.args.join(" "))?;
+        let mut child = Command::new(&spec.program)
+            .args(&spec.args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::from(log.try_clone()?))
+            .process_group(0)
+            .spawn()
+            .with_context(|| {
+                format!(
+                    "cannot start {} ({}): build the workspace first (cargo build --release)",
+                    spec.name,
+                    spec.program.display()
+                )
+            })?;
+        let stdout = child.stdout.take().expect("piped stdout");
+        let lines = Arc::new(Mutex::new(Lines::default()));
+        let reader = std::thread::spawn({
+            let lines = lines.clone();
+            move || {
+                for line in BufReader::new(stdout).lines() {
+                    let Ok(line) = line else { break };
+                    let _ = writeln!(log, "{line}");
+                    if let Ok(v) = serde_json::from_str::<Value>(&line) {
+                        let mut l = lines.lock().unwrap();
+                        match v["event"].as_str() {
+                            Some("ready") => l.ready = Some(v),
+                            Some("stopped") => l.stopped = Some(v),
+                            _ => {}
+                        }
+                    }
+                }
+            }
+        });
+        Ok(Self {
+            spec,
+            child,
+            lines,
+            reader: Some(reader),
+            restarts: 0,
+            metrics: None,
+        })
+    }
+
+    /// Waits for the ready line and returns the metrics address it names.
+    pub fn wait_ready(&mut self, timeout: Duration) -> anyhow::Result<SocketAddr> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(v) = self.lines.lock().unwrap().ready.clone() {
+                let addr: SocketAddr = v["metrics"]
+                    .as_str()
+                    .and_then(|s| s.parse().ok())
+                    .with_context(|| {
+                        format!("{}: ready line without metrics: {v}", self.spec.name)
+                    })?;
+                self.metrics = Some(addr);
+                return Ok(addr);
+            }
+            if let Some(status) = self.child.try_wait()? {
+                bail!(
+                    "{} exited with {status} before it was ready (see its log)",
+                    self.spec.name
+                );
+            }
+            if Instant::now() >= deadline {
+                bail!("{} not ready within {:?}", self.spec.name, timeout);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// The exit status, if the process has ended.
+    pub fn exited(&mut self) -> anyhow::Result<Option<ExitStatus>> {
+        Ok(self.child.try_wait()?)
+    }
+
+    /// The `stopped` line the process printed, if any.
+    pub fn stopped_line(&self) -> Option<Value> {
+        self.lines.lock().unwrap().stopped.clone()
+    }
+
+    /// Starts the same role again (after a crash), keeping the restart count.
+    pub fn restart(&mut self, log_dir: &Path) -> anyhow::Result<()> {
+        let restarts = self.restarts + 1;
+        let fresh = Self::start(self.spec.clone(), log_dir)?;
+        let old = std::mem::replace(self, fresh);
+        drop(old);
+        self.restarts = restarts;
+        Ok(())
+    }
+
+    /// Sends SIGTERM and waits up to `timeout` for the exit, then kills.
+    pub fn stop(&mut self, timeout: Duration) -> anyhow::Result<ExitStatus> {
+        if let Some(s) = self.child.try_wait()? {
+            return Ok(s);
+        }
+        // SAFETY: kill(2) with a pid we spawned and still own (not yet reaped).
+        unsafe {
+            libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM);
+        }
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(s) = self.child.try_wait()? {
+                if let Some(r) = self.reader.take() {
+                    let _ = r.join();
+                }
+                return Ok(s);
+            }
+            if Instant::now() >= deadline {
+                tracing::warn!(role = %self.spec.name, "no exit after SIGTERM; killing");
+                self.child.kill()?;
+                return Ok(self.child.wait()?);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for Supervised {
+    /// A launcher that fails never leaves processes behind.
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}

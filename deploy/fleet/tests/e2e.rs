@@ -1,0 +1,174 @@
+//! End to end on one host: 2 replay shards, the learner on the CPU and 2 actors started
+//! by the launcher from the workspace's own binaries. Transitions must flow into the
+//! shards, the learner must update and broadcast, the actors must act with new policy
+//! versions, an actor killed mid-run must be restarted and counted, checkpoints must be
+//! written and the whole fleet must shut down cleanly, within the update budget.
+
+use deadend_fleet::config::{ActorsConfig, Budget, FleetConfig, LearnerSection, ShardsConfig};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+/// target/debug (or release): where `cargo test --workspace` put the role binaries.
+fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let dir = exe.parent().unwrap().parent().unwrap().to_path_buf();
+    for b in ["deadend-replay", "deadend-learner", "deadend-actor"] {
+        assert!(
+            dir.join(b).exists(),
+            "{} missing: run the whole workspace's tests (cargo test --workspace builds every binary) or cargo build --workspace",
+            dir.join(b).display()
+        );
+    }
+    dir
+}
+
+/// The pid of the process whose command line (NUL-separated) contains every needle.
+fn find_process(needles: &[&str]) -> Option<libc::pid_t> {
+    std::fs::read_dir("/proc").ok()?.flatten().find_map(|e| {
+        let pid: libc::pid_t = e.file_name().to_str()?.parse().ok()?;
+        let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
+        let cmd = String::from_utf8_lossy(&cmd);
+        needles.iter().all(|n| cmd.contains(n)).then_some(pid)
+    })
+}
+
+#[test]
+fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
+    let run = tempfile::tempdir().unwrap();
+    let namespace = format!("e2e-{}", std::process::id());
+    let cfg = FleetConfig {
+        run_dir: run.path().to_path_buf(),
+        namespace: Some(namespace.clone()),
+        bin_dir: Some(bin_dir()),
+        progress_interval_s: 0.5,
+        budget: Budget {
+            updates: Some(800),
+            seconds: Some(100.0),
+            env_steps: None,
+        },
+        shards: ShardsConfig {
+            capacity: 50_000,
+            min_size: 1_000,
+            checkpoint_interval_s: 0.0,
+            ..Default::default()
+        },
+        actors: ActorsConfig {
+            envs: 4,
+            warmup_steps: 400,
+            record_every: 20,
+            ..Default::default()
+        },
+        learner: LearnerSection {
+            device: "cpu".into(),
+            checkpoint_every: 300,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    let t0 = Instant::now();
+    let fleet = std::thread::spawn({
+        let cfg = cfg.clone();
+        let stop = stop.clone();
+        move || deadend_fleet::fleet::run(cfg, stop, false)
+    });
+    // Once actor 1 has been up for a while, kill it the hard way.
+    let mut killed = false;
+    while !fleet.is_finished() && t0.elapsed() < Duration::from_secs(150) {
+        std::thread::sleep(Duration::from_millis(200));
+        let progress =
+            std::fs::read_to_string(run.path().join("progress.jsonl")).unwrap_or_default();
+        let updates = progress
+            .lines()
+            .last()
+            .and_then(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+            .and_then(|v| v["updates"].as_u64())
+            .unwrap_or(0);
+        if !killed && updates >= 100 {
+            let pid = find_process(&["deadend-actor", "--actor-id\x001\x00", &namespace])
+                .expect("actor 1 is running");
+            // SAFETY: kill(2) on a pid read from /proc; at worst it has just exited.
+            assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
+            killed = true;
+        }
+    }
+    let summary = fleet.join().unwrap().expect("fleet run");
+    assert!(killed, "the fleet ended before actor 1 could be killed");
+    let secs = t0.elapsed().as_secs_f64();
+    assert!(secs < 120.0, "took {secs:.0} s");
+    assert_eq!(summary.stop_reason, "update budget", "{summary:?}");
+    assert!(summary.updates >= 800, "{summary:?}");
+    assert!(
+        summary.stored >= 1_000,
+        "transitions reached the shards: {summary:?}"
+    );
+    assert!(summary.env_steps >= summary.stored, "{summary:?}");
+    assert!(
+        summary.policy_version >= 60,
+        "weights broadcast every 10 updates: {summary:?}"
+    );
+    assert!(
+        summary.actor_versions.1 >= 1,
+        "every actor acted with broadcast weights: {summary:?}"
+    );
+    assert!(
+        summary.episodes > 0,
+        "episode reports reached the coordinator"
+    );
+    assert_eq!(summary.restarts.get("actor-1"), Some(&1), "{summary:?}");
+    assert_eq!(summary.restarts.values().sum::<u32>(), 1);
+    assert!(summary.clean_shutdown, "{summary:?}");
+    // Checkpoints: the learner's (periodic and final) and each shard's at shutdown.
+    let ck = PathBuf::from(
+        summary
+            .learner_checkpoint
+            .as_ref()
+            .expect("learner checkpoint"),
+    );
+    assert!(ck.join("model.safetensors").exists() && ck.join("meta.json").exists());
+    let steps = std::fs::read_dir(run.path().join("learner"))
+        .unwrap()
+        .count();
+    assert!(steps >= 2, "periodic and final learner checkpoints");
+    for i in 0..2 {
+        let d = run.path().join(format!("shard-{i}"));
+        assert!(
+            std::fs::read_dir(&d).is_ok_and(|mut e| e.next().is_some()),
+            "{} empty",
+            d.display()
+        );
+    }
+    // The run folder has what the docs promise.
+    for f in [
+        "config.toml",
+        "progress.jsonl",
+        "summary.json",
+        "logs/learner.log",
+        "logs/actor-0.log",
+        "logs/shard-1.log",
+    ] {
+        assert!(run.path().join(f).exists(), "{f} missing");
+    }
+    let recorded = std::fs::read_dir(run.path().join("episodes")).map_or(0, |d| d.count());
+    assert!(recorded > 0, "episodes were recorded");
+}
+
+#[test]
+fn a_bad_fleet_file_is_refused_with_the_key_named() {
+    let cfg = FleetConfig {
+        shards: ShardsConfig {
+            sampler: "greedy".into(),
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let e = deadend_fleet::fleet::run(cfg, Arc::new(AtomicBool::new(false)), false)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("shards.sampler"), "{e}");
+    let text = "[actors]\ncount = 2\nenvz = 3\n";
+    let e = toml::from_str::<FleetConfig>(text).unwrap_err().to_string();
+    assert!(e.contains("envz"), "{e}");
+}

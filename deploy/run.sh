@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The main job: generate and verify the held-out benchmark (5 × 180 instances, SVGs,
-# Gazebo worlds) into runs/benchmark, then train with the local fleet of deploy/local.toml
-# (2 shards, the learner, 2 actors) until its budget is spent, ending with the summary.
-# Flags go to deadend-fleet, e.g. `deploy/run.sh --quick` (a few minutes).
+# Gazebo worlds) into runs/benchmark; train with the local fleet of deploy/local.toml
+# (2 shards, the learner, 2 actors, the checkpoint evaluator) until its budget is spent;
+# then evaluate the newest checkpoint against the baselines on the benchmark and print
+# the table. Flags go to deadend-fleet, e.g. `deploy/run.sh --quick` (a few minutes).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash deploy/setup.sh
@@ -14,4 +15,7 @@ world=target/release/deadend-world
 "$world" benchmark --out "$bench" --svg --svg-limit 4 --sdf
 "$world" verify "$bench"
 echo "SVG drawings: $bench/generation-*/svg/   Gazebo worlds: $bench/generation-*/world.sdf"
-target/release/deadend-fleet --config deploy/local.toml "$@"
+run_dir=runs/local
+target/release/deadend-fleet --config deploy/local.toml --run-dir "$run_dir" "$@"
+target/release/deadend-eval --method sac,ftg,seed-replay --checkpoint "$run_dir/learner" \
+    --benchmark "$bench" --out "$run_dir/eval-benchmark" --compare-paper --no-progress

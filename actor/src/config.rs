@@ -16,16 +16,18 @@ use std::path::PathBuf;
 pub struct PoolConfig {
     /// Instances in the pool (32).
     pub size: usize,
-    /// Finished episodes between replacing the oldest instance with a new one (8;
-    /// 0: never). Generating one takes milliseconds, about two episodes' worth of steps.
-    pub refresh_every: u64,
+    /// Env steps (summed over envs) between replacing the oldest instance with a new
+    /// one (20,000; 0: never). Generating an instance takes tens of milliseconds, as
+    /// long as several thousand env steps: at this spacing it costs about 5 % of the
+    /// actor's time and still renews a 32-instance pool every 640,000 steps.
+    pub refresh_every_steps: u64,
 }
 
 impl Default for PoolConfig {
     fn default() -> Self {
         Self {
             size: 32,
-            refresh_every: 8,
+            refresh_every_steps: 20_000,
         }
     }
 }

@@ -1,10 +1,15 @@
 //! The actor role: steps simulators on training scenarios with the pure-Rust policy
 //! and ships transitions to the replay shards ([`service`]); its settings ([`config`]),
 //! its scenarios ([`pool`]), its metrics ([`metrics`]) and episode recording
-//! ([`recorder`]). No libtorch here: the policy runs in `deadend_common::policy`.
+//! ([`recorder`]). The evaluator ([`eval`], binary `deadend-eval`) runs the methods of
+//! [`methods`] on the held-out benchmark. No libtorch here: the policy runs in
+//! `deadend_common::policy`.
 
 pub mod cli;
 pub mod config;
+pub mod eval;
+pub mod eval_cli;
+pub mod methods;
 pub mod metrics;
 pub mod pool;
 pub mod recorder;

@@ -27,7 +27,8 @@ pub struct ActorMetrics {
     pub send_wait_seconds: prometheus::Counter,
     pub recorded_episodes: IntCounter,
     /// Seconds spent per part of the loop: `sim`, `policy`, `send` (handing batches to
-    /// the transport, waits for a full shard queue included), `other`.
+    /// the transport, waits for a full shard queue included), `scenarios` (generating
+    /// training instances), `other`.
     pub seconds: CounterVec,
     pub pool_instances_drawn: IntGauge,
 }

@@ -60,6 +60,32 @@ pub struct ActorSummary {
     pub policy_version: u64,
     pub tier: Tier,
     pub recorded: Vec<std::path::PathBuf>,
+    pub cost: LoopCost,
+}
+
+/// Seconds of the acting loop by part.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LoopCost {
+    /// `VecEnv::step`: kinematics, collisions, LiDAR, observation, reward.
+    pub sim: f64,
+    /// Choosing actions: the batched policy forward pass and sampling (or random draws).
+    pub policy: f64,
+    /// Handing batches to the transport, waits for a full shard queue included.
+    pub send: f64,
+    /// Generating new training instances (pool refreshes and tier changes).
+    pub scenarios: f64,
+    /// Everything else: records, weights and tier polling, metrics, episode reports.
+    pub other: f64,
+}
+
+impl LoopCost {
+    fn add(&mut self, sim: f64, policy: f64, send: f64, scenarios: f64, total: f64) {
+        self.sim += sim;
+        self.policy += policy;
+        self.send += send;
+        self.scenarios += scenarios;
+        self.other += (total - sim - policy - send - scenarios).max(0.0);
+    }
 }
 
 /// Called when the actor is up, with its metrics address.
@@ -235,6 +261,9 @@ pub fn run(
     }
     metrics.tier.set(tier_code(pool.tier()));
     let (mut sim_s, mut policy_s, mut loop_start) = (0.0f64, 0.0f64, Instant::now());
+    let mut scenario_s = 0.0f64;
+    let mut next_refresh = cfg.pool.refresh_every_steps;
+    let mut cost = LoopCost::default();
 
     while !stop.load(Ordering::Relaxed) && cfg.max_steps.is_none_or(|m| steps_done < m) {
         // Newest weights win; a malformed message is counted and skipped.
@@ -272,7 +301,9 @@ pub fn run(
                             to = a.tier.name(),
                             "tier change"
                         );
+                        let t = Instant::now();
                         pool.switch_tier(a.tier);
+                        scenario_s += t.elapsed().as_secs_f64();
                         venv.set_tasks(pool.tasks());
                         metrics.tier.set(tier_code(a.tier));
                     }
@@ -422,11 +453,14 @@ pub fn run(
             if i == 0 && record_due(episode_of[0]) {
                 recorder = start_recording(&pool, &venv, episode_of[0]);
             }
-            if cfg.pool.refresh_every > 0 && episodes.is_multiple_of(cfg.pool.refresh_every) {
-                pool.refresh_one();
-                venv.set_tasks(pool.tasks());
-                metrics.pool_instances_drawn.set(pool.drawn() as i64);
-            }
+        }
+        if cfg.pool.refresh_every_steps > 0 && steps_done >= next_refresh {
+            next_refresh += cfg.pool.refresh_every_steps;
+            let t = Instant::now();
+            pool.refresh_one();
+            scenario_s += t.elapsed().as_secs_f64();
+            venv.set_tasks(pool.tasks());
+            metrics.pool_instances_drawn.set(pool.drawn() as i64);
         }
         // Flush the time counters now and then, not every step.
         if steps_done.is_multiple_of(64 * n as u64) {
@@ -441,10 +475,18 @@ pub fn run(
             metrics
                 .seconds
                 .with_label_values(&["other"])
-                .inc_by((total - sim_s - policy_s - send).max(0.0));
-            (sim_s, policy_s, loop_start) = (0.0, 0.0, Instant::now());
+                .inc_by((total - sim_s - policy_s - send - scenario_s).max(0.0));
+            metrics
+                .seconds
+                .with_label_values(&["scenarios"])
+                .inc_by(scenario_s);
+            cost.add(sim_s, policy_s, send, scenario_s, total);
+            (sim_s, policy_s, scenario_s, loop_start) = (0.0, 0.0, 0.0, Instant::now());
         }
     }
+    let tail = loop_start.elapsed().as_secs_f64();
+    let send = std::mem::take(&mut sender.waited);
+    cost.add(sim_s, policy_s, send, scenario_s, tail);
     sender.flush(&metrics, &stop)?;
     if let Some(r) = recorder.take() {
         // An unfinished episode is still a readable file.
@@ -461,6 +503,7 @@ pub fn run(
         policy_version: policy.as_ref().map_or(0, |p| p.version()),
         tier: pool.tier(),
         recorded,
+        cost,
     })
 }
 

@@ -67,7 +67,7 @@ fn actor_feeds_its_shard_follows_weights_and_tier_and_records_mcap() {
         max_steps: Some(max_steps),
         pool: PoolConfig {
             size: 4,
-            refresh_every: 4,
+            refresh_every_steps: 1_000,
         },
         record: RecordConfig {
             dir: Some(dir.path().to_path_buf()),

@@ -110,6 +110,33 @@ impl Default for LearnerSection {
     }
 }
 
+/// The long-lived evaluator (`deadend-eval --watch`): scores each new learner
+/// checkpoint on a validation slice of the training stream (never the benchmark) and
+/// writes the score into the checkpoint, so the learner keeps the best.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EvaluatorSection {
+    /// Run it (true).
+    pub enabled: bool,
+    /// Instances per tier × realization cell of the validation slice (2: 12 instances).
+    pub per_cell: usize,
+    /// Master seed of the validation slice (7777).
+    pub validation_seed: u64,
+    /// Seconds between looks for a new checkpoint (5).
+    pub interval_s: f64,
+}
+
+impl Default for EvaluatorSection {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            per_cell: 2,
+            validation_seed: 7777,
+            interval_s: 5.0,
+        }
+    }
+}
+
 /// Restarts and start-up.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -140,7 +167,7 @@ pub struct FleetConfig {
     pub run_dir: PathBuf,
     /// Topic prefix (none: `fleet-PID`, so that runs on one host never meet).
     pub namespace: Option<String>,
-    /// Folder holding deadend-replay, deadend-learner and deadend-actor (none: the
+    /// Folder holding deadend-replay, deadend-learner, deadend-actor and deadend-eval (none: the
     /// folder of deadend-fleet itself).
     pub bin_dir: Option<PathBuf>,
     /// Seconds between progress lines (1).
@@ -150,6 +177,7 @@ pub struct FleetConfig {
     pub actors: ActorsConfig,
     pub learner: LearnerSection,
     pub curriculum: CurriculumConfig,
+    pub evaluator: EvaluatorSection,
     pub supervise: SuperviseConfig,
 }
 
@@ -165,6 +193,7 @@ impl Default for FleetConfig {
             actors: ActorsConfig::default(),
             learner: LearnerSection::default(),
             curriculum: CurriculumConfig::default(),
+            evaluator: EvaluatorSection::default(),
             supervise: SuperviseConfig::default(),
         }
     }
@@ -195,6 +224,9 @@ impl FleetConfig {
         }
         if self.learner.threads == 0 || self.learner.publish_every == 0 {
             return bad("learner.threads and learner.publish_every must be ≥ 1");
+        }
+        if self.evaluator.enabled && self.evaluator.per_cell == 0 {
+            return bad("evaluator.per_cell must be ≥ 1");
         }
         if self.progress_interval_s.is_nan() || self.progress_interval_s <= 0.0 {
             return bad("progress_interval_s must be > 0");

@@ -53,6 +53,7 @@ fn metric_sum_with(text: &str, name: &str, label: &str) -> f64 {
 pub struct StepCost {
     pub sim_us: f64,
     pub policy_us: f64,
+    pub scenarios_us: f64,
     pub send_us: f64,
     pub other_us: f64,
 }
@@ -79,6 +80,9 @@ pub struct FleetSummary {
     /// Actor time per env step, from the actors' last scrape.
     pub step_cost: StepCost,
     pub learner_checkpoint: Option<String>,
+    /// Checkpoints the evaluator scored and the best validation success rate.
+    pub evaluated: u64,
+    pub eval_best: f64,
     /// Every process exited 0 after SIGTERM.
     pub clean_shutdown: bool,
     pub stop_reason: String,
@@ -101,8 +105,11 @@ struct Progress {
     recent_goal_rate: f64,
     tier: String,
     restarts: u32,
-    /// Actor seconds by part (sim, policy, send, other), summed over live actors.
-    actor_seconds: [f64; 4],
+    /// Checkpoints the evaluator scored, and the best validation success rate.
+    evaluated: u64,
+    eval_best: f64,
+    /// Actor seconds by part (sim, policy, scenarios, send, other), summed over live actors.
+    actor_seconds: [f64; 5],
     actor_steps_live: u64,
 }
 
@@ -120,6 +127,7 @@ fn binary(dir: &Path, name: &str) -> anyhow::Result<PathBuf> {
 struct Roles {
     shards: Vec<Supervised>,
     learner: Supervised,
+    evaluator: Option<Supervised>,
     actors: Vec<Supervised>,
 }
 
@@ -128,8 +136,30 @@ impl Roles {
         self.shards
             .iter_mut()
             .chain(std::iter::once(&mut self.learner))
+            .chain(self.evaluator.iter_mut())
             .chain(self.actors.iter_mut())
     }
+}
+
+/// Prometheus file-based discovery (`file_sd_configs`): every process's `/metrics`
+/// address with its role, rewritten whenever a restart moves one.
+fn write_targets(roles: &mut Roles, path: &Path) -> anyhow::Result<()> {
+    let targets: Vec<serde_json::Value> = roles
+        .all_mut()
+        .filter_map(|r| {
+            let addr = r.metrics?;
+            let role = r.spec.name.split('-').next().unwrap_or("").to_string();
+            Some(serde_json::json!({
+                "targets": [addr.to_string()],
+                "labels": {"job": "deadend", "role": role, "instance_name": r.spec.name}
+            }))
+        })
+        .collect();
+    deadend_common::atomic_file::write_atomic(
+        path,
+        serde_json::to_string_pretty(&targets)?.as_bytes(),
+    )?;
+    Ok(())
 }
 
 fn has_checkpoint(dir: &Path) -> bool {
@@ -169,6 +199,11 @@ pub fn run(
         binary(&bin_dir, "deadend-learner")?,
         binary(&bin_dir, "deadend-actor")?,
     );
+    let eval_bin = if cfg.evaluator.enabled {
+        Some(binary(&bin_dir, "deadend-eval")?)
+    } else {
+        None
+    };
     let s = &cfg.shards;
     let shard_spec = |i: u32| RoleSpec {
         name: format!("shard-{i}"),
@@ -285,6 +320,25 @@ pub fn run(
         .map(|i| started(shard_spec(i)))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let learner = started(learner_spec())?;
+    let evaluator = match &eval_bin {
+        Some(program) => Some(started(RoleSpec {
+            name: "evaluator".into(),
+            program: program.clone(),
+            args: vec![
+                "--watch".into(),
+                learner_dir.to_string_lossy().into_owned(),
+                "--out".into(),
+                run_dir.join("eval").to_string_lossy().into_owned(),
+                "--validation-seed".into(),
+                cfg.evaluator.validation_seed.to_string(),
+                "--per-cell".into(),
+                cfg.evaluator.per_cell.to_string(),
+                "--watch-interval".into(),
+                cfg.evaluator.interval_s.to_string(),
+            ],
+        })?),
+        None => None,
+    };
     let coordinator_stop = Arc::new(AtomicBool::new(false));
     let transport = TransportConfig {
         namespace: namespace.clone(),
@@ -295,11 +349,14 @@ pub fn run(
     let actors = (0..a.count)
         .map(|i| started(actor_spec(i, start_tier)))
         .collect::<anyhow::Result<Vec<_>>>()?;
+    let targets_path = run_dir.join("prometheus-targets.json");
     let mut roles = Roles {
         shards,
         learner,
+        evaluator,
         actors,
     };
+    write_targets(&mut roles, &targets_path)?;
 
     let bar = if show_progress {
         let b = match cfg.budget.env_steps {
@@ -332,14 +389,25 @@ pub fn run(
         std::thread::sleep(interval.min(Duration::from_millis(200)));
         // Supervision: restart what died.
         let tier = coordinator.stats().tier;
-        for k in 0..roles.actors.len() + roles.shards.len() + 1 {
-            let (proc_ref, respawn): (&mut Supervised, RoleSpec) = if k < roles.shards.len() {
-                (&mut roles.shards[k], shard_spec(k as u32))
-            } else if k == roles.shards.len() {
-                (&mut roles.learner, learner_spec())
+        let n_shards = roles.shards.len();
+        for k in 0..n_shards + 2 + roles.actors.len() {
+            // Shards and the evaluator restart as they were; the learner resumes from
+            // its newest checkpoint, an actor starts at the current tier.
+            let (proc_ref, respawn): (&mut Supervised, Option<RoleSpec>) = if k < n_shards {
+                (&mut roles.shards[k], None)
+            } else if k == n_shards {
+                (&mut roles.learner, Some(learner_spec()))
+            } else if k == n_shards + 1 {
+                match roles.evaluator.as_mut() {
+                    Some(e) => (e, None),
+                    None => continue,
+                }
             } else {
-                let i = k - roles.shards.len() - 1;
-                (&mut roles.actors[i], actor_spec(i as u32, tier.name()))
+                let i = k - n_shards - 2;
+                (
+                    &mut roles.actors[i],
+                    Some(actor_spec(i as u32, tier.name())),
+                )
             };
             if let Some(status) = proc_ref.exited()? {
                 if proc_ref.restarts >= cfg.supervise.max_restarts {
@@ -351,9 +419,12 @@ pub fn run(
                     );
                 }
                 tracing::warn!(role = %proc_ref.spec.name, %status, "died; restarting");
-                proc_ref.spec = respawn;
+                if let Some(spec) = respawn {
+                    proc_ref.spec = spec;
+                }
                 proc_ref.restart(&logs)?;
                 proc_ref.wait_ready(ready)?;
+                write_targets(&mut roles, &targets_path)?;
             }
         }
         if prev.0.elapsed() < interval {
@@ -361,12 +432,15 @@ pub fn run(
         }
         // Progress from everyone's /metrics.
         let mut versions = Vec::new();
-        let mut actor_seconds = [0.0; 4];
+        let mut actor_seconds = [0.0; 5];
         for (i, actor) in roles.actors.iter().enumerate() {
             let Some(text) = actor.metrics.and_then(|m| scrape(m).ok()) else {
                 continue;
             };
-            for (k, part) in ["sim", "policy", "send", "other"].iter().enumerate() {
+            for (k, part) in ["sim", "policy", "scenarios", "send", "other"]
+                .iter()
+                .enumerate()
+            {
                 actor_seconds[k] +=
                     metric_sum_with(&text, "actor_seconds_total", &format!("part=\"{part}\""));
             }
@@ -390,6 +464,12 @@ pub fn run(
             .and_then(|m| scrape(m).ok())
             .unwrap_or_default();
         let updates = metric_sum(&lt, "learner_updates_total") as u64;
+        let et = roles
+            .evaluator
+            .as_ref()
+            .and_then(|e| e.metrics)
+            .and_then(|m| scrape(m).ok())
+            .unwrap_or_default();
         let dt = prev.0.elapsed().as_secs_f64();
         let ep: FleetEpisodes = coordinator.stats();
         p = Progress {
@@ -406,6 +486,8 @@ pub fn run(
             recent_goal_rate: ep.recent_goal_rate,
             tier: ep.tier.name().into(),
             restarts: roles.all_mut().map(|r| r.restarts).sum(),
+            evaluated: metric_sum(&et, "eval_checkpoints_total") as u64,
+            eval_best: metric_sum(&et, "eval_best_success_rate"),
             actor_seconds,
             actor_steps_live: steps_last.iter().sum(),
         };
@@ -435,12 +517,14 @@ pub fn run(
     tracing::info!(reason = %stop_reason, "stopping the fleet");
     let seconds = t0.elapsed().as_secs_f64();
 
-    // Stop order: actors (no more data), learner (checkpoints), shards (checkpoint).
+    // Stop order: actors (no more data), evaluator, learner (checkpoints), shards
+    // (checkpoint).
     let timeout = Duration::from_secs_f64(cfg.supervise.stop_timeout_s);
     let mut clean = true;
     for r in roles
         .actors
         .iter_mut()
+        .chain(roles.evaluator.iter_mut())
         .chain(std::iter::once(&mut roles.learner))
         .chain(roles.shards.iter_mut())
     {
@@ -483,10 +567,11 @@ pub fn run(
             .collect(),
         step_cost: {
             let per = |x: f64| 1e6 * x / p.actor_steps_live.max(1) as f64;
-            let [sim, policy, send, other] = p.actor_seconds;
+            let [sim, policy, scenarios, send, other] = p.actor_seconds;
             StepCost {
                 sim_us: per(sim),
                 policy_us: per(policy),
+                scenarios_us: per(scenarios),
                 send_us: per(send),
                 other_us: per(other),
             }
@@ -496,6 +581,8 @@ pub fn run(
             .map(|r| (r.spec.name.clone(), r.restarts))
             .collect(),
         learner_checkpoint: learner_line["checkpoint"].as_str().map(String::from),
+        evaluated: p.evaluated,
+        eval_best: p.eval_best,
         clean_shutdown: clean,
         stop_reason,
         run_dir: run_dir.clone(),
@@ -545,11 +632,12 @@ pub fn summary_table(s: &FleetSummary) -> String {
         ),
         ("restarts", restarts.to_string()),
         (
-            "actor time per env step: sim / policy / send (incl. rate-limit waits) / other",
+            "actor time per env step: sim / policy / scenario generation / send (incl. rate-limit waits) / other",
             format!(
-                "{:.1} / {:.1} / {:.1} / {:.1} µs",
+                "{:.1} / {:.1} / {:.1} / {:.1} / {:.1} µs",
                 s.step_cost.sim_us,
                 s.step_cost.policy_us,
+                s.step_cost.scenarios_us,
                 s.step_cost.send_us,
                 s.step_cost.other_us
             ),
@@ -559,6 +647,10 @@ pub fn summary_table(s: &FleetSummary) -> String {
             s.learner_checkpoint
                 .clone()
                 .unwrap_or_else(|| "none".into()),
+        ),
+        (
+            "checkpoints scored by the evaluator (best validation success)",
+            format!("{} ({:.1} %)", s.evaluated, 100.0 * s.eval_best),
         ),
         ("clean shutdown", s.clean_shutdown.to_string()),
     ];

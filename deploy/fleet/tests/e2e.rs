@@ -4,7 +4,9 @@
 //! versions, an actor killed mid-run must be restarted and counted, checkpoints must be
 //! written and the whole fleet must shut down cleanly, within the update budget.
 
-use deadend_fleet::config::{ActorsConfig, Budget, FleetConfig, LearnerSection, ShardsConfig};
+use deadend_fleet::config::{
+    ActorsConfig, Budget, EvaluatorSection, FleetConfig, LearnerSection, ShardsConfig,
+};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -14,7 +16,12 @@ use std::time::{Duration, Instant};
 fn bin_dir() -> PathBuf {
     let exe = std::env::current_exe().unwrap();
     let dir = exe.parent().unwrap().parent().unwrap().to_path_buf();
-    for b in ["deadend-replay", "deadend-learner", "deadend-actor"] {
+    for b in [
+        "deadend-replay",
+        "deadend-learner",
+        "deadend-actor",
+        "deadend-eval",
+    ] {
         assert!(
             dir.join(b).exists(),
             "{} missing: run the whole workspace's tests (cargo test --workspace builds every binary) or cargo build --workspace",
@@ -63,6 +70,11 @@ fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
         learner: LearnerSection {
             device: "cpu".into(),
             checkpoint_every: 300,
+            ..Default::default()
+        },
+        evaluator: EvaluatorSection {
+            per_cell: 1,
+            interval_s: 0.5,
             ..Default::default()
         },
         ..Default::default()
@@ -151,6 +163,22 @@ fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
     ] {
         assert!(run.path().join(f).exists(), "{f} missing");
     }
+    let targets: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(run.path().join("prometheus-targets.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(targets.as_array().map(|t| t.len()), Some(6), "{targets}");
+    // The evaluator scored at least one checkpoint, in its meta.json.
+    assert!(summary.evaluated >= 1, "{summary:?}");
+    let scored = std::fs::read_dir(run.path().join("learner"))
+        .unwrap()
+        .flatten()
+        .filter(|e| {
+            std::fs::read_to_string(e.path().join("meta.json"))
+                .is_ok_and(|t| t.contains("\"eval_score\""))
+        })
+        .count();
+    assert!(scored >= 1, "a checkpoint carries its eval_score");
     let recorded = std::fs::read_dir(run.path().join("episodes")).map_or(0, |d| d.count());
     assert!(recorded > 0, "episodes were recorded");
 }

@@ -1,0 +1,115 @@
+//! The evaluator: every method on every benchmark instance, in parallel across cores,
+//! under the same simulator, sensing and limits (LiDAR, odometry, goal; actions in
+//! [−1, 1]² at 10 Hz; at most 500 steps), with the planning time of every step
+//! measured. One trial per (method, instance); the tables are in [`report`].
+
+pub mod report;
+pub mod stats;
+pub mod watch;
+
+use crate::methods::{Method, Sensing, relative_point, relative_pose};
+use deadend_common::env::{DeadEndEnv, EnvConfig};
+use deadend_common::scenario::Scenario;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::time::Instant;
+
+/// How one method did on one instance.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Trial {
+    pub method: String,
+    pub scenario: String,
+    pub generation: u32,
+    pub tier: String,
+    pub realization: String,
+    pub style: String,
+    pub exit: String,
+    pub success: bool,
+    pub crashed: bool,
+    pub truncated: bool,
+    pub steps: u32,
+    pub collisions: u32,
+    pub episode_return: f64,
+    /// Mean and largest time the method took to choose an action, ms.
+    pub planning_ms_mean: f64,
+    pub planning_ms_max: f64,
+}
+
+/// The benchmark generation of an instance (the high 32 bits of its index).
+pub fn generation_of(s: &Scenario) -> u32 {
+    (s.index >> 32) as u32
+}
+
+/// Runs one episode of `method` on `scenario`. The LiDAR noise is seeded from the
+/// instance index, so every method sees the same noise on the same instance.
+pub fn run_trial(
+    name: &str,
+    method: &mut dyn Method,
+    scenario: &Scenario,
+    cfg: &EnvConfig,
+) -> Trial {
+    let mut env = DeadEndEnv::from_scenario(scenario, *cfg);
+    let mut obs = env.reset(scenario.index ^ 0x5EED);
+    method.reset(scenario);
+    let start = scenario.start;
+    let goal = relative_point(&start, scenario.goal);
+    let (mut planning, mut planning_max) = (0.0f64, 0.0f64);
+    let mut ret = 0.0;
+    let mut step = 0u32;
+    loop {
+        let odom = relative_pose(&start, &env.pose());
+        let t0 = Instant::now();
+        let action = method.act(&Sensing {
+            ranges: env.ranges(),
+            odom,
+            goal,
+            obs: &obs,
+            step,
+        });
+        let dt = t0.elapsed().as_secs_f64() * 1e3;
+        planning += dt;
+        planning_max = planning_max.max(dt);
+        let r = env.step(action);
+        ret += r.reward;
+        step += 1;
+        obs = r.obs;
+        if r.terminated || r.truncated {
+            return Trial {
+                method: name.into(),
+                scenario: scenario.id.clone(),
+                generation: generation_of(scenario),
+                tier: scenario.tier.name().into(),
+                realization: scenario.realization.name().into(),
+                style: scenario.style.name().into(),
+                exit: scenario.exit_direction.name().into(),
+                success: r.info.reached_goal,
+                crashed: r.info.crashed,
+                truncated: r.truncated,
+                steps: r.info.steps,
+                collisions: r.info.collisions,
+                episode_return: ret,
+                planning_ms_mean: planning / step as f64,
+                planning_ms_max: planning_max,
+            };
+        }
+    }
+}
+
+/// Runs `make()`'s method on every scenario, in parallel (one method instance per
+/// worker task); `progress` is called after each trial. Order follows `scenarios`.
+pub fn run_all(
+    name: &str,
+    make: &(dyn Fn() -> Box<dyn Method> + Sync),
+    scenarios: &[Scenario],
+    cfg: &EnvConfig,
+    progress: &(dyn Fn() + Sync),
+) -> Vec<Trial> {
+    scenarios
+        .par_iter()
+        .map_init(make, |m, s| {
+            let t = run_trial(name, m.as_mut(), s, cfg);
+            progress();
+            t
+        })
+        .collect()
+}

@@ -1,0 +1,166 @@
+//! The long-lived evaluator: watches the learner's checkpoint folder, evaluates each
+//! new checkpoint's policy on a validation slice, writes the success rate into that
+//! checkpoint's `meta.json` as `eval_score` (so the learner's retention keeps the best
+//! and `best` resolves to it), and exports the score on `/metrics`.
+//!
+//! The slice comes from the *training* seed stream under its own master seed, laid out
+//! like a benchmark generation (tiers × realizations, styles and exits alternating):
+//! choosing checkpoints on the held-out benchmark would leak it into training.
+
+use super::{Trial, run_all};
+use crate::methods::Method;
+use crate::methods::learned::{LearnedPolicy, load_policy};
+use anyhow::Context;
+use deadend_common::checkpoint_store;
+use deadend_common::env::EnvConfig;
+use deadend_common::generator::{GeneratorConfig, InstanceSpec, benchmark_specs, generate_all};
+use deadend_common::metrics_http::MetricsServer;
+use deadend_common::scenario::Scenario;
+use deadend_common::seeds::Stream;
+use prometheus::{Gauge, IntCounter, IntGauge, Registry};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// `per_cell` instances of each tier × realization cell (styles and exits alternating),
+/// drawn from the training stream with master seed `seed`.
+pub fn validation_scenarios(seed: u64, per_cell: usize) -> anyhow::Result<Vec<Scenario>> {
+    let specs: Vec<InstanceSpec> = benchmark_specs(seed, 0)
+        .into_iter()
+        .enumerate()
+        .filter(|(k, _)| k % deadend_common::generator::BENCHMARK_PER_CELL < per_cell)
+        .map(|(_, s)| InstanceSpec {
+            stream: Stream::Training,
+            // Far above any actor's index range (actor A uses A·2⁴⁰ + k).
+            index: (1 << 62) | s.index,
+            ..s
+        })
+        .collect();
+    Ok(generate_all(&specs, &GeneratorConfig::default())?)
+}
+
+/// Writes `eval_score` into a checkpoint's meta.json, atomically.
+pub fn record_score(ckpt: &Path, score: f64) -> anyhow::Result<()> {
+    let path = ckpt.join("meta.json");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    let mut v: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("invalid {}", path.display()))?;
+    v["eval_score"] = serde_json::json!(score);
+    deadend_common::atomic_file::write_atomic(&path, &serde_json::to_vec_pretty(&v)?)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+/// Settings of the watch loop.
+#[derive(Debug, Clone)]
+pub struct WatchConfig {
+    pub dir: PathBuf,
+    pub scenarios: Vec<Scenario>,
+    pub interval: Duration,
+    pub out: PathBuf,
+    pub metrics_addr: String,
+}
+
+/// What the watcher did.
+#[derive(Debug, Clone, Default)]
+pub struct WatchSummary {
+    pub evaluated: Vec<(PathBuf, f64)>,
+}
+
+/// Evaluates every new checkpoint in `cfg.dir` until `stop`.
+pub fn run(
+    cfg: WatchConfig,
+    stop: Arc<AtomicBool>,
+    ready: Option<Box<dyn FnOnce(std::net::SocketAddr) + Send>>,
+) -> anyhow::Result<WatchSummary> {
+    let registry = Registry::new();
+    let score = Gauge::new(
+        "eval_success_rate",
+        "Success rate of the newest evaluated checkpoint on the validation slice",
+    )?;
+    let best = Gauge::new("eval_best_success_rate", "Best success rate so far")?;
+    let updates = IntGauge::new(
+        "eval_checkpoint_updates",
+        "Updates of the newest evaluated checkpoint",
+    )?;
+    let version = IntGauge::new(
+        "eval_policy_version",
+        "Policy version of the newest evaluated checkpoint",
+    )?;
+    let seconds = Gauge::new("eval_seconds", "Duration of the newest evaluation")?;
+    let count = IntCounter::new("eval_checkpoints_total", "Checkpoints evaluated")?;
+    for m in [&score, &best, &seconds] {
+        registry.register(Box::new(m.clone()))?;
+    }
+    registry.register(Box::new(updates.clone()))?;
+    registry.register(Box::new(version.clone()))?;
+    registry.register(Box::new(count.clone()))?;
+    let server = MetricsServer::start(&cfg.metrics_addr, registry)?;
+    std::fs::create_dir_all(&cfg.out)?;
+    if let Some(hook) = ready {
+        hook(server.addr());
+    }
+    let env = EnvConfig::default();
+    let mut last: Option<PathBuf> = None;
+    let mut out = WatchSummary::default();
+    let mut best_so_far = f64::NEG_INFINITY;
+    while !stop.load(Ordering::Relaxed) {
+        let newest = checkpoint_store::latest(&cfg.dir).ok();
+        let Some(ckpt) = newest.filter(|n| last.as_ref() != Some(n)) else {
+            sleep_until(&stop, cfg.interval);
+            continue;
+        };
+        last = Some(ckpt.clone());
+        let weights = match load_policy(&ckpt) {
+            Ok(w) => w,
+            Err(e) => {
+                // Pruned under our feet, or half-written: the next one will do.
+                tracing::warn!(path = %ckpt.display(), error = %e, "cannot load checkpoint");
+                continue;
+            }
+        };
+        let v = weights.version;
+        let t0 = Instant::now();
+        let make = move || -> Box<dyn Method> {
+            Box::new(LearnedPolicy::new(weights.clone()).expect("validated weights"))
+        };
+        let trials: Vec<Trial> = run_all("sac", &make, &cfg.scenarios, &env, &|| {});
+        let rate = trials.iter().filter(|t| t.success).count() as f64 / trials.len().max(1) as f64;
+        let secs = t0.elapsed().as_secs_f64();
+        if let Err(e) = record_score(&ckpt, rate) {
+            tracing::warn!(path = %ckpt.display(), error = %e, "cannot record the score");
+        }
+        let step = std::fs::read_to_string(ckpt.join("meta.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .and_then(|m| m["updates"].as_u64())
+            .unwrap_or(0);
+        best_so_far = best_so_far.max(rate);
+        score.set(rate);
+        best.set(best_so_far);
+        updates.set(step as i64);
+        version.set(v as i64);
+        seconds.set(secs);
+        count.inc();
+        let line = serde_json::json!({"checkpoint": ckpt, "updates": step, "policy_version": v,
+            "success_rate": rate, "trials": trials.len(), "seconds": secs});
+        use std::io::Write;
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(cfg.out.join("history.jsonl"))?;
+        writeln!(f, "{line}")?;
+        tracing::info!(path = %ckpt.display(), success_rate = rate, secs, "checkpoint evaluated");
+        out.evaluated.push((ckpt, rate));
+    }
+    Ok(out)
+}
+
+fn sleep_until(stop: &AtomicBool, d: Duration) {
+    let end = Instant::now() + d;
+    while !stop.load(Ordering::Relaxed) && Instant::now() < end {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}

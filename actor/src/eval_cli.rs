@@ -1,0 +1,256 @@
+//! The `deadend-eval` command line.
+
+use crate::eval::{self, Trial, report};
+use crate::methods::Method;
+use crate::methods::ftg::{FollowTheGap, FtgConfig};
+use crate::methods::learned::{LearnedPolicy, checkpoint_folder, load_policy};
+use crate::methods::seed_replay::SeedReplay;
+use anyhow::{Context, bail};
+use clap::Parser;
+use deadend_common::env::EnvConfig;
+use deadend_common::generator::{
+    BENCHMARK_GENERATIONS, BENCHMARK_PER_CELL, GeneratorConfig, benchmark_specs, generate_all,
+};
+use deadend_common::policy::PolicyWeights;
+use deadend_common::scenario::Scenario;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// Evaluates methods on the held-out dead-end benchmark (5 generations × 180
+/// instances) and writes every trial (JSON, CSV) and the paper's table with breakdowns
+/// (Markdown). Every method acts in the same simulator with the same sensing (LiDAR,
+/// odometry, goal) and limits (actions in [−1, 1]² at 10 Hz, at most 500 steps).
+#[derive(Debug, Parser)]
+#[command(name = "deadend-eval", version)]
+pub struct Cli {
+    /// Methods, comma-separated or repeated: sac, ftg, seed-replay (hybrid-astar,
+    /// hybrid-astar-oracle and teb are not built yet and are refused).
+    #[arg(long, value_delimiter = ',', required_unless_present = "watch")]
+    pub method: Vec<String>,
+    /// For `sac`: a checkpoint folder (or a folder of step-N checkpoints: the newest),
+    /// or `latest`, `best`, `step/N` pulled from the learner's zenoh queryable at
+    /// `--connect`.
+    #[arg(long)]
+    pub checkpoint: Option<String>,
+    /// zenoh endpoint of the learner's checkpoint queryable, e.g. tcp/127.0.0.1:7448.
+    #[arg(long)]
+    pub connect: Option<String>,
+    /// Topic prefix of the learner's run (for zenoh pulls).
+    #[arg(long, default_value = "deadend")]
+    pub namespace: String,
+    /// A benchmark folder written by `deadend-world benchmark`.
+    #[arg(long, conflicts_with = "seed")]
+    pub benchmark: Option<PathBuf>,
+    /// Generate the benchmark from this seed instead (same instances as
+    /// `deadend-world benchmark --seed S`).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Output folder: trials.json, trials.csv, report.md.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Print the paper's Table 1 beside ours.
+    #[arg(long)]
+    pub compare_paper: bool,
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub no_progress: bool,
+    /// Long-lived mode: watch this learner checkpoint folder, evaluate each new
+    /// checkpoint on the validation slice, write its success rate into its meta.json
+    /// as eval_score (the learner keeps the best) and export it on /metrics.
+    #[arg(long)]
+    pub watch: Option<PathBuf>,
+    /// Watch mode: master seed of the validation slice (training stream, never the
+    /// benchmark's).
+    #[arg(long, default_value_t = 7777)]
+    pub validation_seed: u64,
+    /// Evaluate only N instances of each tier × realization cell of each generation
+    /// (of 30; styles and exits stay balanced): a quick slice. Watch mode: the size of
+    /// the validation slice (default 2 there, 12 instances).
+    #[arg(long)]
+    pub per_cell: Option<usize>,
+    /// Watch mode: seconds between looks at the folder.
+    #[arg(long, default_value_t = 5.0)]
+    pub watch_interval: f64,
+    /// Watch mode: address of /metrics (default 127.0.0.1, free port).
+    #[arg(long, default_value = "127.0.0.1:0")]
+    pub metrics_addr: String,
+}
+
+fn watch(cli: &Cli, dir: &std::path::Path) -> anyhow::Result<()> {
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+        signal_hook::flag::register(sig, std::sync::Arc::clone(&stop))
+            .context("cannot install signal handler")?;
+    }
+    let scenarios =
+        eval::watch::validation_scenarios(cli.validation_seed, cli.per_cell.unwrap_or(2))?;
+    let n = scenarios.len();
+    let summary = eval::watch::run(
+        eval::watch::WatchConfig {
+            dir: dir.to_path_buf(),
+            scenarios,
+            interval: Duration::from_secs_f64(cli.watch_interval.max(0.05)),
+            out: cli.out.clone(),
+            metrics_addr: cli.metrics_addr.clone(),
+        },
+        stop,
+        Some(Box::new(move |addr| {
+            println!("{{\"event\":\"ready\",\"metrics\":\"{addr}\",\"instances\":{n}}}");
+        })),
+    )?;
+    println!(
+        "{{\"event\":\"stopped\",\"evaluated\":{}}}",
+        summary.evaluated.len()
+    );
+    Ok(())
+}
+
+/// The benchmark instances the flags name.
+pub fn load_benchmark(cli: &Cli) -> anyhow::Result<Vec<Scenario>> {
+    let per_cell = cli.per_cell.unwrap_or(BENCHMARK_PER_CELL);
+    // Position within its tier × realization cell, from the index within the generation.
+    let keep = |index: u64| ((index & 0xFFFF_FFFF) as usize) % BENCHMARK_PER_CELL < per_cell;
+    let scenarios: Vec<Scenario> = match (&cli.benchmark, cli.seed) {
+        (Some(dir), _) => {
+            let mut all = Vec::new();
+            for f in deadend_common::world_cli::scenario_files(dir)? {
+                let set = deadend_common::scenario_io::load(&f)
+                    .with_context(|| format!("cannot load {}", f.display()))?;
+                all.extend(set.scenarios.into_iter().filter(|s| keep(s.index)));
+            }
+            all
+        }
+        (None, Some(seed)) => {
+            let specs: Vec<_> = (0..BENCHMARK_GENERATIONS)
+                .flat_map(|g| benchmark_specs(seed, g))
+                .filter(|s| keep(s.index))
+                .collect();
+            generate_all(&specs, &GeneratorConfig::default())?
+        }
+        (None, None) => bail!("name the instances: --benchmark DIR or --seed S"),
+    };
+    if scenarios.is_empty() {
+        bail!("no benchmark instances to evaluate");
+    }
+    Ok(scenarios)
+}
+
+fn sac_weights(cli: &Cli) -> anyhow::Result<PolicyWeights> {
+    let what = cli
+        .checkpoint
+        .as_deref()
+        .context("--method sac needs --checkpoint PATH|latest|best|step/N")?;
+    let path = PathBuf::from(what);
+    let folder = if path.exists() {
+        checkpoint_folder(&path)?
+    } else {
+        let endpoint = cli.connect.as_ref().with_context(|| {
+            format!("--checkpoint {what}: no such folder; to pull it from a learner give --connect tcp/HOST:PORT")
+        })?;
+        let t = deadend_common::transport::Transport::open(
+            &deadend_common::transport::TransportConfig {
+                backend: deadend_common::transport::Backend::Zenoh,
+                namespace: cli.namespace.clone(),
+                zenoh: deadend_common::transport::ZenohConfig {
+                    mode: deadend_common::transport::ZenohMode::Client,
+                    connect: vec![endpoint.clone()],
+                    ..Default::default()
+                },
+                ..Default::default()
+            },
+        )?;
+        let dest = cli.out.join("checkpoint");
+        deadend_common::checkpoint_store::pull(&t, what, &dest, Duration::from_secs(30))?
+            .with_context(|| format!("the learner at {endpoint} has no checkpoint {what}"))?
+    };
+    let w = load_policy(&folder)?;
+    tracing::info!(folder = %folder.display(), version = w.version, "policy loaded");
+    Ok(w)
+}
+
+/// Runs the command line.
+pub fn main_with(cli: Cli) -> anyhow::Result<()> {
+    if let Some(dir) = cli.watch.clone() {
+        return watch(&cli, &dir);
+    }
+    if let Some(n) = cli.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("thread pool")?;
+    }
+    for m in &cli.method {
+        match m.as_str() {
+            "sac" | "ftg" | "seed-replay" => {}
+            "hybrid-astar" | "hybrid-astar-oracle" | "teb" => {
+                bail!("method {m} is not built yet (issue 6); available: sac, ftg, seed-replay")
+            }
+            other => bail!("unknown method {other:?}: use sac, ftg or seed-replay"),
+        }
+    }
+    let weights = if cli.method.iter().any(|m| m == "sac") {
+        Some(sac_weights(&cli)?)
+    } else {
+        None
+    };
+    let scenarios = load_benchmark(&cli)?;
+    std::fs::create_dir_all(&cli.out)
+        .with_context(|| format!("cannot create {}", cli.out.display()))?;
+    let cfg = EnvConfig::default();
+    let mut trials: Vec<Trial> = Vec::new();
+    let mut timing = Vec::new();
+    for m in &cli.method {
+        let make: Box<dyn Fn() -> Box<dyn Method> + Sync> = match m.as_str() {
+            "sac" => {
+                let w = weights.clone().expect("loaded above");
+                Box::new(move || {
+                    Box::new(LearnedPolicy::new(w.clone()).expect("validated weights"))
+                        as Box<dyn Method>
+                })
+            }
+            "ftg" => Box::new(|| Box::new(FollowTheGap::new(FtgConfig::default()))),
+            _ => Box::new(|| Box::new(SeedReplay::default())),
+        };
+        let bar = if cli.no_progress {
+            indicatif::ProgressBar::hidden()
+        } else {
+            indicatif::ProgressBar::new(scenarios.len() as u64)
+        };
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{prefix:>12} [{bar:30}] {pos}/{len} {elapsed}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+        );
+        bar.set_prefix(m.clone());
+        let t0 = Instant::now();
+        let got = eval::run_all(m, make.as_ref(), &scenarios, &cfg, &|| bar.inc(1));
+        bar.finish_and_clear();
+        let secs = t0.elapsed().as_secs_f64();
+        tracing::info!(method = %m, trials = got.len(), secs, "evaluated");
+        timing.push((m.clone(), got.len(), secs));
+        trials.extend(got);
+    }
+    let mut md = report::markdown(&trials, cli.compare_paper);
+    md.push_str("\nWall time per method: ");
+    md.push_str(
+        &timing
+            .iter()
+            .map(|(m, n, s)| format!("{m} {n} trials in {s:.1} s"))
+            .collect::<Vec<_>>()
+            .join(", "),
+    );
+    md.push('\n');
+    std::fs::write(
+        cli.out.join("trials.json"),
+        serde_json::to_vec_pretty(&trials)?,
+    )?;
+    std::fs::write(cli.out.join("trials.csv"), report::csv(&trials))?;
+    std::fs::write(cli.out.join("report.md"), &md)?;
+    println!("{md}");
+    Ok(())
+}

@@ -1,0 +1,146 @@
+//! The learned SAC policy under evaluation: the deterministic action tanh(μ(s)), run in
+//! pure Rust from a learner checkpoint, a local folder or one pulled from the learner's
+//! zenoh queryable (`latest`, `best`, `step/N`).
+
+use super::{Method, Sensing};
+use deadend_common::policy::{Dense, Policy, PolicyError, PolicyScratch, PolicyWeights};
+use deadend_common::scenario::Scenario;
+use std::path::{Path, PathBuf};
+
+/// Why a checkpoint could not become a policy.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    #[error("cannot read {path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: {detail}")]
+    Invalid { path: PathBuf, detail: String },
+    #[error("{0}")]
+    Policy(#[from] PolicyError),
+}
+
+/// The checkpoint folder `path` names: itself when it holds `model.safetensors`, else
+/// the newest `step-N` inside it.
+pub fn checkpoint_folder(path: &Path) -> Result<PathBuf, LoadError> {
+    if path.join("model.safetensors").exists() {
+        return Ok(path.to_path_buf());
+    }
+    deadend_common::checkpoint_store::latest(path).map_err(|e| LoadError::Invalid {
+        path: path.to_path_buf(),
+        detail: e.to_string(),
+    })
+}
+
+/// Reads the actor network of a learner checkpoint folder (`model.safetensors`:
+/// `actor.fc{i}.{weight,bias}`, `actor.mean.*`, `actor.log_std.*`; the version from
+/// `meta.json`).
+pub fn load_policy(folder: &Path) -> Result<PolicyWeights, LoadError> {
+    let model = folder.join("model.safetensors");
+    let bytes = std::fs::read(&model).map_err(|source| LoadError::Io {
+        path: model.clone(),
+        source,
+    })?;
+    let invalid = |detail: String| LoadError::Invalid {
+        path: model.clone(),
+        detail,
+    };
+    let st = safetensors::SafeTensors::deserialize(&bytes)
+        .map_err(|e| invalid(format!("not a safetensors file: {e:?}")))?;
+    let tensor = |name: &str| -> Result<(Vec<usize>, Vec<f32>), LoadError> {
+        let t = st
+            .tensor(name)
+            .map_err(|_| invalid(format!("tensor {name} missing")))?;
+        if t.dtype() != safetensors::Dtype::F32 {
+            return Err(invalid(format!(
+                "tensor {name} is {:?}, expected F32",
+                t.dtype()
+            )));
+        }
+        let data = t
+            .data()
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect();
+        Ok((t.shape().to_vec(), data))
+    };
+    let dense = |prefix: &str| -> Result<Dense, LoadError> {
+        let (shape, weight) = tensor(&format!("{prefix}.weight"))?;
+        let (_, bias) = tensor(&format!("{prefix}.bias"))?;
+        if shape.len() != 2 || bias.len() != shape[0] {
+            return Err(invalid(format!(
+                "{prefix}: weight {shape:?}, bias {}",
+                bias.len()
+            )));
+        }
+        Ok(Dense {
+            inputs: shape[1],
+            outputs: shape[0],
+            weight,
+            bias,
+        })
+    };
+    let mut hidden = Vec::new();
+    while st
+        .tensor(&format!("actor.fc{}.weight", hidden.len()))
+        .is_ok()
+    {
+        hidden.push(dense(&format!("actor.fc{}", hidden.len()))?);
+    }
+    let mean = dense("actor.mean")?;
+    let log_std = dense("actor.log_std")?;
+    let meta_path = folder.join("meta.json");
+    let meta: serde_json::Value = std::fs::read(&meta_path)
+        .map_err(|source| LoadError::Io {
+            path: meta_path.clone(),
+            source,
+        })
+        .and_then(|b| {
+            serde_json::from_slice(&b).map_err(|e| LoadError::Invalid {
+                path: meta_path.clone(),
+                detail: e.to_string(),
+            })
+        })?;
+    let w = PolicyWeights {
+        version: meta["policy_version"].as_u64().unwrap_or(0),
+        obs_dim: hidden.first().map_or(mean.inputs, |l| l.inputs),
+        act_dim: mean.outputs,
+        hidden,
+        mean,
+        log_std,
+    };
+    w.validate()?;
+    Ok(w)
+}
+
+/// Acts with tanh(μ(s)).
+#[derive(Debug, Clone)]
+pub struct LearnedPolicy {
+    policy: Policy,
+    scratch: PolicyScratch,
+    action: [f32; 2],
+}
+
+impl LearnedPolicy {
+    pub fn new(weights: PolicyWeights) -> Result<Self, PolicyError> {
+        Ok(Self {
+            policy: Policy::new(weights)?,
+            scratch: PolicyScratch::default(),
+            action: [0.0; 2],
+        })
+    }
+    pub fn version(&self) -> u64 {
+        self.policy.version()
+    }
+}
+
+impl Method for LearnedPolicy {
+    fn reset(&mut self, _scenario: &Scenario) {}
+
+    fn act(&mut self, s: &Sensing) -> [f32; 2] {
+        self.policy
+            .mean_actions(s.obs, 1, &mut self.scratch, &mut self.action);
+        self.action
+    }
+}

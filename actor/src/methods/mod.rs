@@ -1,0 +1,51 @@
+//! The methods the evaluator compares. Each acts in the same simulator under the same
+//! rules: it sees the LiDAR scan, its odometry (pose relative to the start), the goal
+//! in the start frame and the paper's 45-D observation, and answers an action in
+//! [−1, 1]² at 10 Hz. A method may keep memory across the steps of an episode.
+
+pub mod ftg;
+pub mod learned;
+pub mod seed_replay;
+
+use deadend_common::OBS_DIM;
+use deadend_common::geometry::{Pose, Vec2};
+use deadend_common::scenario::Scenario;
+
+/// What a method senses at one step.
+#[derive(Debug, Clone, Copy)]
+pub struct Sensing<'a> {
+    /// Ranges, m, beam i at i·360°/n counter-clockwise from straight ahead (+∞: none).
+    pub ranges: &'a [f32],
+    /// Pose relative to the start pose (odometry).
+    pub odom: Pose,
+    /// The goal in the start frame.
+    pub goal: Vec2,
+    /// The paper's observation vector (what the learned policy sees).
+    pub obs: &'a [f32; OBS_DIM],
+    /// Steps taken so far in the episode.
+    pub step: u32,
+}
+
+/// A policy or planner under evaluation.
+pub trait Method: Send {
+    /// Starts an episode on `scenario`. Only seed replay may read its controls; the
+    /// oracle-map planner its obstacles; every other method ignores it.
+    fn reset(&mut self, scenario: &Scenario);
+    /// The action (v̂, δ̂) for this step.
+    fn act(&mut self, s: &Sensing) -> [f32; 2];
+}
+
+/// `p` (world frame) in the frame of `origin`.
+pub fn relative_pose(origin: &Pose, p: &Pose) -> Pose {
+    let d = (p.position() - origin.position()).rotate(-origin.theta);
+    Pose {
+        x: d.x,
+        y: d.y,
+        theta: deadend_common::geometry::wrap_angle(p.theta - origin.theta),
+    }
+}
+
+/// `p` (world frame) in the frame of `origin`.
+pub fn relative_point(origin: &Pose, p: Vec2) -> Vec2 {
+    (p - origin.position()).rotate(-origin.theta)
+}

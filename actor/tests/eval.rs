@@ -1,0 +1,239 @@
+//! The evaluator: seed replay must reach every goal, the tables come out of the binary
+//! with the paper's columns, a learner-format checkpoint becomes the same policy in
+//! pure Rust, the watcher's score lands in the checkpoint, and bad requests are refused.
+
+use deadend_actor::eval::{run_all, watch};
+use deadend_actor::methods::Method;
+use deadend_actor::methods::learned::load_policy;
+use deadend_actor::methods::seed_replay::SeedReplay;
+use deadend_common::env::EnvConfig;
+use deadend_common::generator::{GeneratorConfig, benchmark_specs, generate_all};
+use deadend_common::policy::{Dense, Policy, PolicyScratch, PolicyWeights};
+use std::process::Command;
+
+fn eval_bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_deadend-eval"))
+}
+
+#[test]
+fn seed_replay_reaches_every_goal_of_a_benchmark_slice() {
+    // Two instances of each tier × realization cell of generation 1.
+    let specs: Vec<_> = benchmark_specs(20_251_213, 1)
+        .into_iter()
+        .enumerate()
+        .filter(|(k, _)| k % 30 < 2)
+        .map(|(_, s)| s)
+        .collect();
+    let scenarios = generate_all(&specs, &GeneratorConfig::default()).unwrap();
+    let make = || -> Box<dyn Method> { Box::new(SeedReplay::default()) };
+    let trials = run_all(
+        "seed-replay",
+        &make,
+        &scenarios,
+        &EnvConfig::default(),
+        &|| {},
+    );
+    assert_eq!(trials.len(), 12);
+    for t in &trials {
+        assert!(t.success && t.collisions == 0, "{t:?}");
+        assert_eq!(t.generation, 1);
+        assert!(t.planning_ms_mean >= 0.0 && t.steps <= 500);
+    }
+}
+
+#[test]
+fn the_binary_writes_trials_and_the_table() {
+    let out = tempfile::tempdir().unwrap();
+    let st = eval_bin()
+        .args([
+            "--method",
+            "seed-replay,ftg",
+            "--seed",
+            "5",
+            "--per-cell",
+            "1",
+        ])
+        .args(["--compare-paper", "--no-progress", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let md = std::fs::read_to_string(out.path().join("report.md")).unwrap();
+    // 5 generations × 6 cells × 1 instance, every seed replay succeeds.
+    assert!(
+        md.contains("| seed-replay | 30 | 100.00 ± 0.00 (0.00) |"),
+        "{md}"
+    );
+    assert!(md.contains("| ftg | 30 |"), "{md}");
+    assert!(md.contains("over 5 generation(s)"));
+    assert!(md.contains("Success % by tier") && md.contains("Success % by exit direction"));
+    assert!(md.contains("ROS2 TEB"), "the paper's table beside");
+    let csv = std::fs::read_to_string(out.path().join("trials.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 60);
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.path().join("trials.json")).unwrap()).unwrap();
+    assert_eq!(json.as_array().unwrap().len(), 60);
+}
+
+#[test]
+fn unknown_or_unbuilt_methods_and_missing_inputs_are_refused() {
+    let out = tempfile::tempdir().unwrap();
+    for (args, needle) in [
+        (
+            vec!["--method", "greedy", "--seed", "1"],
+            "unknown method \"greedy\"",
+        ),
+        (vec!["--method", "teb", "--seed", "1"], "not built yet"),
+        (vec!["--method", "sac", "--seed", "1"], "--checkpoint"),
+        (
+            vec![
+                "--method",
+                "sac",
+                "--seed",
+                "1",
+                "--checkpoint",
+                "/no/such/ckpt",
+            ],
+            "--connect",
+        ),
+        (vec!["--method", "ftg"], "--benchmark DIR or --seed S"),
+    ] {
+        let o = eval_bin()
+            .args(&args)
+            .arg("--out")
+            .arg(out.path())
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
+
+/// A checkpoint folder in the learner's layout: model.safetensors with `actor.*`
+/// tensors (weights [out, in], row-major f32) and meta.json.
+fn write_checkpoint(dir: &std::path::Path, w: &PolicyWeights, updates: u64) {
+    std::fs::create_dir_all(dir).unwrap();
+    let mut tensors: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
+    let mut add = |name: &str, d: &Dense| {
+        let bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+        tensors.push((
+            format!("{name}.weight"),
+            vec![d.outputs, d.inputs],
+            bytes(&d.weight),
+        ));
+        tensors.push((format!("{name}.bias"), vec![d.outputs], bytes(&d.bias)));
+    };
+    for (i, l) in w.hidden.iter().enumerate() {
+        add(&format!("actor.fc{i}"), l);
+    }
+    add("actor.mean", &w.mean);
+    add("actor.log_std", &w.log_std);
+    let views: Vec<(String, safetensors::tensor::TensorView)> = tensors
+        .iter()
+        .map(|(n, shape, data)| {
+            (
+                n.clone(),
+                safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), data)
+                    .unwrap(),
+            )
+        })
+        .collect();
+    let bytes = safetensors::tensor::serialize(views, &None).unwrap();
+    std::fs::write(dir.join("model.safetensors"), bytes).unwrap();
+    std::fs::write(
+        dir.join("meta.json"),
+        format!(
+            "{{\"updates\": {updates}, \"policy_version\": {}}}",
+            w.version
+        ),
+    )
+    .unwrap();
+}
+
+fn small_weights() -> PolicyWeights {
+    let dense = |i: usize, o: usize, s: f32| Dense {
+        inputs: i,
+        outputs: o,
+        weight: (0..i * o)
+            .map(|k| ((k * 31 % 101) as f32 / 101.0 - 0.5) * s)
+            .collect(),
+        bias: (0..o).map(|k| k as f32 * 0.01).collect(),
+    };
+    PolicyWeights {
+        version: 17,
+        obs_dim: 45,
+        act_dim: 2,
+        hidden: vec![dense(45, 8, 0.4), dense(8, 8, 0.4)],
+        mean: dense(8, 2, 0.5),
+        log_std: dense(8, 2, 0.1),
+    }
+}
+
+#[test]
+fn a_learner_checkpoint_loads_as_the_same_policy_and_takes_its_score() {
+    let dir = tempfile::tempdir().unwrap();
+    let w = small_weights();
+    let ckpt = dir.path().join("step-000000100");
+    write_checkpoint(&ckpt, &w, 100);
+    let loaded = load_policy(&ckpt).unwrap();
+    assert_eq!(loaded.version, 17);
+    assert_eq!(loaded.hidden.len(), 2);
+    let obs: Vec<f32> = (0..45).map(|i| (i as f32 * 0.37).sin()).collect();
+    let act = |w: &PolicyWeights| {
+        let mut a = [0.0f32; 2];
+        Policy::new(w.clone()).unwrap().mean_actions(
+            &obs,
+            1,
+            &mut PolicyScratch::default(),
+            &mut a,
+        );
+        a
+    };
+    assert_eq!(act(&loaded), act(&w));
+
+    // The watcher's score goes into meta.json; `best` follows it.
+    let other = dir.path().join("step-000000200");
+    write_checkpoint(&other, &w, 200);
+    watch::record_score(&ckpt, 0.75).unwrap();
+    watch::record_score(&other, 0.25).unwrap();
+    assert_eq!(
+        deadend_common::checkpoint_store::best(dir.path()).unwrap(),
+        ckpt
+    );
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ckpt.join("meta.json")).unwrap()).unwrap();
+    assert_eq!(meta["eval_score"], 0.75);
+    assert_eq!(meta["updates"], 100, "the rest of meta.json is kept");
+
+    // The binary evaluates it (newest in the folder) as `sac`.
+    let out = tempfile::tempdir().unwrap();
+    let o = eval_bin()
+        .args([
+            "--method",
+            "sac",
+            "--seed",
+            "2",
+            "--per-cell",
+            "1",
+            "--no-progress",
+        ])
+        .arg("--checkpoint")
+        .arg(dir.path())
+        .arg("--out")
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(out.path().join("report.md")).unwrap();
+    assert!(md.contains("| sac | 30 |"), "{md}");
+
+    // A broken file is refused with its path named.
+    std::fs::write(other.join("model.safetensors"), b"garbage").unwrap();
+    let e = load_policy(&other).unwrap_err().to_string();
+    assert!(e.contains("model.safetensors"), "{e}");
+}

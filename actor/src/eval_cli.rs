@@ -23,7 +23,8 @@ use std::time::{Duration, Instant};
 #[derive(Debug, Parser)]
 #[command(name = "deadend-eval", version)]
 pub struct Cli {
-    /// Methods, comma-separated or repeated: sac, ftg, seed-replay (hybrid-astar,
+    /// Methods, comma-separated or repeated: sac, ftg (the paper's), ftg-goal (ours:
+    /// steers at the goal when it is visible), seed-replay (hybrid-astar,
     /// hybrid-astar-oracle and teb are not built yet and are refused).
     #[arg(long, value_delimiter = ',', required_unless_present = "watch")]
     pub method: Vec<String>,
@@ -184,11 +185,13 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     }
     for m in &cli.method {
         match m.as_str() {
-            "sac" | "ftg" | "seed-replay" => {}
+            "sac" | "ftg" | "ftg-goal" | "seed-replay" => {}
             "hybrid-astar" | "hybrid-astar-oracle" | "teb" => {
-                bail!("method {m} is not built yet (issue 6); available: sac, ftg, seed-replay")
+                bail!(
+                    "method {m} is not built yet (issue 6); available: sac, ftg, ftg-goal, seed-replay"
+                )
             }
-            other => bail!("unknown method {other:?}: use sac, ftg or seed-replay"),
+            other => bail!("unknown method {other:?}: use sac, ftg, ftg-goal or seed-replay"),
         }
     }
     let weights = if cli.method.iter().any(|m| m == "sac") {
@@ -212,6 +215,12 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
                 })
             }
             "ftg" => Box::new(|| Box::new(FollowTheGap::new(FtgConfig::default()))),
+            "ftg-goal" => Box::new(|| {
+                Box::new(FollowTheGap::new(FtgConfig {
+                    goal_aware: true,
+                    ..FtgConfig::default()
+                }))
+            }),
             _ => Box::new(|| Box::new(SeedReplay::default())),
         };
         let bar = if cli.no_progress {

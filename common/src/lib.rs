@@ -37,6 +37,19 @@ pub mod wire;
 pub mod world_cli;
 
 pub use env::{DeadEndEnv, EnvConfig, StepOutcome};
+
+/// Logs of every deadend process: `tracing` to stderr, filtered by `RUST_LOG`
+/// (default: info, zenoh's own chatter at warn), so stdout stays free for the JSON
+/// `ready`/`stopped` lines and tables.
+pub fn init_logging() {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| "info,zenoh=warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+}
 pub use geometry::{Pose, Vec2};
 pub use kinematics::{Command, RobotSpec};
 pub use observation::OBS_DIM;

@@ -3,9 +3,10 @@
 //! Each step: clip the ranges at `max_range` and smooth them with a moving average;
 //! in the forward field of view, zero a safety bubble around the closest return;
 //! find the gaps (runs of beams farther than `gap_range`), pick the widest, and steer
-//! at its midpoint, or straight at the goal when the goal's bearing lies inside a gap
-//! and no return along it is nearer than the goal (a goal-aware refinement: the plain
-//! planner would drive past an open exit). Speed falls with forward clearance. When the
+//! at its midpoint. With `goal_aware` (method `ftg-goal`, ours, not the paper's) it
+//! steers straight at the goal instead whenever the goal's bearing lies inside a gap
+//! and no return along it is nearer than the goal: the plain planner ignores the goal
+//! and can drive past an open exit. Speed falls with forward clearance. When the
 //! clearance ahead drops below `reverse_clearance`, it backs up for `reverse_steps`
 //! steps with the wheels turned so that the nose swings toward the widest gap (the
 //! paper's rule, since FTG itself never reverses), unless the rear is blocked too.
@@ -46,6 +47,8 @@ pub struct FtgConfig {
     pub reverse_speed: f64,
     /// Rear clearance below which it will not back up, m (0.22).
     pub rear_clearance: f64,
+    /// Steer at the goal when it is visible through a gap (false: the paper's FTG).
+    pub goal_aware: bool,
 }
 
 impl Default for FtgConfig {
@@ -65,6 +68,7 @@ impl Default for FtgConfig {
             reverse_steps: 8,
             reverse_speed: -0.5,
             rear_clearance: 0.22,
+            goal_aware: false,
         }
     }
 }
@@ -190,7 +194,8 @@ impl Method for FollowTheGap {
         let goal_bearing =
             deadend_common::geometry::wrap_angle(goal.y.atan2(goal.x) - s.odom.theta);
         let goal_beam = ((goal_bearing.rem_euclid(TAU)) * n as f64 / TAU).round() as usize % n;
-        let goal_clear = goal_bearing.abs() <= fov
+        let goal_clear = c.goal_aware
+            && goal_bearing.abs() <= fov
             && free[goal_beam] > c.gap_range
             && min_in_cone(
                 &clipped,
@@ -260,11 +265,18 @@ mod tests {
         // It keeps reversing for the configured steps while the rear is clear.
         let b = ftg.act(&sense(&ranges, &obs, Vec2::new(-5.0, 0.0)));
         assert_eq!(a, b);
-        // A visible goal through open space is driven at directly.
+        // With goal_aware, a visible goal through open space is driven at directly; the
+        // paper's FTG steers at the middle of the (whole, open) field of view instead.
         let open = vec![6.0f32; 360];
-        let mut ftg = FollowTheGap::new(FtgConfig::default());
+        let mut ftg = FollowTheGap::new(FtgConfig {
+            goal_aware: true,
+            ..FtgConfig::default()
+        });
         let a = ftg.act(&sense(&open, &obs, Vec2::new(2.0, 0.5)));
         let want = (0.5f64.atan2(2.0) * 1.5 / 0.645) as f32;
         assert!((a[1] - want).abs() < 1e-3, "{a:?} vs {want}");
+        let mut plain = FollowTheGap::new(FtgConfig::default());
+        let b = plain.act(&sense(&open, &obs, Vec2::new(2.0, 0.5)));
+        assert!((b[1] - want).abs() > 0.1, "{b:?}");
     }
 }

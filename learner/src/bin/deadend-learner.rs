@@ -165,13 +165,7 @@ fn train_config(a: &TrainArgs) -> Result<deadend_learner::service::LearnerConfig
 }
 
 fn main() -> Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| "info,zenoh=warn".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    deadend_common::init_logging();
     match Cli::parse().command {
         Command::Train(args) => {
             let cfg = train_config(&args)?;

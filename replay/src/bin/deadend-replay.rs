@@ -1,13 +1,7 @@
 use clap::Parser;
 
 fn main() -> std::process::ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| "info,zenoh=warn".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    deadend_common::init_logging();
     let cli = deadend_replay::cli::Cli::parse();
     match deadend_replay::cli::main_with(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,

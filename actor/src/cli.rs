@@ -82,15 +82,7 @@ pub struct Cli {
 impl Cli {
     /// The config these flags describe.
     pub fn config(&self) -> anyhow::Result<ActorConfig> {
-        let mut cfg = match &self.config {
-            Some(path) => {
-                let text = std::fs::read_to_string(path)
-                    .with_context(|| format!("cannot read config {}", path.display()))?;
-                toml::from_str(&text)
-                    .with_context(|| format!("invalid config {}", path.display()))?
-            }
-            None => ActorConfig::default(),
-        };
+        let mut cfg: ActorConfig = deadend_common::config_file::load(self.config.as_deref())?;
         macro_rules! set {
             ($flag:expr, $field:expr) => {
                 if let Some(v) = $flag.clone() {

@@ -91,22 +91,6 @@ impl LoopCost {
 /// Called when the actor is up, with its metrics address.
 pub type ReadyHook = Box<dyn FnOnce(std::net::SocketAddr) + Send>;
 
-fn tier_code(t: Tier) -> i64 {
-    match t {
-        Tier::Easy => 0,
-        Tier::Medium => 1,
-        Tier::Hard => 2,
-    }
-}
-
-/// SplitMix64 of (seed, actor): the actor's action-noise stream.
-fn action_seed(seed: u64, actor: u32) -> u64 {
-    let mut z = seed ^ (actor as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
 /// Transitions waiting to go out, and the sender's batch numbering.
 struct BatchSender {
     out: Publisher,
@@ -212,7 +196,13 @@ pub fn run(
 
     let mut venv = VecEnv::new(pool.tasks(), n, cfg.env, cfg.seed ^ ((id as u64) << 32));
     let mut obs = venv.reset().to_vec();
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(action_seed(cfg.seed, id));
+    // The action noise: the same mix as the envs' LiDAR seeds, at an episode number no
+    // env reaches, so the streams never coincide.
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(deadend_common::vec_env::mix(
+        cfg.seed,
+        id as u64,
+        u64::MAX,
+    ));
     let mut policy: Option<Policy> = None;
     let mut scratch = PolicyScratch::default();
     let mut flat_actions = vec![0.0f32; n * ACTION_DIM];
@@ -259,7 +249,7 @@ pub fn run(
     if record_due(0) {
         recorder = start_recording(&pool, &venv, 0);
     }
-    metrics.tier.set(tier_code(pool.tier()));
+    metrics.tier.set(pool.tier().index() as i64);
     let (mut sim_s, mut policy_s, mut loop_start) = (0.0f64, 0.0f64, Instant::now());
     let mut scenario_s = 0.0f64;
     let mut next_refresh = cfg.pool.refresh_every_steps;
@@ -305,7 +295,7 @@ pub fn run(
                         pool.switch_tier(a.tier);
                         scenario_s += t.elapsed().as_secs_f64();
                         venv.set_tasks(pool.tasks());
-                        metrics.tier.set(tier_code(a.tier));
+                        metrics.tier.set(a.tier.index() as i64);
                     }
                 }
                 Ok(_) => {}

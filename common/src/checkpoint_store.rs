@@ -65,15 +65,29 @@ pub fn latest(dir: &Path) -> Result<PathBuf, StoreError> {
     list(dir)?.pop().ok_or_else(|| missing(dir, "latest"))
 }
 
-/// The `eval_score` in a checkpoint's `meta.json`, if it has one.
-pub fn eval_score(ckpt: &Path) -> Result<Option<f64>, StoreError> {
+/// A checkpoint's `meta.json` as JSON (config, counters, metrics, eval score).
+pub fn read_meta(ckpt: &Path) -> Result<serde_json::Value, StoreError> {
     let path = ckpt.join(META_FILE);
     let text = fs::read_to_string(&path).map_err(io(&path))?;
-    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| StoreError::Invalid {
+    serde_json::from_str(&text).map_err(|e| StoreError::Invalid {
         path: path.clone(),
         detail: e.to_string(),
-    })?;
-    Ok(v.get("eval_score").and_then(|s| s.as_f64()))
+    })
+}
+
+/// The `eval_score` in a checkpoint's `meta.json`, if it has one.
+pub fn eval_score(ckpt: &Path) -> Result<Option<f64>, StoreError> {
+    Ok(read_meta(ckpt)?.get("eval_score").and_then(|s| s.as_f64()))
+}
+
+/// Writes `eval_score` into a checkpoint's `meta.json` (atomically, the rest kept):
+/// what an evaluator reports, so that [`best`] and [`prune`] go by it.
+pub fn record_eval_score(ckpt: &Path, score: f64) -> Result<(), StoreError> {
+    let mut v = read_meta(ckpt)?;
+    v["eval_score"] = serde_json::json!(score);
+    let path = ckpt.join(META_FILE);
+    let bytes = serde_json::to_vec_pretty(&v).expect("JSON value serialises");
+    crate::atomic_file::write_atomic(&path, &bytes).map_err(io(&path))
 }
 
 /// The checkpoint with the highest evaluation score (the newest among equals).

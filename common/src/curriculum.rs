@@ -127,14 +127,6 @@ pub enum FleetMessageError {
     Tier { what: &'static str, code: u8 },
 }
 
-fn tier_code(t: Tier) -> u8 {
-    match t {
-        Tier::Easy => 0,
-        Tier::Medium => 1,
-        Tier::Hard => 2,
-    }
-}
-
 fn tier_from(what: &'static str, code: u8) -> Result<Tier, FleetMessageError> {
     Tier::ALL
         .get(code as usize)
@@ -184,7 +176,7 @@ impl EpisodeReport {
         let mut b = [0u8; EPISODE_REPORT_SIZE];
         b[..8].copy_from_slice(&EPISODE_MAGIC);
         b[8..10].copy_from_slice(&FLEET_PROTOCOL_VERSION.to_le_bytes());
-        b[10] = tier_code(self.tier);
+        b[10] = self.tier.index();
         b[11] = self.reached_goal as u8 | (self.crashed as u8) << 1 | (self.truncated as u8) << 2;
         b[12..16].copy_from_slice(&self.actor_id.to_le_bytes());
         b[16..24].copy_from_slice(&self.episode_id.to_le_bytes());
@@ -232,7 +224,7 @@ impl TierAnnouncement {
         let mut b = [0u8; TIER_ANNOUNCEMENT_SIZE];
         b[..8].copy_from_slice(&TIER_MAGIC);
         b[8..10].copy_from_slice(&FLEET_PROTOCOL_VERSION.to_le_bytes());
-        b[10] = tier_code(self.tier);
+        b[10] = self.tier.index();
         b[12..16].copy_from_slice(&self.changes.to_le_bytes());
         b[16..24].copy_from_slice(&self.seq.to_le_bytes());
         b

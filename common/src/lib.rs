@@ -8,6 +8,7 @@
 
 pub mod atomic_file;
 pub mod checkpoint_store;
+pub mod config_file;
 pub mod curriculum;
 pub mod env;
 pub mod export;

@@ -102,13 +102,13 @@ pub fn scrape(addr: SocketAddr) -> std::io::Result<String> {
     }
 }
 
-/// The value of the first sample of `name` whose labels include every `k="v"` pair of
-/// `labels` (comma-separated, may be empty), from Prometheus text; for tests and tools.
-pub fn metric_value(text: &str, name: &str, labels: &str) -> Option<f64> {
+/// The values of the samples of `name` whose labels include every `k="v"` pair of
+/// `labels` (comma-separated, may be empty), from Prometheus text.
+fn samples<'a>(text: &'a str, name: &'a str, labels: &'a str) -> impl Iterator<Item = f64> + 'a {
     let wanted: Vec<&str> = labels.split(',').filter(|l| !l.is_empty()).collect();
     text.lines()
         .filter(|l| !l.starts_with('#'))
-        .find_map(|line| {
+        .filter_map(move |line| {
             let (series, value) = line.rsplit_once(' ')?;
             let (metric, got) = match series.split_once('{') {
                 Some((m, rest)) => (m, rest.trim_end_matches('}')),
@@ -119,6 +119,18 @@ pub fn metric_value(text: &str, name: &str, labels: &str) -> Option<f64> {
                 .then(|| value.parse().ok())
                 .flatten()
         })
+}
+
+/// The value of the first sample of `name` whose labels include every `k="v"` pair of
+/// `labels` (comma-separated, may be empty), from Prometheus text; for tests and tools.
+pub fn metric_value(text: &str, name: &str, labels: &str) -> Option<f64> {
+    samples(text, name, labels).next()
+}
+
+/// The sum over every sample of `name` that carries `labels` (0 when none does): a
+/// counter summed over its label sets, as the fleet launcher reads its processes.
+pub fn metric_sum(text: &str, name: &str, labels: &str) -> f64 {
+    samples(text, name, labels).sum()
 }
 
 #[cfg(test)]
@@ -138,5 +150,19 @@ mod tests {
         assert_eq!(metric_value(&text, "x_total", "reason=\"bad\""), Some(3.0));
         assert_eq!(metric_value(&text, "x_total", "reason=\"good\""), None);
         assert_eq!(metric_value(&text, "y_total", ""), None);
+    }
+
+    #[test]
+    fn sums_every_series_of_a_metric() {
+        let text = "# HELP x y\nactor_episodes_total{actor=\"0\",tier=\"easy\",outcome=\"goal\"} 3\n\
+                    actor_episodes_total{actor=\"0\",tier=\"hard\",outcome=\"crash\"} 4\n\
+                    actor_episodes_totals 100\nactor_env_steps_total 7\n";
+        assert_eq!(metric_sum(text, "actor_episodes_total", ""), 7.0);
+        assert_eq!(metric_sum(text, "actor_env_steps_total", ""), 7.0);
+        assert_eq!(metric_sum(text, "missing", ""), 0.0);
+        assert_eq!(
+            metric_sum(text, "actor_episodes_total", "tier=\"hard\""),
+            4.0
+        );
     }
 }

@@ -23,6 +23,11 @@ pub enum Tier {
 impl Tier {
     pub const ALL: [Tier; 3] = [Tier::Easy, Tier::Medium, Tier::Hard];
 
+    /// Position in [`Tier::ALL`]: 0 easy, 1 medium, 2 hard (wire code and metric value).
+    pub fn index(self) -> u8 {
+        self as u8
+    }
+
     /// The paper's virtual cars (length / width / wheelbase, m), δ_max 37°.
     pub fn virtual_car(self) -> VirtualCar {
         let (length, width, wheelbase) = match self {

@@ -49,7 +49,7 @@ pub struct VecEnv {
 }
 
 /// SplitMix64 finaliser over (seed, env, episode).
-fn mix(seed: u64, env: u64, episode: u64) -> u64 {
+pub fn mix(seed: u64, env: u64, episode: u64) -> u64 {
     let mut z = seed
         ^ env.wrapping_mul(0x9E37_79B9_7F4A_7C15)
         ^ episode.wrapping_mul(0xD1B5_4A32_D192_ED03);

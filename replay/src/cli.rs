@@ -76,15 +76,7 @@ pub struct Cli {
 impl Cli {
     /// The config these flags describe.
     pub fn config(&self) -> anyhow::Result<ServiceConfig> {
-        let mut cfg = match &self.config {
-            Some(path) => {
-                let text = std::fs::read_to_string(path)
-                    .with_context(|| format!("cannot read config {}", path.display()))?;
-                toml::from_str(&text)
-                    .with_context(|| format!("invalid config {}", path.display()))?
-            }
-            None => ServiceConfig::default(),
-        };
+        let mut cfg: ServiceConfig = deadend_common::config_file::load(self.config.as_deref())?;
         macro_rules! set {
             ($flag:expr, $field:expr) => {
                 if let Some(v) = $flag.clone() {

@@ -10,7 +10,6 @@
 use super::{Trial, run_all};
 use crate::methods::Method;
 use crate::methods::learned::{LearnedPolicy, load_policy};
-use anyhow::Context;
 use deadend_common::checkpoint_store;
 use deadend_common::env::EnvConfig;
 use deadend_common::generator::{GeneratorConfig, InstanceSpec, benchmark_specs, generate_all};
@@ -18,7 +17,7 @@ use deadend_common::metrics_http::MetricsServer;
 use deadend_common::scenario::Scenario;
 use deadend_common::seeds::Stream;
 use prometheus::{Gauge, IntCounter, IntGauge, Registry};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -41,17 +40,7 @@ pub fn validation_scenarios(seed: u64, per_cell: usize) -> anyhow::Result<Vec<Sc
 }
 
 /// Writes `eval_score` into a checkpoint's meta.json, atomically.
-pub fn record_score(ckpt: &Path, score: f64) -> anyhow::Result<()> {
-    let path = ckpt.join("meta.json");
-    let text = std::fs::read_to_string(&path)
-        .with_context(|| format!("cannot read {}", path.display()))?;
-    let mut v: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("invalid {}", path.display()))?;
-    v["eval_score"] = serde_json::json!(score);
-    deadend_common::atomic_file::write_atomic(&path, &serde_json::to_vec_pretty(&v)?)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
-}
+pub use deadend_common::checkpoint_store::record_eval_score as record_score;
 
 /// Settings of the watch loop.
 #[derive(Debug, Clone)]
@@ -132,9 +121,8 @@ pub fn run(
         if let Err(e) = record_score(&ckpt, rate) {
             tracing::warn!(path = %ckpt.display(), error = %e, "cannot record the score");
         }
-        let step = std::fs::read_to_string(ckpt.join("meta.json"))
+        let step = checkpoint_store::read_meta(&ckpt)
             .ok()
-            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
             .and_then(|m| m["updates"].as_u64())
             .unwrap_or(0);
         best_so_far = best_so_far.max(rate);

@@ -80,6 +80,9 @@ pub struct FollowTheGap {
     reversing: u32,
     reverse_steer: f32,
     smoothed: Vec<f64>,
+    /// Beams in the field of view ordered by bearing, for the scan size last seen.
+    fov_order: Vec<usize>,
+    fov_beams: usize,
 }
 
 impl FollowTheGap {
@@ -89,6 +92,8 @@ impl FollowTheGap {
             reversing: 0,
             reverse_steer: 0.0,
             smoothed: Vec::new(),
+            fov_order: Vec::new(),
+            fov_beams: 0,
         }
     }
 }
@@ -134,10 +139,19 @@ impl Method for FollowTheGap {
         let front = min_in_cone(&clipped, 0.0, c.front_half_deg.to_radians());
         let rear = min_in_cone(&clipped, PI, c.front_half_deg.to_radians());
         let fov = c.fov_half_deg.to_radians();
-        let in_fov: Vec<usize> = (0..n).filter(|&i| bearing(i, n).abs() <= fov).collect();
-        // Safety bubble around the closest return in view.
+        if self.fov_beams != n {
+            self.fov_order = (0..n).filter(|&i| bearing(i, n).abs() <= fov).collect();
+            self.fov_order
+                .sort_by(|&a, &b| bearing(a, n).total_cmp(&bearing(b, n)));
+            self.fov_beams = n;
+        }
+        let order = &self.fov_order;
+        // Safety bubble around the closest return in view (the lowest beam among equals).
         let mut free: Vec<f64> = r.clone();
-        if let Some(&closest) = in_fov.iter().min_by(|&&a, &&b| r[a].total_cmp(&r[b])) {
+        if let Some(&closest) = order
+            .iter()
+            .min_by(|&&a, &&b| r[a].total_cmp(&r[b]).then(a.cmp(&b)))
+        {
             let d = r[closest].max(1e-3);
             let half = (c.bubble_radius / d).min(1.0).asin().max(TAU / n as f64);
             let centre = bearing(closest, n);
@@ -148,8 +162,6 @@ impl Method for FollowTheGap {
             }
         }
         // Gaps: runs of in-view beams (ordered by bearing) beyond gap_range.
-        let mut order = in_fov.clone();
-        order.sort_by(|&a, &b| bearing(a, n).total_cmp(&bearing(b, n)));
         let mut best: Option<(usize, usize)> = None; // (start, end) positions in `order`
         let mut start = None;
         for (k, &i) in order.iter().enumerate() {

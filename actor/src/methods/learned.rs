@@ -90,17 +90,10 @@ pub fn load_policy(folder: &Path) -> Result<PolicyWeights, LoadError> {
     }
     let mean = dense("actor.mean")?;
     let log_std = dense("actor.log_std")?;
-    let meta_path = folder.join("meta.json");
-    let meta: serde_json::Value = std::fs::read(&meta_path)
-        .map_err(|source| LoadError::Io {
-            path: meta_path.clone(),
-            source,
-        })
-        .and_then(|b| {
-            serde_json::from_slice(&b).map_err(|e| LoadError::Invalid {
-                path: meta_path.clone(),
-                detail: e.to_string(),
-            })
+    let meta =
+        deadend_common::checkpoint_store::read_meta(folder).map_err(|e| LoadError::Invalid {
+            path: folder.join(deadend_common::checkpoint_store::META_FILE),
+            detail: e.to_string(),
         })?;
     let w = PolicyWeights {
         version: meta["policy_version"].as_u64().unwrap_or(0),

@@ -15,7 +15,7 @@ use crate::config::FleetConfig;
 use crate::coordinator::{Coordinator, FleetEpisodes};
 use crate::process::{RoleSpec, Supervised};
 use anyhow::{Context, bail};
-use deadend_common::metrics_http::scrape;
+use deadend_common::metrics_http::{metric_sum, scrape};
 use deadend_common::transport::TransportConfig;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -24,28 +24,6 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
-
-/// The sum over every series of `name` in Prometheus text.
-fn metric_sum(text: &str, name: &str) -> f64 {
-    text.lines()
-        .filter(|l| !l.starts_with('#'))
-        .filter_map(|l| {
-            let (series, value) = l.rsplit_once(' ')?;
-            let metric = series.split_once('{').map_or(series, |(m, _)| m);
-            (metric == name)
-                .then(|| value.parse::<f64>().ok())
-                .flatten()
-        })
-        .sum()
-}
-
-/// The sum over the series of `name` that carry `label` (e.g. `part="sim"`).
-fn metric_sum_with(text: &str, name: &str, label: &str) -> f64 {
-    text.lines()
-        .filter(|l| l.contains(label))
-        .map(|l| metric_sum(l, name))
-        .sum()
-}
 
 /// Where an actor's time per env step goes, µs (summed over actors, divided by their
 /// env steps).
@@ -162,14 +140,6 @@ fn write_targets(roles: &mut Roles, path: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn has_checkpoint(dir: &Path) -> bool {
-    std::fs::read_dir(dir).is_ok_and(|entries| {
-        entries
-            .flatten()
-            .any(|e| e.file_name().to_string_lossy().starts_with("step-"))
-    })
-}
-
 /// Runs the fleet until its budget is spent or `stop` is set.
 pub fn run(
     cfg: FleetConfig,
@@ -261,7 +231,7 @@ pub fn run(
         ]
         .map(String::from)
         .to_vec();
-        if has_checkpoint(&learner_dir) {
+        if deadend_common::checkpoint_store::latest(&learner_dir).is_ok() {
             args.extend([
                 "--resume".into(),
                 learner_dir.to_string_lossy().into_owned(),
@@ -442,28 +412,28 @@ pub fn run(
                 .enumerate()
             {
                 actor_seconds[k] +=
-                    metric_sum_with(&text, "actor_seconds_total", &format!("part=\"{part}\""));
+                    metric_sum(&text, "actor_seconds_total", &format!("part=\"{part}\""));
             }
-            let steps = metric_sum(&text, "actor_env_steps_total") as u64;
+            let steps = metric_sum(&text, "actor_env_steps_total", "") as u64;
             if steps < steps_last[i] {
                 steps_base[i] += steps_last[i];
             }
             steps_last[i] = steps;
-            versions.push(metric_sum(&text, "actor_policy_version") as u64);
+            versions.push(metric_sum(&text, "actor_policy_version", "") as u64);
         }
         let env_steps: u64 = steps_base.iter().zip(&steps_last).map(|(b, l)| b + l).sum();
         let stored: u64 = roles
             .shards
             .iter()
             .filter_map(|s| s.metrics.and_then(|m| scrape(m).ok()))
-            .map(|t| metric_sum(&t, "replay_inserts_total") as u64)
+            .map(|t| metric_sum(&t, "replay_inserts_total", "") as u64)
             .sum();
         let lt = roles
             .learner
             .metrics
             .and_then(|m| scrape(m).ok())
             .unwrap_or_default();
-        let updates = metric_sum(&lt, "learner_updates_total") as u64;
+        let updates = metric_sum(&lt, "learner_updates_total", "") as u64;
         let et = roles
             .evaluator
             .as_ref()
@@ -479,15 +449,15 @@ pub fn run(
             stored,
             updates,
             updates_per_second: updates.saturating_sub(prev.2) as f64 / dt,
-            policy_version: metric_sum(&lt, "learner_policy_version") as u64,
+            policy_version: metric_sum(&lt, "learner_policy_version", "") as u64,
             actor_version_min: versions.iter().copied().min().unwrap_or(0),
             actor_version_max: versions.iter().copied().max().unwrap_or(0),
             episodes: ep.episodes,
             recent_goal_rate: ep.recent_goal_rate,
             tier: ep.tier.name().into(),
             restarts: roles.all_mut().map(|r| r.restarts).sum(),
-            evaluated: metric_sum(&et, "eval_checkpoints_total") as u64,
-            eval_best: metric_sum(&et, "eval_best_success_rate"),
+            evaluated: metric_sum(&et, "eval_checkpoints_total", "") as u64,
+            eval_best: metric_sum(&et, "eval_best_success_rate", ""),
             actor_seconds,
             actor_steps_live: steps_last.iter().sum(),
         };
@@ -659,19 +629,4 @@ pub fn summary_table(s: &FleetSummary) -> String {
         out.push_str(&format!("| {k} | {v} |\n"));
     }
     out
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn sums_every_series_of_a_metric() {
-        let text = "# HELP x y\nactor_episodes_total{actor=\"0\",tier=\"easy\",outcome=\"goal\"} 3\n\
-                    actor_episodes_total{actor=\"0\",tier=\"hard\",outcome=\"crash\"} 4\n\
-                    actor_episodes_totals 100\nactor_env_steps_total 7\n";
-        assert_eq!(metric_sum(text, "actor_episodes_total"), 7.0);
-        assert_eq!(metric_sum(text, "actor_env_steps_total"), 7.0);
-        assert_eq!(metric_sum(text, "missing"), 0.0);
-    }
 }

@@ -100,15 +100,8 @@ struct TrainArgs {
 }
 
 fn train_config(a: &TrainArgs) -> Result<deadend_learner::service::LearnerConfig> {
-    use anyhow::Context;
-    let mut cfg: deadend_learner::service::LearnerConfig = match &a.config {
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .with_context(|| format!("cannot read config {}", p.display()))?;
-            toml::from_str(&text).with_context(|| format!("invalid config {}", p.display()))?
-        }
-        None => Default::default(),
-    };
+    let mut cfg: deadend_learner::service::LearnerConfig =
+        deadend_common::config_file::load(a.config.as_deref())?;
     if let Some(p) = &a.preset {
         cfg.sac = deadend_learner::sac::SacConfig::preset(p)
             .ok_or_else(|| anyhow::anyhow!("unknown preset {p:?}: use default or paper"))?;

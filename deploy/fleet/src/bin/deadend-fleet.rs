@@ -1,6 +1,5 @@
 //! `deadend-fleet --config deploy/local.toml [--quick]`: see deploy/fleet/src/fleet.rs.
 
-use anyhow::Context;
 use clap::Parser;
 use deadend_fleet::config::FleetConfig;
 use std::path::PathBuf;
@@ -49,10 +48,7 @@ fn main() -> std::process::ExitCode {
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
-    let text = std::fs::read_to_string(&cli.config)
-        .with_context(|| format!("cannot read {}", cli.config.display()))?;
-    let mut cfg: FleetConfig =
-        toml::from_str(&text).with_context(|| format!("invalid {}", cli.config.display()))?;
+    let mut cfg: FleetConfig = deadend_common::config_file::load(Some(&cli.config))?;
     if cli.quick {
         cfg.budget.env_steps = Some(200_000);
         cfg.budget.seconds = Some(240.0);

@@ -1,10 +1,14 @@
-//! Standard normal draws for sensor noise, 32 random bits each: Marsaglia & Tsang's
-//! ziggurat (J. Stat. Softw. 5(8), 2000) with 128 layers, in f32.
+//! Standard normal draws, in f32, as deterministic functions of a generator's bits.
 //!
-//! The LiDAR draws one value per beam, 360 per step; `rand_distr`'s f64 ziggurat spends
-//! about 50 instructions per draw there (a quarter of a whole env step), this one about
-//! 15 on its fast path, which takes ~99 % of draws. The tables are built once, the
-//! output is a deterministic function of the generator's bits.
+//! - [`StandardNormal32`]: Marsaglia & Tsang's ziggurat (J. Stat. Softw. 5(8), 2000)
+//!   with 128 layers, 32 random bits per draw; exact in distribution. The policy's
+//!   action sampling uses it. `rand_distr`'s f64 ziggurat spends about 50 instructions
+//!   per draw, this one about 15 on its fast path (~97 % of draws).
+//! - [`QuantileNormal`]: inverse-transform sampling on a grid of 2¹⁶ quantiles, 16
+//!   random bits per draw and no branch: x = Φ⁻¹((k + ½)/2¹⁶) for a uniform k. The
+//!   LiDAR's 360 noise draws per step use it (about 4 instructions each, a third of
+//!   the ziggurat's cost). It is a 65,536-level discretisation of N(0, 1) truncated at
+//!   ±4.32: the variance is 0.99998, and at σ = 1 cm the levels near 0 are 0.4 nm apart.
 
 use rand::RngCore;
 use std::sync::OnceLock;
@@ -76,12 +80,25 @@ impl StandardNormal32 {
     /// One N(0, 1) draw.
     #[inline]
     pub fn sample<R: RngCore>(&self, rng: &mut R) -> f32 {
+        let bits = rng.next_u32();
+        self.draw(bits, rng)
+    }
+
+    /// The draw whose first 32 bits are `bits`; the rare slow path takes more from `rng`.
+    #[inline(always)]
+    fn draw<R: RngCore>(&self, bits: u32, rng: &mut R) -> f32 {
         let t = self.t;
-        let mut hz = rng.next_u32() as i32;
-        let mut iz = (hz & 127) as usize;
+        let hz = bits as i32;
+        let iz = (hz & 127) as usize;
         if hz.unsigned_abs() < t.k[iz] {
             return hz as f32 * t.w[iz];
         }
+        self.slow(hz, iz, rng)
+    }
+
+    #[cold]
+    fn slow<R: RngCore>(&self, mut hz: i32, mut iz: usize, rng: &mut R) -> f32 {
+        let t = self.t;
         loop {
             let x = hz as f32 * t.w[iz];
             if iz == 0 {
@@ -111,10 +128,130 @@ impl StandardNormal32 {
     }
 }
 
+/// Grid size of [`QuantileNormal`]: one draw per 16 random bits.
+const QUANTILES: usize = 1 << 16;
+
+/// N(0, 1) by inverse transform on 2¹⁶ quantile midpoints (see the module docs).
+#[derive(Clone, Copy)]
+pub struct QuantileNormal {
+    table: &'static [f32; QUANTILES],
+}
+
+impl std::fmt::Debug for QuantileNormal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("QuantileNormal")
+    }
+}
+
+impl Default for QuantileNormal {
+    fn default() -> Self {
+        static T: OnceLock<Box<[f32; QUANTILES]>> = OnceLock::new();
+        let table = T.get_or_init(|| {
+            let mut t = Box::new([0f32; QUANTILES]);
+            // Newton on Φ(x) = p, walking down from the median so each solve starts at
+            // its neighbour; the upper half mirrors the lower, so the mean is exactly 0.
+            let half = QUANTILES / 2;
+            let mut x = 0.0f64;
+            for k in (0..half).rev() {
+                let p = (k as f64 + 0.5) / QUANTILES as f64;
+                for _ in 0..50 {
+                    let cdf = 0.5 * libm::erfc(-x / std::f64::consts::SQRT_2);
+                    let pdf = (-0.5 * x * x).exp() / (2.0 * std::f64::consts::PI).sqrt();
+                    let step = (cdf - p) / pdf;
+                    x -= step;
+                    if step.abs() < 1e-13 {
+                        break;
+                    }
+                }
+                t[k] = x as f32;
+                t[QUANTILES - 1 - k] = -(x as f32);
+            }
+            t
+        });
+        Self { table }
+    }
+}
+
+impl QuantileNormal {
+    /// Fills `out` with draws, four from each 64 random bits.
+    pub fn fill<R: RngCore>(&self, rng: &mut R, out: &mut [f32]) {
+        let mut quads = out.chunks_exact_mut(4);
+        for quad in &mut quads {
+            let bits = rng.next_u64();
+            for (j, x) in quad.iter_mut().enumerate() {
+                *x = self.table[((bits >> (16 * j)) & 0xFFFF) as usize];
+            }
+        }
+        let rest = quads.into_remainder();
+        if !rest.is_empty() {
+            let bits = rng.next_u64();
+            for (j, x) in rest.iter_mut().enumerate() {
+                *x = self.table[((bits >> (16 * j)) & 0xFFFF) as usize];
+            }
+        }
+    }
+
+    /// The grid's quantile k, Φ⁻¹((k + ½)/2¹⁶).
+    pub fn quantile(&self, k: u16) -> f32 {
+        self.table[k as usize]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    /// The grid holds the normal quantiles (values from tables) and is symmetric.
+    #[test]
+    fn quantile_grid_is_the_normal_inverse_cdf() {
+        let q = QuantileNormal::default();
+        let at = |p: f64| q.quantile((p * QUANTILES as f64 - 0.5).round() as u16) as f64;
+        // k chosen so (k + ½)/2¹⁶ is within 8e-6 of p; Φ⁻¹ moves < 1e-4 over that.
+        for (p, z) in [
+            (0.975, 1.959_964),
+            (0.841_345, 1.0),
+            (0.5, 0.0),
+            (0.022_750, -2.0),
+        ] {
+            assert!((at(p) - z).abs() < 2e-4, "Φ⁻¹({p}) = {}, want {z}", at(p));
+        }
+        // The extreme midpoint: Φ⁻¹(0.5 / 2¹⁶) = −4.324919 (bisection on erfc, in Python).
+        assert!(
+            (q.quantile(0) as f64 + 4.324_919).abs() < 1e-5,
+            "{}",
+            q.quantile(0)
+        );
+        for k in 0..QUANTILES {
+            assert_eq!(q.table[k], -q.table[QUANTILES - 1 - k], "asymmetric at {k}");
+            if k > 0 {
+                assert!(q.table[k] > q.table[k - 1], "not increasing at {k}");
+            }
+        }
+    }
+
+    /// Moments and the CDF of the quantile sampler's draws match N(0, 1).
+    #[test]
+    fn quantile_draws_match_the_standard_normal() {
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(5);
+        let mut xs = vec![0f32; 2_000_003];
+        QuantileNormal::default().fill(&mut rng, &mut xs);
+        let n = xs.len() as f64;
+        let mean = xs.iter().map(|&x| x as f64).sum::<f64>() / n;
+        let var = xs.iter().map(|&x| (x as f64 - mean).powi(2)).sum::<f64>() / n;
+        assert!(mean.abs() < 3e-3, "mean {mean}");
+        assert!((var - 1.0).abs() < 4e-3, "variance {var}");
+        for (z, phi) in [(-2.0, 0.022_750), (-1.0, 0.158_655), (0.5, 0.691_462)] {
+            let emp = xs.iter().filter(|&&x| (x as f64) < z).count() as f64 / n;
+            let sd = (phi * (1.0 - phi) / n).sqrt();
+            assert!(
+                (emp - phi).abs() < 5.0 * sd,
+                "Φ({z}) = {phi}, empirical {emp}"
+            );
+        }
+        // The tail remainder of `fill` is drawn too (no zeros left behind).
+        assert!(xs[xs.len() - 3..].iter().all(|&x| x != 0.0));
+    }
 
     /// Moments and the CDF at several points match N(0, 1) over 2 million draws.
     #[test]

@@ -7,11 +7,14 @@
 //!
 //! Ray casting works obstacle by obstacle rather than beam by beam: each wall face that
 //! faces the sensor, and each cylinder, covers a small arc of beams; only those beams
-//! are intersected exactly. A polynomial atan2 only picks the arc (padded by a beam), so
-//! the reported ranges are exact intersections.
+//! are intersected exactly. The field keeps every wall face as flat columns
+//! ([`WallFaces`]), so "which faces does the sensor see" and "at which bearing is each
+//! corner" are two branch-free f32 passes that vectorise; a polynomial atan2 only
+//! picks each arc (padded by a slack), so the reported ranges are exact f64
+//! intersections. Noise comes from [`QuantileNormal`], four draws per 64 random bits.
 
-use crate::gaussian::StandardNormal32;
-use crate::geometry::{Pose, Vec2};
+use crate::gaussian::QuantileNormal;
+use crate::geometry::{OrientedBox, Pose, Vec2};
 use crate::obstacles::ObstacleField;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -63,7 +66,12 @@ pub struct Lidar {
     beams_per_rad: f64,
     /// Scratch buffer of exact ranges (f64) reused by `scan_into`.
     scratch: Vec<f64>,
-    normal: StandardNormal32,
+    /// Per-scan scratch over the field's wall faces: seen or not, corner bearing.
+    visible: Vec<u8>,
+    bearing: Vec<f32>,
+    /// One noise draw per beam, drawn in bulk.
+    noise: Vec<f32>,
+    normal: QuantileNormal,
 }
 
 impl Lidar {
@@ -77,7 +85,10 @@ impl Lidar {
             dir_y: dirs.iter().map(|d| d.y).collect(),
             beams_per_rad: spec.beams as f64 / TAU,
             scratch: vec![f64::INFINITY; spec.beams],
-            normal: StandardNormal32::default(),
+            visible: Vec::new(),
+            bearing: Vec::new(),
+            noise: Vec::new(),
+            normal: QuantileNormal::default(),
         }
     }
 
@@ -106,58 +117,62 @@ impl Lidar {
         ranges.iter_mut().for_each(|r| *r = f64::INFINITY);
         let reach = self.spec.range_max;
 
-        for b in &field.boxes {
-            // Box frame in sensor coordinates: centre c, axes ax (length), ay (width).
-            let c = to_sensor(b.shape.center);
-            let far = reach + b.radius;
-            if c.norm_sq() > far * far {
+        // Wall faces, in three passes over the field's face table so the first two
+        // vectorise: (1) which faces the sensor sees and (2) every corner's bearing in
+        // beam units, then (3) the exact beam loop over each visible face's arc.
+        let faces = &field.faces;
+        let count = faces.len();
+        self.visible.resize(count, 0);
+        self.bearing.resize(count, 0.0);
+        let bpr = self.beams_per_rad as f32;
+        let heading_beams = (wrap_positive(pose.theta) * self.beams_per_rad) as f32;
+        let nf = n as f32;
+        // Both passes in f32 about the field's centre (coordinates of a few metres): the
+        // sensor sits at least half a robot width from any wall, so f32 adds < 1e-5 rad
+        // to a bearing, well inside `beam_span`'s slack, and a face seen edge-on
+        // either way gets no beam it could hit first.
+        let (cx, cy) = (
+            (origin.x - faces.centre.x) as f32,
+            (origin.y - faces.centre.y) as f32,
+        );
+        // Seen exactly when the sensor lies beyond the face's line: n·o > n·p.
+        for (((v, &nx), &ny), &nd) in self
+            .visible
+            .iter_mut()
+            .zip(&faces.nx)
+            .zip(&faces.ny)
+            .zip(&faces.nd)
+        {
+            *v = u8::from(nx * cx + ny * cy > nd);
+        }
+        for ((b, &px), &py) in self.bearing.iter_mut().zip(&faces.rx).zip(&faces.ry) {
+            let a = fast_angle_f32(px - cx, py - cy) * bpr - heading_beams;
+            let a = if a < 0.0 { a + nf } else { a };
+            *b = if a >= nf { a - nf } else { a };
+        }
+        for f in 0..count {
+            if self.visible[f] == 0 {
                 continue;
             }
-            let ax = Vec2::new(
-                cos * b.axis.x + sin * b.axis.y,
-                -sin * b.axis.x + cos * b.axis.y,
-            );
-            let ay = ax.perp();
-            let (hl, hw) = (b.shape.half_length, b.shape.half_width);
-            // The sensor (the origin) in box coordinates decides which faces it sees: a
-            // face is visible exactly when the sensor lies beyond its line. Faces k run
-            // from corner k to k+1, corners counter-clockwise from rear-right.
-            let (lx, ly) = (-c.dot(ax), -c.dot(ay));
-            let visible = [ly < -hw, lx > hl, ly > hw, lx < -hl];
-            let (hx, hy) = (ax.scale(hl), ay.scale(hw));
-            let p = [c - hx - hy, c + hx - hy, c + hx + hy, c - hx + hy];
-            // At most two faces show; each corner's angle is computed once.
-            let mut angle = [f64::NAN; 4];
-            for k in 0..4 {
-                if !visible[k] {
-                    continue;
-                }
-                let kb = (k + 1) % 4;
-                for j in [k, kb] {
-                    if angle[j].is_nan() {
-                        angle[j] = fast_angle(p[j]);
-                    }
-                }
-                let (pa, pb) = (p[k], p[kb]);
-                let e = pb - pa;
-                // Visible from outside ⇒ seen counter-clockwise from pb to pa.
-                let lo = angle[kb];
-                let mut span = angle[k] - lo;
-                if span < 0.0 {
-                    span += TAU;
-                }
-                // Only beams whose direction lies within the face's arc can hit it.
-                let Some((first, last)) =
-                    beam_span(lo * self.beams_per_rad, (lo + span) * self.beams_per_rad, n)
-                else {
-                    continue;
-                };
-                let pxe = pa.cross(e);
-                for_each_beam_run(first, last, n, |run| {
-                    let (dx, dy) = (&self.dir_x[run.clone()], &self.dir_y[run.clone()]);
-                    face_run(dx, dy, &mut ranges[run], pa, e, pxe);
-                });
+            // Face f runs from its corner to the next face's corner, and is seen
+            // counter-clockwise from the end corner to the start corner.
+            let g = WallFaces::next(f);
+            let lo = self.bearing[g] as f64;
+            let mut hi = self.bearing[f] as f64;
+            if hi < lo {
+                hi += n as f64;
             }
+            let Some((first, last)) = beam_span(lo, hi, n) else {
+                continue;
+            };
+            let pa = to_sensor(Vec2::new(faces.px[f], faces.py[f]));
+            let (ex, ey) = (faces.ex[f], faces.ey[f]);
+            let e = Vec2::new(cos * ex + sin * ey, -sin * ex + cos * ey);
+            let pxe = pa.cross(e);
+            for_each_beam_run(first, last, n, |run| {
+                let (dx, dy) = (&self.dir_x[run.clone()], &self.dir_y[run.clone()]);
+                face_run(dx, dy, &mut ranges[run], pa, e, pxe);
+            });
         }
 
         for &(centre, radius) in &field.circles {
@@ -188,24 +203,26 @@ impl Lidar {
         }
 
         out.clear();
-        out.reserve(n);
+        out.resize(n, 0.0);
         let (lo, hi, sigma) = (
             self.spec.range_min,
             self.spec.range_max,
             self.spec.noise_std,
         );
-        for &r in ranges.iter() {
-            let v = if r > hi {
-                f32::INFINITY
-            } else {
-                let noisy = if sigma > 0.0 {
-                    r + sigma * self.normal.sample(rng) as f64
-                } else {
-                    r
-                };
-                noisy.clamp(lo, hi) as f32
-            };
-            out.push(v);
+        if sigma > 0.0 {
+            self.noise.resize(n, 0.0);
+            self.normal.fill(rng, &mut self.noise);
+        } else {
+            self.noise.clear();
+            self.noise.resize(n, 0.0);
+        }
+        for ((o, &r), &z) in out.iter_mut().zip(ranges.iter()).zip(&self.noise) {
+            // clamp(lo, hi) spelt as two selects so the loop vectorises.
+            let x = r + sigma * z as f64;
+            let x = if x < lo { lo } else { x };
+            let x = if x > hi { hi } else { x };
+            let x = if r > hi { f64::INFINITY } else { x };
+            *o = x as f32;
         }
     }
 
@@ -221,16 +238,19 @@ impl Lidar {
 /// keeping the nearer of each hit and `out`.
 #[inline(always)]
 fn face_run(dx: &[f64], dy: &[f64], out: &mut [f64], pa: Vec2, e: Vec2, pxe: f64) {
-    for i in 0..out.len() {
+    // Equal lengths up front so the loop has no bounds checks and vectorises.
+    let dx = &dx[..out.len()];
+    let dy = &dy[..out.len()];
+    for ((o, &dx), &dy) in out.iter_mut().zip(dx).zip(dy) {
         // Ray t·d meets pa + u·e at t = (pa×e)/(d×e), u = (pa×d)/(d×e).
-        let denom = dx[i] * e.y - dy[i] * e.x;
-        let t = pxe / denom;
-        let u = (pa.x * dy[i] - pa.y * dx[i]) / denom;
-        // denom = 0 gives ±∞ or NaN, which every comparison rejects; `&` rather
+        let inv = 1.0 / (dx * e.y - dy * e.x);
+        let t = pxe * inv;
+        let u = (pa.x * dy - pa.y * dx) * inv;
+        // A zero denominator gives ±∞ or NaN, which every comparison rejects; `&` rather
         // than `&&` (and no `contains`) keeps the loop branch-free so it vectorises.
         #[allow(clippy::manual_range_contains)]
-        let hit = (t > 0.0) & (u >= 0.0) & (u <= 1.0) & (t < out[i]);
-        out[i] = if hit { t } else { out[i] };
+        let hit = (t > 0.0) & (u >= 0.0) & (u <= 1.0) & (t < *o);
+        *o = if hit { t } else { *o };
     }
 }
 
@@ -238,27 +258,30 @@ fn face_run(dx: &[f64], dy: &[f64], out: &mut [f64], pa: Vec2, e: Vec2, pxe: f64
 /// `c2` = |cs|² − r², keeping the nearer hit.
 #[inline(always)]
 fn circle_run(dx: &[f64], dy: &[f64], out: &mut [f64], cs: Vec2, c2: f64) {
-    for i in 0..out.len() {
-        let along = dx[i] * cs.x + dy[i] * cs.y;
+    let dx = &dx[..out.len()];
+    let dy = &dy[..out.len()];
+    for ((o, &dx), &dy) in out.iter_mut().zip(dx).zip(dy) {
+        let along = dx * cs.x + dy * cs.y;
         let disc = along * along - c2;
         let t = along - disc.max(0.0).sqrt();
-        let hit = (along > 0.0) & (disc >= 0.0) & (t < out[i]);
-        out[i] = if hit { t } else { out[i] };
+        let hit = (along > 0.0) & (disc >= 0.0) & (t < *o);
+        *o = if hit { t } else { *o };
     }
 }
 
 /// Beams whose index lies in [lo, hi] (fractional beam units, lo > −n), widened by the
-/// polynomial atan2's error (2e-5 rad ≈ 1.2e-3 beams) so no beam that can hit is
-/// missed, as indices offset by `n`; `None` when no beam falls inside.
+/// polynomial atan2's error (2e-5 rad ≈ 1.2e-3 beams, plus f32 rounding of bearings)
+/// so no beam that can hit is missed, as indices offset by `n`; `None` when no beam falls inside.
 #[inline(always)]
 fn beam_span(lo: f64, hi: f64, n: usize) -> Option<(usize, usize)> {
-    const SLACK: f64 = 2e-3;
+    const SLACK: f64 = 4e-3;
     let lo = lo - SLACK + n as f64;
     let hi = hi + SLACK + n as f64;
     // Both are positive, so truncation is floor (and avoids a libm call).
-    let fl = lo as usize;
-    let first = if (fl as f64) < lo { fl + 1 } else { fl };
-    let last = hi as usize;
+    // Via i64: f64 → usize has no single SSE2 instruction.
+    let fl = lo as i64;
+    let first = if (fl as f64) < lo { fl + 1 } else { fl } as usize;
+    let last = hi as i64 as usize;
     (first <= last).then_some((first, last))
 }
 
@@ -292,6 +315,102 @@ fn for_each_beam_run(
     } else {
         f(a..n);
         f(0..b + 1);
+    }
+}
+
+/// Angle of (x, y) in [0, 2π] to within 2e-5 rad, branch-free so a loop over many
+/// corners vectorises: the same minimax atan polynomial in f32.
+#[inline(always)]
+fn fast_angle_f32(x: f32, y: f32) -> f32 {
+    use std::f32::consts::{FRAC_PI_2, PI, TAU};
+    let (ax, ay) = (x.abs(), y.abs());
+    let (mn, mx) = (ax.min(ay), ax.max(ay));
+    // mx = 0 only at the origin, where mn = 0 too: the angle reads 0.
+    let z = mn / mx.max(f32::MIN_POSITIVE);
+    let z2 = z * z;
+    // atan(z) on [0, 1], max error ≈ 1e-5 rad.
+    let mut a = z
+        * (0.999_866
+            + z2 * (-0.330_299_5 + z2 * (0.180_141 + z2 * (-0.085_133 + z2 * 0.020_835_1))));
+    a = if ay > ax { FRAC_PI_2 - a } else { a };
+    a = if x < 0.0 { PI - a } else { a };
+    if y < 0.0 { TAU - a } else { a }
+}
+
+/// `a` wrapped into [0, 2π).
+fn wrap_positive(a: f64) -> f64 {
+    let w = a.rem_euclid(TAU);
+    if w >= TAU { 0.0 } else { w }
+}
+
+/// Every face of every wall box as flat columns, world frame: face 4b + k runs from
+/// corner k of box b to corner k + 1 (corners counter-clockwise from rear-right), so
+/// its outward normal is the edge turned clockwise.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct WallFaces {
+    /// Start corner and edge vector, f64, for the exact intersections.
+    px: Vec<f64>,
+    py: Vec<f64>,
+    ex: Vec<f64>,
+    ey: Vec<f64>,
+    /// The mean corner: the f32 columns below are relative to it.
+    centre: Vec2,
+    /// Start corner − centre.
+    rx: Vec<f32>,
+    ry: Vec<f32>,
+    /// Outward unit normal and n · (p − centre): the face's line is n · (x − centre) = nd.
+    nx: Vec<f32>,
+    ny: Vec<f32>,
+    nd: Vec<f32>,
+}
+
+impl WallFaces {
+    pub(crate) fn new(boxes: impl IntoIterator<Item = OrientedBox>) -> Self {
+        let corners: Vec<[Vec2; 4]> = boxes.into_iter().map(|b| b.corners()).collect();
+        let mut faces = Self::default();
+        let count = (corners.len() * 4).max(1) as f64;
+        let sum = corners
+            .iter()
+            .flatten()
+            .fold(Vec2::new(0.0, 0.0), |a, &c| a + c);
+        faces.centre = sum.scale(1.0 / count);
+        for c in &corners {
+            for k in 0..4 {
+                let (p, q) = (c[k], c[(k + 1) % 4]);
+                let e = q - p;
+                let len = e.norm();
+                // Counter-clockwise corners: the outside lies to the right of each edge.
+                let normal = if len > 0.0 {
+                    Vec2::new(e.y / len, -e.x / len)
+                } else {
+                    Vec2::new(0.0, 0.0)
+                };
+                let r = p - faces.centre;
+                faces.px.push(p.x);
+                faces.py.push(p.y);
+                faces.ex.push(e.x);
+                faces.ey.push(e.y);
+                faces.rx.push(r.x as f32);
+                faces.ry.push(r.y as f32);
+                faces.nx.push(normal.x as f32);
+                faces.ny.push(normal.y as f32);
+                // A degenerate face is never seen (n · o = 0 is not > 1).
+                faces
+                    .nd
+                    .push(if len > 0.0 { normal.dot(r) as f32 } else { 1.0 });
+            }
+        }
+        faces
+    }
+
+    fn len(&self) -> usize {
+        self.px.len()
+    }
+
+    /// The face that starts where face `f` ends (same box).
+    #[inline(always)]
+    fn next(f: usize) -> usize {
+        (f & !3) | ((f + 1) & 3)
     }
 }
 

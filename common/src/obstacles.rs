@@ -2,6 +2,7 @@
 //! compiled form the simulator queries for collisions and ray casts.
 
 use crate::geometry::{OrientedBox, Vec2};
+use crate::lidar::WallFaces;
 use serde::{Deserialize, Serialize};
 
 /// A straight wall: a box `length` × `thickness` × `height` centred at (x, y), long axis
@@ -61,13 +62,11 @@ impl Obstacles {
     }
 }
 
-/// One wall box prepared for queries: the box, its axis and a bounding circle for the
+/// One wall box prepared for queries: the box and a bounding circle for the
 /// broad phase.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct PreparedBox {
     pub shape: OrientedBox,
-    /// Unit vector along the box's length.
-    pub axis: Vec2,
     pub radius: f64,
 }
 
@@ -76,6 +75,8 @@ pub(crate) struct PreparedBox {
 pub struct ObstacleField {
     pub(crate) boxes: Vec<PreparedBox>,
     pub(crate) circles: Vec<(Vec2, f64)>,
+    /// The boxes' faces laid out for the LiDAR.
+    pub(crate) faces: WallFaces,
 }
 
 impl ObstacleField {
@@ -86,7 +87,6 @@ impl ObstacleField {
             .map(|w| {
                 let shape = w.as_box();
                 PreparedBox {
-                    axis: Vec2::from_angle(shape.yaw),
                     radius: shape.bounding_radius(),
                     shape,
                 }
@@ -97,7 +97,12 @@ impl ObstacleField {
             .iter()
             .map(|c| (c.center(), c.radius))
             .collect();
-        Self { boxes, circles }
+        let faces = WallFaces::new(obstacles.walls.iter().map(Wall::as_box));
+        Self {
+            boxes,
+            circles,
+            faces,
+        }
     }
 
     /// Whether a footprint box overlaps any obstacle (touching counts).

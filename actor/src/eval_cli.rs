@@ -3,6 +3,7 @@
 use crate::eval::{self, Trial, report};
 use crate::methods::Method;
 use crate::methods::ftg::{FollowTheGap, FtgConfig};
+use crate::methods::hybrid_astar::{HybridAStarMethod, HybridAStarMethodConfig};
 use crate::methods::learned::{LearnedPolicy, checkpoint_folder, load_policy};
 use crate::methods::seed_replay::SeedReplay;
 use anyhow::{Context, bail};
@@ -24,8 +25,9 @@ use std::time::{Duration, Instant};
 #[command(name = "deadend-eval", version)]
 pub struct Cli {
     /// Methods, comma-separated or repeated: sac, ftg (the paper's), ftg-goal (ours:
-    /// steers at the goal when it is visible), seed-replay (hybrid-astar,
-    /// hybrid-astar-oracle and teb are not built yet and are refused).
+    /// steers at the goal when it is visible), hybrid-astar (grid from the scans),
+    /// hybrid-astar-oracle (given the true obstacles), seed-replay (teb is not built
+    /// yet and is refused).
     #[arg(long, value_delimiter = ',', required_unless_present = "watch")]
     pub method: Vec<String>,
     /// For `sac`: a checkpoint folder (or a folder of step-N checkpoints: the newest),
@@ -172,6 +174,9 @@ fn sac_weights(cli: &Cli) -> anyhow::Result<PolicyWeights> {
     Ok(w)
 }
 
+/// Every method `--method` takes.
+const METHODS: &str = "sac, ftg, ftg-goal, hybrid-astar, hybrid-astar-oracle, seed-replay";
+
 /// Runs the command line.
 pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     if let Some(dir) = cli.watch.clone() {
@@ -185,13 +190,12 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     }
     for m in &cli.method {
         match m.as_str() {
-            "sac" | "ftg" | "ftg-goal" | "seed-replay" => {}
-            "hybrid-astar" | "hybrid-astar-oracle" | "teb" => {
-                bail!(
-                    "method {m} is not built yet (issue 6); available: sac, ftg, ftg-goal, seed-replay"
-                )
+            "sac" | "ftg" | "ftg-goal" | "seed-replay" | "hybrid-astar" | "hybrid-astar-oracle" => {
             }
-            other => bail!("unknown method {other:?}: use sac, ftg, ftg-goal or seed-replay"),
+            "teb" => {
+                bail!("method teb is not built yet (issue 6); available: {METHODS}")
+            }
+            other => bail!("unknown method {other:?}: use one of {METHODS}"),
         }
     }
     let weights = if cli.method.iter().any(|m| m == "sac") {
@@ -221,6 +225,14 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
                     ..FtgConfig::default()
                 }))
             }),
+            "hybrid-astar" | "hybrid-astar-oracle" => {
+                let hcfg = HybridAStarMethodConfig {
+                    oracle_map: m == "hybrid-astar-oracle",
+                    ..HybridAStarMethodConfig::default()
+                };
+                let (robot, lidar) = (cfg.robot, cfg.lidar);
+                Box::new(move || Box::new(HybridAStarMethod::new(hcfg, robot, lidar)))
+            }
             _ => Box::new(|| Box::new(SeedReplay::default())),
         };
         let bar = if cli.no_progress {

@@ -41,6 +41,56 @@ fn seed_replay_reaches_every_goal_of_a_benchmark_slice() {
     }
 }
 
+/// Hybrid A* escapes dead ends that need reversing: from its own scans, and (the
+/// upper bound) given the true map. A slice of 36 benchmark instances, every tier,
+/// realization and exit direction; thresholds well below the full benchmark's
+/// figures (README) so only a broken planner or tracker fails them.
+#[test]
+fn hybrid_astar_escapes_most_of_a_benchmark_slice() {
+    use deadend_actor::methods::hybrid_astar::{HybridAStarMethod, HybridAStarMethodConfig};
+    let specs: Vec<_> = benchmark_specs(20_251_213, 2)
+        .into_iter()
+        .enumerate()
+        .filter(|(k, _)| k % 30 < 6)
+        .map(|(_, s)| s)
+        .collect();
+    let scenarios = generate_all(&specs, &GeneratorConfig::default()).unwrap();
+    assert!(
+        scenarios
+            .iter()
+            .any(|s| s.exit_direction.name() == "reverse")
+    );
+    let cfg = EnvConfig::default();
+    for (name, oracle, least) in [
+        ("hybrid-astar-oracle", true, 0.9),
+        ("hybrid-astar", false, 0.8),
+    ] {
+        let make = || -> Box<dyn Method> {
+            Box::new(HybridAStarMethod::new(
+                HybridAStarMethodConfig {
+                    oracle_map: oracle,
+                    ..HybridAStarMethodConfig::default()
+                },
+                cfg.robot,
+                cfg.lidar,
+            ))
+        };
+        let trials = run_all(name, &make, &scenarios, &cfg, &|| {});
+        let ok = trials.iter().filter(|t| t.success).count();
+        let reverse_ok = trials
+            .iter()
+            .filter(|t| t.success && t.exit == "reverse")
+            .count();
+        assert!(
+            ok as f64 >= least * trials.len() as f64,
+            "{name}: {ok}/{} escaped",
+            trials.len()
+        );
+        assert!(reverse_ok > 0, "{name}: no reverse exit escaped");
+        assert!(trials.iter().all(|t| t.planning_ms_mean > 0.0));
+    }
+}
+
 #[test]
 fn the_binary_writes_trials_and_the_table() {
     let out = tempfile::tempdir().unwrap();

@@ -4,6 +4,7 @@
 //! [−1, 1]² at 10 Hz. A method may keep memory across the steps of an episode.
 
 pub mod ftg;
+pub mod hybrid_astar;
 pub mod learned;
 pub mod seed_replay;
 

@@ -1,0 +1,434 @@
+//! A 2-D occupancy grid in the odometry (start) frame, accumulated from LiDAR scans
+//! (or filled from the true obstacles for the oracle-map planner), with the queries a
+//! planner needs: full-footprint collision checks, the distance to the nearest
+//! obstacle, and a 2-D obstacle-aware cost-to-go.
+//!
+//! Unknown space counts as free (Nav2's `track_unknown_space: false`): the planner
+//! plans through what it has not seen and replans when new returns block its path.
+
+use deadend_common::geometry::{OrientedBox, Pose, Vec2};
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+/// An occupancy grid of square cells.
+#[derive(Debug, Clone)]
+pub struct OccupancyGrid {
+    resolution: f64,
+    /// World (odometry-frame) position of cell (0, 0)'s lower-left corner.
+    origin: Vec2,
+    width: usize,
+    height: usize,
+    occupied: Vec<bool>,
+    /// Cells marked occupied, in order (for incremental checks).
+    marked: Vec<(usize, usize)>,
+    /// Distance from each cell centre to the nearest occupied cell centre, m; rebuilt
+    /// lazily after marks.
+    distance: Vec<f32>,
+    distance_stale: bool,
+}
+
+impl OccupancyGrid {
+    /// A grid of `resolution`-metre cells covering [lo, hi] (odometry frame).
+    pub fn new(lo: Vec2, hi: Vec2, resolution: f64) -> Self {
+        let width = (((hi.x - lo.x) / resolution).ceil() as usize).max(1);
+        let height = (((hi.y - lo.y) / resolution).ceil() as usize).max(1);
+        Self {
+            resolution,
+            origin: lo,
+            width,
+            height,
+            occupied: vec![false; width * height],
+            marked: Vec::new(),
+            distance: vec![f32::INFINITY; width * height],
+            distance_stale: false,
+        }
+    }
+
+    pub fn resolution(&self) -> f64 {
+        self.resolution
+    }
+
+    pub fn size(&self) -> (usize, usize) {
+        (self.width, self.height)
+    }
+
+    /// The cell holding `p`, if inside the grid.
+    pub fn cell(&self, p: Vec2) -> Option<(usize, usize)> {
+        let fx = (p.x - self.origin.x) / self.resolution;
+        let fy = (p.y - self.origin.y) / self.resolution;
+        if fx < 0.0 || fy < 0.0 {
+            return None;
+        }
+        let (ix, iy) = (fx as usize, fy as usize);
+        (ix < self.width && iy < self.height).then_some((ix, iy))
+    }
+
+    /// Centre of cell (ix, iy).
+    pub fn centre(&self, ix: usize, iy: usize) -> Vec2 {
+        Vec2::new(
+            self.origin.x + (ix as f64 + 0.5) * self.resolution,
+            self.origin.y + (iy as f64 + 0.5) * self.resolution,
+        )
+    }
+
+    pub fn is_occupied(&self, ix: usize, iy: usize) -> bool {
+        self.occupied[iy * self.width + ix]
+    }
+
+    /// Marks the cell holding `p`; true when it was not marked before.
+    pub fn mark(&mut self, p: Vec2) -> bool {
+        let Some((ix, iy)) = self.cell(p) else {
+            return false;
+        };
+        let k = iy * self.width + ix;
+        if self.occupied[k] {
+            return false;
+        }
+        self.occupied[k] = true;
+        self.marked.push((ix, iy));
+        self.distance_stale = true;
+        true
+    }
+
+    /// Marks the return of every beam nearer than `max_range` from a sensor `mount_x`
+    /// ahead of the rear axle at `pose`; beam i points i·360°/n counter-clockwise from
+    /// the heading. Returns the number of newly occupied cells.
+    pub fn mark_scan(
+        &mut self,
+        pose: &Pose,
+        mount_x: f64,
+        ranges: &[f32],
+        max_range: f64,
+    ) -> usize {
+        let origin = pose.transform(Vec2::new(mount_x, 0.0));
+        let n = ranges.len();
+        let mut new = 0;
+        for (i, &r) in ranges.iter().enumerate() {
+            let r = r as f64;
+            if !r.is_finite() || r > max_range {
+                continue;
+            }
+            let a = pose.theta + i as f64 * std::f64::consts::TAU / n as f64;
+            new += usize::from(self.mark(origin + Vec2::from_angle(a).scale(r)));
+        }
+        new
+    }
+
+    /// Marks every cell the box's outline passes through (what a LiDAR would see of it
+    /// from all sides) and its inside.
+    pub fn mark_box(&mut self, b: &OrientedBox) {
+        let step = self.resolution * 0.25;
+        let ax = Vec2::from_angle(b.yaw);
+        let ay = ax.perp();
+        let nl = ((2.0 * b.half_length) / step).ceil() as usize + 1;
+        let nw = ((2.0 * b.half_width) / step).ceil() as usize + 1;
+        for i in 0..nl {
+            let u = -b.half_length + 2.0 * b.half_length * i as f64 / (nl - 1).max(1) as f64;
+            for j in 0..nw {
+                let v = -b.half_width + 2.0 * b.half_width * j as f64 / (nw - 1).max(1) as f64;
+                self.mark(b.center + ax.scale(u) + ay.scale(v));
+            }
+        }
+    }
+
+    /// Marks the disc of radius `r` at `c`.
+    pub fn mark_disc(&mut self, c: Vec2, r: f64) {
+        let step = self.resolution * 0.25;
+        let n = (2.0 * r / step).ceil() as i64 + 1;
+        for i in 0..=n {
+            for j in 0..=n {
+                let p = Vec2::new(
+                    c.x - r + 2.0 * r * i as f64 / n as f64,
+                    c.y - r + 2.0 * r * j as f64 / n as f64,
+                );
+                if (p - c).norm() <= r {
+                    self.mark(p);
+                }
+            }
+        }
+        // The rim, so a thin post still marks the cells it touches.
+        let m = ((std::f64::consts::TAU * r / step).ceil() as usize).max(8);
+        for k in 0..m {
+            self.mark(c + Vec2::from_angle(k as f64 * std::f64::consts::TAU / m as f64).scale(r));
+        }
+    }
+
+    /// Cells marked since index `since` of the mark log (and the log's length now).
+    pub fn marks_since(&self, since: usize) -> (&[(usize, usize)], usize) {
+        (
+            &self.marked[since.min(self.marked.len())..],
+            self.marked.len(),
+        )
+    }
+
+    /// Whether no occupied cell centre lies inside `fp` grown by `margin`. Cells
+    /// outside the grid count as free.
+    pub fn footprint_free(&self, fp: &OrientedBox, margin: f64) -> bool {
+        let (hl, hw) = (fp.half_length + margin, fp.half_width + margin);
+        let ax = Vec2::from_angle(fp.yaw);
+        let ay = ax.perp();
+        // The bounding box of the grown footprint, in cells.
+        let ex = hl * ax.x.abs() + hw * ay.x.abs();
+        let ey = hl * ax.y.abs() + hw * ay.y.abs();
+        let r = self.resolution;
+        let lo_x = ((fp.center.x - ex - self.origin.x) / r).floor().max(0.0) as usize;
+        let lo_y = ((fp.center.y - ey - self.origin.y) / r).floor().max(0.0) as usize;
+        let hi_x = ((fp.center.x + ex - self.origin.x) / r).floor();
+        let hi_y = ((fp.center.y + ey - self.origin.y) / r).floor();
+        if hi_x < 0.0 || hi_y < 0.0 {
+            return true;
+        }
+        let hi_x = (hi_x as usize).min(self.width - 1);
+        let hi_y = (hi_y as usize).min(self.height - 1);
+        for iy in lo_y..=hi_y {
+            let row = iy * self.width;
+            for ix in lo_x..=hi_x {
+                if self.occupied[row + ix] {
+                    let d = self.centre(ix, iy) - fp.center;
+                    if d.dot(ax).abs() <= hl && d.dot(ay).abs() <= hw {
+                        return false;
+                    }
+                }
+            }
+        }
+        true
+    }
+
+    /// Rebuilds the distance field if cells were marked since the last build.
+    pub fn refresh_distances(&mut self) {
+        if !self.distance_stale {
+            return;
+        }
+        self.distance = euclidean_distance(&self.occupied, self.width, self.height)
+            .into_iter()
+            .map(|d2| (d2.sqrt() * self.resolution) as f32)
+            .collect();
+        self.distance_stale = false;
+    }
+
+    /// Distance from the centre of the cell holding `p` to the nearest occupied cell
+    /// centre, m (+∞ outside the grid or with nothing marked). Call
+    /// [`refresh_distances`](Self::refresh_distances) after marking.
+    pub fn distance_at(&self, p: Vec2) -> f64 {
+        match self.cell(p) {
+            Some((ix, iy)) => self.distance[iy * self.width + ix] as f64,
+            None => f64::INFINITY,
+        }
+    }
+
+    /// Footprint check with the distance field's shortcuts: clearly free when the
+    /// nearest obstacle is beyond the footprint's circumscribed circle, clearly blocked
+    /// inside its inscribed one, else cell by cell.
+    pub fn footprint_free_fast(&self, fp: &OrientedBox, margin: f64) -> bool {
+        let d = self.distance_at(fp.center);
+        let slack = self.resolution * std::f64::consts::FRAC_1_SQRT_2;
+        let outer = fp.half_length.hypot(fp.half_width) + margin;
+        let inner = fp.half_width.min(fp.half_length) + margin;
+        if d - slack > outer {
+            true
+        } else if d + slack < inner {
+            false
+        } else {
+            self.footprint_free(fp, margin)
+        }
+    }
+
+    /// Cost-to-go, m, from every cell to `goal` over 8-connected cells whose distance
+    /// to the nearest obstacle is at least `clearance` (+∞: unreachable). The goal
+    /// cell itself is always a source.
+    pub fn cost_to_go(&self, goal: Vec2, clearance: f64) -> Vec<f32> {
+        let (w, h) = (self.width, self.height);
+        let mut cost = vec![f32::INFINITY; w * h];
+        let Some((gx, gy)) = self.cell(goal) else {
+            return cost;
+        };
+        let passable = |k: usize| self.distance[k] as f64 >= clearance;
+        let mut heap = BinaryHeap::new();
+        cost[gy * w + gx] = 0.0;
+        heap.push((Reverse(0u32), gy * w + gx));
+        let r = self.resolution as f32;
+        let diag = r * std::f32::consts::SQRT_2;
+        // Costs as fixed-point micrometres so the heap orders integers.
+        let scale = 1e6f32;
+        while let Some((Reverse(c), k)) = heap.pop() {
+            let c = c as f32 / scale;
+            if c > cost[k] + 1e-6 {
+                continue;
+            }
+            let (x, y) = ((k % w) as i64, (k / w) as i64);
+            for (dx, dy) in [
+                (1, 0),
+                (-1, 0),
+                (0, 1),
+                (0, -1),
+                (1, 1),
+                (1, -1),
+                (-1, 1),
+                (-1, -1),
+            ] {
+                let (nx, ny) = (x + dx, y + dy);
+                if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
+                    continue;
+                }
+                let nk = ny as usize * w + nx as usize;
+                if !passable(nk) {
+                    continue;
+                }
+                let step = if dx != 0 && dy != 0 { diag } else { r };
+                let nc = c + step;
+                if nc < cost[nk] {
+                    cost[nk] = nc;
+                    heap.push((Reverse((nc * scale) as u32), nk));
+                }
+            }
+        }
+        cost
+    }
+
+    /// Index of the cell holding `p` into a per-cell vector such as [`cost_to_go`]'s.
+    pub fn index(&self, p: Vec2) -> Option<usize> {
+        self.cell(p).map(|(ix, iy)| iy * self.width + ix)
+    }
+}
+
+/// Squared Euclidean distance, in cells², from every cell to the nearest occupied one
+/// (Felzenszwalb & Huttenlocher's two-pass lower-envelope transform).
+fn euclidean_distance(occupied: &[bool], w: usize, h: usize) -> Vec<f64> {
+    const BIG: f64 = 1e20;
+    let mut grid: Vec<f64> = occupied
+        .iter()
+        .map(|&o| if o { 0.0 } else { BIG })
+        .collect();
+    let n = w.max(h);
+    let (mut f, mut d) = (vec![0.0; n], vec![0.0; n]);
+    let (mut v, mut z) = (vec![0usize; n], vec![0.0; n + 1]);
+    // Columns, then rows.
+    for x in 0..w {
+        for y in 0..h {
+            f[y] = grid[y * w + x];
+        }
+        dt_1d(&f[..h], &mut d[..h], &mut v, &mut z);
+        for y in 0..h {
+            grid[y * w + x] = d[y];
+        }
+    }
+    for y in 0..h {
+        f[..w].copy_from_slice(&grid[y * w..(y + 1) * w]);
+        dt_1d(&f[..w], &mut d[..w], &mut v, &mut z);
+        grid[y * w..(y + 1) * w].copy_from_slice(&d[..w]);
+    }
+    grid
+}
+
+/// d(q) = min_p (q − p)² + f(p), by the lower envelope of parabolas.
+fn dt_1d(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
+    let n = f.len();
+    let mut k = 0usize;
+    v[0] = 0;
+    z[0] = f64::NEG_INFINITY;
+    z[1] = f64::INFINITY;
+    let meet = |q: usize, p: usize| {
+        ((f[q] + (q * q) as f64) - (f[p] + (p * p) as f64)) / (2.0 * (q as f64 - p as f64))
+    };
+    for q in 1..n {
+        // z[0] = −∞ stops the walk back at the first parabola.
+        let mut s = meet(q, v[k]);
+        while s <= z[k] {
+            k -= 1;
+            s = meet(q, v[k]);
+        }
+        k += 1;
+        v[k] = q;
+        z[k] = s;
+        z[k + 1] = f64::INFINITY;
+    }
+    k = 0;
+    for (q, out) in d.iter_mut().enumerate() {
+        while z[k + 1] < q as f64 {
+            k += 1;
+        }
+        let p = v[k];
+        let dq = q as f64 - p as f64;
+        *out = dq * dq + f[p];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn distance_field_is_exact() {
+        let mut g = OccupancyGrid::new(Vec2::new(0.0, 0.0), Vec2::new(2.0, 1.5), 0.05);
+        for p in [
+            Vec2::new(0.52, 0.33),
+            Vec2::new(1.61, 1.2),
+            Vec2::new(1.0, 0.02),
+        ] {
+            g.mark(p);
+        }
+        g.refresh_distances();
+        let (w, h) = g.size();
+        for iy in 0..h {
+            for ix in 0..w {
+                let c = g.centre(ix, iy);
+                let want = g
+                    .marks_since(0)
+                    .0
+                    .iter()
+                    .map(|&(mx, my)| (g.centre(mx, my) - c).norm())
+                    .fold(f64::INFINITY, f64::min);
+                let got = g.distance_at(c);
+                assert!((got - want).abs() < 1e-5, "cell {ix},{iy}: {got} vs {want}");
+            }
+        }
+    }
+
+    #[test]
+    fn footprint_checks_agree() {
+        let mut g = OccupancyGrid::new(Vec2::new(-1.0, -1.0), Vec2::new(1.0, 1.0), 0.05);
+        g.mark_box(&OrientedBox {
+            center: Vec2::new(0.0, 0.4),
+            yaw: 0.3,
+            half_length: 0.6,
+            half_width: 0.005,
+        });
+        g.refresh_distances();
+        let mut blocked = 0;
+        for k in 0..400 {
+            let fp = OrientedBox {
+                center: Vec2::new(-0.5 + (k % 20) as f64 * 0.05, -0.3 + (k / 20) as f64 * 0.05),
+                yaw: k as f64 * 0.37,
+                half_length: 0.16,
+                half_width: 0.14,
+            };
+            let slow = g.footprint_free(&fp, 0.02);
+            assert_eq!(slow, g.footprint_free_fast(&fp, 0.02), "footprint {fp:?}");
+            blocked += usize::from(!slow);
+        }
+        assert!(blocked > 50 && blocked < 350, "{blocked}");
+    }
+
+    #[test]
+    fn cost_to_go_goes_around_walls() {
+        let mut g = OccupancyGrid::new(Vec2::new(0.0, 0.0), Vec2::new(3.0, 3.0), 0.05);
+        // A wall from y = 0 to 2.5 at x = 1.5: from (0.5, 0.5) to (2.5, 0.5) one must
+        // go over its top.
+        g.mark_box(&OrientedBox {
+            center: Vec2::new(1.5, 1.25),
+            yaw: std::f64::consts::FRAC_PI_2,
+            half_length: 1.25,
+            half_width: 0.01,
+        });
+        g.refresh_distances();
+        let cost = g.cost_to_go(Vec2::new(2.5, 0.5), 0.1);
+        let c = cost[g.index(Vec2::new(0.5, 0.5)).unwrap()] as f64;
+        // Over the top: at least 2 × the straight distance from (0.5,0.5) up to (1.5,2.6).
+        let around = 2.0 * (1.0f64.hypot(2.1));
+        assert!(
+            c >= around - 0.1 && c < around + 0.6,
+            "cost {c}, around {around}"
+        );
+        assert!(cost[g.index(Vec2::new(1.5, 1.0)).unwrap()].is_infinite());
+    }
+}

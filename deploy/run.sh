@@ -17,5 +17,6 @@ world=target/release/deadend-world
 echo "SVG drawings: $bench/generation-*/svg/   Gazebo worlds: $bench/generation-*/world.sdf"
 run_dir=runs/local
 target/release/deadend-fleet --config deploy/local.toml --run-dir "$run_dir" "$@"
-target/release/deadend-eval --method sac,ftg,ftg-goal,seed-replay --checkpoint "$run_dir/learner" \
+target/release/deadend-eval --method sac,hybrid-astar,hybrid-astar-oracle,teb,ftg,ftg-goal,seed-replay \
+    --checkpoint "$run_dir/learner" \
     --benchmark "$bench" --out "$run_dir/eval-benchmark" --compare-paper --no-progress

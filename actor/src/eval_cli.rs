@@ -6,6 +6,7 @@ use crate::methods::ftg::{FollowTheGap, FtgConfig};
 use crate::methods::hybrid_astar::{HybridAStarMethod, HybridAStarMethodConfig};
 use crate::methods::learned::{LearnedPolicy, checkpoint_folder, load_policy};
 use crate::methods::seed_replay::SeedReplay;
+use crate::methods::teb::{TebMethod, TebMethodConfig};
 use anyhow::{Context, bail};
 use clap::Parser;
 use deadend_common::env::EnvConfig;
@@ -26,8 +27,8 @@ use std::time::{Duration, Instant};
 pub struct Cli {
     /// Methods, comma-separated or repeated: sac, ftg (the paper's), ftg-goal (ours:
     /// steers at the goal when it is visible), hybrid-astar (grid from the scans),
-    /// hybrid-astar-oracle (given the true obstacles), seed-replay (teb is not built
-    /// yet and is refused).
+    /// hybrid-astar-oracle (given the true obstacles), teb (timed elastic band on a
+    /// grid-search global path), seed-replay.
     #[arg(long, value_delimiter = ',', required_unless_present = "watch")]
     pub method: Vec<String>,
     /// For `sac`: a checkpoint folder (or a folder of step-N checkpoints: the newest),
@@ -175,7 +176,7 @@ fn sac_weights(cli: &Cli) -> anyhow::Result<PolicyWeights> {
 }
 
 /// Every method `--method` takes.
-const METHODS: &str = "sac, ftg, ftg-goal, hybrid-astar, hybrid-astar-oracle, seed-replay";
+const METHODS: &str = "sac, ftg, ftg-goal, hybrid-astar, hybrid-astar-oracle, teb, seed-replay";
 
 /// Runs the command line.
 pub fn main_with(cli: Cli) -> anyhow::Result<()> {
@@ -190,11 +191,13 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     }
     for m in &cli.method {
         match m.as_str() {
-            "sac" | "ftg" | "ftg-goal" | "seed-replay" | "hybrid-astar" | "hybrid-astar-oracle" => {
-            }
-            "teb" => {
-                bail!("method teb is not built yet (issue 6); available: {METHODS}")
-            }
+            "sac"
+            | "ftg"
+            | "ftg-goal"
+            | "seed-replay"
+            | "hybrid-astar"
+            | "hybrid-astar-oracle"
+            | "teb" => {}
             other => bail!("unknown method {other:?}: use one of {METHODS}"),
         }
     }
@@ -232,6 +235,10 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
                 };
                 let (robot, lidar) = (cfg.robot, cfg.lidar);
                 Box::new(move || Box::new(HybridAStarMethod::new(hcfg, robot, lidar)))
+            }
+            "teb" => {
+                let (robot, lidar) = (cfg.robot, cfg.lidar);
+                Box::new(move || Box::new(TebMethod::new(TebMethodConfig::default(), robot, lidar)))
             }
             _ => Box::new(|| Box::new(SeedReplay::default())),
         };

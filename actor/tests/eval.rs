@@ -11,20 +11,25 @@ use deadend_common::generator::{GeneratorConfig, benchmark_specs, generate_all};
 use deadend_common::policy::{Dense, Policy, PolicyScratch, PolicyWeights};
 use std::process::Command;
 
+/// The first `per_cell` instances of each tier × realization cell of one benchmark
+/// generation.
+fn benchmark_slice(generation: u32, per_cell: usize) -> Vec<deadend_common::scenario::Scenario> {
+    let specs: Vec<_> = benchmark_specs(20_251_213, generation)
+        .into_iter()
+        .enumerate()
+        .filter(|(k, _)| k % 30 < per_cell)
+        .map(|(_, s)| s)
+        .collect();
+    generate_all(&specs, &GeneratorConfig::default()).unwrap()
+}
+
 fn eval_bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_deadend-eval"))
 }
 
 #[test]
 fn seed_replay_reaches_every_goal_of_a_benchmark_slice() {
-    // Two instances of each tier × realization cell of generation 1.
-    let specs: Vec<_> = benchmark_specs(20_251_213, 1)
-        .into_iter()
-        .enumerate()
-        .filter(|(k, _)| k % 30 < 2)
-        .map(|(_, s)| s)
-        .collect();
-    let scenarios = generate_all(&specs, &GeneratorConfig::default()).unwrap();
+    let scenarios = benchmark_slice(1, 2);
     let make = || -> Box<dyn Method> { Box::new(SeedReplay::default()) };
     let trials = run_all(
         "seed-replay",
@@ -48,13 +53,7 @@ fn seed_replay_reaches_every_goal_of_a_benchmark_slice() {
 #[test]
 fn hybrid_astar_escapes_most_of_a_benchmark_slice() {
     use deadend_actor::methods::hybrid_astar::{HybridAStarMethod, HybridAStarMethodConfig};
-    let specs: Vec<_> = benchmark_specs(20_251_213, 2)
-        .into_iter()
-        .enumerate()
-        .filter(|(k, _)| k % 30 < 6)
-        .map(|(_, s)| s)
-        .collect();
-    let scenarios = generate_all(&specs, &GeneratorConfig::default()).unwrap();
+    let scenarios = benchmark_slice(2, 6);
     assert!(
         scenarios
             .iter()
@@ -89,6 +88,30 @@ fn hybrid_astar_escapes_most_of_a_benchmark_slice() {
         assert!(reverse_ok > 0, "{name}: no reverse exit escaped");
         assert!(trials.iter().all(|t| t.planning_ms_mean > 0.0));
     }
+}
+
+/// TEB drives out of most dead ends of a small slice with its band, and its planning
+/// time is measured.
+#[test]
+fn teb_escapes_most_of_a_small_slice() {
+    use deadend_actor::methods::teb::{TebMethod, TebMethodConfig};
+    let scenarios = benchmark_slice(3, 2);
+    let cfg = EnvConfig::default();
+    let make = || -> Box<dyn Method> {
+        Box::new(TebMethod::new(
+            TebMethodConfig::default(),
+            cfg.robot,
+            cfg.lidar,
+        ))
+    };
+    let trials = run_all("teb", &make, &scenarios, &cfg, &|| {});
+    let ok = trials.iter().filter(|t| t.success).count();
+    assert!(
+        ok * 10 >= trials.len() * 6,
+        "teb: {ok}/{} escaped",
+        trials.len()
+    );
+    assert!(trials.iter().all(|t| t.planning_ms_mean > 0.0));
 }
 
 #[test]
@@ -130,14 +153,13 @@ fn the_binary_writes_trials_and_the_table() {
 }
 
 #[test]
-fn unknown_or_unbuilt_methods_and_missing_inputs_are_refused() {
+fn unknown_methods_and_missing_inputs_are_refused() {
     let out = tempfile::tempdir().unwrap();
     for (args, needle) in [
         (
             vec!["--method", "greedy", "--seed", "1"],
             "unknown method \"greedy\"",
         ),
-        (vec!["--method", "teb", "--seed", "1"], "not built yet"),
         (vec!["--method", "sac", "--seed", "1"], "--checkpoint"),
         (
             vec![

@@ -10,7 +10,7 @@
 //! `oracle-map` (method `hybrid-astar-oracle`) is given the true obstacles up front
 //! instead of building the grid from scans: an upper bound on what mapping costs.
 
-use super::{Method, Sensing, relative_point, relative_pose};
+use super::{CollisionRecovery, Method, Sensing, relative_point, relative_pose};
 use crate::planning::hybrid_astar::{HybridAStar, HybridAStarConfig, PathPoint};
 use crate::planning::occupancy::OccupancyGrid;
 use crate::planning::pure_pursuit::{PurePursuit, PurePursuitConfig};
@@ -67,10 +67,7 @@ pub struct HybridAStarMethod {
     goal: Vec2,
     tracker: PurePursuit,
     wait: u32,
-    /// The last pose and command, to notice a step that collided.
-    last: Option<(Pose, [f32; 2])>,
-    /// Recovery steps left and their command.
-    recovery: (u32, [f32; 2]),
+    recovery: CollisionRecovery,
     /// Searches run and failed in this episode.
     pub plans: u32,
     pub failures: u32,
@@ -87,8 +84,7 @@ impl HybridAStarMethod {
             marks_checked: 0,
             goal: Vec2::new(0.0, 0.0),
             wait: 0,
-            last: None,
-            recovery: (0, [0.0, 0.0]),
+            recovery: CollisionRecovery::new(cfg.recovery_steps),
             plans: 0,
             failures: 0,
             cfg,
@@ -155,9 +151,8 @@ impl HybridAStarMethod {
     }
 
     fn choose(&mut self, s: &Sensing) -> [f32; 2] {
-        if self.recovery.0 > 0 {
-            self.recovery.0 -= 1;
-            return self.recovery.1;
+        if let Some(back) = self.recovery.command() {
+            return back;
         }
         if self.wait > 0 {
             self.wait -= 1;
@@ -204,8 +199,7 @@ impl Method for HybridAStarMethod {
         self.marks_checked = 0;
         self.tracker.set_path(Vec::new());
         self.wait = 0;
-        self.last = None;
-        self.recovery = (0, [0.0, 0.0]);
+        self.recovery.reset();
         self.plans = 0;
         self.failures = 0;
     }
@@ -215,18 +209,11 @@ impl Method for HybridAStarMethod {
             self.grid
                 .mark_scan(&s.odom, self.lidar.mount_x, s.ranges, self.lidar.range_max);
         }
-        // A moving command that left the pose unchanged hit something: back away the
-        // other way, straight, then plan again from there.
-        if let Some((pose, cmd)) = self.last {
-            let moved = (pose.position() - s.odom.position()).norm() > 1e-9
-                || (pose.theta - s.odom.theta).abs() > 1e-9;
-            if !moved && cmd[0] != 0.0 && self.recovery.0 == 0 {
-                self.recovery = (self.cfg.recovery_steps, [-cmd[0].signum() * 0.3, 0.0]);
-                self.tracker.set_path(Vec::new());
-            }
+        if self.recovery.observe(&s.odom) {
+            self.tracker.set_path(Vec::new());
         }
         let action = self.choose(s);
-        self.last = Some((s.odom, action));
+        self.recovery.sent(s.odom, action);
         action
     }
 }

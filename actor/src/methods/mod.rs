@@ -7,6 +7,7 @@ pub mod ftg;
 pub mod hybrid_astar;
 pub mod learned;
 pub mod seed_replay;
+pub mod teb;
 
 use deadend_common::OBS_DIM;
 use deadend_common::geometry::{Pose, Vec2};
@@ -34,6 +35,60 @@ pub trait Method: Send {
     fn reset(&mut self, scenario: &Scenario);
     /// The action (v̂, δ̂) for this step.
     fn act(&mut self, s: &Sensing) -> [f32; 2];
+}
+
+/// Nav2's back-up recovery for the planners: a moving command after which the pose did
+/// not change hit something (the simulator refuses a colliding step), so the robot
+/// backs away the other way, straight, for a few steps before planning afresh.
+#[derive(Debug, Clone, Default)]
+pub struct CollisionRecovery {
+    steps: u32,
+    last: Option<(Pose, [f32; 2])>,
+    left: u32,
+    command: [f32; 2],
+}
+
+impl CollisionRecovery {
+    /// Backs away for `steps` steps after each collision.
+    pub fn new(steps: u32) -> Self {
+        Self {
+            steps,
+            ..Self::default()
+        }
+    }
+
+    pub fn reset(&mut self) {
+        *self = Self::new(self.steps);
+    }
+
+    /// Looks at the new pose; true when a collision just started a recovery (the
+    /// caller then drops its plan).
+    pub fn observe(&mut self, odom: &Pose) -> bool {
+        let Some((pose, cmd)) = self.last else {
+            return false;
+        };
+        let moved = (pose.position() - odom.position()).norm() > 1e-9
+            || (pose.theta - odom.theta).abs() > 1e-9;
+        if !moved && cmd[0] != 0.0 && self.left == 0 && self.steps > 0 {
+            self.left = self.steps;
+            self.command = [-cmd[0].signum() * 0.3, 0.0];
+            return true;
+        }
+        false
+    }
+
+    /// The recovery command while one runs.
+    pub fn command(&mut self) -> Option<[f32; 2]> {
+        (self.left > 0).then(|| {
+            self.left -= 1;
+            self.command
+        })
+    }
+
+    /// Records the command sent at `odom`.
+    pub fn sent(&mut self, odom: Pose, action: [f32; 2]) {
+        self.last = Some((odom, action));
+    }
 }
 
 /// `p` (world frame) in the frame of `origin`.

@@ -10,6 +10,18 @@ use deadend_common::geometry::{OrientedBox, Pose, Vec2};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
+/// The 8-connected neighbourhood of a cell.
+const NEIGHBOURS: [(i64, i64); 8] = [
+    (1, 0),
+    (-1, 0),
+    (0, 1),
+    (0, -1),
+    (1, 1),
+    (1, -1),
+    (-1, 1),
+    (-1, -1),
+];
+
 /// An occupancy grid of square cells.
 #[derive(Debug, Clone)]
 pub struct OccupancyGrid {
@@ -216,6 +228,23 @@ impl OccupancyGrid {
         }
     }
 
+    /// The distance field bilinearly interpolated between cell centres, m: continuous,
+    /// so an optimiser's finite differences see its slope (TEB's obstacle term).
+    pub fn distance_smooth(&self, p: Vec2) -> f64 {
+        let fx = (p.x - self.origin.x) / self.resolution - 0.5;
+        let fy = (p.y - self.origin.y) / self.resolution - 0.5;
+        let (w, h) = (self.width as f64, self.height as f64);
+        if fx.is_nan() || fy.is_nan() || fx < 0.0 || fy < 0.0 || fx >= w - 1.0 || fy >= h - 1.0 {
+            return self.distance_at(p);
+        }
+        let (ix, iy) = (fx as usize, fy as usize);
+        let (tx, ty) = (fx - ix as f64, fy - iy as f64);
+        let d = |x: usize, y: usize| (self.distance[y * self.width + x] as f64).min(1e3);
+        let lo = d(ix, iy) * (1.0 - tx) + d(ix + 1, iy) * tx;
+        let hi = d(ix, iy + 1) * (1.0 - tx) + d(ix + 1, iy + 1) * tx;
+        lo * (1.0 - ty) + hi * ty
+    }
+
     /// Footprint check with the distance field's shortcuts: clearly free when the
     /// nearest obstacle is beyond the footprint's circumscribed circle, clearly blocked
     /// inside its inscribed one, else cell by cell.
@@ -256,16 +285,7 @@ impl OccupancyGrid {
                 continue;
             }
             let (x, y) = ((k % w) as i64, (k / w) as i64);
-            for (dx, dy) in [
-                (1, 0),
-                (-1, 0),
-                (0, 1),
-                (0, -1),
-                (1, 1),
-                (1, -1),
-                (-1, 1),
-                (-1, -1),
-            ] {
+            for (dx, dy) in NEIGHBOURS {
                 let (nx, ny) = (x + dx, y + dy);
                 if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
                     continue;
@@ -283,6 +303,66 @@ impl OccupancyGrid {
             }
         }
         cost
+    }
+
+    /// The 2-D path down `cost` (from [`cost_to_go`](Self::cost_to_go)) from `from` to
+    /// the goal, as cell centres: steepest descent over 8 neighbours. Starts from the
+    /// nearest finite cell within 0.3 m when `from`'s own cell is unreachable; empty
+    /// when there is none.
+    pub fn descend(&self, cost: &[f32], from: Vec2) -> Vec<Vec2> {
+        let (w, h) = (self.width as i64, self.height as i64);
+        let Some((sx, sy)) = self.cell(from) else {
+            return Vec::new();
+        };
+        let reach = (0.3 / self.resolution).ceil() as i64;
+        let mut start = None;
+        let mut best = f32::INFINITY;
+        for dy in -reach..=reach {
+            for dx in -reach..=reach {
+                let (x, y) = (sx as i64 + dx, sy as i64 + dy);
+                if x < 0 || y < 0 || x >= w || y >= h {
+                    continue;
+                }
+                let c = cost[(y * w + x) as usize];
+                // Prefer the own cell, then the nearest finite one.
+                let key = if dx == 0 && dy == 0 {
+                    -1.0
+                } else {
+                    (dx * dx + dy * dy) as f32
+                };
+                if c.is_finite() && key < best {
+                    best = key;
+                    start = Some((x, y));
+                }
+            }
+        }
+        let Some((mut x, mut y)) = start else {
+            return Vec::new();
+        };
+        let mut path = vec![self.centre(x as usize, y as usize)];
+        for _ in 0..(self.width * self.height) {
+            let here = cost[(y * w + x) as usize];
+            if here <= 0.0 {
+                break;
+            }
+            let mut next = None;
+            let mut low = here;
+            for (dx, dy) in NEIGHBOURS {
+                let (nx, ny) = (x + dx, y + dy);
+                if nx < 0 || ny < 0 || nx >= w || ny >= h {
+                    continue;
+                }
+                let c = cost[(ny * w + nx) as usize];
+                if c < low {
+                    low = c;
+                    next = Some((nx, ny));
+                }
+            }
+            let Some((nx, ny)) = next else { break };
+            (x, y) = (nx, ny);
+            path.push(self.centre(x as usize, y as usize));
+        }
+        path
     }
 
     /// Index of the cell holding `p` into a per-cell vector such as [`cost_to_go`]'s.

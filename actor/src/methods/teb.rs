@@ -1,0 +1,185 @@
+//! TEB as a method, as ROS 2 runs it: a global planner gives a 2-D path on the grid
+//! (steepest descent of the obstacle-aware cost-to-go, NavFn's approach) and the
+//! timed elastic band ([`crate::planning::teb`]) optimises the local trajectory to a
+//! goal on that path `max_global_plan_lookahead_dist` ahead; the command comes from the
+//! band's first interval. The grid is built from the scans by odometry, as for Hybrid
+//! A*; after a step that collided the robot backs off for a few steps (Nav2's
+//! recovery) and the band starts afresh.
+
+use super::{CollisionRecovery, Method, Sensing, relative_point};
+use crate::planning::occupancy::OccupancyGrid;
+use crate::planning::teb::{Band, Teb, TebConfig};
+use deadend_common::geometry::{Pose, Vec2};
+use deadend_common::kinematics::RobotSpec;
+use deadend_common::lidar::LidarSpec;
+use deadend_common::scenario::Scenario;
+use serde::{Deserialize, Serialize};
+
+/// The method's settings; every default is the value shown.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TebMethodConfig {
+    pub teb: TebConfig,
+    /// The global planner's clearance from obstacles, m (0.105: as Hybrid A*'s
+    /// 2-D heuristic).
+    pub global_clearance: f64,
+    /// Optimise–resize rounds per control step (2; teb's outer iterations).
+    pub outer_iterations: usize,
+    /// Start the band afresh when the local goal jumps farther than this, m (0.3).
+    pub reinit_distance: f64,
+    /// Back-up steps after a collision (3).
+    pub recovery_steps: u32,
+    /// The grid spans the start and the goal plus this margin, m (3.0).
+    pub grid_margin: f64,
+}
+
+impl Default for TebMethodConfig {
+    fn default() -> Self {
+        Self {
+            teb: TebConfig::default(),
+            global_clearance: 0.105,
+            outer_iterations: 2,
+            reinit_distance: 0.3,
+            recovery_steps: 3,
+            grid_margin: 3.0,
+        }
+    }
+}
+
+/// TEB with its grid, global path and band.
+pub struct TebMethod {
+    cfg: TebMethodConfig,
+    teb: Teb,
+    lidar: LidarSpec,
+    grid: OccupancyGrid,
+    cost2d: Vec<f32>,
+    marks_costed: usize,
+    goal: Vec2,
+    band: Band,
+    /// Signed speed of the last command, m/s.
+    speed: f64,
+    recovery: CollisionRecovery,
+    robot: RobotSpec,
+}
+
+impl TebMethod {
+    pub fn new(cfg: TebMethodConfig, robot: RobotSpec, lidar: LidarSpec) -> Self {
+        Self {
+            teb: Teb::new(cfg.teb, robot),
+            grid: OccupancyGrid::new(Vec2::new(0.0, 0.0), Vec2::new(0.05, 0.05), 0.05),
+            cost2d: Vec::new(),
+            marks_costed: usize::MAX,
+            goal: Vec2::new(0.0, 0.0),
+            band: Band::default(),
+            speed: 0.0,
+            recovery: CollisionRecovery::new(cfg.recovery_steps),
+            cfg,
+            lidar,
+            robot,
+        }
+    }
+
+    /// The band of the last step (for drawings and tests).
+    pub fn band(&self) -> &Band {
+        &self.band
+    }
+
+    /// The local goal: `lookahead` metres along the global path (or its end), heading
+    /// along the path there.
+    fn local_goal(&self, path: &[Vec2]) -> (Pose, usize) {
+        let look = self.cfg.teb.max_global_plan_lookahead_dist;
+        let mut acc = 0.0;
+        let mut k = path.len() - 1;
+        for i in 1..path.len() {
+            acc += (path[i] - path[i - 1]).norm();
+            if acc >= look {
+                k = i;
+                break;
+            }
+        }
+        let from = path[k.saturating_sub(2)];
+        let d = path[k] - from;
+        let theta = if d.norm() > 0.0 { d.y.atan2(d.x) } else { 0.0 };
+        (Pose::new(path[k].x, path[k].y, theta), k)
+    }
+
+    fn plan(&mut self, odom: Pose) -> [f32; 2] {
+        self.grid.refresh_distances();
+        let (_, marks) = self.grid.marks_since(0);
+        if marks != self.marks_costed {
+            self.cost2d = self.grid.cost_to_go(self.goal, self.cfg.global_clearance);
+            self.marks_costed = marks;
+        }
+        let mut path = self.grid.descend(&self.cost2d, odom.position());
+        if path.is_empty() {
+            // No global path (goal walled off in the map): head for the goal itself.
+            path = vec![odom.position(), self.goal];
+        }
+        // The path starts at the robot and ends at the goal itself.
+        path[0] = odom.position();
+        if (*path.last().unwrap() - self.goal).norm() > 1e-9 {
+            path.push(self.goal);
+        }
+        let (local, k) = self.local_goal(&path);
+        let spacing = self.cfg.teb.dt_ref * self.cfg.teb.max_vel_x;
+        let fresh = self.band.poses.len() < 2
+            || (self.band.poses.last().unwrap().position() - local.position()).norm()
+                > self.cfg.reinit_distance;
+        if fresh {
+            self.band = Band::along(odom, local, &path[..=k], spacing, self.cfg.teb.max_vel_x);
+        } else {
+            // Warm start: drop the poses already passed, pin the ends.
+            let here = odom.position();
+            while self.band.poses.len() > 2
+                && (self.band.poses[1].position() - here).norm()
+                    < (self.band.poses[0].position() - self.band.poses[1].position()).norm() * 0.5
+            {
+                self.band.poses.remove(1);
+                self.band.dts.remove(0);
+            }
+            self.band.poses[0] = odom;
+            *self.band.poses.last_mut().unwrap() = local;
+        }
+        let c = self.cfg.teb;
+        for _ in 0..self.cfg.outer_iterations.max(1) {
+            self.band
+                .resize(c.dt_ref, c.dt_hysteresis, c.min_samples, c.max_samples);
+            self.teb.optimize(&mut self.band, &self.grid, self.speed);
+        }
+        let cmd = self.teb.command(&self.band);
+        self.speed = cmd[0] as f64 * self.robot.max_speed;
+        cmd
+    }
+}
+
+impl Method for TebMethod {
+    fn reset(&mut self, scenario: &Scenario) {
+        self.goal = relative_point(&scenario.start, scenario.goal);
+        let m = self.cfg.grid_margin;
+        let lo = Vec2::new(self.goal.x.min(0.0) - m, self.goal.y.min(0.0) - m);
+        let hi = Vec2::new(self.goal.x.max(0.0) + m, self.goal.y.max(0.0) + m);
+        self.grid = OccupancyGrid::new(lo, hi, 0.05);
+        self.cost2d.clear();
+        self.marks_costed = usize::MAX;
+        self.band = Band::default();
+        self.speed = 0.0;
+        self.recovery.reset();
+    }
+
+    fn act(&mut self, s: &Sensing) -> [f32; 2] {
+        self.grid
+            .mark_scan(&s.odom, self.lidar.mount_x, s.ranges, self.lidar.range_max);
+        if self.recovery.observe(&s.odom) {
+            self.band = Band::default();
+        }
+        let action = match self.recovery.command() {
+            Some(back) => {
+                self.speed = back[0] as f64 * self.robot.max_speed;
+                back
+            }
+            None => self.plan(s.odom),
+        };
+        self.recovery.sent(s.odom, action);
+        action
+    }
+}

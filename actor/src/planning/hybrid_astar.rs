@@ -12,7 +12,7 @@ use deadend_common::geometry::{Pose, Vec2, wrap_angle};
 use deadend_common::kinematics::{RobotSpec, integrate_arc};
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
-use std::collections::{BinaryHeap, HashMap};
+use std::collections::{BinaryHeap, HashMap, HashSet};
 use std::f64::consts::{PI, TAU};
 use std::sync::{Arc, Mutex, OnceLock};
 
@@ -211,7 +211,7 @@ impl HybridAStar {
             dir: 0,
         }];
         let mut best_g: HashMap<u64, f64> = HashMap::new();
-        let mut closed: HashMap<u64, ()> = HashMap::new();
+        let mut closed: HashSet<u64> = HashSet::new();
         let mut open = BinaryHeap::new();
         open.push(Open {
             f: self.heuristic(grid, cost2d, &start, goal),
@@ -221,7 +221,7 @@ impl HybridAStar {
         while let Some(Open { node, .. }) = open.pop() {
             let n = nodes[node as usize];
             let Some(k) = key(&n.pose) else { continue };
-            if closed.insert(k, ()).is_some() {
+            if !closed.insert(k) {
                 continue;
             }
             stats.expansions += 1;
@@ -248,7 +248,7 @@ impl HybridAStar {
                     let mid = integrate_arc(&n.pose, v, omega, ds * 0.5);
                     let end = integrate_arc(&n.pose, v, omega, ds);
                     let Some(ek) = key(&end) else { continue };
-                    if closed.contains_key(&ek) {
+                    if closed.contains(&ek) {
                         continue;
                     }
                     if !self.pose_free_with(grid, &end, margin)

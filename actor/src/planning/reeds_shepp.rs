@@ -150,13 +150,12 @@ struct Best {
 }
 
 impl Best {
-    fn offer(&mut self, word: usize, lengths: &[f64]) {
-        let l: f64 = lengths.iter().map(|x| x.abs()).sum();
+    fn offer(&mut self, word: usize, (lengths, n): Lengths) {
+        let l: f64 = lengths[..n].iter().map(|x| x.abs()).sum();
         if l < self.length {
             self.length = l;
             self.word = word;
-            self.lengths = [0.0; 5];
-            self.lengths[..lengths.len()].copy_from_slice(lengths);
+            self.lengths = lengths;
         }
     }
 }
@@ -192,6 +191,18 @@ fn tau_omega(u: f64, v: f64, xi: f64, eta: f64, phi: f64) -> (f64, f64) {
 }
 
 type Formula = fn(f64, f64, f64) -> Option<(f64, f64, f64)>;
+
+/// A word's segment lengths (the first `n` of 5), without allocating: the search's
+/// analytic shots and the heuristic table evaluate millions of these.
+type Lengths = ([f64; 5], usize);
+
+fn len3(a: f64, b: f64, c: f64) -> Lengths {
+    ([a, b, c, 0.0, 0.0], 3)
+}
+
+fn len4(a: f64, b: f64, c: f64, d: f64) -> Lengths {
+    ([a, b, c, d, 0.0], 4)
+}
 
 /// 8.1: L⁺S⁺L⁺.
 fn lp_sp_lp(x: f64, y: f64, phi: f64) -> Option<(f64, f64, f64)> {
@@ -304,21 +315,24 @@ fn four_ways(
     f: Formula,
     (x, y, phi): (f64, f64, f64),
     (plain, reflected): (usize, usize),
-    layout: impl Fn(f64, f64, f64) -> Vec<f64>,
+    layout: impl Fn(f64, f64, f64) -> Lengths,
     best: &mut Best,
 ) {
-    let neg = |v: Vec<f64>| v.into_iter().map(|l| -l).collect::<Vec<_>>();
+    let neg = |(mut l, n): Lengths| {
+        l.iter_mut().for_each(|x| *x = -*x);
+        (l, n)
+    };
     if let Some((t, u, v)) = f(x, y, phi) {
-        best.offer(plain, &layout(t, u, v));
+        best.offer(plain, layout(t, u, v));
     }
     if let Some((t, u, v)) = f(-x, y, -phi) {
-        best.offer(plain, &neg(layout(t, u, v)));
+        best.offer(plain, neg(layout(t, u, v)));
     }
     if let Some((t, u, v)) = f(x, -y, -phi) {
-        best.offer(reflected, &layout(t, u, v));
+        best.offer(reflected, layout(t, u, v));
     }
     if let Some((t, u, v)) = f(-x, -y, phi) {
-        best.offer(reflected, &neg(layout(t, u, v)));
+        best.offer(reflected, neg(layout(t, u, v)));
     }
 }
 
@@ -329,26 +343,14 @@ fn backwards(x: f64, y: f64, phi: f64) -> (f64, f64, f64) {
 }
 
 fn csc(x: f64, y: f64, phi: f64, best: &mut Best) {
-    four_ways(
-        lp_sp_lp,
-        (x, y, phi),
-        (14, 15),
-        |t, u, v| vec![t, u, v],
-        best,
-    );
-    four_ways(
-        lp_sp_rp,
-        (x, y, phi),
-        (12, 13),
-        |t, u, v| vec![t, u, v],
-        best,
-    );
+    four_ways(lp_sp_lp, (x, y, phi), (14, 15), len3, best);
+    four_ways(lp_sp_rp, (x, y, phi), (12, 13), len3, best);
 }
 
 fn ccc(x: f64, y: f64, phi: f64, best: &mut Best) {
-    four_ways(lp_rm_l, (x, y, phi), (0, 1), |t, u, v| vec![t, u, v], best);
+    four_ways(lp_rm_l, (x, y, phi), (0, 1), len3, best);
     let b = backwards(x, y, phi);
-    four_ways(lp_rm_l, b, (0, 1), |t, u, v| vec![v, u, t], best);
+    four_ways(lp_rm_l, b, (0, 1), |t, u, v| len3(v, u, t), best);
 }
 
 fn cccc(x: f64, y: f64, phi: f64, best: &mut Best) {
@@ -356,14 +358,14 @@ fn cccc(x: f64, y: f64, phi: f64, best: &mut Best) {
         lp_rup_lum_rm,
         (x, y, phi),
         (2, 3),
-        |t, u, v| vec![t, u, -u, v],
+        |t, u, v| len4(t, u, -u, v),
         best,
     );
     four_ways(
         lp_rum_lum_rp,
         (x, y, phi),
         (2, 3),
-        |t, u, v| vec![t, u, u, v],
+        |t, u, v| len4(t, u, u, v),
         best,
     );
 }
@@ -374,19 +376,19 @@ fn ccsc(x: f64, y: f64, phi: f64, best: &mut Best) {
         lp_rm_sm_lm,
         (x, y, phi),
         (4, 5),
-        |t, u, v| vec![t, h, u, v],
+        |t, u, v| len4(t, h, u, v),
         best,
     );
     four_ways(
         lp_rm_sm_rm,
         (x, y, phi),
         (8, 9),
-        |t, u, v| vec![t, h, u, v],
+        |t, u, v| len4(t, h, u, v),
         best,
     );
     let b = backwards(x, y, phi);
-    four_ways(lp_rm_sm_lm, b, (6, 7), |t, u, v| vec![v, u, h, t], best);
-    four_ways(lp_rm_sm_rm, b, (10, 11), |t, u, v| vec![v, u, h, t], best);
+    four_ways(lp_rm_sm_lm, b, (6, 7), |t, u, v| len4(v, u, h, t), best);
+    four_ways(lp_rm_sm_rm, b, (10, 11), |t, u, v| len4(v, u, h, t), best);
 }
 
 fn ccscc(x: f64, y: f64, phi: f64, best: &mut Best) {
@@ -395,7 +397,7 @@ fn ccscc(x: f64, y: f64, phi: f64, best: &mut Best) {
         lp_rm_s_lm_rp,
         (x, y, phi),
         (16, 17),
-        |t, u, v| vec![t, h, u, h, v],
+        |t, u, v| ([t, h, u, h, v], 5),
         best,
     );
 }

@@ -4,7 +4,10 @@
 //! With `--beside-actor`, a thread steps a hard dead-end instance (an actor's simulator
 //! loop) the whole time, to show how libtorch's threads fare when the cores are shared.
 //!
-//! `cargo bench -p deadend-learner --bench sac_update [-- --threads N] [--preset default|paper] [--beside-actor]`
+//! `cargo bench -p deadend-learner --bench sac_update [-- --threads N] [--preset default|paper] [--beside-actor] [--seconds S] [--updates N]`
+//!
+//! `--updates N` times exactly N updates instead of as many as fit in S seconds (4), for
+//! instruction counts under callgrind.
 
 use deadend_learner::sac::{DeviceChoice, Sac, SacBatch, SacConfig};
 use std::time::{Duration, Instant};
@@ -22,7 +25,7 @@ fn batch(n: i64) -> SacBatch {
     }
 }
 
-fn measure(preset: &str, threads: i32) {
+fn measure(preset: &str, threads: i32, seconds: f64, updates: Option<usize>) {
     let mut cfg = SacConfig::preset(preset).expect("preset");
     cfg.threads = threads;
     cfg.device = DeviceChoice::Cpu;
@@ -35,7 +38,10 @@ fn measure(preset: &str, threads: i32) {
     }
     let start = Instant::now();
     let mut k = 0;
-    while start.elapsed() < Duration::from_secs(4) {
+    while match updates {
+        Some(n) => k < n,
+        None => start.elapsed() < Duration::from_secs_f64(seconds),
+    } {
         sac.update(&batches[k % batches.len()]);
         k += 1;
     }
@@ -86,12 +92,16 @@ fn main() {
     let mut threads = vec![1, 2];
     let mut presets = vec!["default".to_string(), "paper".to_string()];
     let mut beside = false;
+    let mut seconds = 4.0;
+    let mut updates = None;
     let mut it = std::env::args().skip(1);
     while let Some(a) = it.next() {
         match a.as_str() {
             "--threads" => threads = vec![it.next().unwrap().parse().unwrap()],
             "--preset" => presets = vec![it.next().unwrap()],
             "--beside-actor" => beside = true,
+            "--seconds" => seconds = it.next().unwrap().parse().unwrap(),
+            "--updates" => updates = Some(it.next().unwrap().parse().unwrap()),
             _ => {}
         }
     }
@@ -102,7 +112,7 @@ fn main() {
     });
     for p in &presets {
         for &t in &threads {
-            measure(p, t);
+            measure(p, t, seconds, updates);
         }
     }
     stop.store(true, std::sync::atomic::Ordering::Relaxed);

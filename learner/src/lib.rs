@@ -4,9 +4,12 @@
 
 pub mod adam;
 pub mod checkpoint;
+pub mod fused;
+pub mod malloc_tuning;
 pub mod pendulum_run;
 pub mod sac;
 pub mod service;
+pub mod twin_critic;
 
 use tch::{Device, Kind, Tensor};
 

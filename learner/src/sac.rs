@@ -5,10 +5,11 @@
 //! Critic:  y = r + γ(1 − d)·(min_j Q̄_j(s′, ã′) − α log π(ã′|s′)),  ã′ ~ π(·|s′)
 //!          L_Q = Σ_j mean(w·(Q_j(s, a) − y)²)            (w: importance weights, 1 if uniform)
 //! Actor:   L_π = mean(α log π(ã|s) − min_j Q_j(s, ã)),  ã = tanh(μ + σ·ε)
-//! α:       L_α = mean(−log α · (log π(ã|s) + H̄))
+//! α:       L_α = mean(−log α · (log π(ã|s) + H̄)),  ∂L_α/∂log α = −(mean log π(ã|s) + H̄)
 //! Targets: θ̄ ← τθ + (1 − τ)θ̄
 
 use crate::adam::Adam;
+use crate::twin_critic::TwinCritic;
 use deadend_common::policy::{Dense, LOG_STD_MAX, LOG_STD_MIN, PolicyWeights};
 use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module};
@@ -118,6 +119,8 @@ pub struct SacBatch {
     pub rewards: Tensor,
     pub next_obs: Tensor,
     pub terminated: Tensor,
+    /// Importance weights of prioritized replay; `None` for uniform replay (then no
+    /// priorities are computed).
     pub weights: Option<Tensor>,
 }
 
@@ -159,25 +162,9 @@ pub struct UpdateStats {
     /// −mean log π(ã|s) of the batch (a sample estimate of the policy's entropy).
     pub entropy: f64,
     pub mean_q: f64,
-    /// |TD error| per item, mean over the two critics: the new priorities.
+    /// |TD error| per item, mean over the two critics: the new priorities (only for a
+    /// batch with importance weights, i.e. from prioritized replay; empty otherwise).
     pub td_abs: Vec<f32>,
-}
-
-fn mlp(p: nn::Path, input: i64, hidden: &[i64], output: i64) -> nn::Sequential {
-    let mut seq = nn::seq();
-    let mut width = input;
-    for (i, &h) in hidden.iter().enumerate() {
-        seq = seq
-            .add(nn::linear(
-                &p / format!("fc{i}"),
-                width,
-                h,
-                Default::default(),
-            ))
-            .add_fn(|x| x.relu());
-        width = h;
-    }
-    seq.add(nn::linear(&p / "out", width, output, Default::default()))
 }
 
 /// The tanh-squashed Gaussian actor.
@@ -189,17 +176,8 @@ pub struct Actor {
 
 impl Actor {
     fn new(p: nn::Path, obs_dim: i64, hidden: &[i64], act_dim: i64) -> Self {
-        let mut layers = Vec::new();
-        let mut width = obs_dim;
-        for (i, &h) in hidden.iter().enumerate() {
-            layers.push(nn::linear(
-                &p / format!("fc{i}"),
-                width,
-                h,
-                Default::default(),
-            ));
-            width = h;
-        }
+        let layers = crate::twin_critic::hidden_layers(&p, obs_dim, hidden);
+        let width = *hidden.last().unwrap_or(&obs_dim);
         Self {
             hidden: layers,
             mean: nn::linear(&p / "mean", width, act_dim, Default::default()),
@@ -211,7 +189,7 @@ impl Actor {
     pub fn heads(&self, obs: &Tensor) -> (Tensor, Tensor) {
         let mut x = obs.shallow_clone();
         for l in &self.hidden {
-            x = l.forward(&x).relu();
+            x = l.forward(&x).relu_();
         }
         let log_std = self
             .log_std
@@ -224,12 +202,16 @@ impl Actor {
     pub fn sample(&self, obs: &Tensor) -> (Tensor, Tensor) {
         let (mean, log_std) = self.heads(obs);
         let eps = mean.randn_like();
-        let u = &mean + log_std.exp() * &eps;
-        let action = u.tanh();
-        // log N(u; μ, σ) = −ε²/2 − log σ − log √(2π); tanh's Jacobian: −log(1 − ã² + 1e-6)
-        let jacobian: Tensor = (action.square() * -1.0 + (1.0 + 1e-6)).log();
-        let log_prob =
-            eps.square() * -0.5 - &log_std - 0.5 * (2.0 * std::f64::consts::PI).ln() - jacobian;
+        let action = mean.addcmul(&log_std.exp(), &eps).tanh();
+        // log N(u; μ, σ) = −ε²/2 − log σ − log √(2π); tanh's Jacobian: −log(1 − ã² + 1e-6).
+        // The ε part needs no gradient, so it is built in place.
+        let mut constant = eps.square();
+        let _ = constant
+            .g_mul_scalar_(-0.5)
+            .g_sub_scalar_(0.5 * (2.0 * std::f64::consts::PI).ln());
+        // In place on square's output, which its backward does not need.
+        let one_minus_a2 = action.square().neg_().g_add_scalar_(1.0 + 1e-6);
+        let log_prob = constant - log_std - one_minus_a2.log();
         (action, log_prob.sum_dim_intlist(-1, true, Kind::Float))
     }
 
@@ -263,27 +245,6 @@ impl Actor {
     }
 }
 
-/// Twin Q networks in one variable store.
-pub struct Critic {
-    pub vs: nn::VarStore,
-    q1: nn::Sequential,
-    q2: nn::Sequential,
-}
-
-impl Critic {
-    fn new(device: Device, obs_dim: i64, hidden: &[i64], act_dim: i64) -> Self {
-        let vs = nn::VarStore::new(device);
-        let q1 = mlp(vs.root() / "q1", obs_dim + act_dim, hidden, 1);
-        let q2 = mlp(vs.root() / "q2", obs_dim + act_dim, hidden, 1);
-        Self { vs, q1, q2 }
-    }
-
-    fn q(&self, obs: &Tensor, act: &Tensor) -> (Tensor, Tensor) {
-        let x = Tensor::cat(&[obs, act], 1);
-        (self.q1.forward(&x), self.q2.forward(&x))
-    }
-}
-
 /// The learner's SAC state: networks, optimizers, α and counters.
 pub struct Sac {
     pub cfg: SacConfig,
@@ -292,8 +253,8 @@ pub struct Sac {
     pub act_dim: usize,
     pub actor_vs: nn::VarStore,
     pub actor: Actor,
-    pub critic: Critic,
-    pub critic_target: Critic,
+    pub critic: TwinCritic,
+    pub critic_target: TwinCritic,
     pub log_alpha: Tensor,
     pub actor_opt: Adam,
     pub critic_opt: Adam,
@@ -301,38 +262,48 @@ pub struct Sac {
     pub target_entropy: f64,
     /// Critic updates done.
     pub updates: u64,
-    /// Target pairs (target, online), fixed order.
-    target_pairs: Vec<(Tensor, Tensor)>,
+    /// The target critics' parameters in one buffer, in the critic optimizer's order,
+    /// so Polyak averaging is one op against [`Adam::flat_params`].
+    target_flat: Tensor,
 }
 
 impl Sac {
     pub fn new(cfg: SacConfig, obs_dim: usize, act_dim: usize) -> Self {
+        crate::malloc_tuning::keep_freed_buffers();
         tch::set_num_threads(cfg.threads);
         tch::manual_seed(cfg.seed as i64);
         let device = cfg.device();
         let (o, a) = (obs_dim as i64, act_dim as i64);
         let actor_vs = nn::VarStore::new(device);
         let actor = Actor::new(actor_vs.root() / "actor", o, &cfg.hidden, a);
-        let critic = Critic::new(device, o, &cfg.hidden, a);
-        let mut critic_target = Critic::new(device, o, &cfg.hidden, a);
+        let critic = TwinCritic::new(device, o, &cfg.hidden, a);
+        let mut critic_target = TwinCritic::new(device, o, &cfg.hidden, a);
         critic_target
             .vs
             .copy(&critic.vs)
             .expect("identical critic layouts");
         critic_target.vs.freeze();
-        let mut target_pairs = Vec::new();
+        // Name the critic's parameters in the order its optimizer will pack them (before
+        // packing moves them), and pack the targets the same way.
+        let critic_params = critic.vs.trainable_variables();
         let online = critic.vs.variables();
-        let mut names: Vec<_> = online.keys().cloned().collect();
-        names.sort();
         let target = critic_target.vs.variables();
-        for n in names {
-            target_pairs.push((target[&n].shallow_clone(), online[&n].shallow_clone()));
-        }
+        let mut target_params: Vec<Tensor> = critic_params
+            .iter()
+            .map(|p| {
+                let (name, _) = online
+                    .iter()
+                    .find(|(_, t)| t.data_ptr() == p.data_ptr())
+                    .expect("every trainable variable is named");
+                target[name].shallow_clone()
+            })
+            .collect();
+        let target_flat = crate::adam::pack(&mut target_params);
         let log_alpha = Tensor::from_slice(&[cfg.initial_alpha.ln() as f32])
             .to_device(device)
             .set_requires_grad(true);
         let actor_opt = Adam::new(actor_vs.trainable_variables(), cfg.lr);
-        let critic_opt = Adam::new(critic.vs.trainable_variables(), cfg.lr);
+        let critic_opt = Adam::new(critic_params, cfg.lr);
         let alpha_opt = Adam::new(vec![log_alpha.shallow_clone()], cfg.lr);
         let target_entropy = cfg.target_entropy.unwrap_or(-(act_dim as f64));
         Self {
@@ -350,7 +321,7 @@ impl Sac {
             alpha_opt,
             target_entropy,
             updates: 0,
-            target_pairs,
+            target_flat,
         }
     }
 
@@ -371,53 +342,76 @@ impl Sac {
             let soft = q1t.minimum(&q2t) - &alpha * next_logp;
             &b.rewards + (1.0 - &b.terminated) * self.cfg.gamma * soft
         });
-        let (q1, q2) = self.critic.q(&b.obs, &b.actions);
-        let (e1, e2) = (&q1 - &y, &q2 - &y);
-        let (l1, l2) = match &b.weights {
+        let pass = self.critic.forward(&b.obs, &b.actions);
+        let [q1, q2] = &pass.q;
+        let (e1, e2) = (q1 - &y, q2 - &y);
+        // L_Q = Σ_j mean(w·e_j²),  ∂L_Q/∂Q_j = 2w·e_j/B
+        let two_over_b = 2.0 / b.obs.size()[0] as f64;
+        let (critic_loss, d1, d2) = match &b.weights {
             Some(w) => (
-                (w * e1.square()).mean(Kind::Float),
-                (w * e2.square()).mean(Kind::Float),
+                (w * e1.square()).mean(Kind::Float) + (w * e2.square()).mean(Kind::Float),
+                w * &e1 * two_over_b,
+                w * &e2 * two_over_b,
             ),
-            None => (e1.square().mean(Kind::Float), e2.square().mean(Kind::Float)),
+            None => (
+                e1.square().mean(Kind::Float) + e2.square().mean(Kind::Float),
+                &e1 * two_over_b,
+                &e2 * two_over_b,
+            ),
         };
-        let critic_loss = l1 + l2;
-        self.critic_opt.zero_grad();
-        critic_loss.backward();
-        self.critic_opt.step();
+        self.critic
+            .backward_params(&pass, [&d1, &d2], self.critic_opt.gradient_buffer());
+        self.critic_opt.step_from_buffer();
         self.updates += 1;
 
         let mut stats = UpdateStats {
             critic_loss: critic_loss.double_value(&[]),
             alpha: alpha.double_value(&[0]),
             mean_q: tch::no_grad(|| q1.mean(Kind::Float).double_value(&[])),
-            td_abs: Vec::<f32>::try_from(
-                tch::no_grad(|| (e1.abs() + e2.abs()) * 0.5)
-                    .to_device(Device::Cpu)
-                    .flatten(0, -1),
-            )
-            .unwrap_or_default(),
+            td_abs: match &b.weights {
+                Some(_) => Vec::<f32>::try_from(
+                    tch::no_grad(|| (e1.abs() + e2.abs()) * 0.5)
+                        .to_device(Device::Cpu)
+                        .flatten(0, -1),
+                )
+                .unwrap_or_default(),
+                None => Vec::new(),
+            },
             ..Default::default()
         };
 
         if self.updates.is_multiple_of(self.cfg.policy_frequency) {
-            // The critics are only a path for gradients here: frozen, their weight
-            // gradients are not even computed.
-            self.critic.vs.freeze();
+            // The critics are only a path for gradients here: ∂L_π/∂ã through them by
+            // hand, then ∇θ L_π = ∇θ mean(α log π) + Σ (∂L_π/∂ã)·∇θ ã by autograd.
             let (a, logp) = self.actor.sample(&b.obs);
-            let (q1p, q2p) = self.critic.q(&b.obs, &a);
-            let actor_loss = (&alpha * &logp - q1p.minimum(&q2p)).mean(Kind::Float);
+            let pass = self.critic.forward(&b.obs, &a.detach());
+            let [q1p, q2p] = &pass.q;
+            let min_q = q1p.minimum(q2p);
+            // ∂(−mean min_j Q_j)/∂Q_j = −[Q_j is the smaller]/B, a tie split in half
+            // (as torch.minimum's backward).
+            let first = tch::no_grad(|| {
+                q1p.lt_tensor(q2p).to_kind(Kind::Float)
+                    + q1p.eq_tensor(q2p).to_kind(Kind::Float) * 0.5
+            });
+            let scale = -1.0 / b.obs.size()[0] as f64;
+            let (g1, g2) = (&first * scale, (1.0 - &first) * scale);
+            let dl_da = self.critic.backward_actions(&pass, [&g1, &g2]);
+            let surrogate = (&alpha * &logp).mean(Kind::Float) + (&a * dl_da).sum(Kind::Float);
             self.actor_opt.zero_grad();
-            actor_loss.backward();
+            surrogate.backward();
             self.actor_opt.step();
-            self.critic.vs.unfreeze();
-            stats.actor_loss = actor_loss.double_value(&[]);
-            stats.entropy = -logp.mean(Kind::Float).double_value(&[]);
+            stats.actor_loss = tch::no_grad(|| {
+                (&alpha * logp.detach() - &min_q)
+                    .mean(Kind::Float)
+                    .double_value(&[])
+            });
+            let mean_logp = logp.detach().mean(Kind::Float);
+            stats.entropy = -mean_logp.double_value(&[]);
             if self.cfg.autotune_alpha {
-                let alpha_loss =
-                    (-&self.log_alpha * (logp.detach() + self.target_entropy)).mean(Kind::Float);
-                self.alpha_opt.zero_grad();
-                alpha_loss.backward();
-                self.alpha_opt.step();
+                // L_α is linear in log α, so its gradient needs no backward pass:
+                // ∂L_α/∂log α = −(mean log π(ã|s) + H̄).
+                let grad = (mean_logp + self.target_entropy).neg().view([1]);
+                self.alpha_opt.step_with_gradient(&grad);
             }
         }
         if self
@@ -425,11 +419,12 @@ impl Sac {
             .is_multiple_of(self.cfg.target_network_frequency)
         {
             let tau = self.cfg.tau;
-            tch::no_grad(|| {
-                for (t, o) in &mut self.target_pairs {
-                    let _ = t.lerp_(o, tau);
-                }
-            });
+            let online = self.critic_opt.flat_params();
+            if crate::fused::usable(&self.target_flat) && crate::fused::usable(online) {
+                crate::fused::polyak(&self.target_flat, online, tau as f32);
+            } else {
+                let _ = tch::no_grad(|| self.target_flat.lerp_(online, tau));
+            }
         }
         stats
     }

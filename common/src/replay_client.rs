@@ -58,6 +58,9 @@ pub struct LearnerBatch {
     pub keys: Vec<u64>,
     /// Importance-sampling weights (all 1 for uniform replay).
     pub weights: Vec<f32>,
+    /// Some item came from a shard that samples by priority: send priority updates
+    /// (the weights alone cannot tell: with equal priorities they are all 1).
+    pub prioritized: bool,
 }
 
 struct ShardStream {
@@ -76,6 +79,7 @@ struct ShardStream {
     cursor: usize,
     size: u64,
     beta: f32,
+    prioritized: bool,
     lost_batches: u64,
     /// When the shard last reported (a batch or a status message).
     heard: Option<Instant>,
@@ -131,6 +135,7 @@ impl ReplayClient {
                 cursor: 0,
                 size: 0,
                 beta: 0.0,
+                prioritized: false,
                 lost_batches: 0,
                 heard: None,
             });
@@ -182,6 +187,7 @@ impl ReplayClient {
                 s.heard = Some(now);
                 s.size = h.shard_size;
                 s.beta = h.beta;
+                s.prioritized = h.prioritized;
                 if h.count == 0 {
                     continue; // a status report: size only
                 }
@@ -273,6 +279,7 @@ impl ReplayClient {
         let mut beta = 0.0f32;
         for (&c, s) in counts.iter().zip(&mut self.streams) {
             beta = beta.max(s.beta);
+            out.prioritized |= c > 0 && s.prioritized;
             for _ in 0..c {
                 let front = s.queue.front().expect("counted items");
                 let i = s.cursor;

@@ -13,10 +13,14 @@ use crate::wire::{RECORD_SIZE, TransitionRecord};
 pub const SAMPLE_MAGIC: [u8; 8] = *b"DEADSMPL";
 pub const CREDIT_MAGIC: [u8; 8] = *b"DEADCRED";
 pub const PRIORITY_MAGIC: [u8; 8] = *b"DEADPRIO";
-pub const PROTOCOL_VERSION: u16 = 1;
+/// 2: sample batches carry a flags word (prioritized sampling), 56-byte header.
+pub const PROTOCOL_VERSION: u16 = 2;
 
 /// Bytes before the keys of a sample batch.
-pub const SAMPLE_HEADER_SIZE: usize = 48;
+pub const SAMPLE_HEADER_SIZE: usize = 56;
+/// Sample batch flag: the shard samples by priority, so the learner owes it priority
+/// updates (whatever the weights: with equal priorities they are all 1).
+const FLAG_PRIORITIZED: u32 = 1;
 /// Size of a credit message.
 pub const CREDIT_SIZE: usize = 40;
 const PRIORITY_HEADER_SIZE: usize = 16;
@@ -92,6 +96,8 @@ pub struct SampleBatchHeader {
     pub count: u32,
     /// Prioritized replay's β (0 for uniform sampling).
     pub beta: f32,
+    /// The shard samples by priority and wants priority updates.
+    pub prioritized: bool,
 }
 
 /// Bytes of a sample batch of `count` items.
@@ -120,6 +126,9 @@ pub fn encode_sample_batch<'a>(
     out[32..36].copy_from_slice(&h.count.to_le_bytes());
     out[36..40].copy_from_slice(&h.beta.to_le_bytes());
     out[40..48].copy_from_slice(&h.epoch.to_le_bytes());
+    let flags = if h.prioritized { FLAG_PRIORITIZED } else { 0 };
+    out[48..52].copy_from_slice(&flags.to_le_bytes());
+    out[52..56].fill(0);
     let (key_bytes, rest) = out[SAMPLE_HEADER_SIZE..].split_at_mut(8 * n);
     for (k, c) in keys.iter().zip(key_bytes.chunks_exact_mut(8)) {
         c.copy_from_slice(&k.to_le_bytes());
@@ -163,6 +172,7 @@ pub fn decode_sample_batch(b: &[u8]) -> Result<SampleBatch, ProtocolError> {
         count: u32_at(b, 32),
         beta: f32_at(b, 36),
         epoch: u64_at(b, 40),
+        prioritized: u32_at(b, 48) & FLAG_PRIORITIZED != 0,
     };
     let n = header.count as usize;
     let expected = sample_batch_len(n);
@@ -301,6 +311,7 @@ mod tests {
             shard_size: 1000,
             count: 3,
             beta: 0.4,
+            prioritized: true,
         };
         let keys = [5, 6, 7];
         let probs = [0.1, 0.2, 0.3];

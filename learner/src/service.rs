@@ -258,7 +258,7 @@ pub fn run(
         let Some(batch) = client.next_batch(Duration::from_millis(100))? else {
             continue;
         };
-        let prioritized = batch.weights.iter().any(|&w| w != 1.0);
+        let prioritized = batch.prioritized;
         let stats = sac.update(&to_sac_batch(&batch, prioritized, sac.device));
         if prioritized {
             let p: Vec<f64> = stats.td_abs.iter().map(|&x| x as f64).collect();

@@ -6,7 +6,7 @@
 use deadend_common::metrics_http::{metric_value, scrape};
 use deadend_common::policy::{Policy, PolicyWeights};
 use deadend_common::replay_protocol::{
-    Credit, SampleBatchHeader, encode_sample_batch, sample_batch_len,
+    Credit, PriorityUpdate, SampleBatchHeader, encode_sample_batch, sample_batch_len,
 };
 use deadend_common::transport::{
     Backend, Publisher, Subscriber, Topic, Transport, TransportConfig,
@@ -19,6 +19,11 @@ use std::time::{Duration, Instant};
 struct FakeShard {
     credits: Subscriber,
     samples: Publisher,
+    priorities: Subscriber,
+    /// Announce prioritized sampling (with equal probabilities, so all weights are 1).
+    prioritized: bool,
+    /// Priority updates received: (items, all priorities finite and ≥ 0).
+    priority_updates: Vec<(usize, bool)>,
     epoch: u64,
     next_seq: u64,
     granted: u64,
@@ -39,6 +44,15 @@ impl FakeShard {
 
     /// Answers credits with sample batches; returns whether it sent anything.
     fn serve(&mut self) -> bool {
+        while let Some(p) = self
+            .priorities
+            .try_recv_with(|b| PriorityUpdate::from_bytes(0, b))
+            .unwrap()
+        {
+            let p = p.expect("priority update decodes");
+            let ok = p.updates.iter().all(|&(_, q)| q.is_finite() && q >= 0.0);
+            self.priority_updates.push((p.updates.len(), ok));
+        }
         while let Some(c) = self.credits.try_recv_with(Credit::from_bytes).unwrap() {
             let c = c.unwrap();
             self.batch = c.batch_size as usize;
@@ -61,6 +75,7 @@ impl FakeShard {
                 shard_size: 10_000,
                 count: n as u32,
                 beta: 0.0,
+                prioritized: self.prioritized,
             };
             let keys: Vec<u64> = (0..n as u64).collect();
             let probs = vec![1.0 / 10_000.0; n];
@@ -81,6 +96,7 @@ impl FakeShard {
                 shard_size: 10_000,
                 count: 0,
                 beta: 0.0,
+                prioritized: self.prioritized,
             };
             self.samples
                 .send_with(sample_batch_len(0), |b| {
@@ -208,6 +224,9 @@ fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
     let mut shard = FakeShard {
         credits: t.subscriber(Topic::Credits(0)).unwrap(),
         samples: t.publisher(Topic::Samples(0)).unwrap(),
+        priorities: t.subscriber(Topic::Priorities(0)).unwrap(),
+        prioritized: false,
+        priority_updates: Vec::new(),
         epoch: 77,
         next_seq: 0,
         granted: 0,
@@ -243,6 +262,49 @@ fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
     assert_eq!(last["policy_version"], 8, "versions continue after resume");
     assert_eq!(versions.first(), Some(&6));
     assert!(dir.path().join("step-000000080").exists());
+    assert!(
+        shard.priority_updates.is_empty(),
+        "uniform replay got priorities"
+    );
+}
+
+#[test]
+fn a_prioritized_shard_gets_priority_updates_even_with_equal_weights() {
+    // New items enter a prioritized shard at equal priority, so every importance weight
+    // is 1: the learner must still send |TD| back, or priorities never move.
+    let ns = format!("learner-per-{}", std::process::id());
+    let dir = tempfile::tempdir().unwrap();
+    let t = Transport::open(&TransportConfig {
+        backend: Backend::Ipc,
+        namespace: ns.clone(),
+        max_message_bytes: 1 << 20,
+        ..Default::default()
+    })
+    .unwrap();
+    let mut shard = FakeShard {
+        credits: t.subscriber(Topic::Credits(0)).unwrap(),
+        samples: t.publisher(Topic::Samples(0)).unwrap(),
+        priorities: t.subscriber(Topic::Priorities(0)).unwrap(),
+        prioritized: true,
+        priority_updates: Vec::new(),
+        epoch: 78,
+        next_seq: 0,
+        granted: 0,
+        batch: 256,
+        acting_version: 0,
+    };
+    let mut weights = t.subscriber(Topic::Weights).unwrap();
+    let (mut child, metrics, _, out) = spawn_learner(&ns, dir.path(), &["--max-updates", "20"]);
+    drive(&mut child, out, &mut shard, &mut weights, metrics);
+    // Drain what arrived after the last serve.
+    let deadline = Instant::now() + Duration::from_millis(500);
+    while shard.priority_updates.len() < 20 && Instant::now() < deadline {
+        shard.serve();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let items: usize = shard.priority_updates.iter().map(|u| u.0).sum();
+    assert_eq!(items, 20 * 256, "one priority per sampled item");
+    assert!(shard.priority_updates.iter().all(|u| u.1), "bad priorities");
 }
 
 #[test]

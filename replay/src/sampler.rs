@@ -53,6 +53,11 @@ pub enum Sampler {
 }
 
 impl Sampler {
+    /// Whether items are drawn by priority (and priority updates are wanted).
+    pub fn is_prioritized(&self) -> bool {
+        matches!(self, Sampler::Prioritized { .. })
+    }
+
     /// Prioritized replay's β; 0 for uniform sampling.
     pub fn beta(&self) -> f64 {
         match self {

@@ -313,6 +313,7 @@ impl Shard {
             shard_size: self.store.len() as u64,
             count: 0,
             beta: self.store.sampler().beta() as f32,
+            prioritized: self.store.sampler().is_prioritized(),
         };
         self.samples.send_with(sample_batch_len(0), |buf| {
             encode_sample_batch(&header, &[], &[], std::iter::empty(), buf)
@@ -482,6 +483,7 @@ impl Shard {
                 shard_size: self.store.len() as u64,
                 count: n as u32,
                 beta: self.store.sampler().beta() as f32,
+                prioritized: self.store.sampler().is_prioritized(),
             };
             self.keys.clear();
             self.probs.clear();

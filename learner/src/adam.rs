@@ -3,12 +3,11 @@
 //!
 //! m ← β₁m + (1−β₁)g;  v ← β₂v + (1−β₂)g²;  θ ← θ − lr·m̂/(√v̂ + ε),
 //! m̂ = m/(1−β₁ᵗ), v̂ = v/(1−β₂ᵗ).
-
 //!
 //! The parameters, their gradients and both moments each live in one flat buffer per
-//! optimizer, the parameters and gradients as views into it, so a step is seven tensor
-//! ops whatever the number of layers (libtorch's per-op dispatch, not arithmetic, was
-//! most of a small network's optimizer time).
+//! optimizer, the parameters and gradients as views into it, so a step is one pass
+//! ([`fused::adam`]) whatever the number of layers (libtorch's per-op dispatch, not
+//! arithmetic, was most of a small network's optimizer time).
 
 use crate::fused;
 use tch::Tensor;
@@ -19,16 +18,13 @@ pub fn pack(params: &mut [Tensor]) -> Tensor {
     let total: i64 = params.iter().map(|p| p.numel() as i64).sum();
     let first = params.first().expect("at least one parameter");
     let flat = Tensor::zeros([total], (first.kind(), first.device()));
-    let mut offset = 0;
+    let slots = views(&flat, params);
     tch::no_grad(|| {
-        for p in params.iter_mut() {
-            let n = p.numel() as i64;
-            let mut view = flat.narrow(0, offset, n).view(p.size().as_slice());
+        for (p, mut view) in params.iter_mut().zip(slots) {
             view.copy_(p);
             // `param.data = view`: the leaf keeps its autograd identity, its storage
             // becomes the buffer's.
             p.set_data(&view);
-            offset += n;
         }
     });
     flat
@@ -45,18 +41,6 @@ fn views(flat: &Tensor, like: &[Tensor]) -> Vec<Tensor> {
             v
         })
         .collect()
-}
-
-/// Adam with libtorch ops (any device): the same update as [`fused::adam`].
-fn tensor_step(p: &mut Tensor, g: &Tensor, m: &mut Tensor, v: &mut Tensor, c: fused::AdamStep) {
-    let _ = m.lerp_(g, c.one_minus_beta1);
-    let _ = v.lerp_(&g.square(), c.one_minus_beta2);
-    // θ += m / d with d = −(√v/√bc2 + ε)/step_size: the same update in two in-place ops
-    // on one temporary instead of four temporaries.
-    let mut d = v.sqrt();
-    let _ = d.g_mul_scalar_(-1.0 / (c.step_size * c.bc2_sqrt));
-    let _ = d.g_add_scalar_(-c.eps / c.step_size);
-    let _ = p.addcdiv_(m, &d);
 }
 
 pub struct Adam {
@@ -115,11 +99,6 @@ impl Adam {
         &self.flat
     }
 
-    /// The parameters, as given (views of [`Adam::flat_params`]).
-    pub fn params(&self) -> &[Tensor] {
-        &self.params
-    }
-
     /// The gradient buffer as one tensor per parameter, for callers that compute
     /// gradients themselves and then call [`Adam::step_from_buffer`].
     pub fn gradient_buffer(&self) -> &[Tensor] {
@@ -164,15 +143,10 @@ impl Adam {
         self.step += 1;
         let c = self.coefficients();
         tch::no_grad(|| {
-            for ((p, m), v) in self
-                .params
-                .iter_mut()
-                .zip(&mut self.m_views)
-                .zip(&mut self.v_views)
-            {
+            for ((p, m), v) in self.params.iter().zip(&self.m_views).zip(&self.v_views) {
                 let g = p.grad();
                 if g.defined() {
-                    tensor_step(p, &g, m, v, c);
+                    fused::adam(p, &g, m, v, c);
                 }
             }
         });
@@ -182,14 +156,7 @@ impl Adam {
     pub fn step_from_buffer(&mut self) {
         self.step += 1;
         let c = self.coefficients();
-        let (p, g, m, v) = (&mut self.flat, &self.flat_grad, &mut self.m, &mut self.v);
-        tch::no_grad(|| {
-            if [&*p, g, &*m, &*v].into_iter().all(fused::usable) {
-                fused::adam(p, g, m, v, c);
-            } else {
-                tensor_step(p, g, m, v, c);
-            }
-        });
+        tch::no_grad(|| fused::adam(&self.flat, &self.flat_grad, &self.m, &self.v, c));
     }
 
     /// Step t's coefficients (after `step` was incremented).
@@ -217,33 +184,6 @@ impl Adam {
     /// (first moments, second moments), in parameter order.
     pub fn moments(&self) -> (&[Tensor], &[Tensor]) {
         (&self.m_views, &self.v_views)
-    }
-
-    /// Restores moments and step count saved from an optimizer over the same shapes.
-    pub fn restore(&mut self, m: &[Tensor], v: &[Tensor], step: u64) -> Result<(), String> {
-        if m.len() != self.m_views.len() || v.len() != self.v_views.len() {
-            return Err(format!(
-                "optimizer state has {} tensors, this optimizer {}",
-                m.len(),
-                self.m_views.len()
-            ));
-        }
-        tch::no_grad(|| {
-            for (dst, src) in self
-                .m_views
-                .iter_mut()
-                .zip(m)
-                .chain(self.v_views.iter_mut().zip(v))
-            {
-                if dst.size() != src.size() {
-                    return Err(format!("moment shape {:?} vs {:?}", src.size(), dst.size()));
-                }
-                dst.copy_(src);
-            }
-            Ok(())
-        })?;
-        self.step = step;
-        Ok(())
     }
 }
 

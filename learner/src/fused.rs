@@ -1,4 +1,5 @@
-//! Adam and Polyak averaging as single passes over flat CPU buffers.
+//! Adam and Polyak averaging as single passes over flat CPU buffers (with libtorch ops
+//! for anything else: another device, another dtype).
 //!
 //! libtorch runs Adam as seven separate element-wise ops (two lerps, a square, a sqrt,
 //! two scalings, an addcdiv), each a full pass over the parameters, and tch 0.26 does not
@@ -64,8 +65,24 @@ fn adam_avx2(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], c: AdamStep
     adam_body(p, g, m, v, c)
 }
 
-/// One Adam step over flat, equally long, distinct buffers (each [`usable`]).
+/// Adam with libtorch ops (any device): the same update as the kernel.
+fn adam_tensor_ops(p: &Tensor, g: &Tensor, m: &Tensor, v: &Tensor, c: AdamStep) {
+    let (mut p, mut m, mut v) = (p.shallow_clone(), m.shallow_clone(), v.shallow_clone());
+    let _ = m.lerp_(g, c.one_minus_beta1);
+    let _ = v.lerp_(&g.square(), c.one_minus_beta2);
+    // θ += m / d with d = −(√v/√bc2 + ε)/step_size: the same update in two in-place ops
+    // on one temporary instead of four temporaries.
+    let mut d = v.sqrt();
+    let _ = d.g_mul_scalar_(-1.0 / (c.step_size * c.bc2_sqrt));
+    let _ = d.g_add_scalar_(-c.eps / c.step_size);
+    let _ = p.addcdiv_(&m, &d);
+}
+
+/// One Adam step over equally long, distinct buffers, in place (call under no_grad).
 pub fn adam(p: &Tensor, g: &Tensor, m: &Tensor, v: &Tensor, c: AdamStep) {
+    if ![p, g, m, v].into_iter().all(usable) {
+        return adam_tensor_ops(p, g, m, v, c);
+    }
     let n = p.numel();
     assert!(g.numel() == n && m.numel() == n && v.numel() == n);
     let ptrs = [p.data_ptr(), g.data_ptr(), m.data_ptr(), v.data_ptr()];
@@ -90,8 +107,13 @@ pub fn adam(p: &Tensor, g: &Tensor, m: &Tensor, v: &Tensor, c: AdamStep) {
     adam_body(p, g, m, v, c)
 }
 
-/// θ̄ ← θ̄ + τ(θ − θ̄) over two flat, distinct, equally long buffers (each [`usable`]).
-pub fn polyak(target: &Tensor, online: &Tensor, tau: f32) {
+/// θ̄ ← θ̄ + τ(θ − θ̄) over two distinct, equally long buffers, in place.
+pub fn polyak(target: &Tensor, online: &Tensor, tau: f64) {
+    if !(usable(target) && usable(online)) {
+        let _ = tch::no_grad(|| target.shallow_clone().lerp_(online, tau));
+        return;
+    }
+    let tau = tau as f32;
     assert_eq!(target.numel(), online.numel());
     assert_ne!(target.data_ptr(), online.data_ptr());
     // SAFETY: two distinct allocations, nothing else reads them now.

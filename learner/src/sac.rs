@@ -282,22 +282,16 @@ impl Sac {
             .vs
             .copy(&critic.vs)
             .expect("identical critic layouts");
-        critic_target.vs.freeze();
-        // Name the critic's parameters in the order its optimizer will pack them (before
-        // packing moves them), and pack the targets the same way.
+        // Both critics are built alike, so their variables come in the same order: the
+        // order the critic optimizer packs, and now the targets too.
         let critic_params = critic.vs.trainable_variables();
-        let online = critic.vs.variables();
-        let target = critic_target.vs.variables();
-        let mut target_params: Vec<Tensor> = critic_params
-            .iter()
-            .map(|p| {
-                let (name, _) = online
-                    .iter()
-                    .find(|(_, t)| t.data_ptr() == p.data_ptr())
-                    .expect("every trainable variable is named");
-                target[name].shallow_clone()
-            })
-            .collect();
+        let mut target_params = critic_target.vs.trainable_variables();
+        debug_assert!(
+            critic_params
+                .iter()
+                .zip(&target_params)
+                .all(|(o, t)| o.size() == t.size())
+        );
         let target_flat = crate::adam::pack(&mut target_params);
         let log_alpha = Tensor::from_slice(&[cfg.initial_alpha.ln() as f32])
             .to_device(device)
@@ -335,6 +329,7 @@ impl Sac {
         // draws exactly what the uninterrupted one would have.
         tch::manual_seed((self.cfg.seed ^ self.updates.wrapping_mul(0x9E37_79B9_7F4A_7C15)) as i64);
         let alpha = self.log_alpha.exp().detach();
+        let batch = b.obs.size()[0] as f64;
         // Critic target, without gradients.
         let y = tch::no_grad(|| {
             let (next_a, next_logp) = self.actor.sample(&b.next_obs);
@@ -346,7 +341,7 @@ impl Sac {
         let [q1, q2] = &pass.q;
         let (e1, e2) = (q1 - &y, q2 - &y);
         // L_Q = Σ_j mean(w·e_j²),  ∂L_Q/∂Q_j = 2w·e_j/B
-        let two_over_b = 2.0 / b.obs.size()[0] as f64;
+        let two_over_b = 2.0 / batch;
         let (critic_loss, d1, d2) = match &b.weights {
             Some(w) => (
                 (w * e1.square()).mean(Kind::Float) + (w * e2.square()).mean(Kind::Float),
@@ -393,20 +388,18 @@ impl Sac {
                 q1p.lt_tensor(q2p).to_kind(Kind::Float)
                     + q1p.eq_tensor(q2p).to_kind(Kind::Float) * 0.5
             });
-            let scale = -1.0 / b.obs.size()[0] as f64;
+            let scale = -1.0 / batch;
             let (g1, g2) = (&first * scale, (1.0 - &first) * scale);
             let dl_da = self.critic.backward_actions(&pass, [&g1, &g2]);
             let surrogate = (&alpha * &logp).mean(Kind::Float) + (&a * dl_da).sum(Kind::Float);
             self.actor_opt.zero_grad();
             surrogate.backward();
             self.actor_opt.step();
-            stats.actor_loss = tch::no_grad(|| {
-                (&alpha * logp.detach() - &min_q)
-                    .mean(Kind::Float)
-                    .double_value(&[])
-            });
             let mean_logp = logp.detach().mean(Kind::Float);
             stats.entropy = -mean_logp.double_value(&[]);
+            // L_π = α·mean log π − mean min_j Q_j
+            stats.actor_loss =
+                stats.alpha * -stats.entropy - min_q.mean(Kind::Float).double_value(&[]);
             if self.cfg.autotune_alpha {
                 // L_α is linear in log α, so its gradient needs no backward pass:
                 // ∂L_α/∂log α = −(mean log π(ã|s) + H̄).
@@ -419,12 +412,7 @@ impl Sac {
             .is_multiple_of(self.cfg.target_network_frequency)
         {
             let tau = self.cfg.tau;
-            let online = self.critic_opt.flat_params();
-            if crate::fused::usable(&self.target_flat) && crate::fused::usable(online) {
-                crate::fused::polyak(&self.target_flat, online, tau as f32);
-            } else {
-                let _ = tch::no_grad(|| self.target_flat.lerp_(online, tau));
-            }
+            crate::fused::polyak(&self.target_flat, self.critic_opt.flat_params(), tau);
         }
         stats
     }

@@ -108,6 +108,32 @@ impl FakeShard {
     }
 }
 
+/// The test's end of the wire: the transport (kept alive by the caller), a shard of
+/// epoch `epoch` and a weights subscriber.
+fn open_shard(ns: &str, epoch: u64, prioritized: bool) -> (Transport, FakeShard, Subscriber) {
+    let t = Transport::open(&TransportConfig {
+        backend: Backend::Ipc,
+        namespace: ns.to_string(),
+        max_message_bytes: 1 << 20,
+        ..Default::default()
+    })
+    .unwrap();
+    let shard = FakeShard {
+        credits: t.subscriber(Topic::Credits(0)).unwrap(),
+        samples: t.publisher(Topic::Samples(0)).unwrap(),
+        priorities: t.subscriber(Topic::Priorities(0)).unwrap(),
+        prioritized,
+        priority_updates: Vec::new(),
+        epoch,
+        next_seq: 0,
+        granted: 0,
+        batch: 256,
+        acting_version: 0,
+    };
+    let weights = t.subscriber(Topic::Weights).unwrap();
+    (t, shard, weights)
+}
+
 fn spawn_learner(
     ns: &str,
     dir: &std::path::Path,
@@ -214,26 +240,7 @@ fn drive(
 fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
     let ns = format!("learner-{}", std::process::id());
     let dir = tempfile::tempdir().unwrap();
-    let t = Transport::open(&TransportConfig {
-        backend: Backend::Ipc,
-        namespace: ns.clone(),
-        max_message_bytes: 1 << 20,
-        ..Default::default()
-    })
-    .unwrap();
-    let mut shard = FakeShard {
-        credits: t.subscriber(Topic::Credits(0)).unwrap(),
-        samples: t.publisher(Topic::Samples(0)).unwrap(),
-        priorities: t.subscriber(Topic::Priorities(0)).unwrap(),
-        prioritized: false,
-        priority_updates: Vec::new(),
-        epoch: 77,
-        next_seq: 0,
-        granted: 0,
-        batch: 256,
-        acting_version: 0,
-    };
-    let mut weights = t.subscriber(Topic::Weights).unwrap();
+    let (_t, mut shard, mut weights) = open_shard(&ns, 77, false);
 
     let (mut child, metrics, start_updates, out) =
         spawn_learner(&ns, dir.path(), &["--max-updates", "60"]);
@@ -274,26 +281,7 @@ fn a_prioritized_shard_gets_priority_updates_even_with_equal_weights() {
     // is 1: the learner must still send |TD| back, or priorities never move.
     let ns = format!("learner-per-{}", std::process::id());
     let dir = tempfile::tempdir().unwrap();
-    let t = Transport::open(&TransportConfig {
-        backend: Backend::Ipc,
-        namespace: ns.clone(),
-        max_message_bytes: 1 << 20,
-        ..Default::default()
-    })
-    .unwrap();
-    let mut shard = FakeShard {
-        credits: t.subscriber(Topic::Credits(0)).unwrap(),
-        samples: t.publisher(Topic::Samples(0)).unwrap(),
-        priorities: t.subscriber(Topic::Priorities(0)).unwrap(),
-        prioritized: true,
-        priority_updates: Vec::new(),
-        epoch: 78,
-        next_seq: 0,
-        granted: 0,
-        batch: 256,
-        acting_version: 0,
-    };
-    let mut weights = t.subscriber(Topic::Weights).unwrap();
+    let (_t, mut shard, mut weights) = open_shard(&ns, 78, true);
     let (mut child, metrics, _, out) = spawn_learner(&ns, dir.path(), &["--max-updates", "20"]);
     drive(&mut child, out, &mut shard, &mut weights, metrics);
     // Drain what arrived after the last serve.

@@ -295,6 +295,19 @@ impl Shard {
         Ok(busy)
     }
 
+    /// The header of this shard's next sample batch of `count` items.
+    fn batch_header(&self, count: u32) -> SampleBatchHeader {
+        SampleBatchHeader {
+            shard: self.cfg.shard,
+            epoch: self.epoch,
+            seq: self.next_seq,
+            shard_size: self.store.len() as u64,
+            count,
+            beta: self.store.sampler().beta() as f32,
+            prioritized: self.store.sampler().is_prioritized(),
+        }
+    }
+
     /// Every 50 ms, a sample batch of 0 items tells the learner this shard's size and
     /// epoch, credit or not, so that it mixes shards by their current sizes and notices
     /// a shard that went silent.
@@ -306,15 +319,7 @@ impl Shard {
             return Ok(());
         }
         self.last_status = Some(Instant::now());
-        let header = SampleBatchHeader {
-            shard: self.cfg.shard,
-            epoch: self.epoch,
-            seq: self.next_seq,
-            shard_size: self.store.len() as u64,
-            count: 0,
-            beta: self.store.sampler().beta() as f32,
-            prioritized: self.store.sampler().is_prioritized(),
-        };
+        let header = self.batch_header(0);
         self.samples.send_with(sample_batch_len(0), |buf| {
             encode_sample_batch(&header, &[], &[], std::iter::empty(), buf)
         })?;
@@ -476,15 +481,7 @@ impl Shard {
                     .with_label_values(&["sample"])
                     .inc_by(t.elapsed().as_secs_f64());
             }
-            let header = SampleBatchHeader {
-                shard: self.cfg.shard,
-                epoch: self.epoch,
-                seq: self.next_seq,
-                shard_size: self.store.len() as u64,
-                count: n as u32,
-                beta: self.store.sampler().beta() as f32,
-                prioritized: self.store.sampler().is_prioritized(),
-            };
+            let header = self.batch_header(n as u32);
             self.keys.clear();
             self.probs.clear();
             self.keys.extend(self.sampled.iter().map(|s| s.key));

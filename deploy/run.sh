@@ -1,11 +1,26 @@
 #!/usr/bin/env bash
 # The main job: generate and verify the held-out benchmark (5 × 180 instances, SVGs,
 # Gazebo worlds) into runs/benchmark; train with the local fleet of deploy/local.toml
-# (2 shards, the learner, 2 actors, the checkpoint evaluator) until its budget is spent;
-# then evaluate the newest checkpoint against the baselines on the benchmark and print
-# the table. Flags go to deadend-fleet, e.g. `deploy/run.sh --quick` (a few minutes).
+# (2 shards, the learner, 2 actors, the checkpoint evaluator) from an empty run folder
+# until its budget is spent (19 minutes); then evaluate the best checkpoint (by the
+# evaluator's validation score, never the benchmark's) against the baselines on the
+# benchmark and print the table.
+#
+#   deploy/run.sh                 train, then evaluate
+#   deploy/run.sh --quick         a few-minute training budget
+#   deploy/run.sh --pretrained    no training: evaluate the committed policy
+#                                 (deploy/pretrained/, README "Training")
+# Other flags go to deadend-fleet, e.g. `--seed 1` or `--seconds 600`.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
+pretrained=false
+fleet_args=()
+for a in "$@"; do
+    case "$a" in
+        --pretrained) pretrained=true ;;
+        *) fleet_args+=("$a") ;;
+    esac
+done
 bash deploy/setup.sh
 export PATH="$HOME/.cargo/bin:$PATH"
 cargo build --release --locked -p deadend-common -p deadend-replay -p deadend-learner \
@@ -15,8 +30,23 @@ world=target/release/deadend-world
 "$world" benchmark --out "$bench" --svg --svg-limit 4 --sdf
 "$world" verify "$bench"
 echo "SVG drawings: $bench/generation-*/svg/   Gazebo worlds: $bench/generation-*/world.sdf"
-run_dir=runs/local
-target/release/deadend-fleet --config deploy/local.toml --run-dir "$run_dir" "$@"
+if $pretrained; then
+    checkpoint=deploy/pretrained
+    out=runs/pretrained/eval-benchmark
+else
+    run_dir=runs/local
+    # Training starts from an empty run folder: a previous run is kept beside it (a
+    # folder with checkpoints would otherwise be resumed).
+    if [[ -e "$run_dir" ]]; then
+        kept="$run_dir.$(date +%Y%m%d-%H%M%S)"
+        mv "$run_dir" "$kept"
+        echo "previous run folder moved to $kept"
+    fi
+    target/release/deadend-fleet --config deploy/local.toml --run-dir "$run_dir" \
+        ${fleet_args[@]+"${fleet_args[@]}"}
+    checkpoint="$run_dir/learner"
+    out="$run_dir/eval-benchmark"
+fi
 target/release/deadend-eval --method sac,hybrid-astar,hybrid-astar-oracle,teb,ftg,ftg-goal,seed-replay \
-    --checkpoint "$run_dir/learner" \
-    --benchmark "$bench" --out "$run_dir/eval-benchmark" --compare-paper --no-progress
+    --checkpoint "$checkpoint" --pick best \
+    --benchmark "$bench" --out "$out" --compare-paper --no-progress

@@ -31,6 +31,7 @@ fn dense(i: usize, o: usize, k: &mut u64) -> Dense {
 fn weights(hidden: usize, version: u64) -> PolicyWeights {
     let mut k = 7;
     PolicyWeights {
+        incarnation: 0,
         version,
         obs_dim: 45,
         act_dim: 2,

@@ -9,28 +9,7 @@ use deadend_common::transport::TransportConfig;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
-/// Training scenarios: a pool per tier drawn from the training stream, refreshed as
-/// episodes finish so the actor keeps seeing new dead ends.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct PoolConfig {
-    /// Instances in the pool (32).
-    pub size: usize,
-    /// Env steps (summed over envs) between replacing the oldest instance with a new
-    /// one (20,000; 0: never). Generating an instance takes tens of milliseconds, as
-    /// long as several thousand env steps: at this spacing it costs about 5 % of the
-    /// actor's time and still renews a 32-instance pool every 640,000 steps.
-    pub refresh_every_steps: u64,
-}
-
-impl Default for PoolConfig {
-    fn default() -> Self {
-        Self {
-            size: 32,
-            refresh_every_steps: 20_000,
-        }
-    }
-}
+pub use deadend_common::pool::PoolConfig;
 
 /// Episode recording to MCAP.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

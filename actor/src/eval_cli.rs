@@ -4,7 +4,7 @@ use crate::eval::{self, Trial, report};
 use crate::methods::Method;
 use crate::methods::ftg::{FollowTheGap, FtgConfig};
 use crate::methods::hybrid_astar::{HybridAStarMethod, HybridAStarMethodConfig};
-use crate::methods::learned::{LearnedPolicy, checkpoint_folder, load_policy};
+use crate::methods::learned::{LearnedPolicy, Pick, checkpoint_folder, load_policy};
 use crate::methods::seed_replay::SeedReplay;
 use crate::methods::teb::{TebMethod, TebMethodConfig};
 use anyhow::{Context, bail};
@@ -31,11 +31,15 @@ pub struct Cli {
     /// grid-search global path), seed-replay.
     #[arg(long, value_delimiter = ',', required_unless_present = "watch")]
     pub method: Vec<String>,
-    /// For `sac`: a checkpoint folder (or a folder of step-N checkpoints: the newest),
-    /// or `latest`, `best`, `step/N` pulled from the learner's zenoh queryable at
-    /// `--connect`.
+    /// For `sac`: a checkpoint folder (or a folder of step-N checkpoints: see
+    /// `--pick`), or `latest`, `best`, `step/N` pulled from the learner's zenoh
+    /// queryable at `--connect`.
     #[arg(long)]
     pub checkpoint: Option<String>,
+    /// For a folder of step-N checkpoints: `auto` (the best by the evaluator's
+    /// validation score when any is scored, else the newest), `best` or `latest`.
+    #[arg(long, value_enum, default_value_t = Pick::Auto)]
+    pub pick: Pick,
     /// zenoh endpoint of the learner's checkpoint queryable, e.g. tcp/127.0.0.1:7448.
     #[arg(long)]
     pub connect: Option<String>,
@@ -55,7 +59,7 @@ pub struct Cli {
     /// Print the paper's Table 1 beside ours.
     #[arg(long)]
     pub compare_paper: bool,
-    /// Worker threads (default: one per core).
+    /// Worker threads (default: one per core; watch mode: 1).
     #[arg(long)]
     pub threads: Option<usize>,
     /// No progress bar.
@@ -71,10 +75,17 @@ pub struct Cli {
     #[arg(long, default_value_t = 7777)]
     pub validation_seed: u64,
     /// Evaluate only N instances of each tier × realization cell of each generation
-    /// (of 30; styles and exits stay balanced): a quick slice. Watch mode: the size of
-    /// the validation slice (default 2 there, 12 instances).
+    /// (of 30; styles and exits stay balanced): a quick slice.
     #[arg(long)]
     pub per_cell: Option<usize>,
+    /// Draw the first N failed trials of each method as SVG into OUT/failures/ (the
+    /// instance, the path driven, the collisions), for the report (0: none).
+    #[arg(long, default_value_t = 0)]
+    pub draw_failures: usize,
+    /// Watch mode: instances in the validation slice, laid out like benchmark
+    /// generations of 180 (900: large enough to tell checkpoints apart above 99 %).
+    #[arg(long, default_value_t = 900)]
+    pub validation_instances: usize,
     /// Watch mode: seconds between looks at the folder.
     #[arg(long, default_value_t = 5.0)]
     pub watch_interval: f64,
@@ -89,8 +100,13 @@ fn watch(cli: &Cli, dir: &std::path::Path) -> anyhow::Result<()> {
         signal_hook::flag::register(sig, std::sync::Arc::clone(&stop))
             .context("cannot install signal handler")?;
     }
+    // One thread: the watcher shares the machine with the learner and the actors.
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(cli.threads.unwrap_or(1))
+        .build_global()
+        .context("cannot set up the evaluation thread")?;
     let scenarios =
-        eval::watch::validation_scenarios(cli.validation_seed, cli.per_cell.unwrap_or(2))?;
+        eval::watch::validation_scenarios(cli.validation_seed, cli.validation_instances)?;
     let n = scenarios.len();
     let summary = eval::watch::run(
         eval::watch::WatchConfig {
@@ -149,7 +165,7 @@ fn sac_weights(cli: &Cli) -> anyhow::Result<PolicyWeights> {
         .context("--method sac needs --checkpoint PATH|latest|best|step/N")?;
     let path = PathBuf::from(what);
     let folder = if path.exists() {
-        checkpoint_folder(&path)?
+        checkpoint_folder(&path, cli.pick)?
     } else {
         let endpoint = cli.connect.as_ref().with_context(|| {
             format!("--checkpoint {what}: no such folder; to pull it from a learner give --connect tcp/HOST:PORT")
@@ -260,6 +276,19 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
         bar.finish_and_clear();
         let secs = t0.elapsed().as_secs_f64();
         tracing::info!(method = %m, trials = got.len(), secs, "evaluated");
+        if cli.draw_failures > 0 {
+            let dir = cli.out.join("failures");
+            let drawn = eval::failures::draw(
+                &got,
+                &scenarios,
+                make().as_mut(),
+                &cfg,
+                cli.draw_failures,
+                &dir,
+            )
+            .with_context(|| format!("cannot draw failures into {}", dir.display()))?;
+            tracing::info!(method = %m, drawn = drawn.len(), dir = %dir.display(), "failures drawn");
+        }
         timing.push((m.clone(), got.len(), secs));
         trials.extend(got);
     }

@@ -211,7 +211,7 @@ pub fn run(
     let mut next_episode = n as u64;
     let mut episode_of: Vec<u64> = (0..n as u64).collect();
     let mut tier_of = vec![pool.tier(); n];
-    let mut tier_seq: Option<u64> = None;
+    let mut tier_seq: Option<(u64, u64)> = None;
     let mut recent_goals: VecDeque<bool> = VecDeque::with_capacity(100);
     let (mut steps_done, mut episodes, mut goals) = (0u64, 0u64, 0u64);
     let mut recorder: Option<EpisodeRecorder> = None;
@@ -261,7 +261,10 @@ pub fn run(
             match weights_in.try_recv_with(PolicyWeights::from_bytes)? {
                 None => break,
                 Some(Ok(w)) if w.obs_dim == OBS_DIM && w.act_dim == ACTION_DIM => {
-                    if policy.as_ref().is_none_or(|p| w.version >= p.version()) {
+                    if policy
+                        .as_ref()
+                        .is_none_or(|p| w.supersedes(p.incarnation(), p.version()))
+                    {
                         policy = Some(Policy::new(w)?);
                         metrics.weights_received.inc();
                     }
@@ -282,8 +285,8 @@ pub fn run(
         }
         while let Some(msg) = tier_in.try_recv_with(TierAnnouncement::from_bytes)? {
             match msg {
-                Ok(a) if tier_seq.is_none_or(|s| a.seq > s) => {
-                    tier_seq = Some(a.seq);
+                Ok(a) if tier_seq.is_none_or(|(inc, seq)| a.supersedes(inc, seq)) => {
+                    tier_seq = Some((a.incarnation, a.seq));
                     if a.tier != pool.tier() {
                         tracing::info!(
                             actor = id,

@@ -19,8 +19,9 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// A small random actor network with version `v` (obs 45 → 16 → 2 + 2).
-fn weights(v: u64) -> PolicyWeights {
+/// A small random actor network with version `v` of learner incarnation `inc` (obs 45
+/// → 16 → 2 + 2).
+fn weights(inc: u64, v: u64) -> PolicyWeights {
     let dense = |i: usize, o: usize, s: f32| Dense {
         inputs: i,
         outputs: o,
@@ -30,6 +31,7 @@ fn weights(v: u64) -> PolicyWeights {
         bias: vec![0.01; o],
     };
     PolicyWeights {
+        incarnation: inc,
         version: v,
         obs_dim: 45,
         act_dim: 2,
@@ -88,6 +90,8 @@ fn actor_feeds_its_shard_follows_weights_and_tier_and_records_mcap() {
     let deadline = Instant::now() + Duration::from_secs(90);
     let mut published = 0u64;
     let mut last_publish = Instant::now();
+    const RESTART_AT: usize = 4_000;
+    let mut restarted_at: Option<usize> = None;
     while !actor.is_finished() && Instant::now() < deadline {
         while let Some(b) = shard
             .try_recv_with(|b| {
@@ -108,13 +112,25 @@ fn actor_feeds_its_shard_follows_weights_and_tier_and_records_mcap() {
             reports.push(r.expect("episode reports decode"));
         }
         // Weights: a garbage message first (the actor must survive it), then versions
-        // 1, 2, ... every 50 ms once the actor has sent something.
-        if !records.is_empty() && last_publish.elapsed() > Duration::from_millis(50) {
+        // 1, 2, ... every 50 ms once the actor has sent something. After 4,000 records
+        // the learner "restarts" from an older checkpoint: a new incarnation whose
+        // versions count from 1 again, which the actor must take.
+        let restart_due = records.len() >= RESTART_AT && restarted_at.is_none();
+        if restart_due
+            || (!records.is_empty() && last_publish.elapsed() > Duration::from_millis(50))
+        {
             if published == 0 {
                 weights_out.send(b"not weights").unwrap();
             }
+            if restart_due {
+                restarted_at = Some(records.len());
+                published = 0;
+            }
             published += 1;
-            weights_out.send(&weights(published).to_bytes()).unwrap();
+            let inc = restarted_at.is_some() as u64;
+            weights_out
+                .send(&weights(inc, published).to_bytes())
+                .unwrap();
             last_publish = Instant::now();
         }
         // The coordinator moves the fleet to medium after 3,000 steps' worth of records.
@@ -125,6 +141,7 @@ fn actor_feeds_its_shard_follows_weights_and_tier_and_records_mcap() {
                         tier: Tier::Medium,
                         changes: 1,
                         seq: records.len() as u64,
+                        incarnation: 0,
                     }
                     .to_bytes(),
                 )
@@ -155,13 +172,26 @@ fn actor_feeds_its_shard_follows_weights_and_tier_and_records_mcap() {
     // Warm-up actions are random and unversioned; later ones come from the newest policy.
     assert!(records[..400].iter().all(|r| r.policy_version == 0));
     let versions: Vec<u64> = records.iter().map(|r| r.policy_version).collect();
+    let restart = restarted_at.expect("the learner restarted during the test");
+    let (before, after) = versions.split_at(restart);
     assert!(
-        versions.windows(2).all(|w| w[1] >= w[0]),
-        "versions never go back"
+        before.windows(2).all(|w| w[1] >= w[0]),
+        "versions never go back within one learner incarnation"
     );
     assert!(
-        *versions.last().unwrap() >= 2,
+        *before.last().unwrap() >= 2,
         "the actor picked up new weights"
+    );
+    // Records are grouped by env within a step, so compare the step-wise maxima.
+    let peak = *before.iter().max().unwrap();
+    let drops = after
+        .windows(2)
+        .filter(|w| w[1] < w[0] && w[1] != 0)
+        .count();
+    assert!(
+        drops >= 1 && after.iter().any(|&v| v >= 1 && v < peak),
+        "the actor took the restarted learner's lower versions (peak {peak}, after {:?})",
+        &after[after.len().saturating_sub(8)..]
     );
     assert!(
         records

@@ -237,6 +237,7 @@ fn small_weights() -> PolicyWeights {
         bias: (0..o).map(|k| k as f32 * 0.01).collect(),
     };
     PolicyWeights {
+        incarnation: 0,
         version: 17,
         obs_dim: 45,
         act_dim: 2,
@@ -308,4 +309,99 @@ fn a_learner_checkpoint_loads_as_the_same_policy_and_takes_its_score() {
     std::fs::write(other.join("model.safetensors"), b"garbage").unwrap();
     let e = load_policy(&other).unwrap_err().to_string();
     assert!(e.contains("model.safetensors"), "{e}");
+}
+
+#[test]
+fn equal_scores_go_to_fewer_collisions_then_fewer_steps_and_auto_picks_the_best() {
+    use deadend_actor::methods::learned::{Pick, checkpoint_folder};
+    use deadend_common::checkpoint_store::{EvalScore, best, record_eval};
+    let dir = tempfile::tempdir().unwrap();
+    let w = small_weights();
+    let score = |c: f64, s: f64| EvalScore {
+        success_rate: 0.99,
+        mean_collisions: c,
+        mean_steps: s,
+    };
+    let a = dir.path().join("step-000000100");
+    let b = dir.path().join("step-000000200");
+    let c = dir.path().join("step-000000300");
+    for (p, u) in [(&a, 100), (&b, 200), (&c, 300)] {
+        write_checkpoint(p, &w, u);
+    }
+    // Unscored: auto falls back to the newest.
+    assert_eq!(checkpoint_folder(dir.path(), Pick::Auto).unwrap(), c);
+    record_eval(&a, &score(0.05, 30.0)).unwrap();
+    record_eval(&b, &score(0.10, 20.0)).unwrap();
+    record_eval(&c, &score(0.05, 31.0)).unwrap();
+    assert_eq!(
+        best(dir.path()).unwrap(),
+        a,
+        "fewer collisions, then fewer steps"
+    );
+    assert_eq!(checkpoint_folder(dir.path(), Pick::Auto).unwrap(), a);
+    assert_eq!(checkpoint_folder(dir.path(), Pick::Latest).unwrap(), c);
+    record_eval(
+        &c,
+        &EvalScore {
+            success_rate: 1.0,
+            ..score(9.0, 400.0)
+        },
+    )
+    .unwrap();
+    assert_eq!(best(dir.path()).unwrap(), c, "success comes first");
+}
+
+#[test]
+fn a_checkpoint_trained_on_another_observation_layout_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let ckpt = dir.path().join("step-000000100");
+    write_checkpoint(&ckpt, &small_weights(), 100);
+    let meta = |layout: &str| {
+        format!(
+            "{{\"updates\": 100, \"policy_version\": 17, \"trained_with\": {{\"observation\": \"{layout}\"}}}}"
+        )
+    };
+    std::fs::write(ckpt.join("meta.json"), meta("paper-45")).unwrap();
+    assert!(load_policy(&ckpt).is_ok());
+    std::fs::write(ckpt.join("meta.json"), meta("scan-history-90")).unwrap();
+    let e = load_policy(&ckpt).unwrap_err().to_string();
+    assert!(
+        e.contains("scan-history-90") && e.contains("paper-45"),
+        "{e}"
+    );
+}
+
+/// Reverses at full speed: on these forward-exit instances that backs into the dead
+/// end's closed end.
+struct Ram;
+impl Method for Ram {
+    fn reset(&mut self, _: &deadend_common::scenario::Scenario) {}
+    fn act(&mut self, _: &deadend_actor::methods::Sensing) -> [f32; 2] {
+        [-1.0, 0.0]
+    }
+}
+
+#[test]
+fn failed_episodes_are_drawn_with_the_path_and_the_collisions() {
+    let scenarios = benchmark_slice(0, 1);
+    let make = || -> Box<dyn Method> { Box::new(Ram) };
+    let cfg = EnvConfig::default();
+    let trials = run_all("ram", &make, &scenarios, &cfg, &|| {});
+    let failed = trials.iter().filter(|t| !t.success).count();
+    assert!(failed >= 2, "ramming should fail: {trials:?}");
+    let dir = tempfile::tempdir().unwrap();
+    let files =
+        deadend_actor::eval::failures::draw(&trials, &scenarios, &mut Ram, &cfg, 2, dir.path())
+            .unwrap();
+    assert_eq!(files.len(), 2);
+    let first = trials.iter().find(|t| !t.success).unwrap();
+    assert!(files[0].ends_with(format!("ram-{}.svg", first.scenario)));
+    let svg = std::fs::read_to_string(&files[0]).unwrap();
+    assert!(svg.trim_end().ends_with("</svg>"));
+    assert!(
+        svg.contains("<polyline") && svg.contains("#0072b2"),
+        "the driven path"
+    );
+    let dots = svg.matches("fill=\"#d55e00\"").count();
+    assert_eq!(dots as u32, first.collisions, "one dot per collided step");
 }

@@ -75,27 +75,71 @@ pub fn read_meta(ckpt: &Path) -> Result<serde_json::Value, StoreError> {
     })
 }
 
+/// What an evaluator measured on a checkpoint: success rate first, then, to tell
+/// equal rates apart, fewer collisions and fewer steps (means over the trials).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EvalScore {
+    pub success_rate: f64,
+    pub mean_collisions: f64,
+    pub mean_steps: f64,
+}
+
+impl EvalScore {
+    /// Whether `self` is at least as good as `other`: higher success, then fewer
+    /// collisions, then fewer steps.
+    pub fn at_least(&self, other: &EvalScore) -> bool {
+        let key = |s: &EvalScore| (s.success_rate, -s.mean_collisions, -s.mean_steps);
+        key(self).partial_cmp(&key(other)) != Some(std::cmp::Ordering::Less)
+    }
+}
+
 /// The `eval_score` in a checkpoint's `meta.json`, if it has one.
 pub fn eval_score(ckpt: &Path) -> Result<Option<f64>, StoreError> {
-    Ok(read_meta(ckpt)?.get("eval_score").and_then(|s| s.as_f64()))
+    Ok(eval_record(ckpt)?.map(|s| s.success_rate))
+}
+
+/// The full evaluation of a checkpoint (`eval_score`, `eval_collisions`, `eval_steps`
+/// in meta.json; the last two count as 0 when absent).
+pub fn eval_record(ckpt: &Path) -> Result<Option<EvalScore>, StoreError> {
+    let m = read_meta(ckpt)?;
+    let f = |k: &str| m.get(k).and_then(|s| s.as_f64());
+    Ok(f("eval_score").map(|success_rate| EvalScore {
+        success_rate,
+        mean_collisions: f("eval_collisions").unwrap_or(0.0),
+        mean_steps: f("eval_steps").unwrap_or(0.0),
+    }))
 }
 
 /// Writes `eval_score` into a checkpoint's `meta.json` (atomically, the rest kept):
 /// what an evaluator reports, so that [`best`] and [`prune`] go by it.
 pub fn record_eval_score(ckpt: &Path, score: f64) -> Result<(), StoreError> {
+    record_eval(
+        ckpt,
+        &EvalScore {
+            success_rate: score,
+            ..Default::default()
+        },
+    )
+}
+
+/// Writes a whole [`EvalScore`] into a checkpoint's `meta.json`, atomically.
+pub fn record_eval(ckpt: &Path, score: &EvalScore) -> Result<(), StoreError> {
     let mut v = read_meta(ckpt)?;
-    v["eval_score"] = serde_json::json!(score);
+    v["eval_score"] = serde_json::json!(score.success_rate);
+    v["eval_collisions"] = serde_json::json!(score.mean_collisions);
+    v["eval_steps"] = serde_json::json!(score.mean_steps);
     let path = ckpt.join(META_FILE);
     let bytes = serde_json::to_vec_pretty(&v).expect("JSON value serialises");
     crate::atomic_file::write_atomic(&path, &bytes).map_err(io(&path))
 }
 
-/// The checkpoint with the highest evaluation score (the newest among equals).
+/// The checkpoint with the best evaluation ([`EvalScore::at_least`]; the newest among
+/// equals).
 pub fn best(dir: &Path) -> Result<PathBuf, StoreError> {
-    let mut best: Option<(f64, PathBuf)> = None;
+    let mut best: Option<(EvalScore, PathBuf)> = None;
     for p in list(dir)? {
-        if let Some(s) = eval_score(&p)?
-            && best.as_ref().is_none_or(|(b, _)| s >= *b)
+        if let Some(s) = eval_record(&p)?
+            && best.as_ref().is_none_or(|(b, _)| s.at_least(b))
         {
             best = Some((s, p));
         }
@@ -123,8 +167,11 @@ pub fn resolve(dir: &Path, what: &str) -> Result<PathBuf, StoreError> {
     }
 }
 
-/// Deletes all but the newest `keep_last` checkpoints and the best one.
+/// Deletes all but the newest `keep_last` checkpoints and the best one (0: keeps all).
 pub fn prune(dir: &Path, keep_last: usize) -> Result<(), StoreError> {
+    if keep_last == 0 {
+        return Ok(());
+    }
     let all = list(dir)?;
     let best = best(dir).ok();
     let cut = all.len().saturating_sub(keep_last);

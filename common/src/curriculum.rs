@@ -106,11 +106,12 @@ impl Curriculum {
 
 pub const EPISODE_MAGIC: [u8; 8] = *b"DEADEPIS";
 pub const TIER_MAGIC: [u8; 8] = *b"DEADTIER";
-pub const FLEET_PROTOCOL_VERSION: u16 = 1;
+/// 2: tier announcements carry the coordinator's incarnation (32 bytes).
+pub const FLEET_PROTOCOL_VERSION: u16 = 2;
 /// Size of an episode report.
 pub const EPISODE_REPORT_SIZE: usize = 56;
 /// Size of a tier announcement.
-pub const TIER_ANNOUNCEMENT_SIZE: usize = 24;
+pub const TIER_ANNOUNCEMENT_SIZE: usize = 32;
 
 /// Why a fleet message was refused.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -216,10 +217,18 @@ pub struct TierAnnouncement {
     pub changes: u32,
     /// Announcements sent so far (repeats included).
     pub seq: u64,
+    /// Which coordinator sent it: rises with every (re)start, so that an actor takes a
+    /// restarted coordinator's announcements although its `seq` starts again at 1.
+    pub incarnation: u64,
 }
 
 impl TierAnnouncement {
-    /// magic, version u16, tier u8, zero u8, changes u32, seq u64.
+    /// Whether this should replace an announcement of `(incarnation, seq)`.
+    pub fn supersedes(&self, incarnation: u64, seq: u64) -> bool {
+        (self.incarnation, self.seq) > (incarnation, seq)
+    }
+
+    /// magic, version u16, tier u8, zero u8, changes u32, seq u64, incarnation u64.
     pub fn to_bytes(&self) -> [u8; TIER_ANNOUNCEMENT_SIZE] {
         let mut b = [0u8; TIER_ANNOUNCEMENT_SIZE];
         b[..8].copy_from_slice(&TIER_MAGIC);
@@ -227,6 +236,7 @@ impl TierAnnouncement {
         b[10] = self.tier.index();
         b[12..16].copy_from_slice(&self.changes.to_le_bytes());
         b[16..24].copy_from_slice(&self.seq.to_le_bytes());
+        b[24..32].copy_from_slice(&self.incarnation.to_le_bytes());
         b
     }
 
@@ -237,6 +247,7 @@ impl TierAnnouncement {
             tier: tier_from(WHAT, b[10])?,
             changes: u32::from_le_bytes(b[12..16].try_into().unwrap()),
             seq: u64::from_le_bytes(b[16..24].try_into().unwrap()),
+            incarnation: u64::from_le_bytes(b[24..32].try_into().unwrap()),
         })
     }
 }
@@ -328,7 +339,11 @@ mod tests {
             tier: Tier::Hard,
             changes: 2,
             seq: 77,
+            incarnation: 5,
         };
+        // A restarted coordinator (higher incarnation) wins over a higher seq.
+        assert!(t.supersedes(4, 1_000));
+        assert!(t.supersedes(5, 76) && !t.supersedes(5, 77) && !t.supersedes(6, 0));
         assert_eq!(TierAnnouncement::from_bytes(&t.to_bytes()), Ok(t));
         assert!(matches!(
             EpisodeReport::from_bytes(&t.to_bytes()),

@@ -23,6 +23,7 @@ pub mod observation;
 pub mod obstacles;
 pub mod pendulum;
 pub mod policy;
+pub mod pool;
 #[cfg(feature = "net")]
 pub mod replay_client;
 pub mod replay_protocol;

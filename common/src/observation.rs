@@ -12,6 +12,9 @@ use crate::kinematics::Twist;
 
 /// Length of the observation vector.
 pub const OBS_DIM: usize = 45;
+/// The name of this layout, recorded in checkpoints: evaluators refuse a policy trained
+/// on another.
+pub const LAYOUT: &str = "paper-45";
 /// LiDAR bins (minima and maxima each).
 pub const LIDAR_BINS: usize = 20;
 /// Index of the goal distance d.

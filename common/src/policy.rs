@@ -16,8 +16,9 @@ pub const LOG_STD_MIN: f32 = -5.0;
 pub const LOG_STD_MAX: f32 = 2.0;
 
 pub const WEIGHTS_MAGIC: [u8; 8] = *b"DEADWGTS";
-pub const WEIGHTS_VERSION: u16 = 1;
-const WEIGHTS_HEADER: usize = 40;
+/// 2: the learner's incarnation beside the policy version (header 48 bytes).
+pub const WEIGHTS_VERSION: u16 = 2;
+const WEIGHTS_HEADER: usize = 48;
 
 /// One fully connected layer, stored as torch's `Linear` stores it: `weight` is
 /// `[outputs][inputs]` row-major.
@@ -64,6 +65,10 @@ impl Dense {
 /// The actor's parameters and the policy version they belong to.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PolicyWeights {
+    /// Which learner process sent them: it rises with every (re)start, so a resumed
+    /// learner's weights win over what the previous one sent even though its version
+    /// count restarts from the checkpoint's (see [`PolicyWeights::supersedes`]).
+    pub incarnation: u64,
     pub version: u64,
     pub obs_dim: usize,
     pub act_dim: usize,
@@ -81,6 +86,12 @@ pub enum PolicyError {
 }
 
 impl PolicyWeights {
+    /// Whether these weights should replace ones of `(incarnation, version)`: a newer
+    /// learner incarnation always wins, within one the version must not go back.
+    pub fn supersedes(&self, incarnation: u64, version: u64) -> bool {
+        (self.incarnation, self.version) >= (incarnation, version)
+    }
+
     /// Checks that the layers chain: obs → hidden… → (mean, log σ) of `act_dim`.
     pub fn validate(&self) -> Result<(), PolicyError> {
         let shape = |layer: &str, detail: String| PolicyError::Shape {
@@ -144,6 +155,7 @@ impl PolicyWeights {
         b.extend_from_slice(&(self.hidden.len() as u32).to_le_bytes());
         b.extend_from_slice(&self.version.to_le_bytes());
         b.extend_from_slice(&(params as u64).to_le_bytes());
+        b.extend_from_slice(&self.incarnation.to_le_bytes());
         for l in &self.hidden {
             b.extend_from_slice(&(l.outputs as u32).to_le_bytes());
         }
@@ -171,6 +183,7 @@ impl PolicyWeights {
         let (obs_dim, act_dim, n_hidden) = (u32_at(12), u32_at(16), u32_at(20));
         let policy_version = u64_at(24);
         let params = u64_at(32) as usize;
+        let incarnation = u64_at(40);
         if n_hidden > 16 || obs_dim == 0 || act_dim == 0 {
             return Err(bad("implausible shape"));
         }
@@ -210,6 +223,7 @@ impl PolicyWeights {
         let mean = take(width, act_dim)?;
         let log_std = take(width, act_dim)?;
         let p = Self {
+            incarnation,
             version: policy_version,
             obs_dim,
             act_dim,
@@ -260,6 +274,9 @@ impl Policy {
 
     pub fn weights(&self) -> &PolicyWeights {
         &self.weights
+    }
+    pub fn incarnation(&self) -> u64 {
+        self.weights.incarnation
     }
     pub fn version(&self) -> u64 {
         self.weights.version
@@ -372,6 +389,7 @@ mod tests {
 
     fn weights() -> PolicyWeights {
         PolicyWeights {
+            incarnation: 0,
             version: 9,
             obs_dim: 5,
             act_dim: 2,
@@ -443,8 +461,19 @@ mod tests {
         let mut nan = w.clone();
         nan.mean.weight[0] = f32::NAN;
         assert!(PolicyWeights::from_bytes(&nan.to_bytes()).is_err());
-        let mut wrong = w;
+        let mut wrong = w.clone();
         wrong.mean.inputs = 7;
         assert!(matches!(wrong.validate(), Err(PolicyError::Shape { .. })));
+        // The incarnation travels, and a newer one wins over a higher version.
+        let restarted = PolicyWeights {
+            incarnation: 9,
+            version: 1,
+            ..w.clone()
+        };
+        let back = PolicyWeights::from_bytes(&restarted.to_bytes()).unwrap();
+        assert_eq!(back.incarnation, 9);
+        assert!(back.supersedes(8, 5_000));
+        assert!(!w.supersedes(w.incarnation, w.version + 1));
+        assert!(w.supersedes(w.incarnation, w.version));
     }
 }

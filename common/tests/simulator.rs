@@ -231,6 +231,7 @@ fn boxed_in_front(gap: f64) -> Obstacles {
 fn blocked_step_keeps_pose_counts_and_pays() {
     let cfg = EnvConfig {
         lidar: noiseless(),
+        reward: RewardConfig::paper(),
         ..EnvConfig::default()
     };
     let t = task(
@@ -307,20 +308,28 @@ fn corner_clipping_mid_step_is_a_collision() {
 fn goal_terminates_and_step_limit_truncates() {
     let cfg = EnvConfig {
         lidar: noiseless(),
+        reward: RewardConfig::paper(),
         ..EnvConfig::default()
     };
     // Goal 0.45 m straight ahead: after 3 steps of 0.1 m the distance is 0.15 ≤ 0.2.
     let t = task(Obstacles::default(), Pose::default(), Vec2::new(0.45, 0.0));
-    let mut env = DeadEndEnv::new(t.clone(), cfg);
-    env.reset(0);
-    for _ in 0..2 {
+    // (reward config, per-step reward, reward of the step that reaches the goal)
+    let cases = [
+        (RewardConfig::paper(), 2.0, 502.0), // |v| + v cos 0; + 500
+        (RewardConfig::default(), 0.95, 10.95), // 10·0.1 − 0.05; + 10
+    ];
+    for (reward, per_step, last) in cases {
+        let mut env = DeadEndEnv::new(t.clone(), EnvConfig { reward, ..cfg });
+        env.reset(0);
+        for _ in 0..2 {
+            let r = env.step([1.0, 0.0]);
+            assert!(!r.terminated && !r.truncated && !r.info.reached_goal);
+            assert!((r.reward - per_step).abs() < 1e-9, "{}", r.reward);
+        }
         let r = env.step([1.0, 0.0]);
-        assert!(!r.terminated && !r.truncated && !r.info.reached_goal);
-        assert!((r.reward - 2.0).abs() < 1e-9); // |v| + v cos 0
+        assert!(r.terminated && r.info.reached_goal && !r.truncated);
+        assert!((r.reward - last).abs() < 1e-9, "{}", r.reward);
     }
-    let r = env.step([1.0, 0.0]);
-    assert!(r.terminated && r.info.reached_goal && !r.truncated);
-    assert!((r.reward - 502.0).abs() < 1e-9);
 
     // Standing still never reaches the goal: truncated at exactly 500 steps.
     let mut env = DeadEndEnv::new(t, cfg);

@@ -59,6 +59,11 @@ pub struct CheckpointMeta {
     pub eval_score: Option<f64>,
     /// Free-form counters (env steps, losses, ...).
     pub metrics: BTreeMap<String, f64>,
+    /// What the run trained with, as whoever started the learner described it: the
+    /// observation layout (`observation`), the reward, the commit, the fleet config.
+    /// Evaluators refuse a checkpoint whose `observation` differs from theirs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trained_with: Option<serde_json::Value>,
 }
 
 fn named(sac: &Sac) -> Vec<(String, Tensor)> {
@@ -108,6 +113,18 @@ pub fn save(
     eval_score: Option<f64>,
     metrics: BTreeMap<String, f64>,
 ) -> Result<PathBuf, CheckpointError> {
+    save_with(sac, dir, policy_version, eval_score, metrics, None)
+}
+
+/// [`save`], recording what the run trained with in `meta.json`.
+pub fn save_with(
+    sac: &Sac,
+    dir: &Path,
+    policy_version: u64,
+    eval_score: Option<f64>,
+    metrics: BTreeMap<String, f64>,
+    trained_with: Option<serde_json::Value>,
+) -> Result<PathBuf, CheckpointError> {
     fs::create_dir_all(dir).map_err(io(dir))?;
     let final_dir = step_dir(dir, sac.updates);
     let tmp = dir.join(format!(".step-{:09}.partial", sac.updates));
@@ -132,6 +149,7 @@ pub fn save(
         adam_steps: [sac.actor_opt.step, sac.critic_opt.step, sac.alpha_opt.step],
         eval_score,
         metrics,
+        trained_with,
     };
     let meta_path = tmp.join(META);
     fs::write(
@@ -214,6 +232,29 @@ pub fn load(
     sac.critic_opt.step = meta.adam_steps[1];
     sac.alpha_opt.step = meta.adam_steps[2];
     Ok((sac, meta))
+}
+
+/// Writes the policy alone (the `actor.*` tensors, what evaluators and actors need) and
+/// the checkpoint's meta.json into `out`: a few hundred kilobytes to ship, where the
+/// whole checkpoint with critics and optimizer moments is several megabytes. Returns
+/// the bytes of the policy file.
+pub fn export_policy(ckpt: &Path, out: &Path) -> Result<u64, CheckpointError> {
+    let model = ckpt.join(MODEL);
+    let actor: Vec<(String, Tensor)> = Tensor::read_safetensors(&model)
+        .map_err(|e| invalid(&model, e.to_string()))?
+        .into_iter()
+        .filter(|(n, _)| n.starts_with("actor."))
+        .collect();
+    if actor.is_empty() {
+        return Err(invalid(&model, "holds no actor.* tensors"));
+    }
+    fs::create_dir_all(out).map_err(io(out))?;
+    let dest = out.join(MODEL);
+    Tensor::write_safetensors(&actor, &dest)
+        .map_err(|e| invalid(&dest, format!("safetensors write failed: {e}")))?;
+    let meta_dest = out.join(META);
+    fs::copy(ckpt.join(META), &meta_dest).map_err(io(&meta_dest))?;
+    Ok(fs::metadata(&dest).map_err(io(&dest))?.len())
 }
 
 pub use deadend_common::checkpoint_store::{best, latest, list, prune};

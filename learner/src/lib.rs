@@ -4,6 +4,7 @@
 
 pub mod adam;
 pub mod checkpoint;
+pub mod dead_end_run;
 pub mod fused;
 pub mod malloc_tuning;
 pub mod pendulum_run;

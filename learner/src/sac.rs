@@ -235,6 +235,7 @@ impl Actor {
         let hidden: Vec<Dense> = self.hidden.iter().map(dense).collect();
         let mean = dense(&self.mean);
         PolicyWeights {
+            incarnation: 0,
             version,
             obs_dim: hidden.first().map_or(mean.inputs, |l| l.inputs),
             act_dim: mean.outputs,

@@ -27,7 +27,9 @@ pub struct LearnerCheckpointConfig {
     pub dir: Option<PathBuf>,
     /// Updates between checkpoints (10,000; 0: only on shutdown).
     pub every_updates: u64,
-    /// Checkpoints kept besides the best (3).
+    /// Seconds between checkpoints besides `every_updates` (0: off).
+    pub every_seconds: f64,
+    /// Checkpoints kept besides the best (3; 0: all).
     pub keep_last: usize,
     /// Serve the checkpoints on a zenoh queryable (`NAMESPACE/checkpoints/latest`,
     /// `.../best`, `.../step/N`) with these endpoints, e.g. listen on
@@ -40,6 +42,7 @@ impl Default for LearnerCheckpointConfig {
         Self {
             dir: None,
             every_updates: 10_000,
+            every_seconds: 0.0,
             keep_last: 3,
             serve: None,
         }
@@ -63,6 +66,9 @@ pub struct LearnerConfig {
     pub max_updates: Option<u64>,
     /// `/metrics` address ("127.0.0.1:0").
     pub metrics_addr: String,
+    /// What this run trains with (observation layout, reward, commit, ...), copied into
+    /// every checkpoint's meta.json as `trained_with` (empty; `deadend-fleet` fills it).
+    pub trained_with: toml::Table,
 }
 
 impl Default for LearnerConfig {
@@ -76,6 +82,7 @@ impl Default for LearnerConfig {
             resume: None,
             max_updates: None,
             metrics_addr: DEFAULT_METRICS_ADDR.into(),
+            trained_with: toml::Table::new(),
         }
     }
 }
@@ -95,6 +102,7 @@ struct LearnerMetrics {
     lag_avg: Gauge,
     lag_max: Gauge,
     checkpoint_seconds: Gauge,
+    nonfinite_weights: IntCounter,
 }
 
 impl LearnerMetrics {
@@ -109,6 +117,11 @@ impl LearnerMetrics {
         registry.register(Box::new(updates.clone()))?;
         let policy_version = IntGauge::new("learner_policy_version", "Latest broadcast version")?;
         registry.register(Box::new(policy_version.clone()))?;
+        let nonfinite_weights = IntCounter::new(
+            "learner_nonfinite_weights_total",
+            "Broadcasts skipped because the actor's weights held NaN or ∞",
+        )?;
+        registry.register(Box::new(nonfinite_weights.clone()))?;
         Ok(Self {
             updates_per_second: g(
                 "learner_updates_per_second",
@@ -141,6 +154,7 @@ impl LearnerMetrics {
             )?,
             updates,
             policy_version,
+            nonfinite_weights,
             registry,
         })
     }
@@ -232,15 +246,36 @@ pub fn run(
     if let Some(hook) = ready {
         hook(server.addr(), sac.updates);
     }
-    let publish = |sac: &Sac, version: u64, out: &mut deadend_common::transport::Publisher| {
-        let bytes = sac.policy_weights(version).to_bytes();
-        out.send(&bytes)
+    // This process's incarnation: its start time, so it exceeds every earlier learner's
+    // of this run and actors take its weights although its version restarts lower.
+    let incarnation = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis() as u64);
+    // Weights that hold NaN or ∞ are never broadcast: actors keep the last good ones.
+    let publish = |sac: &Sac,
+                   version: u64,
+                   out: &mut deadend_common::transport::Publisher,
+                   metrics: &LearnerMetrics|
+     -> anyhow::Result<()> {
+        let mut w = sac.policy_weights(version);
+        w.incarnation = incarnation;
+        if let Err(e) = w.validate() {
+            metrics.nonfinite_weights.inc();
+            tracing::error!(version, error = %e, "weights not broadcast");
+            return Ok(());
+        }
+        out.send(&w.to_bytes())?;
+        Ok(())
     };
-    publish(&sac, version, &mut weights_out)?;
+    publish(&sac, version, &mut weights_out, &metrics)?;
     metrics.policy_version.set(version as i64);
     let started = Instant::now();
     let mut window_start = (Instant::now(), sac.updates);
     let mut last_checkpoint = None;
+    let trained_with = (!cfg.trained_with.is_empty())
+        .then(|| serde_json::to_value(&cfg.trained_with))
+        .transpose()?;
+    let mut checkpointed_at = Instant::now();
     let save =
         |sac: &Sac, version: u64, metrics: &LearnerMetrics| -> anyhow::Result<Option<PathBuf>> {
             let Some(dir) = &cfg.checkpoint.dir else {
@@ -248,7 +283,7 @@ pub fn run(
             };
             let t0 = Instant::now();
             let m = BTreeMap::from([("alpha".to_string(), sac.alpha())]);
-            let p = checkpoint::save(sac, dir, version, None, m)?;
+            let p = checkpoint::save_with(sac, dir, version, None, m, trained_with.clone())?;
             checkpoint::prune(dir, cfg.checkpoint.keep_last)?;
             metrics.checkpoint_seconds.set(t0.elapsed().as_secs_f64());
             tracing::info!(path = %p.display(), "checkpoint written");
@@ -299,13 +334,16 @@ pub fn run(
         }
         if sac.updates.is_multiple_of(sac.cfg.publish_every) {
             version += 1;
-            publish(&sac, version, &mut weights_out)?;
+            publish(&sac, version, &mut weights_out, &metrics)?;
             metrics.policy_version.set(version as i64);
         }
-        if cfg.checkpoint.every_updates > 0
-            && sac.updates.is_multiple_of(cfg.checkpoint.every_updates)
-        {
+        let by_count = cfg.checkpoint.every_updates > 0
+            && sac.updates.is_multiple_of(cfg.checkpoint.every_updates);
+        let by_time = cfg.checkpoint.every_seconds > 0.0
+            && checkpointed_at.elapsed().as_secs_f64() >= cfg.checkpoint.every_seconds;
+        if by_count || by_time {
             last_checkpoint = save(&sac, version, &metrics)?;
+            checkpointed_at = Instant::now();
         }
     }
     if let Some(p) = save(&sac, version, &metrics)? {

@@ -3,6 +3,7 @@
 //! [−1, 1]² at 10 Hz; at most 500 steps), with the planning time of every step
 //! measured. One trial per (method, instance); the tables are in [`report`].
 
+pub mod failures;
 pub mod report;
 pub mod stats;
 pub mod watch;
@@ -48,6 +49,18 @@ pub fn run_trial(
     scenario: &Scenario,
     cfg: &EnvConfig,
 ) -> Trial {
+    run_trial_traced(name, method, scenario, cfg, &mut |_, _| {})
+}
+
+/// [`run_trial`], calling `trace` with the pose after every step and whether that
+/// step collided (what a drawing of the episode needs).
+pub fn run_trial_traced(
+    name: &str,
+    method: &mut dyn Method,
+    scenario: &Scenario,
+    cfg: &EnvConfig,
+    trace: &mut dyn FnMut(deadend_common::Pose, bool),
+) -> Trial {
     let mut env = DeadEndEnv::from_scenario(scenario, *cfg);
     let mut obs = env.reset(scenario.index ^ 0x5EED);
     method.reset(scenario);
@@ -70,6 +83,7 @@ pub fn run_trial(
         planning += dt;
         planning_max = planning_max.max(dt);
         let r = env.step(action);
+        trace(r.info.pose, r.info.collided);
         ret += r.reward;
         step += 1;
         obs = r.obs;

@@ -22,25 +22,36 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-/// `per_cell` instances of each tier × realization cell (styles and exits alternating),
-/// drawn from the training stream with master seed `seed`.
-pub fn validation_scenarios(seed: u64, per_cell: usize) -> anyhow::Result<Vec<Scenario>> {
-    let specs: Vec<InstanceSpec> = benchmark_specs(seed, 0)
-        .into_iter()
-        .enumerate()
-        .filter(|(k, _)| k % deadend_common::generator::BENCHMARK_PER_CELL < per_cell)
-        .map(|(_, s)| InstanceSpec {
-            stream: Stream::Training,
-            // Far above any actor's index range (actor A uses A·2⁴⁰ + k).
-            index: (1 << 62) | s.index,
-            ..s
-        })
-        .collect();
+/// `count` instances laid out like benchmark generations (tiers × realizations, styles
+/// and exits alternating; a generation is 180), drawn from the training stream with
+/// master seed `seed`. A count that is not a multiple of 180 takes the first
+/// `count mod 180 / 6` of each cell of the last generation, so every cell stays equal.
+pub fn validation_scenarios(seed: u64, count: usize) -> anyhow::Result<Vec<Scenario>> {
+    use deadend_common::generator::BENCHMARK_PER_CELL;
+    let per_generation = 6 * BENCHMARK_PER_CELL;
+    let mut specs: Vec<InstanceSpec> = Vec::with_capacity(count);
+    for g in 0..count.div_ceil(per_generation) as u32 {
+        let left = count - specs.len();
+        let per_cell = (left / 6).clamp(1, BENCHMARK_PER_CELL);
+        specs.extend(
+            benchmark_specs(seed, g)
+                .into_iter()
+                .enumerate()
+                .filter(|(k, _)| k % BENCHMARK_PER_CELL < per_cell)
+                .map(|(_, s)| InstanceSpec {
+                    stream: Stream::Training,
+                    // Far above any actor's index range (actor A uses A·2⁴⁰ + k).
+                    index: (1 << 62) | s.index,
+                    ..s
+                }),
+        );
+    }
     Ok(generate_all(&specs, &GeneratorConfig::default())?)
 }
 
 /// Writes `eval_score` into a checkpoint's meta.json, atomically.
 pub use deadend_common::checkpoint_store::record_eval_score as record_score;
+use deadend_common::checkpoint_store::{EvalScore, record_eval};
 
 /// Settings of the watch loop.
 #[derive(Debug, Clone)]
@@ -116,9 +127,15 @@ pub fn run(
             Box::new(LearnedPolicy::new(weights.clone()).expect("validated weights"))
         };
         let trials: Vec<Trial> = run_all("sac", &make, &cfg.scenarios, &env, &|| {});
-        let rate = trials.iter().filter(|t| t.success).count() as f64 / trials.len().max(1) as f64;
+        let n = trials.len().max(1) as f64;
+        let rate = trials.iter().filter(|t| t.success).count() as f64 / n;
+        let measured = EvalScore {
+            success_rate: rate,
+            mean_collisions: trials.iter().map(|t| t.collisions as f64).sum::<f64>() / n,
+            mean_steps: trials.iter().map(|t| t.steps as f64).sum::<f64>() / n,
+        };
         let secs = t0.elapsed().as_secs_f64();
-        if let Err(e) = record_score(&ckpt, rate) {
+        if let Err(e) = record_eval(&ckpt, &measured) {
             tracing::warn!(path = %ckpt.display(), error = %e, "cannot record the score");
         }
         let step = checkpoint_store::read_meta(&ckpt)
@@ -133,7 +150,8 @@ pub fn run(
         seconds.set(secs);
         count.inc();
         let line = serde_json::json!({"checkpoint": ckpt, "updates": step, "policy_version": v,
-            "success_rate": rate, "trials": trials.len(), "seconds": secs});
+            "success_rate": rate, "mean_collisions": measured.mean_collisions,
+            "mean_steps": measured.mean_steps, "trials": trials.len(), "seconds": secs});
         use std::io::Write;
         let mut f = std::fs::OpenOptions::new()
             .create(true)

@@ -21,13 +21,31 @@ pub enum LoadError {
     Policy(#[from] PolicyError),
 }
 
+/// Which checkpoint of a folder of `step-N` checkpoints to evaluate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Pick {
+    /// The best by validation score when any is scored, else the newest.
+    #[default]
+    Auto,
+    /// The best by validation score (success, then fewer collisions, then fewer steps).
+    Best,
+    /// The newest.
+    Latest,
+}
+
 /// The checkpoint folder `path` names: itself when it holds `model.safetensors`, else
-/// the newest `step-N` inside it.
-pub fn checkpoint_folder(path: &Path) -> Result<PathBuf, LoadError> {
+/// the one `pick` chooses among the `step-N` inside it.
+pub fn checkpoint_folder(path: &Path, pick: Pick) -> Result<PathBuf, LoadError> {
     if path.join("model.safetensors").exists() {
         return Ok(path.to_path_buf());
     }
-    deadend_common::checkpoint_store::latest(path).map_err(|e| LoadError::Invalid {
+    use deadend_common::checkpoint_store::{best, latest};
+    let found = match pick {
+        Pick::Best => best(path),
+        Pick::Latest => latest(path),
+        Pick::Auto => best(path).or_else(|_| latest(path)),
+    };
+    found.map_err(|e| LoadError::Invalid {
         path: path.to_path_buf(),
         detail: e.to_string(),
     })
@@ -95,7 +113,19 @@ pub fn load_policy(folder: &Path) -> Result<PolicyWeights, LoadError> {
             path: folder.join(deadend_common::checkpoint_store::META_FILE),
             detail: e.to_string(),
         })?;
+    if let Some(layout) = meta["trained_with"]["observation"].as_str()
+        && layout != deadend_common::observation::LAYOUT
+    {
+        return Err(LoadError::Invalid {
+            path: folder.join(deadend_common::checkpoint_store::META_FILE),
+            detail: format!(
+                "trained on observation layout {layout:?}; this evaluator feeds {:?}",
+                deadend_common::observation::LAYOUT
+            ),
+        });
+    }
     let w = PolicyWeights {
+        incarnation: 0,
         version: meta["policy_version"].as_u64().unwrap_or(0),
         obs_dim: hidden.first().map_or(mean.inputs, |l| l.inputs),
         act_dim: mean.outputs,

@@ -2,6 +2,8 @@
 //! is the value shown; the role binaries keep their own defaults for the rest.
 
 use deadend_common::curriculum::CurriculumConfig;
+use deadend_common::env::EnvConfig;
+use deadend_common::pool::PoolConfig;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -29,12 +31,15 @@ pub struct ShardsConfig {
     pub sampler: String,
     /// Transitions a shard holds before it serves samples (5,000).
     pub min_size: u64,
-    /// Samples per inserted transition the rate limiter keeps (8).
+    /// Samples per inserted transition the rate limiter keeps (32: the learner's ~130
+    /// updates/s × 256 samples pace the actors to about 1,000 env steps/s).
     pub samples_per_insert: f64,
     /// Allowed drift from that ratio, samples (25,600).
     pub error_buffer: f64,
     /// Seconds between periodic shard checkpoints (300; 0: only at shutdown).
     pub checkpoint_interval_s: f64,
+    /// Sampling seed of shard 0; shard I uses this + I (1000).
+    pub seed: u64,
 }
 
 impl Default for ShardsConfig {
@@ -44,9 +49,10 @@ impl Default for ShardsConfig {
             capacity: 1_000_000,
             sampler: "uniform".into(),
             min_size: 5_000,
-            samples_per_insert: 8.0,
+            samples_per_insert: 32.0,
             error_buffer: 25_600.0,
             checkpoint_interval_s: 300.0,
+            seed: 1000,
         }
     }
 }
@@ -65,6 +71,13 @@ pub struct ActorsConfig {
     pub seed: u64,
     /// Record every K-th episode of each actor's env 0 to MCAP (500; 0: none).
     pub record_every: u64,
+    /// The training scenarios each actor holds (`[actors.pool]`: 128 instances, one
+    /// replaced every 2,000 env steps).
+    pub pool: PoolConfig,
+    /// The simulator the actors train in (`[actors.env]`, `[actors.env.reward]`, ...;
+    /// the simulator's defaults, reward `progress`). Evaluation always uses the
+    /// simulator's defaults, whatever is set here.
+    pub env: EnvConfig,
 }
 
 impl Default for ActorsConfig {
@@ -75,6 +88,8 @@ impl Default for ActorsConfig {
             warmup_steps: 5_000,
             seed: 1,
             record_every: 500,
+            pool: PoolConfig::default(),
+            env: EnvConfig::default(),
         }
     }
 }
@@ -91,10 +106,21 @@ pub struct LearnerSection {
     pub device: String,
     /// Updates between weight broadcasts (10).
     pub publish_every: u64,
-    /// Updates between checkpoints (5,000; 0: only at shutdown).
+    /// Updates between checkpoints (0: by time only, `checkpoint_every_s`, and at
+    /// shutdown).
     pub checkpoint_every: u64,
     /// Seed of the initial weights and the actor noise (0).
     pub seed: u64,
+    /// Seconds between checkpoints besides `checkpoint_every` (60; 0: off): one a
+    /// minute gives the time-to-target curve.
+    pub checkpoint_every_s: f64,
+    /// Checkpoints kept besides the best (0: all; 0 keeps every minute's for scoring
+    /// afterwards, about 4 MB each for 2×256).
+    pub keep_last: usize,
+    /// SAC hyperparameters laid over the preset's (`[learner.sac]`, for example
+    /// `hidden = [1024, 1024]` or `lr = 1e-3`; empty). Keys are SacConfig's
+    /// (docs/learner.md); a wrong one stops the learner with its name.
+    pub sac: toml::Table,
 }
 
 impl Default for LearnerSection {
@@ -104,8 +130,11 @@ impl Default for LearnerSection {
             threads: 1,
             device: "auto".into(),
             publish_every: 10,
-            checkpoint_every: 5_000,
+            checkpoint_every: 0,
             seed: 0,
+            checkpoint_every_s: 60.0,
+            keep_last: 0,
+            sac: toml::Table::new(),
         }
     }
 }
@@ -118,8 +147,9 @@ impl Default for LearnerSection {
 pub struct EvaluatorSection {
     /// Run it (true).
     pub enabled: bool,
-    /// Instances per tier × realization cell of the validation slice (2: 12 instances).
-    pub per_cell: usize,
+    /// Instances in the validation slice (900: five generations of 180, disjoint from
+    /// every actor's pool; ties broken by fewer collisions, then fewer steps).
+    pub instances: usize,
     /// Master seed of the validation slice (7777).
     pub validation_seed: u64,
     /// Seconds between looks for a new checkpoint (5).
@@ -130,7 +160,7 @@ impl Default for EvaluatorSection {
     fn default() -> Self {
         Self {
             enabled: true,
-            per_cell: 2,
+            instances: 900,
             validation_seed: 7777,
             interval_s: 5.0,
         }
@@ -172,6 +202,11 @@ pub struct FleetConfig {
     pub bin_dir: Option<PathBuf>,
     /// Seconds between progress lines (1).
     pub progress_interval_s: f64,
+    /// One seed for the whole run (none: the sections' own seeds). When set it derives
+    /// `actors.seed` (the training scenarios and action noise), `learner.seed` (initial
+    /// weights) and the shards' sampling seeds, so runs with seeds 0, 1, 2 differ in
+    /// everything random.
+    pub seed: Option<u64>,
     pub budget: Budget,
     pub shards: ShardsConfig,
     pub actors: ActorsConfig,
@@ -188,6 +223,7 @@ impl Default for FleetConfig {
             namespace: None,
             bin_dir: None,
             progress_interval_s: 1.0,
+            seed: None,
             budget: Budget::default(),
             shards: ShardsConfig::default(),
             actors: ActorsConfig::default(),
@@ -225,8 +261,8 @@ impl FleetConfig {
         if self.learner.threads == 0 || self.learner.publish_every == 0 {
             return bad("learner.threads and learner.publish_every must be ≥ 1");
         }
-        if self.evaluator.enabled && self.evaluator.per_cell == 0 {
-            return bad("evaluator.per_cell must be ≥ 1");
+        if self.evaluator.enabled && self.evaluator.instances == 0 {
+            return bad("evaluator.instances must be ≥ 1");
         }
         if self.progress_interval_s.is_nan() || self.progress_interval_s <= 0.0 {
             return bad("progress_interval_s must be > 0");
@@ -237,9 +273,68 @@ impl FleetConfig {
         Ok(())
     }
 
+    /// Applies `seed`, if set, to every section's seed.
+    pub fn derive_seeds(&mut self) {
+        if let Some(seed) = self.seed {
+            // 63 bits: TOML integers are signed, and the role files carry the seeds.
+            let derive = |k| deadend_common::vec_env::mix(seed, k, 0) >> 1;
+            self.actors.seed = derive(1);
+            self.learner.seed = derive(2);
+            self.shards.seed = derive(3);
+        }
+    }
+
     pub fn namespace(&self) -> String {
         self.namespace
             .clone()
             .unwrap_or_else(|| format!("fleet-{}", std::process::id()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_fleet_file_states_the_defaults_and_typos_are_named() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../local.toml");
+        let file: FleetConfig = deadend_common::config_file::load(Some(&path)).unwrap();
+        let mut expected = FleetConfig {
+            budget: Budget {
+                seconds: Some(1140.0),
+                ..Budget::default()
+            },
+            ..FleetConfig::default()
+        };
+        expected.run_dir = file.run_dir.clone();
+        assert_eq!(
+            file, expected,
+            "deploy/local.toml and the defaults disagree"
+        );
+        let bad: Result<FleetConfig, _> = toml::from_str("[actors.env.reward]\ngaol = 1.0\n");
+        assert!(bad.unwrap_err().to_string().contains("gaol"));
+    }
+
+    #[test]
+    fn one_seed_derives_every_seed_of_a_run() {
+        let mut a = FleetConfig {
+            seed: Some(0),
+            ..FleetConfig::default()
+        };
+        let mut b = FleetConfig {
+            seed: Some(1),
+            ..FleetConfig::default()
+        };
+        a.derive_seeds();
+        b.derive_seeds();
+        assert_ne!(a.actors.seed, b.actors.seed);
+        assert_ne!(a.learner.seed, b.learner.seed);
+        assert_ne!(a.shards.seed, b.shards.seed);
+        let mut again = FleetConfig {
+            seed: Some(0),
+            ..FleetConfig::default()
+        };
+        again.derive_seeds();
+        assert_eq!(again, a);
     }
 }

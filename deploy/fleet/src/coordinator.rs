@@ -21,6 +21,11 @@ pub struct FleetEpisodes {
     pub crashes: u64,
     /// Goal rate over the fleet's last 200 episodes (any tier).
     pub recent_goal_rate: f64,
+    /// Crash and time-out (step limit) rates over the same 200 episodes.
+    pub recent_crash_rate: f64,
+    pub recent_timeout_rate: f64,
+    /// Mean collisions per episode over the same 200 episodes.
+    pub recent_collisions: f64,
     /// Goal rate in the curriculum's window at the current tier.
     pub window_goal_rate: f64,
     pub mean_return_recent: f64,
@@ -46,6 +51,9 @@ impl Coordinator {
             goals: 0,
             crashes: 0,
             recent_goal_rate: 0.0,
+            recent_crash_rate: 0.0,
+            recent_timeout_rate: 0.0,
+            recent_collisions: 0.0,
             window_goal_rate: 0.0,
             mean_return_recent: 0.0,
             bad_messages: 0,
@@ -54,10 +62,14 @@ impl Coordinator {
         let mut reports = t.subscriber(Topic::Episodes)?;
         let mut announce = t.publisher(Topic::Curriculum)?;
         let shared = stats.clone();
+        // The start time: a restarted coordinator's announcements supersede the last one's.
+        let incarnation = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_millis() as u64);
         let thread = std::thread::spawn(move || -> anyhow::Result<()> {
             let _t = t;
             let mut curriculum = Curriculum::new(cfg);
-            let mut recent: VecDeque<(bool, f64)> = VecDeque::with_capacity(200);
+            let mut recent: VecDeque<EpisodeReport> = VecDeque::with_capacity(200);
             let mut seq = 0u64;
             let mut last = Instant::now() - Duration::from_secs(1);
             while !stop.load(Ordering::Relaxed) {
@@ -79,7 +91,7 @@ impl Coordinator {
                     if recent.len() == 200 {
                         recent.pop_front();
                     }
-                    recent.push_back((r.reached_goal, r.episode_return));
+                    recent.push_back(r);
                     if let Some(next) = curriculum.record(r.tier, r.reached_goal) {
                         tracing::info!(
                             tier = next.name(),
@@ -92,8 +104,15 @@ impl Coordinator {
                     }
                     s.tier = curriculum.tier();
                     let n = recent.len() as f64;
-                    s.recent_goal_rate = recent.iter().filter(|r| r.0).count() as f64 / n;
-                    s.mean_return_recent = recent.iter().map(|r| r.1).sum::<f64>() / n;
+                    let rate = |f: fn(&EpisodeReport) -> bool| {
+                        recent.iter().filter(|r| f(r)).count() as f64 / n
+                    };
+                    s.recent_goal_rate = rate(|r| r.reached_goal);
+                    s.recent_crash_rate = rate(|r| r.crashed);
+                    s.recent_timeout_rate = rate(|r| r.truncated && !r.reached_goal);
+                    s.recent_collisions =
+                        recent.iter().map(|r| r.collisions as f64).sum::<f64>() / n;
+                    s.mean_return_recent = recent.iter().map(|r| r.episode_return).sum::<f64>() / n;
                     s.window_goal_rate = curriculum.goal_rate();
                 }
                 if last.elapsed() >= Duration::from_millis(200) {
@@ -104,6 +123,7 @@ impl Coordinator {
                             tier: curriculum.tier(),
                             changes,
                             seq,
+                            incarnation,
                         }
                         .to_bytes(),
                     )?;

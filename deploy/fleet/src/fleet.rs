@@ -80,12 +80,25 @@ struct Progress {
     actor_version_min: u64,
     actor_version_max: u64,
     episodes: u64,
+    /// Over the fleet's last 200 training episodes: outcome rates, mean return and
+    /// collisions.
     recent_goal_rate: f64,
+    recent_crash_rate: f64,
+    recent_timeout_rate: f64,
+    recent_return: f64,
+    recent_collisions: f64,
     tier: String,
     restarts: u32,
-    /// Checkpoints the evaluator scored, and the best validation success rate.
+    /// Checkpoints the evaluator scored, the newest one's validation success rate and
+    /// the best so far.
     evaluated: u64,
+    eval_score: f64,
     eval_best: f64,
+    /// The learner's last update: temperature, mean Q, critic and actor loss.
+    alpha: f64,
+    mean_q: f64,
+    critic_loss: f64,
+    actor_loss: f64,
     /// Actor seconds by part (sim, policy, scenarios, send, other), summed over live actors.
     actor_seconds: [f64; 5],
     actor_steps_live: u64,
@@ -119,6 +132,101 @@ impl Roles {
     }
 }
 
+/// The tier a resumed run's curriculum starts at (`RUN_DIR/curriculum.json`).
+fn saved_tier(run_dir: &Path) -> anyhow::Result<Option<deadend_common::scenario::Tier>> {
+    let path = run_dir.join("curriculum.json");
+    if !path.exists() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&path)?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?;
+    let tier = v["tier"]
+        .as_str()
+        .and_then(|t| {
+            deadend_common::scenario::Tier::ALL
+                .into_iter()
+                .find(|x| x.name() == t)
+        })
+        .with_context(|| format!("{}: no valid \"tier\"", path.display()))?;
+    Ok(Some(tier))
+}
+
+fn save_tier(run_dir: &Path, tier: &str) -> anyhow::Result<()> {
+    let body = serde_json::json!({ "tier": tier });
+    deadend_common::atomic_file::write_atomic(
+        &run_dir.join("curriculum.json"),
+        serde_json::to_string_pretty(&body)?.as_bytes(),
+    )?;
+    Ok(())
+}
+
+/// Wall time and env steps of the last sample in `progress.jsonl` (zeros if none).
+fn last_progress(path: &Path) -> (f64, u64) {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let last = text.lines().rev().find(|l| !l.trim().is_empty());
+    let v: serde_json::Value = last
+        .and_then(|l| serde_json::from_str(l).ok())
+        .unwrap_or_default();
+    (
+        v["t"].as_f64().unwrap_or(0.0),
+        v["env_steps"].as_u64().unwrap_or(0),
+    )
+}
+
+/// The commit this tree was built from (`git rev-parse HEAD`, "-dirty" when the tree
+/// has changes), or "unknown" outside a git checkout.
+fn commit() -> String {
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    match git(&["rev-parse", "HEAD"]) {
+        Some(h) => {
+            let dirty = git(&["status", "--porcelain", "--untracked-files=no"])
+                .is_some_and(|s| !s.is_empty());
+            if dirty { format!("{h}-dirty") } else { h }
+        }
+        None => "unknown".into(),
+    }
+}
+
+/// Each role's TOML in the run folder: the actors' simulator and pool, the learner's
+/// SAC overrides, checkpoint cadence and what the run trains with (recorded in every
+/// checkpoint).
+fn write_role_configs(cfg: &FleetConfig, actor: &Path, learner: &Path) -> anyhow::Result<()> {
+    let a = &cfg.actors;
+    let mut at = toml::Table::new();
+    at.insert("env".into(), toml::Value::try_from(a.env)?);
+    at.insert("pool".into(), toml::Value::try_from(a.pool)?);
+    std::fs::write(actor, toml::to_string_pretty(&at)?)?;
+    let l = &cfg.learner;
+    let mut checkpoint = toml::Table::new();
+    checkpoint.insert(
+        "every_seconds".into(),
+        toml::Value::Float(l.checkpoint_every_s),
+    );
+    checkpoint.insert("keep_last".into(), toml::Value::Integer(l.keep_last as i64));
+    let mut trained_with = toml::Table::new();
+    trained_with.insert(
+        "observation".into(),
+        deadend_common::observation::LAYOUT.into(),
+    );
+    trained_with.insert("reward".into(), toml::Value::try_from(a.env.reward)?);
+    trained_with.insert("commit".into(), commit().into());
+    trained_with.insert("fleet".into(), toml::Value::try_from(cfg)?);
+    let mut lt = toml::Table::new();
+    lt.insert("sac".into(), toml::Value::Table(l.sac.clone()));
+    lt.insert("checkpoint".into(), toml::Value::Table(checkpoint));
+    lt.insert("trained_with".into(), toml::Value::Table(trained_with));
+    std::fs::write(learner, toml::to_string_pretty(&lt)?)?;
+    Ok(())
+}
+
 /// Prometheus file-based discovery (`file_sd_configs`): every process's `/metrics`
 /// address with its role, rewritten whenever a restart moves one.
 fn write_targets(roles: &mut Roles, path: &Path) -> anyhow::Result<()> {
@@ -142,11 +250,12 @@ fn write_targets(roles: &mut Roles, path: &Path) -> anyhow::Result<()> {
 
 /// Runs the fleet until its budget is spent or `stop` is set.
 pub fn run(
-    cfg: FleetConfig,
+    mut cfg: FleetConfig,
     stop: Arc<AtomicBool>,
     show_progress: bool,
 ) -> anyhow::Result<FleetSummary> {
     cfg.validate()?;
+    cfg.derive_seeds();
     let run_dir = cfg.run_dir.clone();
     let logs = run_dir.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
@@ -157,6 +266,21 @@ pub fn run(
         run_dir.join("config.toml"),
         toml::to_string_pretty(&resolved)?,
     )?;
+    // A run folder that already holds learner checkpoints is a resume: the learner
+    // continues from its newest, the curriculum from its saved tier, and the actors act
+    // with the policy at once instead of repeating the random warm-up.
+    let learner_dir = run_dir.join("learner");
+    let resuming = deadend_common::checkpoint_store::latest(&learner_dir).is_ok();
+    let mut curriculum = cfg.curriculum;
+    if let Some(t) = saved_tier(&run_dir)? {
+        tracing::info!(tier = t.name(), "curriculum resumes at its saved tier");
+        curriculum.start = t;
+    }
+    let roles_dir = run_dir.join("roles");
+    std::fs::create_dir_all(&roles_dir)?;
+    let actor_toml = roles_dir.join("actor.toml");
+    let learner_toml = roles_dir.join("learner.toml");
+    write_role_configs(&resolved, &actor_toml, &learner_toml)?;
     let bin_dir = match &cfg.bin_dir {
         Some(d) => d.clone(),
         None => std::env::current_exe()?
@@ -200,16 +324,17 @@ pub fn run(
             "--checkpoint-interval",
             &s.checkpoint_interval_s.to_string(),
             "--seed",
-            &(1000 + i as u64).to_string(),
+            &s.seed.wrapping_add(i as u64).to_string(),
         ]
         .map(String::from)
         .to_vec(),
     };
     let l = &cfg.learner;
-    let learner_dir = run_dir.join("learner");
     let learner_spec = || {
         let mut args: Vec<String> = [
             "train",
+            "--config",
+            &learner_toml.to_string_lossy(),
             "--shards",
             &s.count.to_string(),
             "--namespace",
@@ -245,8 +370,12 @@ pub fn run(
     };
     let a = &cfg.actors;
     let episodes_dir = run_dir.join("episodes");
-    let actor_spec = |i: u32, tier: &str| {
+    // `warm`: a policy already exists (a resume, or an actor restarted mid-run).
+    let actor_spec = |i: u32, tier: &str, warm: bool| {
+        let warmup = if warm { 0 } else { a.warmup_steps };
         let mut args: Vec<String> = [
+            "--config",
+            &actor_toml.to_string_lossy(),
             "--actor-id",
             &i.to_string(),
             "--shards",
@@ -256,7 +385,7 @@ pub fn run(
             "--seed",
             &a.seed.to_string(),
             "--warmup-steps",
-            &a.warmup_steps.to_string(),
+            &warmup.to_string(),
             "--namespace",
             &namespace,
             "--tier",
@@ -301,8 +430,8 @@ pub fn run(
                 run_dir.join("eval").to_string_lossy().into_owned(),
                 "--validation-seed".into(),
                 cfg.evaluator.validation_seed.to_string(),
-                "--per-cell".into(),
-                cfg.evaluator.per_cell.to_string(),
+                "--validation-instances".into(),
+                cfg.evaluator.instances.to_string(),
                 "--watch-interval".into(),
                 cfg.evaluator.interval_s.to_string(),
             ],
@@ -314,10 +443,11 @@ pub fn run(
         namespace: namespace.clone(),
         ..Default::default()
     };
-    let coordinator = Coordinator::start(&transport, cfg.curriculum, coordinator_stop.clone())?;
-    let start_tier = cfg.curriculum.start.name();
+    let coordinator = Coordinator::start(&transport, curriculum, coordinator_stop.clone())?;
+    let start_tier = curriculum.start.name();
+    let mut saved_tier = start_tier.to_string();
     let actors = (0..a.count)
-        .map(|i| started(actor_spec(i, start_tier)))
+        .map(|i| started(actor_spec(i, start_tier, resuming)))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let targets_path = run_dir.join("prometheus-targets.json");
     let mut roles = Roles {
@@ -344,7 +474,20 @@ pub fn run(
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let mut progress_log = std::fs::File::create(run_dir.join("progress.jsonl"))?;
+    // A resumed run continues its curves: wall time and env steps go on from the last
+    // sample of the previous invocation (the budget counts this invocation's).
+    let progress_path = run_dir.join("progress.jsonl");
+    let (t_off, steps_off) = if resuming {
+        last_progress(&progress_path)
+    } else {
+        (0.0, 0)
+    };
+    let mut progress_log = std::fs::OpenOptions::new()
+        .create(true)
+        .write(true)
+        .append(resuming)
+        .truncate(!resuming)
+        .open(&progress_path)?;
     let t0 = Instant::now();
     // Env steps of earlier incarnations of each actor (their counters restart at 0).
     let mut steps_base = vec![0u64; roles.actors.len()];
@@ -376,7 +519,7 @@ pub fn run(
                 let i = k - n_shards - 2;
                 (
                     &mut roles.actors[i],
-                    Some(actor_spec(i as u32, tier.name())),
+                    Some(actor_spec(i as u32, tier.name(), true)),
                 )
             };
             if let Some(status) = proc_ref.exited()? {
@@ -443,8 +586,8 @@ pub fn run(
         let dt = prev.0.elapsed().as_secs_f64();
         let ep: FleetEpisodes = coordinator.stats();
         p = Progress {
-            t: t0.elapsed().as_secs_f64(),
-            env_steps,
+            t: t_off + t0.elapsed().as_secs_f64(),
+            env_steps: steps_off + env_steps,
             env_steps_per_second: env_steps.saturating_sub(prev.1) as f64 / dt,
             stored,
             updates,
@@ -454,10 +597,19 @@ pub fn run(
             actor_version_max: versions.iter().copied().max().unwrap_or(0),
             episodes: ep.episodes,
             recent_goal_rate: ep.recent_goal_rate,
+            recent_crash_rate: ep.recent_crash_rate,
+            recent_timeout_rate: ep.recent_timeout_rate,
+            recent_return: ep.mean_return_recent,
+            recent_collisions: ep.recent_collisions,
             tier: ep.tier.name().into(),
             restarts: roles.all_mut().map(|r| r.restarts).sum(),
             evaluated: metric_sum(&et, "eval_checkpoints_total", "") as u64,
+            eval_score: metric_sum(&et, "eval_success_rate", ""),
             eval_best: metric_sum(&et, "eval_best_success_rate", ""),
+            alpha: metric_sum(&lt, "learner_alpha", ""),
+            mean_q: metric_sum(&lt, "learner_mean_q", ""),
+            critic_loss: metric_sum(&lt, "learner_critic_loss", ""),
+            actor_loss: metric_sum(&lt, "learner_actor_loss", ""),
             actor_seconds,
             actor_steps_live: steps_last.iter().sum(),
         };
@@ -465,10 +617,16 @@ pub fn run(
         writeln!(progress_log, "{}", serde_json::to_string(&p)?)?;
         bar.set_position(env_steps);
         bar.set_message(format!(
-            "{:.0} steps/s | {} updates ({:.0}/s) | goal {:.0}% | tier {} | v{} (actors {}–{}) | restarts {}",
+            "{:.0} steps/s | {} updates ({:.0}/s) | goal {:.0}% crash {:.0}% timeout {:.0}% return {:.1} | tier {} | val {:.1}% (best {:.1}%) | α {:.3} Q {:.1} | v{} (actors {}–{}) | restarts {}",
             p.env_steps_per_second, p.updates, p.updates_per_second, 100.0 * p.recent_goal_rate,
-            p.tier, p.policy_version, p.actor_version_min, p.actor_version_max, p.restarts
+            100.0 * p.recent_crash_rate, 100.0 * p.recent_timeout_rate, p.recent_return,
+            p.tier, 100.0 * p.eval_score, 100.0 * p.eval_best, p.alpha, p.mean_q,
+            p.policy_version, p.actor_version_min, p.actor_version_max, p.restarts
         ));
+        if p.tier != saved_tier {
+            save_tier(&run_dir, &p.tier)?;
+            saved_tier = p.tier.clone();
+        }
         if !show_progress {
             tracing::info!(steps = p.env_steps, steps_per_s = p.env_steps_per_second as u64, updates = p.updates, version = p.policy_version, goal_rate = p.recent_goal_rate, tier = %p.tier, "progress");
         }
@@ -512,10 +670,11 @@ pub fn run(
         .iter()
         .filter_map(|a| a.stopped_line().and_then(|v| v["policy_version"].as_u64()))
         .collect();
+    let run_steps = p.env_steps.saturating_sub(steps_off);
     let summary = FleetSummary {
         seconds,
-        env_steps: p.env_steps,
-        env_steps_per_second: p.env_steps as f64 / seconds.max(1e-9),
+        env_steps: run_steps,
+        env_steps_per_second: run_steps as f64 / seconds.max(1e-9),
         stored: p.stored,
         updates: learner_line["updates"].as_u64().unwrap_or(p.updates),
         updates_per_second: p.updates as f64 / seconds.max(1e-9),
@@ -561,6 +720,10 @@ pub fn run(
         run_dir.join("summary.json"),
         serde_json::to_string_pretty(&summary)?,
     )?;
+    match crate::plot::plot_run(&run_dir) {
+        Ok(paths) => tracing::info!(?paths, "training curves drawn"),
+        Err(e) => tracing::warn!(error = %e, "cannot draw the training curves"),
+    }
     Ok(summary)
 }
 

@@ -5,4 +5,5 @@
 pub mod config;
 pub mod coordinator;
 pub mod fleet;
+pub mod plot;
 pub mod process;

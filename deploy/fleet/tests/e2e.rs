@@ -65,6 +65,10 @@ fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
             envs: 4,
             warmup_steps: 400,
             record_every: 20,
+            pool: deadend_common::pool::PoolConfig {
+                size: 8,
+                refresh_every_steps: 2_000,
+            },
             ..Default::default()
         },
         learner: LearnerSection {
@@ -73,7 +77,7 @@ fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
             ..Default::default()
         },
         evaluator: EvaluatorSection {
-            per_cell: 1,
+            instances: 6,
             interval_s: 0.5,
             ..Default::default()
         },
@@ -181,6 +185,71 @@ fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
     assert!(scored >= 1, "a checkpoint carries its eval_score");
     let recorded = std::fs::read_dir(run.path().join("episodes")).map_or(0, |d| d.count());
     assert!(recorded > 0, "episodes were recorded");
+    // Each role's config is in the run folder, and checkpoints say what they trained with.
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ck.join("meta.json")).unwrap()).unwrap();
+    assert_eq!(meta["trained_with"]["observation"], "paper-45", "{meta}");
+    assert_eq!(meta["trained_with"]["reward"]["kind"], "progress", "{meta}");
+    assert!(meta["trained_with"]["commit"].is_string(), "{meta}");
+    for f in ["roles/actor.toml", "roles/learner.toml"] {
+        assert!(run.path().join(f).exists(), "{f} missing");
+    }
+    // The restarted actor acted with the policy at once instead of a second warm-up.
+    let starts = |name: &str| -> Vec<String> {
+        std::fs::read_to_string(run.path().join("logs").join(name))
+            .unwrap()
+            .lines()
+            .filter(|l| l.starts_with("# "))
+            .map(String::from)
+            .collect()
+    };
+    let a1 = starts("actor-1.log");
+    assert_eq!(a1.len(), 2, "{a1:?}");
+    assert!(a1[0].contains("--warmup-steps 400") && a1[1].contains("--warmup-steps 0"));
+
+    // Resume the same run folder: the learner continues from its newest checkpoint, the
+    // curriculum from its saved tier, the actors skip the warm-up, the curves go on.
+    std::fs::write(run.path().join("curriculum.json"), "{\"tier\": \"medium\"}").unwrap();
+    let lines_before = std::fs::read_to_string(run.path().join("progress.jsonl"))
+        .unwrap()
+        .lines()
+        .count();
+    let resumed = deadend_fleet::fleet::run(
+        FleetConfig {
+            budget: Budget {
+                updates: Some(100),
+                seconds: Some(60.0),
+                env_steps: None,
+            },
+            ..cfg
+        },
+        stop,
+        false,
+    )
+    .expect("resumed fleet run");
+    assert_eq!(resumed.tier, "medium", "{resumed:?}");
+    assert!(resumed.updates >= summary.updates + 100, "{resumed:?}");
+    assert!(resumed.clean_shutdown, "{resumed:?}");
+    let a0 = starts("actor-0.log");
+    assert!(a0.last().unwrap().contains("--warmup-steps 0"), "{a0:?}");
+    assert!(a0.last().unwrap().contains("--tier medium"), "{a0:?}");
+    let progress = std::fs::read_to_string(run.path().join("progress.jsonl")).unwrap();
+    let ts: Vec<f64> = progress
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).unwrap()["t"]
+                .as_f64()
+                .unwrap()
+        })
+        .collect();
+    assert!(
+        ts.len() > lines_before,
+        "the resumed run appended its progress"
+    );
+    assert!(
+        ts.windows(2).all(|w| w[1] >= w[0]),
+        "wall time goes on: {ts:?}"
+    );
 }
 
 #[test]

@@ -25,6 +25,16 @@ enum Command {
     /// Prints {"event":"ready",...} with the metrics address, then runs until SIGTERM /
     /// Ctrl-C or --max-updates, and checkpoints before it exits.
     Train(Box<TrainArgs>),
+    /// Write the policy of a checkpoint alone (actor tensors and meta.json) into a
+    /// folder that deadend-eval --checkpoint takes: the form a trained policy ships in.
+    ExportPolicy {
+        /// A checkpoint folder (step-N).
+        #[arg(long)]
+        checkpoint: std::path::PathBuf,
+        /// The folder to write model.safetensors and meta.json into.
+        #[arg(long)]
+        out: std::path::PathBuf,
+    },
     /// Train SAC on Pendulum-v1 through the learner's update code and print the
     /// evaluation curve (mean deterministic return of 10 episodes every 2,000 steps).
     Pendulum {
@@ -48,7 +58,8 @@ enum Command {
 
 #[derive(clap::Args)]
 struct TrainArgs {
-    /// TOML file with a LearnerConfig (docs/learner.md); the flags below override it.
+    /// TOML file with a LearnerConfig (docs/learner.md), laid over the preset: its
+    /// `[sac]` keys replace the preset's one by one; the flags below override both.
     #[arg(long)]
     config: Option<std::path::PathBuf>,
     /// Hyperparameter preset: `default` (2×256, batch 256, lr 3e-4) or `paper` (2×1024, batch 40, lr 1e-4).
@@ -100,12 +111,14 @@ struct TrainArgs {
 }
 
 fn train_config(a: &TrainArgs) -> Result<deadend_learner::service::LearnerConfig> {
-    let mut cfg: deadend_learner::service::LearnerConfig =
-        deadend_common::config_file::load(a.config.as_deref())?;
-    if let Some(p) = &a.preset {
-        cfg.sac = deadend_learner::sac::SacConfig::preset(p)
-            .ok_or_else(|| anyhow::anyhow!("unknown preset {p:?}: use default or paper"))?;
-    }
+    // The preset first, the file's keys over it, then the flags.
+    let preset = a.preset.as_deref().unwrap_or("default");
+    let base = deadend_learner::service::LearnerConfig {
+        sac: deadend_learner::sac::SacConfig::preset(preset)
+            .ok_or_else(|| anyhow::anyhow!("unknown preset {preset:?}: use default or paper"))?,
+        ..Default::default()
+    };
+    let mut cfg = deadend_common::config_file::load_over(&base, a.config.as_deref())?;
     if let Some(v) = a.shards {
         cfg.shards = v;
     }
@@ -180,6 +193,14 @@ fn main() -> Result<()> {
                 summary.updates,
                 summary.policy_version,
                 serde_json::to_string(&summary.checkpoint).unwrap_or_default()
+            );
+        }
+        Command::ExportPolicy { checkpoint, out } => {
+            let bytes = deadend_learner::checkpoint::export_policy(&checkpoint, &out)?;
+            println!(
+                "policy of {} written to {} ({bytes} bytes)",
+                checkpoint.display(),
+                out.display()
             );
         }
         Command::Probe { threads } => {

@@ -25,6 +25,10 @@ struct Cli {
     /// Stop after this many seconds (overrides the file).
     #[arg(long)]
     seconds: Option<f64>,
+    /// One seed for the whole run: derives the actors', learner's and shards' seeds
+    /// (overrides the file's `seed`).
+    #[arg(long)]
+    seed: Option<u64>,
     /// Run folder (overrides the file).
     #[arg(long)]
     run_dir: Option<PathBuf>,
@@ -58,6 +62,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     }
     if let Some(s) = cli.seconds {
         cfg.budget.seconds = Some(s);
+    }
+    if let Some(s) = cli.seed {
+        cfg.seed = Some(s);
     }
     if let Some(d) = cli.run_dir {
         cfg.run_dir = d;

@@ -405,3 +405,22 @@ fn failed_episodes_are_drawn_with_the_path_and_the_collisions() {
     let dots = svg.matches("fill=\"#d55e00\"").count();
     assert_eq!(dots as u32, first.collisions, "one dot per collided step");
 }
+
+/// The policy shipped in deploy/pretrained (README "Training") loads without libtorch,
+/// says what it was trained with, and escapes a held-out benchmark slice: the file a
+/// user runs with `deploy/run.sh --pretrained` is a trained policy, not a placeholder.
+#[test]
+fn the_shipped_policy_loads_and_escapes_a_benchmark_slice() {
+    use deadend_actor::methods::learned::LearnedPolicy;
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/pretrained");
+    let w = load_policy(&dir).unwrap();
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("meta.json")).unwrap()).unwrap();
+    assert_eq!(meta["trained_with"]["observation"], "paper-45");
+    assert!(meta["eval_score"].as_f64().unwrap() > 0.9, "{meta}");
+    let scenarios = benchmark_slice(3, 4);
+    let make = move || -> Box<dyn Method> { Box::new(LearnedPolicy::new(w.clone()).unwrap()) };
+    let trials = run_all("sac", &make, &scenarios, &EnvConfig::default(), &|| {});
+    let ok = trials.iter().filter(|t| t.success).count();
+    assert!(ok >= 21, "{ok} of {} escaped", trials.len());
+}

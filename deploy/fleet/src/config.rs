@@ -31,8 +31,9 @@ pub struct ShardsConfig {
     pub sampler: String,
     /// Transitions a shard holds before it serves samples (5,000).
     pub min_size: u64,
-    /// Samples per inserted transition the rate limiter keeps (32: the learner's ~130
-    /// updates/s × 256 samples pace the actors to about 1,000 env steps/s).
+    /// Samples per inserted transition the rate limiter keeps (8: the learner's ~150
+    /// updates/s × 256 samples pace the actors to about 5,000 env steps/s; 32 and 64
+    /// learn more slowly per minute, README "Training").
     pub samples_per_insert: f64,
     /// Allowed drift from that ratio, samples (25,600).
     pub error_buffer: f64,
@@ -49,7 +50,7 @@ impl Default for ShardsConfig {
             capacity: 1_000_000,
             sampler: "uniform".into(),
             min_size: 5_000,
-            samples_per_insert: 32.0,
+            samples_per_insert: 8.0,
             error_buffer: 25_600.0,
             checkpoint_interval_s: 300.0,
             seed: 1000,

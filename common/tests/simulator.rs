@@ -315,7 +315,7 @@ fn goal_terminates_and_step_limit_truncates() {
     let t = task(Obstacles::default(), Pose::default(), Vec2::new(0.45, 0.0));
     // (reward config, per-step reward, reward of the step that reaches the goal)
     let cases = [
-        (RewardConfig::paper(), 2.0, 502.0), // |v| + v cos 0; + 500
+        (RewardConfig::paper(), 2.0, 502.0),    // |v| + v cos 0; + 500
         (RewardConfig::default(), 0.95, 10.95), // 10·0.1 − 0.05; + 10
     ];
     for (reward, per_step, last) in cases {

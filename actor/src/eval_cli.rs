@@ -121,8 +121,9 @@ fn watch(cli: &Cli, dir: &std::path::Path) -> anyhow::Result<()> {
             println!("{{\"event\":\"ready\",\"metrics\":\"{addr}\",\"instances\":{n}}}");
         })),
     )?;
+    let best = summary.evaluated.iter().map(|e| e.1).fold(0.0, f64::max);
     println!(
-        "{{\"event\":\"stopped\",\"evaluated\":{}}}",
+        "{{\"event\":\"stopped\",\"evaluated\":{},\"best\":{best}}}",
         summary.evaluated.len()
     );
     Ok(())

@@ -106,9 +106,15 @@ pub fn run(
     let mut last: Option<PathBuf> = None;
     let mut out = WatchSummary::default();
     let mut best_so_far = f64::NEG_INFINITY;
-    while !stop.load(Ordering::Relaxed) {
+    // After `stop`, one last look: the learner writes its final checkpoint as it stops
+    // (the fleet stops it first), and that one is scored too.
+    loop {
+        let last_look = stop.load(Ordering::Relaxed);
         let newest = checkpoint_store::latest(&cfg.dir).ok();
         let Some(ckpt) = newest.filter(|n| last.as_ref() != Some(n)) else {
+            if last_look {
+                break;
+            }
             sleep_until(&stop, cfg.interval);
             continue;
         };

@@ -645,15 +645,15 @@ pub fn run(
     tracing::info!(reason = %stop_reason, "stopping the fleet");
     let seconds = t0.elapsed().as_secs_f64();
 
-    // Stop order: actors (no more data), evaluator, learner (checkpoints), shards
-    // (checkpoint).
+    // Stop order: actors (no more data), learner (its final checkpoint), evaluator
+    // (scores that checkpoint before it exits), shards (checkpoint).
     let timeout = Duration::from_secs_f64(cfg.supervise.stop_timeout_s);
     let mut clean = true;
     for r in roles
         .actors
         .iter_mut()
-        .chain(roles.evaluator.iter_mut())
         .chain(std::iter::once(&mut roles.learner))
+        .chain(roles.evaluator.iter_mut())
         .chain(roles.shards.iter_mut())
     {
         let status = r.stop(timeout)?;
@@ -665,6 +665,11 @@ pub fn run(
     coordinator_stop.store(true, Ordering::Relaxed);
     let ep = coordinator.join()?;
     let learner_line = roles.learner.stopped_line().unwrap_or_default();
+    let evaluator_line = roles
+        .evaluator
+        .as_ref()
+        .and_then(|e| e.stopped_line())
+        .unwrap_or_default();
     let versions: Vec<u64> = roles
         .actors
         .iter()
@@ -710,8 +715,9 @@ pub fn run(
             .map(|r| (r.spec.name.clone(), r.restarts))
             .collect(),
         learner_checkpoint: learner_line["checkpoint"].as_str().map(String::from),
-        evaluated: p.evaluated,
-        eval_best: p.eval_best,
+        // The evaluator's own count, which includes the learner's final checkpoint.
+        evaluated: evaluator_line["evaluated"].as_u64().unwrap_or(p.evaluated),
+        eval_best: evaluator_line["best"].as_f64().unwrap_or(p.eval_best),
         clean_shutdown: clean,
         stop_reason,
         run_dir: run_dir.clone(),

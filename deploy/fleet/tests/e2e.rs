@@ -183,6 +183,11 @@ fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
         })
         .count();
     assert!(scored >= 1, "a checkpoint carries its eval_score");
+    let last_meta = std::fs::read_to_string(ck.join("meta.json")).unwrap();
+    assert!(
+        last_meta.contains("\"eval_score\""),
+        "the final checkpoint is scored too: {last_meta}"
+    );
     let recorded = std::fs::read_dir(run.path().join("episodes")).map_or(0, |d| d.count());
     assert!(recorded > 0, "episodes were recorded");
     // Each role's config is in the run folder, and checkpoints say what they trained with.

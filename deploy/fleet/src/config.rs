@@ -32,7 +32,7 @@ pub struct ShardsConfig {
     /// Transitions a shard holds before it serves samples (5,000).
     pub min_size: u64,
     /// Samples per inserted transition the rate limiter keeps (8: the learner's ~150
-    /// updates/s × 256 samples pace the actors to about 5,000 env steps/s; 32 and 64
+    /// updates/s × 256 samples pace the actors to about 4,700 env steps/s; 32 and 64
     /// learn more slowly per minute, README "Training").
     pub samples_per_insert: f64,
     /// Allowed drift from that ratio, samples (25,600).

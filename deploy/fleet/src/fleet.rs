@@ -163,15 +163,10 @@ fn save_tier(run_dir: &Path, tier: &str) -> anyhow::Result<()> {
 
 /// Wall time and env steps of the last sample in `progress.jsonl` (zeros if none).
 fn last_progress(path: &Path) -> (f64, u64) {
-    let text = std::fs::read_to_string(path).unwrap_or_default();
-    let last = text.lines().rev().find(|l| !l.trim().is_empty());
-    let v: serde_json::Value = last
-        .and_then(|l| serde_json::from_str(l).ok())
-        .unwrap_or_default();
-    (
-        v["t"].as_f64().unwrap_or(0.0),
-        v["env_steps"].as_u64().unwrap_or(0),
-    )
+    crate::plot::read_progress(path)
+        .ok()
+        .and_then(|v| v.last().map(|s| (s.t, s.env_steps)))
+        .unwrap_or((0.0, 0))
 }
 
 /// The commit this tree was built from (`git rev-parse HEAD`, "-dirty" when the tree

@@ -34,15 +34,20 @@ pub struct Sample {
 
 /// Reads `progress.jsonl`; a line that is not a progress sample is an error naming it.
 pub fn read_progress(path: &Path) -> anyhow::Result<Vec<Sample>> {
+    read_jsonl(path, "a progress sample")
+}
+
+/// One `T` per non-empty line of a JSON-lines file; a bad line is an error naming the
+/// file, the line and `what` it should have been.
+fn read_jsonl<T: serde::de::DeserializeOwned>(path: &Path, what: &str) -> anyhow::Result<Vec<T>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     text.lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty())
         .map(|(i, l)| {
-            serde_json::from_str(l).with_context(|| {
-                format!("{} line {}: not a progress sample", path.display(), i + 1)
-            })
+            serde_json::from_str(l)
+                .with_context(|| format!("{} line {}: not {what}", path.display(), i + 1))
         })
         .collect()
 }
@@ -278,18 +283,7 @@ pub fn plot_run(run_dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     }
     let curve = run_dir.join("benchmark-curve.jsonl");
     if curve.exists() {
-        let text = std::fs::read_to_string(&curve)
-            .with_context(|| format!("cannot read {}", curve.display()))?;
-        let scores = text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty())
-            .map(|(i, l)| {
-                serde_json::from_str(l).with_context(|| {
-                    format!("{} line {}: not a checkpoint score", curve.display(), i + 1)
-                })
-            })
-            .collect::<anyhow::Result<Vec<CheckpointScore>>>()?;
+        let scores: Vec<CheckpointScore> = read_jsonl(&curve, "a checkpoint score")?;
         let p = run_dir.join("curves-benchmark.png");
         draw_benchmark(&samples, &scores, &p)?;
         out.push(p);

@@ -7,8 +7,8 @@
 
 use deadend_actor::config::ActorConfig;
 use deadend_actor::service;
+use deadend_common::net::transport::{Topic, Transport, TransportConfig};
 use deadend_common::policy::{Dense, PolicyWeights};
-use deadend_common::transport::{Topic, Transport, TransportConfig};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};

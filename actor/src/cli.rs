@@ -4,11 +4,10 @@ use crate::config::ActorConfig;
 use crate::service;
 use anyhow::Context;
 use clap::Parser;
-use deadend_common::scenario::Tier;
-use deadend_common::transport::{Backend, ZenohMode};
+use deadend_common::net::lifecycle::{self, ActorEvent, ActorReady, ActorStopped};
+use deadend_common::net::transport::{Backend, ZenohMode};
+use deadend_common::world::scenario::Tier;
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 pub enum TierArg {
@@ -44,6 +43,9 @@ pub struct Cli {
     /// Env steps of uniformly random actions before the policy acts.
     #[arg(long)]
     pub warmup_steps: Option<u64>,
+    /// Envs 0..K act with the mean action (as the evaluator does) instead of a sample.
+    #[arg(long)]
+    pub deterministic_envs: Option<usize>,
     /// Transitions per batch sent to the shard.
     #[arg(long)]
     pub batch_size: Option<usize>,
@@ -95,6 +97,7 @@ impl Cli {
         set!(self.envs, cfg.envs);
         set!(self.seed, cfg.seed);
         set!(self.warmup_steps, cfg.warmup_steps);
+        set!(self.deterministic_envs, cfg.deterministic_envs);
         set!(self.batch_size, cfg.batch_size);
         set!(self.record_every, cfg.record.every);
         set!(self.backend, cfg.transport.backend);
@@ -128,29 +131,25 @@ impl Cli {
 /// Runs the command line; the exit code is 0 after a clean shutdown.
 pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     let cfg = cli.config()?;
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
-        signal_hook::flag::register(sig, Arc::clone(&stop))
-            .context("cannot install signal handler")?;
-    }
-    let id = cfg.actor_id;
+    let stop = lifecycle::stop_on_signals().context("cannot install signal handler")?;
+    let actor = cfg.actor_id;
     let s = service::run(
         cfg,
         stop,
-        Some(Box::new(move |addr| {
-            println!("{{\"event\":\"ready\",\"actor\":{id},\"metrics\":\"{addr}\"}}");
+        Some(Box::new(move |metrics| {
+            lifecycle::announce(&ActorEvent::Ready(ActorReady { actor, metrics }));
         })),
     )?;
-    println!(
-        "{{\"event\":\"stopped\",\"actor\":{id},\"env_steps\":{},\"episodes\":{},\"goals\":{},\"batches_sent\":{},\"batches_undelivered\":{},\"policy_version\":{},\"tier\":\"{}\",\"recorded\":{}}}",
-        s.env_steps,
-        s.episodes,
-        s.goals,
-        s.batches_sent,
-        s.batches_undelivered,
-        s.policy_version,
-        s.tier.name(),
-        s.recorded.len()
-    );
+    lifecycle::announce(&ActorEvent::Stopped(ActorStopped {
+        actor,
+        env_steps: s.env_steps,
+        episodes: s.episodes,
+        goals: s.goals,
+        batches_sent: s.batches_sent,
+        batches_undelivered: s.batches_undelivered,
+        policy_version: s.policy_version,
+        tier: s.tier.name().into(),
+        recorded: s.recorded.len(),
+    }));
     Ok(())
 }

@@ -1,11 +1,11 @@
 //! The actor's settings (TOML, every default documented) and what the command line
 //! can override.
 
-use deadend_common::env::EnvConfig;
-use deadend_common::generator::GeneratorConfig;
-use deadend_common::metrics_http::DEFAULT_METRICS_ADDR;
-use deadend_common::scenario::Tier;
-use deadend_common::transport::TransportConfig;
+use deadend_common::net::metrics_http::DEFAULT_METRICS_ADDR;
+use deadend_common::net::transport::TransportConfig;
+use deadend_common::sim::env::EnvConfig;
+use deadend_common::world::generator::GeneratorConfig;
+use deadend_common::world::scenario::Tier;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -45,6 +45,10 @@ pub struct ActorConfig {
     /// Env steps (summed over envs) of uniformly random actions before acting with the
     /// policy (5,000). The policy is also not used before the first weights arrive.
     pub warmup_steps: u64,
+    /// Envs 0..K act with the policy's mean action tanh(μ(s)), as the evaluator does,
+    /// instead of a sample, so that replay holds the states a deterministic policy
+    /// reaches, its repeated blocked moves included (0: every env samples).
+    pub deterministic_envs: usize,
     /// Transitions per batch sent to the shard (256).
     pub batch_size: usize,
     /// Longest wait for room in a full shard queue before a batch is dropped (and
@@ -71,6 +75,7 @@ impl Default for ActorConfig {
             envs: 16,
             seed: 1,
             warmup_steps: 5_000,
+            deterministic_envs: 0,
             batch_size: 256,
             send_wait_max_s: 2.0,
             tier: Tier::Easy,
@@ -98,6 +103,12 @@ impl ActorConfig {
         }
         if self.envs == 0 {
             return bad("envs must be ≥ 1".into());
+        }
+        if self.deterministic_envs > self.envs {
+            return bad(format!(
+                "deterministic_envs {} must be ≤ envs {}",
+                self.deterministic_envs, self.envs
+            ));
         }
         if self.pool.size == 0 {
             return bad("pool.size must be ≥ 1".into());

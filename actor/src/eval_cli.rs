@@ -9,12 +9,13 @@ use crate::methods::seed_replay::SeedReplay;
 use crate::methods::teb::{TebMethod, TebMethodConfig};
 use anyhow::{Context, bail};
 use clap::Parser;
-use deadend_common::env::EnvConfig;
-use deadend_common::generator::{
+use deadend_common::net::lifecycle::{self, EvaluatorEvent, EvaluatorReady, EvaluatorStopped};
+use deadend_common::policy::PolicyWeights;
+use deadend_common::sim::env::EnvConfig;
+use deadend_common::world::generator::{
     BENCHMARK_GENERATIONS, BENCHMARK_PER_CELL, GeneratorConfig, benchmark_specs, generate_all,
 };
-use deadend_common::policy::PolicyWeights;
-use deadend_common::scenario::Scenario;
+use deadend_common::world::scenario::Scenario;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -95,11 +96,7 @@ pub struct Cli {
 }
 
 fn watch(cli: &Cli, dir: &std::path::Path) -> anyhow::Result<()> {
-    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
-        signal_hook::flag::register(sig, std::sync::Arc::clone(&stop))
-            .context("cannot install signal handler")?;
-    }
+    let stop = lifecycle::stop_on_signals().context("cannot install signal handler")?;
     // One thread: the watcher shares the machine with the learner and the actors.
     rayon::ThreadPoolBuilder::new()
         .num_threads(cli.threads.unwrap_or(1))
@@ -117,15 +114,17 @@ fn watch(cli: &Cli, dir: &std::path::Path) -> anyhow::Result<()> {
             metrics_addr: cli.metrics_addr.clone(),
         },
         stop,
-        Some(Box::new(move |addr| {
-            println!("{{\"event\":\"ready\",\"metrics\":\"{addr}\",\"instances\":{n}}}");
+        Some(Box::new(move |metrics| {
+            lifecycle::announce(&EvaluatorEvent::Ready(EvaluatorReady {
+                metrics,
+                instances: n,
+            }));
         })),
     )?;
-    let best = summary.evaluated.iter().map(|e| e.1).fold(0.0, f64::max);
-    println!(
-        "{{\"event\":\"stopped\",\"evaluated\":{},\"best\":{best}}}",
-        summary.evaluated.len()
-    );
+    lifecycle::announce(&EvaluatorEvent::Stopped(EvaluatorStopped {
+        evaluated: summary.evaluated.len(),
+        best: summary.evaluated.iter().map(|e| e.1).fold(0.0, f64::max),
+    }));
     Ok(())
 }
 
@@ -137,8 +136,8 @@ pub fn load_benchmark(cli: &Cli) -> anyhow::Result<Vec<Scenario>> {
     let scenarios: Vec<Scenario> = match (&cli.benchmark, cli.seed) {
         (Some(dir), _) => {
             let mut all = Vec::new();
-            for f in deadend_common::world_cli::scenario_files(dir)? {
-                let set = deadend_common::scenario_io::load(&f)
+            for f in deadend_common::world::world_cli::scenario_files(dir)? {
+                let set = deadend_common::world::scenario_io::load(&f)
                     .with_context(|| format!("cannot load {}", f.display()))?;
                 all.extend(set.scenarios.into_iter().filter(|s| keep(s.index)));
             }
@@ -171,12 +170,12 @@ fn sac_weights(cli: &Cli) -> anyhow::Result<PolicyWeights> {
         let endpoint = cli.connect.as_ref().with_context(|| {
             format!("--checkpoint {what}: no such folder; to pull it from a learner give --connect tcp/HOST:PORT")
         })?;
-        let t = deadend_common::transport::Transport::open(
-            &deadend_common::transport::TransportConfig {
-                backend: deadend_common::transport::Backend::Zenoh,
+        let t = deadend_common::net::transport::Transport::open(
+            &deadend_common::net::transport::TransportConfig {
+                backend: deadend_common::net::transport::Backend::Zenoh,
                 namespace: cli.namespace.clone(),
-                zenoh: deadend_common::transport::ZenohConfig {
-                    mode: deadend_common::transport::ZenohMode::Client,
+                zenoh: deadend_common::net::transport::ZenohConfig {
+                    mode: deadend_common::net::transport::ZenohMode::Client,
                     connect: vec![endpoint.clone()],
                     ..Default::default()
                 },
@@ -184,7 +183,7 @@ fn sac_weights(cli: &Cli) -> anyhow::Result<PolicyWeights> {
             },
         )?;
         let dest = cli.out.join("checkpoint");
-        deadend_common::checkpoint_store::pull(&t, what, &dest, Duration::from_secs(30))?
+        deadend_common::net::checkpoint_store::pull(&t, what, &dest, Duration::from_secs(30))?
             .with_context(|| format!("the learner at {endpoint} has no checkpoint {what}"))?
     };
     let w = load_policy(&folder)?;

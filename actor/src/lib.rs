@@ -5,6 +5,8 @@
 //! [`methods`] on the held-out benchmark; the planners' parts are in [`planning`]. No libtorch here: the policy runs in
 //! `deadend_common::policy`.
 
+#![forbid(unsafe_code)]
+
 pub mod cli;
 pub mod config;
 pub mod eval;
@@ -14,4 +16,5 @@ pub mod metrics;
 pub mod planning;
 pub mod pool;
 pub mod recorder;
+pub mod sender;
 pub mod service;

@@ -2,10 +2,10 @@
 //! the training seed stream (never the benchmark's), each actor from its own range of
 //! indices, with the oldest instance replaced by a fresh one every few episodes.
 
-use deadend_common::env::Task;
-use deadend_common::generator::{GeneratorConfig, generate_instance, instance_specs};
-use deadend_common::scenario::{Scenario, Tier};
-use deadend_common::seeds::Stream;
+use deadend_common::sim::env::Task;
+use deadend_common::world::generator::{GeneratorConfig, generate_instance, instance_specs};
+use deadend_common::world::scenario::{Scenario, Tier};
+use deadend_common::world::seeds::Stream;
 use std::sync::Arc;
 
 /// Bits of the instance index below the actor number: 2⁴⁰ instances per actor.

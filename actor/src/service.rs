@@ -14,16 +14,18 @@
 use crate::config::ActorConfig;
 use crate::metrics::ActorMetrics;
 use crate::pool::TrainingPool;
-use crate::recorder::EpisodeRecorder;
-use anyhow::Context;
+use crate::recorder::EnvZeroRecording;
+use crate::sender::BatchSender;
+pub use crate::sender::LoopCost;
 use deadend_common::OBS_DIM;
-use deadend_common::curriculum::{EpisodeReport, TierAnnouncement};
-use deadend_common::metrics_http::MetricsServer;
+use deadend_common::net::metrics_http::MetricsServer;
+use deadend_common::net::transport::{Publisher, Subscriber, Topic, Transport};
 use deadend_common::policy::{Policy, PolicyScratch, PolicyWeights};
-use deadend_common::scenario::Tier;
-use deadend_common::transport::{Publisher, Topic, Transport};
-use deadend_common::vec_env::VecEnv;
-use deadend_common::wire::{ACTION_DIM, TransitionRecord, batch_len, encode_batch_into};
+use deadend_common::sim::vec_env::{EpisodeStats, VecEnv};
+use deadend_common::wire::episode_report::EpisodeReport;
+use deadend_common::wire::tier_announcement::TierAnnouncement;
+use deadend_common::wire::{ACTION_DIM, TransitionRecord};
+use deadend_common::world::scenario::Tier;
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use std::collections::VecDeque;
@@ -63,95 +65,8 @@ pub struct ActorSummary {
     pub cost: LoopCost,
 }
 
-/// Seconds of the acting loop by part.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct LoopCost {
-    /// `VecEnv::step`: kinematics, collisions, LiDAR, observation, reward.
-    pub sim: f64,
-    /// Choosing actions: the batched policy forward pass and sampling (or random draws).
-    pub policy: f64,
-    /// Handing batches to the transport, waits for a full shard queue included.
-    pub send: f64,
-    /// Generating new training instances (pool refreshes and tier changes).
-    pub scenarios: f64,
-    /// Everything else: records, weights and tier polling, metrics, episode reports.
-    pub other: f64,
-}
-
-impl LoopCost {
-    fn add(&mut self, sim: f64, policy: f64, send: f64, scenarios: f64, total: f64) {
-        self.sim += sim;
-        self.policy += policy;
-        self.send += send;
-        self.scenarios += scenarios;
-        self.other += (total - sim - policy - send - scenarios).max(0.0);
-    }
-}
-
 /// Called when the actor is up, with its metrics address.
 pub type ReadyHook = Box<dyn FnOnce(std::net::SocketAddr) + Send>;
-
-/// Transitions waiting to go out, and the sender's batch numbering.
-struct BatchSender {
-    out: Publisher,
-    records: Vec<TransitionRecord>,
-    size: usize,
-    seq: u32,
-    max_wait: Duration,
-    /// Seconds spent in `flush` since the loop last took them.
-    waited: f64,
-}
-
-impl BatchSender {
-    fn push(
-        &mut self,
-        r: TransitionRecord,
-        m: &ActorMetrics,
-        stop: &AtomicBool,
-    ) -> anyhow::Result<()> {
-        self.records.push(r);
-        if self.records.len() >= self.size {
-            self.flush(m, stop)?;
-        }
-        Ok(())
-    }
-
-    /// Sends the waiting records. A full shard queue (the shard's rate limiter holding
-    /// inserts back) is waited out, up to `max_wait`, so that actors slow down to the
-    /// pace the learner sets instead of producing transitions that would be dropped.
-    fn flush(&mut self, m: &ActorMetrics, stop: &AtomicBool) -> anyhow::Result<()> {
-        if self.records.is_empty() {
-            return Ok(());
-        }
-        let (records, seq) = (&self.records, self.seq);
-        let started = Instant::now();
-        let mut pause = Duration::from_micros(200);
-        let delivered = loop {
-            let delivered = self
-                .out
-                .send_with(batch_len(records.len()), |buf| {
-                    encode_batch_into(records, seq, buf)
-                })
-                .context("sending a transition batch")?;
-            if delivered || started.elapsed() >= self.max_wait || stop.load(Ordering::Relaxed) {
-                break delivered;
-            }
-            std::thread::sleep(pause);
-            pause = (pause * 2).min(Duration::from_millis(5));
-        };
-        let waited = started.elapsed().as_secs_f64();
-        m.send_wait_seconds.inc_by(waited);
-        self.waited += waited;
-        self.seq = self.seq.wrapping_add(1);
-        m.batches_sent.inc();
-        m.transitions_sent.inc_by(records.len() as u64);
-        if !delivered {
-            m.batches_undelivered.inc();
-        }
-        self.records.clear();
-        Ok(())
-    }
-}
 
 /// Runs until `stop` is set or `max_steps` env steps are done, then sends what is left.
 pub fn run(
@@ -159,151 +74,238 @@ pub fn run(
     stop: Arc<AtomicBool>,
     ready: Option<ReadyHook>,
 ) -> anyhow::Result<ActorSummary> {
-    cfg.validate()?;
-    let id = cfg.actor_id;
-    let n = cfg.envs;
-    let metrics = ActorMetrics::new(id)?;
-    let t0 = Instant::now();
-    let mut pool = TrainingPool::new(cfg.seed, id, cfg.generator, cfg.tier, cfg.pool.size);
-    tracing::info!(
-        actor = id,
-        instances = pool.len(),
-        secs = t0.elapsed().as_secs_f64(),
-        tier = pool.tier().name(),
-        "training pool ready"
-    );
-    let transport = Transport::open(&cfg.transport)?;
-    let shard = id % cfg.shards;
-    let mut sender = BatchSender {
-        out: transport.publisher(Topic::Transitions(shard))?,
-        records: Vec::with_capacity(cfg.batch_size),
-        size: cfg.batch_size,
-        seq: 0,
-        max_wait: Duration::from_secs_f64(cfg.send_wait_max_s.max(0.0)),
-        waited: 0.0,
-    };
-    let mut weights_in = transport.subscriber(Topic::Weights)?;
-    let mut tier_in = transport.subscriber(Topic::Curriculum)?;
-    let mut episodes_out = transport.publisher(Topic::Episodes)?;
-    if !sender.out.wait_for_receivers(Duration::from_secs(10))? {
-        tracing::warn!(actor = id, shard, "no shard listening yet; sending anyway");
+    let mut actor = Actor::start(cfg, ready)?;
+    while !stop.load(Ordering::Relaxed) && actor.wants_more() {
+        actor.poll_weights()?;
+        actor.poll_tier()?;
+        actor.choose_actions();
+        actor.step_and_ship(&stop)?;
+        actor.finish_episodes()?;
+        actor.refresh_pool();
+        actor.account_time();
     }
-    let server = MetricsServer::start(&cfg.metrics_addr, metrics.registry.clone())?;
-    tracing::info!(actor = id, shard, envs = n, metrics = %server.addr(), "actor up");
-    if let Some(hook) = ready {
-        hook(server.addr());
-    }
+    actor.finish(&stop)
+}
 
-    let mut venv = VecEnv::new(pool.tasks(), n, cfg.env, cfg.seed ^ ((id as u64) << 32));
-    let mut obs = venv.reset().to_vec();
-    // The action noise: the same mix as the envs' LiDAR seeds, at an episode number no
-    // env reaches, so the streams never coincide.
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(deadend_common::vec_env::mix(
-        cfg.seed,
-        id as u64,
-        u64::MAX,
-    ));
-    let mut policy: Option<Policy> = None;
-    let mut scratch = PolicyScratch::default();
-    let mut flat_actions = vec![0.0f32; n * ACTION_DIM];
-    let mut actions = vec![[0.0f32; 2]; n];
-    // Per env: episode number within this actor, the tier it started at, step within it.
-    let mut next_episode = n as u64;
-    let mut episode_of: Vec<u64> = (0..n as u64).collect();
-    let mut tier_of = vec![pool.tier(); n];
-    let mut tier_seq: Option<(u64, u64)> = None;
-    let mut recent_goals: VecDeque<bool> = VecDeque::with_capacity(100);
-    let (mut steps_done, mut episodes, mut goals) = (0u64, 0u64, 0u64);
-    let mut recorder: Option<EpisodeRecorder> = None;
-    let mut recorded = Vec::new();
-    let record_due =
-        |episode: u64| cfg.record.dir.is_some() && episode.is_multiple_of(cfg.record.every);
-    let start_recording = |pool: &TrainingPool, venv: &VecEnv, episode: u64| {
-        let dir = cfg.record.dir.as_ref()?;
-        let path = dir.join(format!("actor-{id}-episode-{episode:08}.mcap"));
-        let env0 = &venv.envs()[0];
-        let scenario = pool.scenario(venv.task_index(0) % pool.len());
-        let r = std::fs::create_dir_all(dir)
-            .map_err(anyhow::Error::from)
-            .and_then(|_| {
-                let mut r = EpisodeRecorder::start(
-                    &path,
-                    scenario,
-                    id,
-                    episode,
-                    cfg.env.robot.dt,
-                    cfg.env.lidar,
-                )?;
-                r.pose(0, &env0.pose())?;
-                r.scan(0, &env0.pose(), env0.ranges())?;
-                Ok(r)
-            });
-        match r {
-            Ok(r) => Some(r),
-            Err(e) => {
-                tracing::warn!(path = %path.display(), error = %e, "cannot record episode");
-                None
-            }
+/// Who started each env's current episode, and the running episode totals.
+struct EpisodeBook {
+    /// Per env: episode number within this actor, the tier it started at.
+    episode_of: Vec<u64>,
+    tier_of: Vec<Tier>,
+    next_episode: u64,
+    recent_goals: VecDeque<bool>,
+    episodes: u64,
+    goals: u64,
+}
+
+/// Where the loop's time went since the counters were last flushed.
+struct LoopClock {
+    sim: f64,
+    policy: f64,
+    scenarios: f64,
+    since: Instant,
+    cost: LoopCost,
+}
+
+/// One actor's state between steps of its loop.
+struct Actor {
+    cfg: ActorConfig,
+    metrics: ActorMetrics,
+    pool: TrainingPool,
+    venv: VecEnv,
+    /// The observations the next actions answer (`envs × OBS_DIM`).
+    obs: Vec<f32>,
+    /// The action noise.
+    rng: Xoshiro256PlusPlus,
+    policy: Option<Policy>,
+    scratch: PolicyScratch,
+    flat_actions: Vec<f32>,
+    actions: Vec<[f32; 2]>,
+    /// The policy version that chose this step's actions (0: random).
+    acting_version: u64,
+    /// The newest tier announcement followed: (incarnation, sequence).
+    tier_seq: Option<(u64, u64)>,
+    steps_done: u64,
+    next_refresh: u64,
+    /// Episodes that ended in the last step.
+    finished: Vec<EpisodeStats>,
+    book: EpisodeBook,
+    recording: EnvZeroRecording,
+    clock: LoopClock,
+    sender: BatchSender,
+    weights_in: Subscriber,
+    tier_in: Subscriber,
+    episodes_out: Publisher,
+    // Kept alive for the ports above and the /metrics endpoint; dropped last.
+    _server: MetricsServer,
+    _transport: Transport,
+}
+
+impl Actor {
+    /// Draws the training pool, opens the ports, serves `/metrics` and resets the envs.
+    fn start(cfg: ActorConfig, ready: Option<ReadyHook>) -> anyhow::Result<Self> {
+        cfg.validate()?;
+        let id = cfg.actor_id;
+        let n = cfg.envs;
+        let metrics = ActorMetrics::new(id)?;
+        let t0 = Instant::now();
+        let pool = TrainingPool::new(cfg.seed, id, cfg.generator, cfg.tier, cfg.pool.size);
+        tracing::info!(
+            actor = id,
+            instances = pool.len(),
+            secs = t0.elapsed().as_secs_f64(),
+            tier = pool.tier().name(),
+            "training pool ready"
+        );
+        let transport = Transport::open(&cfg.transport)?;
+        let shard = id % cfg.shards;
+        let sender = BatchSender::new(
+            transport.publisher(Topic::Transitions(shard))?,
+            cfg.batch_size,
+            Duration::from_secs_f64(cfg.send_wait_max_s.max(0.0)),
+        );
+        let weights_in = transport.subscriber(Topic::Weights)?;
+        let tier_in = transport.subscriber(Topic::Curriculum)?;
+        let episodes_out = transport.publisher(Topic::Episodes)?;
+        if !sender.out.wait_for_receivers(Duration::from_secs(10))? {
+            tracing::warn!(actor = id, shard, "no shard listening yet; sending anyway");
         }
-    };
-    if record_due(0) {
-        recorder = start_recording(&pool, &venv, 0);
-    }
-    metrics.tier.set(pool.tier().index() as i64);
-    let (mut sim_s, mut policy_s, mut loop_start) = (0.0f64, 0.0f64, Instant::now());
-    let mut scenario_s = 0.0f64;
-    let mut next_refresh = cfg.pool.refresh_every_steps;
-    let mut cost = LoopCost::default();
+        let server = MetricsServer::start(&cfg.metrics_addr, metrics.registry.clone())?;
+        tracing::info!(actor = id, shard, envs = n, metrics = %server.addr(), "actor up");
+        if let Some(hook) = ready {
+            hook(server.addr());
+        }
 
-    while !stop.load(Ordering::Relaxed) && cfg.max_steps.is_none_or(|m| steps_done < m) {
-        // Newest weights win; a malformed message is counted and skipped.
-        loop {
-            match weights_in.try_recv_with(PolicyWeights::from_bytes)? {
-                None => break,
-                Some(Ok(w)) if w.obs_dim == OBS_DIM && w.act_dim == ACTION_DIM => {
-                    if policy
+        let mut venv = VecEnv::new(pool.tasks(), n, cfg.env, cfg.seed ^ ((id as u64) << 32));
+        let obs = venv.reset().to_vec();
+        // The action noise: the same mix as the envs' LiDAR seeds, at an episode number no
+        // env reaches, so the streams never coincide.
+        let rng = Xoshiro256PlusPlus::seed_from_u64(deadend_common::sim::vec_env::mix(
+            cfg.seed,
+            id as u64,
+            u64::MAX,
+        ));
+        let book = EpisodeBook {
+            episode_of: (0..n as u64).collect(),
+            tier_of: vec![pool.tier(); n],
+            next_episode: n as u64,
+            recent_goals: VecDeque::with_capacity(100),
+            episodes: 0,
+            goals: 0,
+        };
+        let mut recording = EnvZeroRecording {
+            dir: cfg.record.dir.clone(),
+            every: cfg.record.every,
+            current: None,
+            done: Vec::new(),
+        };
+        if recording.due(0) {
+            recording.start(&cfg, &pool, &venv, 0);
+        }
+        metrics.tier.set(pool.tier().index() as i64);
+        Ok(Self {
+            next_refresh: cfg.pool.refresh_every_steps,
+            metrics,
+            pool,
+            venv,
+            obs,
+            rng,
+            policy: None,
+            scratch: PolicyScratch::default(),
+            flat_actions: vec![0.0f32; n * ACTION_DIM],
+            actions: vec![[0.0f32; 2]; n],
+            acting_version: 0,
+            tier_seq: None,
+            steps_done: 0,
+            finished: Vec::new(),
+            book,
+            recording,
+            clock: LoopClock {
+                sim: 0.0,
+                policy: 0.0,
+                scenarios: 0.0,
+                since: Instant::now(),
+                cost: LoopCost::default(),
+            },
+            sender,
+            weights_in,
+            tier_in,
+            episodes_out,
+            _server: server,
+            _transport: transport,
+            cfg,
+        })
+    }
+
+    fn wants_more(&self) -> bool {
+        self.cfg.max_steps.is_none_or(|m| self.steps_done < m)
+    }
+
+    /// Takes the newest broadcast weights (a restarted learner's too, by incarnation); a
+    /// malformed message is counted and skipped.
+    fn poll_weights(&mut self) -> anyhow::Result<()> {
+        while let Some(msg) = self.weights_in.try_recv_with(PolicyWeights::from_bytes)? {
+            match msg {
+                Ok(w) if w.obs_dim == OBS_DIM && w.act_dim == ACTION_DIM => {
+                    if self
+                        .policy
                         .as_ref()
                         .is_none_or(|p| w.supersedes(p.incarnation(), p.version()))
                     {
-                        policy = Some(Policy::new(w)?);
-                        metrics.weights_received.inc();
+                        self.policy = Some(Policy::new(w)?);
+                        self.metrics.weights_received.inc();
                     }
                 }
-                Some(Ok(w)) => {
-                    metrics.bad_messages.with_label_values(&["weights"]).inc();
+                Ok(w) => {
+                    self.metrics
+                        .bad_messages
+                        .with_label_values(&["weights"])
+                        .inc();
                     tracing::warn!(
                         obs = w.obs_dim,
                         act = w.act_dim,
                         "weights for another observation/action size"
                     );
                 }
-                Some(Err(e)) => {
-                    metrics.bad_messages.with_label_values(&["weights"]).inc();
+                Err(e) => {
+                    self.metrics
+                        .bad_messages
+                        .with_label_values(&["weights"])
+                        .inc();
                     tracing::warn!(error = %e, "bad weights message");
                 }
             }
         }
-        while let Some(msg) = tier_in.try_recv_with(TierAnnouncement::from_bytes)? {
+        Ok(())
+    }
+
+    /// Follows the coordinator's newest tier announcement: a new tier redraws the pool.
+    fn poll_tier(&mut self) -> anyhow::Result<()> {
+        while let Some(msg) = self.tier_in.try_recv_with(TierAnnouncement::from_bytes)? {
             match msg {
-                Ok(a) if tier_seq.is_none_or(|(inc, seq)| a.supersedes(inc, seq)) => {
-                    tier_seq = Some((a.incarnation, a.seq));
-                    if a.tier != pool.tier() {
+                Ok(a)
+                    if self
+                        .tier_seq
+                        .is_none_or(|(inc, seq)| a.supersedes(inc, seq)) =>
+                {
+                    self.tier_seq = Some((a.incarnation, a.seq));
+                    if a.tier != self.pool.tier() {
                         tracing::info!(
-                            actor = id,
-                            from = pool.tier().name(),
+                            actor = self.cfg.actor_id,
+                            from = self.pool.tier().name(),
                             to = a.tier.name(),
                             "tier change"
                         );
                         let t = Instant::now();
-                        pool.switch_tier(a.tier);
-                        scenario_s += t.elapsed().as_secs_f64();
-                        venv.set_tasks(pool.tasks());
-                        metrics.tier.set(a.tier.index() as i64);
+                        self.pool.switch_tier(a.tier);
+                        self.clock.scenarios += t.elapsed().as_secs_f64();
+                        self.venv.set_tasks(self.pool.tasks());
+                        self.metrics.tier.set(a.tier.index() as i64);
                     }
                 }
                 Ok(_) => {}
                 Err(e) => {
-                    metrics
+                    self.metrics
                         .bad_messages
                         .with_label_values(&["curriculum"])
                         .inc();
@@ -311,89 +313,135 @@ pub fn run(
                 }
             }
         }
-        let held = policy.as_ref().map_or(0, |p| p.version());
-        metrics.policy_version.set(held as i64);
+        let held = self.policy.as_ref().map_or(0, |p| p.version());
+        self.metrics.policy_version.set(held as i64);
+        Ok(())
+    }
 
+    /// This step's actions: policy samples (the first `deterministic_envs` envs take the
+    /// mean action), or uniform draws during warm-up and before any weights.
+    fn choose_actions(&mut self) {
         let t_policy = Instant::now();
-        let source = action_source(steps_done, cfg.warmup_steps, policy.is_some());
-        match (source, &policy) {
+        let n = self.cfg.envs;
+        let source = action_source(
+            self.steps_done,
+            self.cfg.warmup_steps,
+            self.policy.is_some(),
+        );
+        match (source, &self.policy) {
             (ActionSource::Policy, Some(p)) => {
-                p.sample_actions(&obs, n, &mut rng, &mut scratch, &mut flat_actions);
-                for (a, f) in actions.iter_mut().zip(flat_actions.chunks_exact(2)) {
+                p.sample_actions(
+                    &self.obs,
+                    n,
+                    &mut self.rng,
+                    &mut self.scratch,
+                    &mut self.flat_actions,
+                );
+                // The noise was drawn for every env, so the sampling envs' stream does
+                // not depend on how many act deterministically.
+                let k = self.cfg.deterministic_envs * ACTION_DIM;
+                for (a, m) in self.flat_actions[..k].iter_mut().zip(self.scratch.mean()) {
+                    *a = m.tanh();
+                }
+                for (a, f) in self
+                    .actions
+                    .iter_mut()
+                    .zip(self.flat_actions.chunks_exact(2))
+                {
                     *a = [f[0], f[1]];
                 }
             }
             _ => {
-                for a in actions.iter_mut() {
-                    *a = [rng.random_range(-1.0..=1.0), rng.random_range(-1.0..=1.0)];
+                for a in self.actions.iter_mut() {
+                    *a = [
+                        self.rng.random_range(-1.0..=1.0),
+                        self.rng.random_range(-1.0..=1.0),
+                    ];
                 }
             }
         }
-        metrics
+        self.metrics
             .acting_with_policy
             .set((source == ActionSource::Policy) as i64);
         // Random actions carry version 0: no policy chose them.
-        let version = if source == ActionSource::Policy {
-            held
-        } else {
-            0
+        self.acting_version = match (source, &self.policy) {
+            (ActionSource::Policy, Some(p)) => p.version(),
+            _ => 0,
         };
-        let t_sim = Instant::now();
-        policy_s += (t_sim - t_policy).as_secs_f64();
-        let step = venv.step(&actions);
-        sim_s += t_sim.elapsed().as_secs_f64();
+        self.clock.policy += t_policy.elapsed().as_secs_f64();
+    }
 
+    /// Steps every env, ships one transition per env and records env 0's step.
+    fn step_and_ship(&mut self, stop: &AtomicBool) -> anyhow::Result<()> {
+        let n = self.cfg.envs;
+        let t_sim = Instant::now();
+        let step = self.venv.step(&self.actions);
+        self.clock.sim += t_sim.elapsed().as_secs_f64();
         for i in 0..n {
             let next_obs: [f32; OBS_DIM] = match &step.final_obs[i] {
                 Some(f) => *f,
                 None => step.obs[i * OBS_DIM..(i + 1) * OBS_DIM].try_into().unwrap(),
             };
-            sender.push(
+            self.sender.push(
                 TransitionRecord {
-                    episode_id: episode_of[i],
-                    policy_version: version,
-                    actor_id: id,
+                    episode_id: self.book.episode_of[i],
+                    policy_version: self.acting_version,
+                    actor_id: self.cfg.actor_id,
                     env_id: i as u32,
                     step: step.infos[i].steps - 1,
-                    obs: obs[i * OBS_DIM..(i + 1) * OBS_DIM].try_into().unwrap(),
-                    action: actions[i],
+                    obs: self.obs[i * OBS_DIM..(i + 1) * OBS_DIM].try_into().unwrap(),
+                    action: self.actions[i],
                     reward: step.rewards[i],
                     next_obs,
                     terminated: step.terminated[i] as u8,
                     truncated: step.truncated[i] as u8,
                     _pad: [0; 6],
                 },
-                &metrics,
-                &stop,
+                &self.metrics,
+                stop,
             )?;
         }
-        steps_done += n as u64;
-        metrics.env_steps.inc_by(n as u64);
-        let finished = step.finished.clone();
+        self.steps_done += n as u64;
+        self.metrics.env_steps.inc_by(n as u64);
+        self.finished.clone_from(&step.finished);
         let (info0, reward0) = (step.infos[0], step.rewards[0]);
         let ended = step.terminated[0] || step.truncated[0];
-        obs.copy_from_slice(&step.obs);
-        if let Some(r) = recorder.as_mut() {
+        self.obs.copy_from_slice(&step.obs);
+        if let Some(r) = self.recording.current.as_mut() {
             let info = &info0;
             let res = r
-                .step(info.steps, actions[0], reward0, info.collided, version)
+                .step(
+                    info.steps,
+                    self.actions[0],
+                    reward0,
+                    info.collided,
+                    self.acting_version,
+                )
                 .and_then(|_| r.pose(info.steps, &info.pose))
                 .and_then(|_| {
                     if ended {
                         Ok(())
                     } else {
-                        r.scan(info.steps, &info.pose, venv.envs()[0].ranges())
+                        r.scan(info.steps, &info.pose, self.venv.envs()[0].ranges())
                     }
                 });
             if let Err(e) = res {
                 tracing::warn!(error = %e, "recording stopped");
-                recorder = None;
+                self.recording.current = None;
             }
         }
+        Ok(())
+    }
+
+    /// Counts each finished episode, reports it to the coordinator, and starts the env's
+    /// next episode's bookkeeping (and recording, for env 0).
+    fn finish_episodes(&mut self) -> anyhow::Result<()> {
+        let finished = std::mem::take(&mut self.finished);
         for f in &finished {
             let i = f.env;
-            episodes += 1;
-            goals += f.reached_goal as u64;
+            let book = &mut self.book;
+            book.episodes += 1;
+            book.goals += f.reached_goal as u64;
             let outcome = if f.reached_goal {
                 "goal"
             } else if f.crashed {
@@ -401,24 +449,23 @@ pub fn run(
             } else {
                 "truncated"
             };
-            let tier = tier_of[i];
-            metrics
-                .episodes
-                .with_label_values(&[tier.name(), outcome])
-                .inc();
-            metrics.episode_return.observe(f.episode_return);
-            metrics.episode_steps.observe(f.steps as f64);
-            metrics.episode_collisions.observe(f.collisions as f64);
-            if recent_goals.len() == 100 {
-                recent_goals.pop_front();
+            let tier = book.tier_of[i];
+            let m = &self.metrics;
+            m.episodes.with_label_values(&[tier.name(), outcome]).inc();
+            m.episode_return.observe(f.episode_return);
+            m.episode_steps.observe(f.steps as f64);
+            m.episode_collisions.observe(f.collisions as f64);
+            if book.recent_goals.len() == 100 {
+                book.recent_goals.pop_front();
             }
-            recent_goals.push_back(f.reached_goal);
-            metrics.goal_rate.set(
-                recent_goals.iter().filter(|&&g| g).count() as f64 / recent_goals.len() as f64,
+            book.recent_goals.push_back(f.reached_goal);
+            m.goal_rate.set(
+                book.recent_goals.iter().filter(|&&g| g).count() as f64
+                    / book.recent_goals.len() as f64,
             );
             let report = EpisodeReport {
-                actor_id: id,
-                episode_id: episode_of[i],
+                actor_id: self.cfg.actor_id,
+                episode_id: book.episode_of[i],
                 tier,
                 reached_goal: f.reached_goal,
                 crashed: f.crashed,
@@ -426,78 +473,95 @@ pub fn run(
                 steps: f.steps,
                 collisions: f.collisions,
                 episode_return: f.episode_return,
-                policy_version: version,
+                policy_version: self.acting_version,
             };
-            episodes_out.send(&report.to_bytes())?;
+            self.episodes_out.send(&report.to_bytes())?;
             if i == 0
-                && let Some(r) = recorder.take()
+                && let Some(r) = self.recording.current.take()
             {
                 match r.finish() {
                     Ok(p) => {
-                        metrics.recorded_episodes.inc();
-                        recorded.push(p);
+                        m.recorded_episodes.inc();
+                        self.recording.done.push(p);
                     }
                     Err(e) => tracing::warn!(error = %e, "cannot finish recording"),
                 }
             }
-            episode_of[i] = next_episode;
-            next_episode += 1;
-            tier_of[i] = pool.tier();
-            if i == 0 && record_due(episode_of[0]) {
-                recorder = start_recording(&pool, &venv, episode_of[0]);
+            book.episode_of[i] = book.next_episode;
+            book.next_episode += 1;
+            book.tier_of[i] = self.pool.tier();
+            if i == 0 && self.recording.due(book.episode_of[0]) {
+                let episode = book.episode_of[0];
+                self.recording
+                    .start(&self.cfg, &self.pool, &self.venv, episode);
             }
         }
-        if cfg.pool.refresh_every_steps > 0 && steps_done >= next_refresh {
-            next_refresh += cfg.pool.refresh_every_steps;
+        self.finished = finished;
+        Ok(())
+    }
+
+    /// Replaces the pool's oldest instance every `refresh_every_steps` env steps.
+    fn refresh_pool(&mut self) {
+        let every = self.cfg.pool.refresh_every_steps;
+        if every > 0 && self.steps_done >= self.next_refresh {
+            self.next_refresh += every;
             let t = Instant::now();
-            pool.refresh_one();
-            scenario_s += t.elapsed().as_secs_f64();
-            venv.set_tasks(pool.tasks());
-            metrics.pool_instances_drawn.set(pool.drawn() as i64);
-        }
-        // Flush the time counters now and then, not every step.
-        if steps_done.is_multiple_of(64 * n as u64) {
-            let total = loop_start.elapsed().as_secs_f64();
-            metrics.seconds.with_label_values(&["sim"]).inc_by(sim_s);
-            metrics
-                .seconds
-                .with_label_values(&["policy"])
-                .inc_by(policy_s);
-            let send = std::mem::take(&mut sender.waited);
-            metrics.seconds.with_label_values(&["send"]).inc_by(send);
-            metrics
-                .seconds
-                .with_label_values(&["other"])
-                .inc_by((total - sim_s - policy_s - send - scenario_s).max(0.0));
-            metrics
-                .seconds
-                .with_label_values(&["scenarios"])
-                .inc_by(scenario_s);
-            cost.add(sim_s, policy_s, send, scenario_s, total);
-            (sim_s, policy_s, scenario_s, loop_start) = (0.0, 0.0, 0.0, Instant::now());
+            self.pool.refresh_one();
+            self.clock.scenarios += t.elapsed().as_secs_f64();
+            self.venv.set_tasks(self.pool.tasks());
+            self.metrics
+                .pool_instances_drawn
+                .set(self.pool.drawn() as i64);
         }
     }
-    let tail = loop_start.elapsed().as_secs_f64();
-    let send = std::mem::take(&mut sender.waited);
-    cost.add(sim_s, policy_s, send, scenario_s, tail);
-    sender.flush(&metrics, &stop)?;
-    if let Some(r) = recorder.take() {
-        // An unfinished episode is still a readable file.
-        if let Ok(p) = r.finish() {
-            recorded.push(p);
+
+    /// Flushes the time counters into the metrics now and then, not every step.
+    fn account_time(&mut self) {
+        if !self.steps_done.is_multiple_of(64 * self.cfg.envs as u64) {
+            return;
         }
+        let c = &mut self.clock;
+        let total = c.since.elapsed().as_secs_f64();
+        let seconds = &self.metrics.seconds;
+        seconds.with_label_values(&["sim"]).inc_by(c.sim);
+        seconds.with_label_values(&["policy"]).inc_by(c.policy);
+        let send = std::mem::take(&mut self.sender.waited);
+        seconds.with_label_values(&["send"]).inc_by(send);
+        seconds
+            .with_label_values(&["other"])
+            .inc_by((total - c.sim - c.policy - send - c.scenarios).max(0.0));
+        seconds
+            .with_label_values(&["scenarios"])
+            .inc_by(c.scenarios);
+        c.cost.add(c.sim, c.policy, send, c.scenarios, total);
+        (c.sim, c.policy, c.scenarios, c.since) = (0.0, 0.0, 0.0, Instant::now());
     }
-    Ok(ActorSummary {
-        env_steps: steps_done,
-        episodes,
-        goals,
-        batches_sent: sender.out.sent(),
-        batches_undelivered: sender.out.undelivered(),
-        policy_version: policy.as_ref().map_or(0, |p| p.version()),
-        tier: pool.tier(),
-        recorded,
-        cost,
-    })
+
+    /// Sends what is left, closes the recording and reports the totals.
+    fn finish(mut self, stop: &AtomicBool) -> anyhow::Result<ActorSummary> {
+        let c = &mut self.clock;
+        let tail = c.since.elapsed().as_secs_f64();
+        let send = std::mem::take(&mut self.sender.waited);
+        c.cost.add(c.sim, c.policy, send, c.scenarios, tail);
+        self.sender.flush(&self.metrics, stop)?;
+        if let Some(r) = self.recording.current.take() {
+            // An unfinished episode is still a readable file.
+            if let Ok(p) = r.finish() {
+                self.recording.done.push(p);
+            }
+        }
+        Ok(ActorSummary {
+            env_steps: self.steps_done,
+            episodes: self.book.episodes,
+            goals: self.book.goals,
+            batches_sent: self.sender.out.sent(),
+            batches_undelivered: self.sender.out.undelivered(),
+            policy_version: self.policy.as_ref().map_or(0, |p| p.version()),
+            tier: self.pool.tier(),
+            recorded: std::mem::take(&mut self.recording.done),
+            cost: self.clock.cost,
+        })
+    }
 }
 
 #[cfg(test)]

@@ -5,11 +5,12 @@
 
 use deadend_actor::config::{ActorConfig, PoolConfig, RecordConfig};
 use deadend_actor::service;
-use deadend_common::curriculum::{EpisodeReport, TierAnnouncement};
+use deadend_common::net::transport::{Topic, Transport, TransportConfig};
 use deadend_common::policy::{Dense, PolicyWeights};
-use deadend_common::scenario::Tier;
-use deadend_common::transport::{Topic, Transport, TransportConfig};
+use deadend_common::wire::episode_report::EpisodeReport;
+use deadend_common::wire::tier_announcement::TierAnnouncement;
 use deadend_common::wire::{TransitionRecord, decode_batch, parse_batch};
+use deadend_common::world::scenario::Tier;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};

@@ -6,14 +6,17 @@ use deadend_actor::eval::{run_all, watch};
 use deadend_actor::methods::Method;
 use deadend_actor::methods::learned::load_policy;
 use deadend_actor::methods::seed_replay::SeedReplay;
-use deadend_common::env::EnvConfig;
-use deadend_common::generator::{GeneratorConfig, benchmark_specs, generate_all};
 use deadend_common::policy::{Dense, Policy, PolicyScratch, PolicyWeights};
+use deadend_common::sim::env::EnvConfig;
+use deadend_common::world::generator::{GeneratorConfig, benchmark_specs, generate_all};
 use std::process::Command;
 
 /// The first `per_cell` instances of each tier × realization cell of one benchmark
 /// generation.
-fn benchmark_slice(generation: u32, per_cell: usize) -> Vec<deadend_common::scenario::Scenario> {
+fn benchmark_slice(
+    generation: u32,
+    per_cell: usize,
+) -> Vec<deadend_common::world::scenario::Scenario> {
     let specs: Vec<_> = benchmark_specs(20_251_213, generation)
         .into_iter()
         .enumerate()
@@ -39,10 +42,23 @@ fn seed_replay_reaches_every_goal_of_a_benchmark_slice() {
         &|| {},
     );
     assert_eq!(trials.len(), 12);
-    for t in &trials {
+    // The goal is the end of the seed's straight extension at exit_speed, so the replay
+    // enters the goal radius at most this many steps before its controls run out.
+    let (generator, env) = (GeneratorConfig::default(), EnvConfig::default());
+    let early = (env.goal_radius / (generator.exit_speed * env.robot.dt)).ceil() as usize;
+    for (t, s) in trials.iter().zip(&scenarios) {
         assert!(t.success && t.collisions == 0, "{t:?}");
         assert_eq!(t.generation, 1);
-        assert!(t.planning_ms_mean >= 0.0 && t.steps <= 500);
+        assert_eq!(
+            (t.scenario.as_str(), t.tier.as_str()),
+            (s.id.as_str(), s.tier.name())
+        );
+        assert!(
+            t.steps as usize <= s.controls.len() && t.steps as usize + early >= s.controls.len(),
+            "{} steps for {} controls",
+            t.steps,
+            s.controls.len()
+        );
     }
 }
 
@@ -275,7 +291,7 @@ fn a_learner_checkpoint_loads_as_the_same_policy_and_takes_its_score() {
     watch::record_score(&ckpt, 0.75).unwrap();
     watch::record_score(&other, 0.25).unwrap();
     assert_eq!(
-        deadend_common::checkpoint_store::best(dir.path()).unwrap(),
+        deadend_common::net::checkpoint_store::best(dir.path()).unwrap(),
         ckpt
     );
     let meta: serde_json::Value =
@@ -314,7 +330,7 @@ fn a_learner_checkpoint_loads_as_the_same_policy_and_takes_its_score() {
 #[test]
 fn equal_scores_go_to_fewer_collisions_then_fewer_steps_and_auto_picks_the_best() {
     use deadend_actor::methods::learned::{Pick, checkpoint_folder};
-    use deadend_common::checkpoint_store::{EvalScore, best, record_eval};
+    use deadend_common::net::checkpoint_store::{EvalScore, best, record_eval};
     let dir = tempfile::tempdir().unwrap();
     let w = small_weights();
     let score = |c: f64, s: f64| EvalScore {
@@ -375,7 +391,7 @@ fn a_checkpoint_trained_on_another_observation_layout_is_refused() {
 /// end's closed end.
 struct Ram;
 impl Method for Ram {
-    fn reset(&mut self, _: &deadend_common::scenario::Scenario) {}
+    fn reset(&mut self, _: &deadend_common::world::scenario::Scenario) {}
     fn act(&mut self, _: &deadend_actor::methods::Sensing) -> [f32; 2] {
         [-1.0, 0.0]
     }

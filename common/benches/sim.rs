@@ -3,10 +3,10 @@
 //! generator throughput. Run: `cargo bench -p deadend-common --bench sim`.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use deadend_common::env::{DeadEndEnv, EnvConfig};
-use deadend_common::generator::{GeneratorConfig, InstanceSpec, generate_instance};
-use deadend_common::scenario::{ExitDirection, Realization, Scenario, Style, Tier};
-use deadend_common::seeds::Stream;
+use deadend_common::sim::env::{DeadEndEnv, EnvConfig};
+use deadend_common::world::generator::{GeneratorConfig, InstanceSpec, generate_instance};
+use deadend_common::world::scenario::{ExitDirection, Realization, Scenario, Style, Tier};
+use deadend_common::world::seeds::Stream;
 use std::hint::black_box;
 
 fn instance(realization: Realization, index: u64) -> Scenario {

@@ -2,10 +2,10 @@
 //! loop for profilers (perf, callgrind) where criterion's harness would get in the way.
 //! `cargo run --release -p deadend-common --example step_loop -- [wall|cylinder] [STEPS] [noiseless]`
 
-use deadend_common::env::{DeadEndEnv, EnvConfig};
-use deadend_common::generator::{GeneratorConfig, InstanceSpec, generate_instance};
-use deadend_common::scenario::{ExitDirection, Realization, Style, Tier};
-use deadend_common::seeds::Stream;
+use deadend_common::sim::env::{DeadEndEnv, EnvConfig};
+use deadend_common::world::generator::{GeneratorConfig, InstanceSpec, generate_instance};
+use deadend_common::world::scenario::{ExitDirection, Realization, Style, Tier};
+use deadend_common::world::seeds::Stream;
 use std::time::Instant;
 
 fn main() {

@@ -2,43 +2,32 @@
 //! observation and rewards, and the generator of guaranteed-escapable dead ends with its
 //! exports (JSON, SDF, SVG).
 //!
-//! One concept per module. With the `net` feature it also carries the transports
-//! (iceoryx2, zenoh), the learner's replay client and the `/metrics` server that every
-//! role shares; it never carries learning code.
+//! The folders are the layers, each using only those above it:
+//!
+//! ```text
+//! geometry, atomic_file, config_file      plain helpers
+//! sim/    the simulator                   world/  the dead ends (generator, exports)
+//! policy  the actor network in pure Rust  pool, curriculum  what training draws and when
+//! wire/   every message layout            net/    transports, replay client, /metrics,
+//!                                                 checkpoint store, lifecycle lines
+//! ```
+//!
+//! With the `net` feature it also carries the transports (iceoryx2, zenoh), the
+//! learner's replay client and the `/metrics` server that every role shares; it never
+//! carries learning code.
 
 pub mod atomic_file;
-pub mod checkpoint_store;
 pub mod config_file;
 pub mod curriculum;
-pub mod env;
-pub mod export;
-pub mod gaussian;
-pub mod generator;
 pub mod geometry;
-pub mod kinematics;
-pub mod lidar;
-#[cfg(feature = "net")]
-pub mod metrics_http;
-pub mod observation;
-pub mod obstacles;
-pub mod pendulum;
+pub mod net;
 pub mod policy;
 pub mod pool;
-#[cfg(feature = "net")]
-pub mod replay_client;
-pub mod replay_protocol;
-pub mod reward;
-pub mod scenario;
-pub mod scenario_io;
-pub mod seeds;
-#[cfg(feature = "net")]
-pub mod transport;
-pub mod vec_env;
-pub mod verify;
+pub mod sim;
 pub mod wire;
-pub mod world_cli;
+pub mod world;
 
-pub use env::{DeadEndEnv, EnvConfig, StepOutcome};
+pub use sim::env::{DeadEndEnv, EnvConfig, StepOutcome};
 
 /// Logs of every deadend process: `tracing` to stderr, filtered by `RUST_LOG`
 /// (default: info, zenoh's own chatter at warn), so stdout stays free for the JSON
@@ -53,6 +42,6 @@ pub fn init_logging() {
         .init();
 }
 pub use geometry::{Pose, Vec2};
-pub use kinematics::{Command, RobotSpec};
-pub use observation::OBS_DIM;
-pub use scenario::Scenario;
+pub use sim::kinematics::{Command, RobotSpec};
+pub use sim::observation::OBS_DIM;
+pub use world::scenario::Scenario;

@@ -6,19 +6,14 @@
 //!
 //! Layers are applied to a whole batch of observations at once with one GEMM each
 //! (`matrixmultiply`), so an actor stepping N envs pays one pass per layer, not N.
-//! Weights travel as a [`PolicyWeights`] message (layout in `docs/wire.md`).
+//! Weights travel as a [`PolicyWeights`] message ([`crate::wire::policy_weights`]).
 
-use crate::gaussian::StandardNormal32;
+use crate::sim::gaussian::StandardNormal32;
 use rand::RngCore;
 
 /// log σ is clamped to this range (as in the learner).
 pub const LOG_STD_MIN: f32 = -5.0;
 pub const LOG_STD_MAX: f32 = 2.0;
-
-pub const WEIGHTS_MAGIC: [u8; 8] = *b"DEADWGTS";
-/// 2: the learner's incarnation beside the policy version (header 48 bytes).
-pub const WEIGHTS_VERSION: u16 = 2;
-const WEIGHTS_HEADER: usize = 48;
 
 /// One fully connected layer, stored as torch's `Linear` stores it: `weight` is
 /// `[outputs][inputs]` row-major.
@@ -33,7 +28,15 @@ pub struct Dense {
 impl Dense {
     /// y = x·Wᵀ + b for a batch `x` of `n` rows (`n × inputs`), into `y` (`n × outputs`).
     fn forward(&self, x: &[f32], n: usize, y: &mut Vec<f32>) {
-        debug_assert_eq!(x.len(), n * self.inputs);
+        // The unsafe product below reads x and W by these strides: a short slice would be
+        // read out of bounds, so this is checked in release builds too.
+        assert_eq!(x.len(), n * self.inputs, "input batch shape");
+        assert_eq!(
+            self.weight.len(),
+            self.inputs * self.outputs,
+            "weight shape"
+        );
+        assert_eq!(self.bias.len(), self.outputs, "bias shape");
         y.clear();
         y.resize(n * self.outputs, 0.0);
         for row in y.chunks_exact_mut(self.outputs) {
@@ -136,103 +139,6 @@ impl PolicyWeights {
             }
         }
         Ok(())
-    }
-
-    /// Serialises for broadcast: header, hidden widths, then every layer's W and b.
-    pub fn to_bytes(&self) -> Vec<u8> {
-        let layers: Vec<&Dense> = self
-            .hidden
-            .iter()
-            .chain([&self.mean, &self.log_std])
-            .collect();
-        let params: usize = layers.iter().map(|l| l.weight.len() + l.bias.len()).sum();
-        let mut b = Vec::with_capacity(WEIGHTS_HEADER + 4 * self.hidden.len() + 4 * params);
-        b.extend_from_slice(&WEIGHTS_MAGIC);
-        b.extend_from_slice(&WEIGHTS_VERSION.to_le_bytes());
-        b.extend_from_slice(&[0, 0]);
-        b.extend_from_slice(&(self.obs_dim as u32).to_le_bytes());
-        b.extend_from_slice(&(self.act_dim as u32).to_le_bytes());
-        b.extend_from_slice(&(self.hidden.len() as u32).to_le_bytes());
-        b.extend_from_slice(&self.version.to_le_bytes());
-        b.extend_from_slice(&(params as u64).to_le_bytes());
-        b.extend_from_slice(&self.incarnation.to_le_bytes());
-        for l in &self.hidden {
-            b.extend_from_slice(&(l.outputs as u32).to_le_bytes());
-        }
-        for l in layers {
-            for x in l.weight.iter().chain(&l.bias) {
-                b.extend_from_slice(&x.to_le_bytes());
-            }
-        }
-        b
-    }
-
-    pub fn from_bytes(b: &[u8]) -> Result<Self, PolicyError> {
-        let bad = |m: &str| PolicyError::Malformed(m.into());
-        if b.len() < WEIGHTS_HEADER || b[..8] != WEIGHTS_MAGIC {
-            return Err(bad("not a deadend weights message"));
-        }
-        let u32_at = |o: usize| u32::from_le_bytes(b[o..o + 4].try_into().unwrap()) as usize;
-        let u64_at = |o: usize| u64::from_le_bytes(b[o..o + 8].try_into().unwrap());
-        let version = u16::from_le_bytes([b[8], b[9]]);
-        if version != WEIGHTS_VERSION {
-            return Err(bad(&format!(
-                "format version {version}, expected {WEIGHTS_VERSION}"
-            )));
-        }
-        let (obs_dim, act_dim, n_hidden) = (u32_at(12), u32_at(16), u32_at(20));
-        let policy_version = u64_at(24);
-        let params = u64_at(32) as usize;
-        let incarnation = u64_at(40);
-        if n_hidden > 16 || obs_dim == 0 || act_dim == 0 {
-            return Err(bad("implausible shape"));
-        }
-        let widths_end = WEIGHTS_HEADER + 4 * n_hidden;
-        if b.len() != widths_end + 4 * params {
-            return Err(bad(&format!(
-                "{} bytes, header promises {}",
-                b.len(),
-                widths_end.saturating_add(params.saturating_mul(4))
-            )));
-        }
-        let widths: Vec<usize> = (0..n_hidden)
-            .map(|i| u32_at(WEIGHTS_HEADER + 4 * i))
-            .collect();
-        let mut floats = b[widths_end..]
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes(c.try_into().unwrap()));
-        let mut take = |inputs: usize, outputs: usize| -> Result<Dense, PolicyError> {
-            let weight: Vec<f32> = floats.by_ref().take(inputs * outputs).collect();
-            let bias: Vec<f32> = floats.by_ref().take(outputs).collect();
-            if weight.len() != inputs * outputs || bias.len() != outputs {
-                return Err(bad("parameter count does not match the widths"));
-            }
-            Ok(Dense {
-                inputs,
-                outputs,
-                weight,
-                bias,
-            })
-        };
-        let mut hidden = Vec::new();
-        let mut width = obs_dim;
-        for &w in &widths {
-            hidden.push(take(width, w)?);
-            width = w;
-        }
-        let mean = take(width, act_dim)?;
-        let log_std = take(width, act_dim)?;
-        let p = Self {
-            incarnation,
-            version: policy_version,
-            obs_dim,
-            act_dim,
-            hidden,
-            mean,
-            log_std,
-        };
-        p.validate()?;
-        Ok(p)
     }
 }
 

@@ -3,16 +3,16 @@
 //! limit, cylinder gaps block the robot everywhere but the exit, exactly one opening,
 //! determinism, and disjoint training/benchmark streams.
 
-use deadend_common::env::EnvConfig;
-use deadend_common::generator::{
+use deadend_common::sim::env::EnvConfig;
+use deadend_common::sim::kinematics::Command;
+use deadend_common::world::generator::{
     GeneratorConfig, InstanceSpec, benchmark_specs, containment_margin, generate_all,
     generate_detailed, instance_specs, seed_path::SeedPath, seed_path::densify, virtual_footprint,
 };
-use deadend_common::kinematics::Command;
-use deadend_common::scenario::{ExitDirection, Realization, Scenario, Style, Tier};
-use deadend_common::scenario_io;
-use deadend_common::seeds::Stream;
-use deadend_common::verify::replay;
+use deadend_common::world::scenario::{ExitDirection, Realization, Scenario, Style, Tier};
+use deadend_common::world::scenario_io;
+use deadend_common::world::seeds::Stream;
+use deadend_common::world::verify::replay;
 use std::collections::HashSet;
 
 fn training(count: usize, master: u64) -> Vec<Scenario> {

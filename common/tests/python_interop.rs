@@ -3,7 +3,7 @@
 //! that this test publishes over zenoh on loopback, and decodes them with NumPy by the
 //! layout in docs/wire.md (docs/examples/decode_transitions.py).
 
-use deadend_common::transport::{Backend, Topic, Transport, TransportConfig, ZenohConfig};
+use deadend_common::net::transport::{Backend, Topic, Transport, TransportConfig, ZenohConfig};
 use deadend_common::wire::{TransitionRecord, encode_batch};
 use std::path::PathBuf;
 use std::process::{Command, Stdio};

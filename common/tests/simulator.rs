@@ -1,14 +1,16 @@
 //! Simulator behaviour: kinematics, LiDAR against analytic cases, collisions, rewards,
 //! episode ends, observation contents, determinism, vectorised auto-reset.
 
-use deadend_common::env::{DeadEndEnv, EnvConfig, Task};
 use deadend_common::geometry::{OrientedBox, Pose, Vec2};
-use deadend_common::kinematics::{Command, RobotSpec, integrate_arc};
-use deadend_common::lidar::{Lidar, LidarSpec};
-use deadend_common::observation::{GOAL_COS, GOAL_DISTANCE, GOAL_SIN, OBS_DIM, PREV_OMEGA, PREV_V};
-use deadend_common::obstacles::{Cylinder, ObstacleField, Obstacles, Wall};
-use deadend_common::reward::{RewardConfig, RewardKind};
-use deadend_common::vec_env::VecEnv;
+use deadend_common::sim::env::{DeadEndEnv, EnvConfig, Task};
+use deadend_common::sim::kinematics::{Command, RobotSpec, integrate_arc};
+use deadend_common::sim::lidar::{Lidar, LidarSpec};
+use deadend_common::sim::observation::{
+    GOAL_COS, GOAL_DISTANCE, GOAL_SIN, OBS_DIM, PREV_OMEGA, PREV_V,
+};
+use deadend_common::sim::obstacles::{Cylinder, ObstacleField, Obstacles, Wall};
+use deadend_common::sim::reward::{RewardConfig, RewardKind};
+use deadend_common::sim::vec_env::VecEnv;
 use proptest::prelude::*;
 use std::f64::consts::{PI, TAU};
 use std::sync::Arc;
@@ -503,8 +505,8 @@ fn reference_scan(obstacles: &Obstacles, pose: &Pose, spec: &LidarSpec) -> Vec<f
 /// force on generated instances, at every seed pose, for walls and posts.
 #[test]
 fn lidar_matches_brute_force_on_generated_instances() {
-    use deadend_common::generator::{GeneratorConfig, generate_all, instance_specs};
-    use deadend_common::seeds::Stream;
+    use deadend_common::world::generator::{GeneratorConfig, generate_all, instance_specs};
+    use deadend_common::world::seeds::Stream;
     let cfg = GeneratorConfig::default();
     let specs = instance_specs(Stream::Training, 13, 0, 24, None, None, &cfg);
     let spec = noiseless();

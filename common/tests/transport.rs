@@ -1,7 +1,7 @@
 //! Both transport backends carry messages intact, never block a sender on a full
 //! receiver, and account for what they drop.
 
-use deadend_common::transport::{Backend, Topic, Transport, TransportConfig, ZenohConfig};
+use deadend_common::net::transport::{Backend, Topic, Transport, TransportConfig, ZenohConfig};
 use std::time::{Duration, Instant};
 
 fn unique_namespace(tag: &str) -> String {
@@ -144,7 +144,7 @@ fn nothing_is_delivered_without_a_subscriber_and_that_is_counted() {
 #[test]
 fn zenoh_client_mode_reaches_a_listening_peer() {
     let (listen, mut connect) = zenoh_pair("client");
-    connect.zenoh.mode = deadend_common::transport::ZenohMode::Client;
+    connect.zenoh.mode = deadend_common::net::transport::ZenohMode::Client;
     round_trip(&listen, &connect);
     // A client with nowhere to connect to is refused up front.
     connect.zenoh.connect.clear();

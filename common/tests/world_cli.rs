@@ -1,8 +1,8 @@
 //! The `deadend-world` command-line contract: files written, byte-identical reruns,
 //! verification output and exit codes, errors that name the problem.
 
-use deadend_common::export::tiling::tile;
-use deadend_common::scenario_io;
+use deadend_common::world::export::tiling::tile;
+use deadend_common::world::scenario_io;
 use std::path::Path;
 use std::process::Command;
 

@@ -59,10 +59,10 @@ fn measure(preset: &str, threads: i32, seconds: f64, updates: Option<usize>) {
 
 /// An actor's simulator loop on a hard wall instance until `stop`; returns steps/s.
 fn actor_loop(stop: std::sync::Arc<std::sync::atomic::AtomicBool>) -> f64 {
-    use deadend_common::env::{DeadEndEnv, EnvConfig};
-    use deadend_common::generator::{GeneratorConfig, InstanceSpec, generate_instance};
-    use deadend_common::scenario::{ExitDirection, Realization, Style, Tier};
-    use deadend_common::seeds::Stream;
+    use deadend_common::sim::env::{DeadEndEnv, EnvConfig};
+    use deadend_common::world::generator::{GeneratorConfig, InstanceSpec, generate_instance};
+    use deadend_common::world::scenario::{ExitDirection, Realization, Style, Tier};
+    use deadend_common::world::seeds::Stream;
     let spec = InstanceSpec {
         stream: Stream::Training,
         master_seed: 7,

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use tch::Tensor;
 
 pub const FORMAT: &str = "deadend-sac-checkpoint/1";
-use deadend_common::checkpoint_store::{META_FILE as META, MODEL_FILE as MODEL};
+use deadend_common::net::checkpoint_store::{META_FILE as META, MODEL_FILE as MODEL};
 
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
@@ -25,7 +25,7 @@ pub enum CheckpointError {
     #[error("{path}: {detail}")]
     Invalid { path: PathBuf, detail: String },
     #[error(transparent)]
-    Store(#[from] deadend_common::checkpoint_store::StoreError),
+    Store(#[from] deadend_common::net::checkpoint_store::StoreError),
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError + '_ {
@@ -96,7 +96,7 @@ fn named(sac: &Sac) -> Vec<(String, Tensor)> {
 }
 
 fn step_dir(dir: &Path, updates: u64) -> PathBuf {
-    dir.join(deadend_common::checkpoint_store::step_name(updates))
+    dir.join(deadend_common::net::checkpoint_store::step_name(updates))
 }
 
 fn fsync_dir(path: &Path) -> Result<(), CheckpointError> {
@@ -257,4 +257,4 @@ pub fn export_policy(ckpt: &Path, out: &Path) -> Result<u64, CheckpointError> {
     Ok(fs::metadata(&dest).map_err(io(&dest))?.len())
 }
 
-pub use deadend_common::checkpoint_store::{best, latest, list, prune};
+pub use deadend_common::net::checkpoint_store::{best, latest, list, prune};

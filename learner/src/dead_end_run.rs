@@ -7,12 +7,12 @@
 
 use crate::sac::{Sac, SacBatch, SacConfig};
 use deadend_common::OBS_DIM;
-use deadend_common::env::{EnvConfig, Task};
-use deadend_common::generator::{GeneratorConfig, generate_instance, instance_specs};
 use deadend_common::policy::{Policy, PolicyScratch};
-use deadend_common::scenario::Tier;
-use deadend_common::seeds::Stream;
-use deadend_common::vec_env::VecEnv;
+use deadend_common::sim::env::{EnvConfig, Task};
+use deadend_common::sim::vec_env::VecEnv;
+use deadend_common::world::generator::{GeneratorConfig, generate_instance, instance_specs};
+use deadend_common::world::scenario::Tier;
+use deadend_common::world::seeds::Stream;
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use std::sync::Arc;

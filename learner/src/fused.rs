@@ -38,14 +38,28 @@ pub fn usable(t: &Tensor) -> bool {
     t.device() == Device::Cpu && t.kind() == Kind::Float && t.is_contiguous()
 }
 
-/// The elements of a tensor that [`usable`] accepted.
+/// The elements of a tensor that [`usable`] accepted, borrowed for as long as `t` is.
 ///
 /// # Safety
-/// No other live reference may point into `t`'s storage while the slice is used.
-unsafe fn elements<'a>(t: &Tensor) -> &'a mut [f32] {
-    debug_assert!(usable(t));
+/// No other live reference may point into `t`'s storage while the slice is used
+/// (the callers check that the buffers they borrow together do not overlap).
+#[allow(clippy::mut_from_ref)] // the &mut comes from libtorch storage, not from the &Tensor
+unsafe fn elements(t: &Tensor) -> &mut [f32] {
+    assert!(usable(t), "fused kernels take contiguous f32 CPU tensors");
     // SAFETY: contiguous f32 storage of numel elements, exclusive by the caller's promise.
     unsafe { std::slice::from_raw_parts_mut(t.data_ptr() as *mut f32, t.numel()) }
+}
+
+/// The byte range of a usable tensor's elements.
+fn byte_range(t: &Tensor) -> std::ops::Range<usize> {
+    let start = t.data_ptr() as usize;
+    start..start + t.numel() * std::mem::size_of::<f32>()
+}
+
+/// Whether no two of the tensors' element ranges overlap.
+fn disjoint(ts: &[&Tensor]) -> bool {
+    let r: Vec<_> = ts.iter().map(|t| byte_range(t)).collect();
+    (1..r.len()).all(|i| (0..i).all(|j| r[i].end <= r[j].start || r[j].end <= r[i].start))
 }
 
 #[inline(always)]
@@ -85,11 +99,7 @@ pub fn adam(p: &Tensor, g: &Tensor, m: &Tensor, v: &Tensor, c: AdamStep) {
     }
     let n = p.numel();
     assert!(g.numel() == n && m.numel() == n && v.numel() == n);
-    let ptrs = [p.data_ptr(), g.data_ptr(), m.data_ptr(), v.data_ptr()];
-    assert!(
-        (1..4).all(|i| (0..i).all(|j| ptrs[i] != ptrs[j])),
-        "Adam buffers must be distinct"
-    );
+    assert!(disjoint(&[p, g, m, v]), "Adam buffers must not overlap");
     let c = AdamStep32 {
         one_minus_beta1: c.one_minus_beta1 as f32,
         one_minus_beta2: c.one_minus_beta2 as f32,
@@ -97,7 +107,7 @@ pub fn adam(p: &Tensor, g: &Tensor, m: &Tensor, v: &Tensor, c: AdamStep) {
         bc2_sqrt: c.bc2_sqrt as f32,
         eps: c.eps as f32,
     };
-    // SAFETY: four distinct allocations (checked above), nothing else reads them now.
+    // SAFETY: four non-overlapping ranges (checked above), nothing else reads them now.
     let (p, g, m, v) = unsafe { (elements(p), elements(g), elements(m), elements(v)) };
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
@@ -115,10 +125,61 @@ pub fn polyak(target: &Tensor, online: &Tensor, tau: f64) {
     }
     let tau = tau as f32;
     assert_eq!(target.numel(), online.numel());
-    assert_ne!(target.data_ptr(), online.data_ptr());
-    // SAFETY: two distinct allocations, nothing else reads them now.
+    assert!(
+        disjoint(&[target, online]),
+        "Polyak buffers must not overlap"
+    );
+    // SAFETY: two non-overlapping ranges (checked above), nothing else reads them now.
     let (t, o) = unsafe { (elements(target), elements(online)) };
     for (t, &o) in t.iter_mut().zip(o.iter()) {
         *t += tau * (o - *t);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn step() -> AdamStep {
+        AdamStep {
+            one_minus_beta1: 0.1,
+            one_minus_beta2: 0.001,
+            step_size: 1e-3,
+            bc2_sqrt: 1.0,
+            eps: 1e-8,
+        }
+    }
+
+    #[test]
+    fn kernels_match_tensor_ops() {
+        tch::manual_seed(3);
+        let make = || Tensor::randn([1000], (Kind::Float, Device::Cpu));
+        let (p, g, m) = (make(), make(), make());
+        let v = make().abs();
+        let (p2, m2, v2) = (p.copy(), m.copy(), v.copy());
+        tch::no_grad(|| {
+            adam(&p, &g, &m, &v, step());
+            adam_tensor_ops(&p2, &g, &m2, &v2, step());
+        });
+        for (a, b) in [(&p, &p2), (&m, &m2), (&v, &v2)] {
+            let d = f64::try_from((a - b).abs().max()).unwrap();
+            assert!(d < 1e-6, "kernel and tensor ops differ by {d}");
+        }
+        let (t, o) = (make(), make());
+        let t2 = t.copy();
+        polyak(&t, &o, 0.005);
+        let expect = &t2 + (&o - &t2) * 0.005;
+        assert!(f64::try_from((&t - expect).abs().max()).unwrap() < 1e-6);
+    }
+
+    #[test]
+    fn overlapping_views_are_refused() {
+        let base = Tensor::zeros([10], (Kind::Float, Device::Cpu));
+        let (a, b) = (base.narrow(0, 0, 6), base.narrow(0, 4, 6));
+        assert!(usable(&a) && usable(&b));
+        assert!(!disjoint(&[&a, &b]));
+        assert!(disjoint(&[&base.narrow(0, 0, 5), &base.narrow(0, 5, 5)]));
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| polyak(&a, &b, 0.5)));
+        assert!(r.is_err(), "polyak accepted overlapping buffers");
     }
 }

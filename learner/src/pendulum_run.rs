@@ -5,8 +5,8 @@
 //! env step after `learning_starts`, as Stable Baselines3's SAC does.
 
 use crate::sac::{Sac, SacBatch, SacConfig};
-use deadend_common::pendulum::{ACT_DIM, OBS_DIM, Pendulum};
 use deadend_common::policy::{Policy, PolicyScratch};
+use deadend_common::sim::pendulum::{ACT_DIM, OBS_DIM, Pendulum};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use std::time::Instant;

@@ -81,7 +81,7 @@ impl Default for SacConfig {
 }
 
 impl SacConfig {
-    /// The paper's values (REFERENCE.md): 2×1024, batch 40, lr 1e-4, α from 0.1, H̄ = −2.
+    /// The paper's values (docs/paper.md): 2×1024, batch 40, lr 1e-4, α from 0.1, H̄ = −2.
     /// Its schedule (500 updates every 2 episodes) belongs to the run, not the update.
     pub fn paper() -> Self {
         Self {

@@ -7,9 +7,10 @@ use crate::checkpoint;
 use crate::sac::{Sac, SacBatch, SacConfig};
 use anyhow::Context;
 use deadend_common::OBS_DIM;
-use deadend_common::metrics_http::{DEFAULT_METRICS_ADDR, MetricsServer};
-use deadend_common::replay_client::{LearnerBatch, ReplayClient, ReplayClientConfig};
-use deadend_common::transport::{Topic, Transport, TransportConfig};
+use deadend_common::net::metrics::RoleMetrics;
+use deadend_common::net::metrics_http::{DEFAULT_METRICS_ADDR, MetricsServer};
+use deadend_common::net::replay_client::{LearnerBatch, ReplayClient, ReplayClientConfig};
+use deadend_common::net::transport::{Topic, Transport, TransportConfig};
 use deadend_common::wire::ACTION_DIM;
 use prometheus::{Gauge, IntCounter, IntGauge, Registry};
 use serde::{Deserialize, Serialize};
@@ -34,7 +35,7 @@ pub struct LearnerCheckpointConfig {
     /// Serve the checkpoints on a zenoh queryable (`NAMESPACE/checkpoints/latest`,
     /// `.../best`, `.../step/N`) with these endpoints, e.g. listen on
     /// `tcp/127.0.0.1:7448` (none: not served).
-    pub serve: Option<deadend_common::transport::ZenohConfig>,
+    pub serve: Option<deadend_common::net::transport::ZenohConfig>,
 }
 
 impl Default for LearnerCheckpointConfig {
@@ -107,55 +108,24 @@ struct LearnerMetrics {
 
 impl LearnerMetrics {
     fn new() -> prometheus::Result<Self> {
-        let registry = Registry::new();
-        let g = |name: &str, help: &str| -> prometheus::Result<Gauge> {
-            let x = Gauge::new(name, help)?;
-            registry.register(Box::new(x.clone()))?;
-            Ok(x)
-        };
-        let updates = IntCounter::new("learner_updates_total", "SAC updates done")?;
-        registry.register(Box::new(updates.clone()))?;
-        let policy_version = IntGauge::new("learner_policy_version", "Latest broadcast version")?;
-        registry.register(Box::new(policy_version.clone()))?;
-        let nonfinite_weights = IntCounter::new(
-            "learner_nonfinite_weights_total",
-            "Broadcasts skipped because the actor's weights held NaN or ∞",
-        )?;
-        registry.register(Box::new(nonfinite_weights.clone()))?;
+        use deadend_common::net::metrics::names::learner as n;
+        let r = RoleMetrics::new(&[])?;
         Ok(Self {
-            updates_per_second: g(
-                "learner_updates_per_second",
-                "Updates per second, last 10 s",
-            )?,
-            critic_loss: g("learner_critic_loss", "Critic loss of the last update")?,
-            actor_loss: g("learner_actor_loss", "Actor loss of the last actor update")?,
-            alpha: g("learner_alpha", "Temperature α")?,
-            entropy: g("learner_entropy", "−mean log π of the last batch")?,
-            mean_q: g("learner_mean_q", "Mean Q(s, a) of the last batch")?,
-            sample_wait_fraction: g(
-                "learner_sample_wait_fraction",
-                "Fraction of learner time spent waiting for sample batches",
-            )?,
-            lag_min: g(
-                "learner_policy_lag_min",
-                "Versions behind, newest transition of the last batch",
-            )?,
-            lag_avg: g(
-                "learner_policy_lag_avg",
-                "Versions behind, mean over the last batch",
-            )?,
-            lag_max: g(
-                "learner_policy_lag_max",
-                "Versions behind, oldest transition of the last batch",
-            )?,
-            checkpoint_seconds: g(
-                "learner_checkpoint_seconds",
-                "Duration of the latest checkpoint",
-            )?,
-            updates,
-            policy_version,
-            nonfinite_weights,
-            registry,
+            updates_per_second: r.gauge(n::UPDATES_PER_SECOND)?,
+            critic_loss: r.gauge(n::CRITIC_LOSS)?,
+            actor_loss: r.gauge(n::ACTOR_LOSS)?,
+            alpha: r.gauge(n::ALPHA)?,
+            entropy: r.gauge(n::ENTROPY)?,
+            mean_q: r.gauge(n::MEAN_Q)?,
+            sample_wait_fraction: r.gauge(n::SAMPLE_WAIT_FRACTION)?,
+            lag_min: r.gauge(n::LAG_MIN)?,
+            lag_avg: r.gauge(n::LAG_AVG)?,
+            lag_max: r.gauge(n::LAG_MAX)?,
+            checkpoint_seconds: r.gauge(n::CHECKPOINT_SECONDS)?,
+            updates: r.counter(n::UPDATES)?,
+            policy_version: r.int_gauge(n::POLICY_VERSION)?,
+            nonfinite_weights: r.counter(n::NONFINITE_WEIGHTS)?,
+            registry: r.registry,
         })
     }
 }
@@ -228,13 +198,13 @@ pub fn run(
     let _checkpoint_server = match (&cfg.checkpoint.serve, &cfg.checkpoint.dir) {
         (Some(z), Some(dir)) => {
             let t = Transport::open(&TransportConfig {
-                backend: deadend_common::transport::Backend::Zenoh,
+                backend: deadend_common::net::transport::Backend::Zenoh,
                 zenoh: z.clone(),
                 ..cfg.transport.clone()
             })?;
             std::fs::create_dir_all(dir)
                 .with_context(|| format!("cannot create {}", dir.display()))?;
-            let server = deadend_common::checkpoint_store::serve(&t, dir.clone())?;
+            let server = deadend_common::net::checkpoint_store::serve(&t, dir.clone())?;
             Some((t, server))
         }
         (Some(_), None) => anyhow::bail!("checkpoint.serve needs checkpoint.dir"),
@@ -254,7 +224,7 @@ pub fn run(
     // Weights that hold NaN or ∞ are never broadcast: actors keep the last good ones.
     let publish = |sac: &Sac,
                    version: u64,
-                   out: &mut deadend_common::transport::Publisher,
+                   out: &mut deadend_common::net::transport::Publisher,
                    metrics: &LearnerMetrics|
      -> anyhow::Result<()> {
         let mut w = sac.policy_weights(version);

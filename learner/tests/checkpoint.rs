@@ -154,8 +154,8 @@ print(json.dumps({"n": len(t), "actor_fc0": list(t["actor.fc0.weight"].shape),
 #[test]
 fn evaluators_pull_latest_best_and_a_step_over_zenoh() {
     let _turn = TORCH_RNG.lock().unwrap_or_else(|e| e.into_inner());
-    use deadend_common::checkpoint_store;
-    use deadend_common::transport::{Backend, Transport, TransportConfig, ZenohConfig};
+    use deadend_common::net::checkpoint_store;
+    use deadend_common::net::transport::{Backend, Transport, TransportConfig, ZenohConfig};
     use std::time::Duration;
     let bs = batches();
     let dir = tempfile::tempdir().unwrap();

@@ -3,16 +3,19 @@
 //! credit, updates, broadcasts weights with rising versions that decode into the
 //! pure-Rust policy, exports metrics, checkpoints on exit and resumes from it.
 
-use deadend_common::metrics_http::{metric_value, scrape};
-use deadend_common::policy::{Policy, PolicyWeights};
-use deadend_common::replay_protocol::{
-    Credit, PriorityUpdate, SampleBatchHeader, encode_sample_batch, sample_batch_len,
-};
-use deadend_common::transport::{
+use deadend_common::net::lifecycle::{self, LearnerReady, LearnerStopped};
+use deadend_common::net::metrics_http::{metric_value, scrape};
+use deadend_common::net::transport::{
     Backend, Publisher, Subscriber, Topic, Transport, TransportConfig,
 };
+use deadend_common::policy::{Policy, PolicyWeights};
 use deadend_common::wire::TransitionRecord;
-use std::io::{BufRead, BufReader};
+use deadend_common::wire::credit::Credit;
+use deadend_common::wire::priority_update::PriorityUpdate;
+use deadend_common::wire::sample_batch::{
+    SampleBatchHeader, encode_sample_batch, sample_batch_len,
+};
+use std::io::BufReader;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -172,17 +175,8 @@ fn spawn_learner(
         .spawn()
         .unwrap();
     let mut out = BufReader::new(child.stdout.take().unwrap());
-    let mut line = String::new();
-    out.read_line(&mut line).unwrap();
-    let v: serde_json::Value =
-        serde_json::from_str(&line).unwrap_or_else(|e| panic!("{line:?}: {e}"));
-    assert_eq!(v["event"], "ready");
-    (
-        child,
-        v["metrics"].as_str().unwrap().parse().unwrap(),
-        v["updates"].as_u64().unwrap(),
-        out,
-    )
+    let ready: LearnerReady = lifecycle::await_ready(&mut out).unwrap();
+    (child, ready.metrics, ready.updates, out)
 }
 
 /// Serves the learner until it exits; returns the weight versions seen and its last line.
@@ -192,7 +186,7 @@ fn drive(
     shard: &mut FakeShard,
     weights: &mut Subscriber,
     metrics: std::net::SocketAddr,
-) -> (Vec<u64>, serde_json::Value, bool) {
+) -> (Vec<u64>, LearnerStopped, bool) {
     let mut versions = Vec::new();
     let start = Instant::now();
     let mut scraped = false;
@@ -227,13 +221,9 @@ fn drive(
         );
         std::thread::sleep(Duration::from_millis(1));
     }
-    let last = out
-        .lines()
-        .map(|l| l.unwrap())
-        .filter(|l| l.contains("stopped"))
-        .last()
-        .expect("stopped line");
-    (versions, serde_json::from_str(&last).unwrap(), scraped)
+    let rest = std::io::read_to_string(out).unwrap();
+    let last = lifecycle::stopped_in::<LearnerStopped>(&rest).expect("stopped line");
+    (versions, last, scraped)
 }
 
 #[test]
@@ -247,8 +237,8 @@ fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
     assert_eq!(start_updates, 0);
     let (versions, last, scraped) = drive(&mut child, out, &mut shard, &mut weights, metrics);
     assert!(scraped, "metrics were never checked");
-    assert_eq!(last["updates"], 60);
-    assert_eq!(last["policy_version"], 6);
+    assert_eq!(last.updates, 60);
+    assert_eq!(last.policy_version, 6);
     // Version 0 at start, then one per 10 updates, strictly rising.
     assert!(versions.windows(2).all(|w| w[1] > w[0]), "{versions:?}");
     assert_eq!(*versions.last().unwrap(), 6);
@@ -265,8 +255,8 @@ fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
     );
     assert_eq!(start_updates, 60, "resumed from the checkpoint");
     let (versions, last, _) = drive(&mut child, out, &mut shard, &mut weights, metrics);
-    assert_eq!(last["updates"], 80);
-    assert_eq!(last["policy_version"], 8, "versions continue after resume");
+    assert_eq!(last.updates, 80);
+    assert_eq!(last.policy_version, 8, "versions continue after resume");
     assert_eq!(versions.first(), Some(&6));
     assert!(dir.path().join("step-000000080").exists());
     assert!(

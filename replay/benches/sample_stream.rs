@@ -4,9 +4,9 @@
 //!
 //! `cargo bench -p deadend-replay --bench sample_stream [-- --work-ms W] [--window N]`
 
-use deadend_common::metrics_http::{metric_value, scrape};
-use deadend_common::replay_client::{ReplayClient, ReplayClientConfig};
-use deadend_common::transport::{Backend, Topic, Transport, TransportConfig};
+use deadend_common::net::metrics_http::{metric_value, scrape};
+use deadend_common::net::replay_client::{ReplayClient, ReplayClientConfig};
+use deadend_common::net::transport::{Backend, Topic, Transport, TransportConfig};
 use deadend_common::wire::{TransitionRecord, encode_batch};
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
@@ -41,10 +41,9 @@ fn main() {
         .spawn()
         .expect("deadend-replay");
     let mut out = BufReader::new(shard.stdout.take().unwrap());
-    let mut line = String::new();
-    out.read_line(&mut line).unwrap();
-    let ready: serde_json::Value = serde_json::from_str(&line).unwrap();
-    let metrics: std::net::SocketAddr = ready["metrics"].as_str().unwrap().parse().unwrap();
+    let ready: deadend_common::net::lifecycle::ShardReady =
+        deadend_common::net::lifecycle::await_ready(&mut out).expect("shard ready line");
+    let metrics = ready.metrics;
     std::thread::spawn(move || for _ in out.lines() {});
 
     let cfg = TransportConfig {

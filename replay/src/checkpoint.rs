@@ -1,8 +1,11 @@
 //! Shard checkpoints: the ring, keys, priorities and limiter counters in one file,
 //! CRC-32 checked, written atomically (temporary file, fsync, rename, directory fsync),
 //! so a crash at any moment leaves either the old or the new checkpoint, never a torn one.
+//! The file is this crate's own (a shard reads only its own), with the records in their
+//! wire layout ([`deadend_common::wire::transition`]).
 
 use crate::shard::ReplayShard;
+use deadend_common::wire::le::{f64_at, u64_at};
 use deadend_common::wire::{RECORD_SIZE, TransitionRecord};
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -102,7 +105,7 @@ pub fn restore(shard: &mut ReplayShard, path: &Path) -> Result<(), CheckpointErr
             computed,
         });
     }
-    let u64_at = |o: usize| u64::from_le_bytes(body[o..o + 8].try_into().unwrap());
+    let u64_at = |o: usize| u64_at(body, o);
     let capacity = u64_at(8);
     if capacity as usize != shard.ring().capacity() {
         return Err(CheckpointError::Capacity {
@@ -111,12 +114,17 @@ pub fn restore(shard: &mut ReplayShard, path: &Path) -> Result<(), CheckpointErr
             expected: shard.ring().capacity(),
         });
     }
-    let len = u64_at(16) as usize;
+    // Checked against the capacity before it sizes anything.
+    let len = u64_at(16);
+    if len > capacity {
+        return Err(corrupt("more records than the capacity"));
+    }
+    let len = len as usize;
     let next_slot = u64_at(24) as usize;
     let inserted = u64_at(32);
     let (lim_inserts, lim_samples) = (u64_at(40), u64_at(48));
     let has_pri = body[56] == 1;
-    let max_pri = f64::from_le_bytes(body[57..65].try_into().unwrap());
+    let max_pri = f64_at(body, 57);
     let mut o = 65;
     let need = len * (RECORD_SIZE + 8) + if has_pri { len * 8 } else { 0 };
     if body.len() != o + need || len > capacity as usize || next_slot >= capacity as usize {
@@ -130,9 +138,7 @@ pub fn restore(shard: &mut ReplayShard, path: &Path) -> Result<(), CheckpointErr
     let keys: Vec<u64> = (0..len).map(|i| u64_at(o + 8 * i)).collect();
     o += len * 8;
     let pri: Vec<f64> = if has_pri {
-        (0..len)
-            .map(|i| f64::from_le_bytes(body[o + 8 * i..o + 8 * i + 8].try_into().unwrap()))
-            .collect()
+        (0..len).map(|i| f64_at(body, o + 8 * i)).collect()
     } else {
         Vec::new()
     };

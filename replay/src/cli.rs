@@ -4,10 +4,9 @@ use crate::sampler::SamplerConfig;
 use crate::service::{self, ServiceConfig};
 use anyhow::Context;
 use clap::Parser;
-use deadend_common::transport::{Backend, ZenohMode};
+use deadend_common::net::lifecycle::{self, ShardEvent, ShardReady, ShardStopped};
+use deadend_common::net::transport::{Backend, ZenohMode};
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 
 /// One shard of deadend's replay service. Actor `a` sends its transitions to shard
 /// `a mod S`; the learner samples every shard in proportion to its size. Flags override
@@ -130,24 +129,25 @@ impl Cli {
 /// Runs the command line; the exit code is 0 after a clean shutdown.
 pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     let cfg = cli.config()?;
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
-        signal_hook::flag::register(sig, Arc::clone(&stop))
-            .context("cannot install signal handler")?;
-    }
+    let stop = lifecycle::stop_on_signals().context("cannot install signal handler")?;
     let shard = cfg.shard;
     let summary = service::run(
         cfg,
         stop,
-        Some(Box::new(move |addr, restored| {
-            println!(
-                "{{\"event\":\"ready\",\"shard\":{shard},\"metrics\":\"{addr}\",\"restored\":{restored}}}"
-            );
+        Some(Box::new(move |metrics, restored| {
+            lifecycle::announce(&ShardEvent::Ready(ShardReady {
+                shard,
+                metrics,
+                restored,
+            }));
         })),
     )?;
-    println!(
-        "{{\"event\":\"stopped\",\"shard\":{shard},\"size\":{},\"inserts\":{},\"samples\":{},\"checkpoints\":{}}}",
-        summary.size, summary.inserts, summary.samples, summary.checkpoints
-    );
+    lifecycle::announce(&ShardEvent::Stopped(ShardStopped {
+        shard,
+        size: summary.size,
+        inserts: summary.inserts,
+        samples: summary.samples,
+        checkpoints: summary.checkpoints,
+    }));
     Ok(())
 }

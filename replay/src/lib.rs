@@ -3,6 +3,8 @@
 //! wire batches, and crash-safe checkpoints. The transport (iceoryx2 / zenoh), the
 //! `deadend-replay` process and its metrics build on these.
 
+#![forbid(unsafe_code)]
+
 pub mod checkpoint;
 pub mod cli;
 pub mod metrics;

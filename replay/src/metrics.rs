@@ -1,9 +1,8 @@
 //! The shard's Prometheus metrics, all labelled with `shard`.
 
+use deadend_common::net::metrics::RoleMetrics;
 use deadend_common::wire::{RejectReason, WireError};
-use prometheus::{
-    Gauge, Histogram, HistogramOpts, IntCounter, IntCounterVec, IntGauge, Opts, Registry,
-};
+use prometheus::{Gauge, Histogram, IntCounter, IntCounterVec, IntGauge, Registry};
 
 pub struct ShardMetrics {
     pub registry: Registry,
@@ -36,89 +35,27 @@ pub fn refusal_reason(e: &WireError) -> &'static str {
 
 impl ShardMetrics {
     pub fn new(shard: u32) -> prometheus::Result<Self> {
-        let registry = Registry::new_custom(
-            None,
-            Some([("shard".to_string(), shard.to_string())].into()),
-        )?;
-        let counter = |name: &str, help: &str| -> prometheus::Result<IntCounter> {
-            let c = IntCounter::new(name, help)?;
-            registry.register(Box::new(c.clone()))?;
-            Ok(c)
-        };
-        let gauge = |name: &str, help: &str| -> prometheus::Result<IntGauge> {
-            let g = IntGauge::new(name, help)?;
-            registry.register(Box::new(g.clone()))?;
-            Ok(g)
-        };
-        let vec = |name: &str, help: &str, label: &str| -> prometheus::Result<IntCounterVec> {
-            let v = IntCounterVec::new(Opts::new(name, help), &[label])?;
-            registry.register(Box::new(v.clone()))?;
-            Ok(v)
-        };
+        use deadend_common::net::metrics::names::replay as n;
+        let r = RoleMetrics::new(&[("shard", shard.to_string())])?;
         let m = Self {
-            size: gauge("replay_size", "Transitions stored")?,
-            capacity: gauge("replay_capacity", "Transitions the shard can hold")?,
-            inserts: counter("replay_inserts_total", "Transitions stored since start")?,
-            samples: counter(
-                "replay_samples_total",
-                "Transitions sampled for the learner",
+            size: r.int_gauge(n::SIZE)?,
+            capacity: r.int_gauge(n::CAPACITY)?,
+            inserts: r.counter(n::INSERTS)?,
+            samples: r.counter(n::SAMPLES)?,
+            sample_batches: r.counter(n::SAMPLE_BATCHES)?,
+            rejected_records: r.counter_vec(n::REJECTED_RECORDS, &["reason"])?,
+            refused_batches: r.counter_vec(n::REFUSED_BATCHES, &["reason"])?,
+            dropped_batches: r.counter(n::DROPPED_BATCHES)?,
+            bad_messages: r.counter_vec(n::BAD_MESSAGES, &["topic"])?,
+            priority_updates: r.counter(n::PRIORITY_UPDATES)?,
+            blocked_seconds: r.float_counter_vec(n::BLOCKED_SECONDS, &["side"])?,
+            checkpoint_seconds: r.histogram(
+                n::CHECKPOINT_SECONDS,
+                vec![0.01, 0.05, 0.1, 0.5, 1.0, 2.0, 5.0, 10.0, 30.0],
             )?,
-            sample_batches: counter("replay_sample_batches_total", "Sample batches sent")?,
-            rejected_records: vec(
-                "replay_rejected_records_total",
-                "Records refused by validation, by reason",
-                "reason",
-            )?,
-            refused_batches: vec(
-                "replay_refused_batches_total",
-                "Whole transition batches refused (header, layout, length), by reason",
-                "reason",
-            )?,
-            dropped_batches: counter(
-                "replay_dropped_batches_total",
-                "Transition batches lost between actors and the shard (sequence gaps)",
-            )?,
-            bad_messages: vec(
-                "replay_bad_messages_total",
-                "Undecodable credit or priority messages, by topic",
-                "topic",
-            )?,
-            priority_updates: counter(
-                "replay_priority_updates_total",
-                "Priorities updated from the learner",
-            )?,
-            blocked_seconds: {
-                let v = prometheus::CounterVec::new(
-                    Opts::new(
-                        "replay_rate_limiter_blocked_seconds_total",
-                        "Seconds the rate limiter held inserts back, or refused samples the learner had credit for",
-                    ),
-                    &["side"],
-                )?;
-                registry.register(Box::new(v.clone()))?;
-                v
-            },
-            checkpoint_seconds: {
-                let h = Histogram::with_opts(
-                    HistogramOpts::new("replay_checkpoint_seconds", "Checkpoint write time")
-                        .buckets(vec![0.01, 0.05, 0.1, 0.5, 1.0, 2.0, 5.0, 10.0, 30.0]),
-                )?;
-                registry.register(Box::new(h.clone()))?;
-                h
-            },
-            last_checkpoint_seconds: {
-                let g = Gauge::new(
-                    "replay_last_checkpoint_seconds",
-                    "Duration of the latest checkpoint",
-                )?;
-                registry.register(Box::new(g.clone()))?;
-                g
-            },
-            credit_window: gauge(
-                "replay_credit_outstanding_batches",
-                "Sample batches the learner has granted and the shard has not sent yet",
-            )?,
-            registry,
+            last_checkpoint_seconds: r.gauge(n::LAST_CHECKPOINT_SECONDS)?,
+            credit_window: r.int_gauge(n::CREDIT_OUTSTANDING)?,
+            registry: r.registry,
         };
         // Every reason appears from the start, at 0, so dashboards show flat lines.
         for r in RejectReason::ALL {

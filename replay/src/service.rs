@@ -13,12 +13,14 @@ use crate::checkpoint;
 use crate::metrics::{ShardMetrics, refusal_reason};
 use crate::shard::{ReplayShard, ShardConfig};
 use anyhow::{Context, bail};
-use deadend_common::metrics_http::{DEFAULT_METRICS_ADDR, MetricsServer};
-use deadend_common::replay_protocol::{
-    Credit, PriorityUpdate, SampleBatchHeader, encode_sample_batch, sample_batch_len,
-};
-use deadend_common::transport::{
+use deadend_common::net::metrics_http::{DEFAULT_METRICS_ADDR, MetricsServer};
+use deadend_common::net::transport::{
     GapCounter, Publisher, Subscriber, Topic, Transport, TransportConfig,
+};
+use deadend_common::wire::credit::Credit;
+use deadend_common::wire::priority_update::PriorityUpdate;
+use deadend_common::wire::sample_batch::{
+    SampleBatchHeader, encode_sample_batch, sample_batch_len,
 };
 use deadend_common::wire::{HEADER_SIZE, RECORD_SIZE, parse_batch};
 use rand::SeedableRng;
@@ -339,7 +341,7 @@ impl Shard {
                         self.granted_until = self.next_seq + c.window as u64;
                     }
                     let max_items = (self.cfg.transport.max_message_bytes
-                        - deadend_common::replay_protocol::SAMPLE_HEADER_SIZE)
+                        - deadend_common::wire::sample_batch::SAMPLE_HEADER_SIZE)
                         / (16 + RECORD_SIZE);
                     self.batch_size = (c.batch_size as usize).clamp(1, max_items);
                 }

@@ -5,9 +5,10 @@
 //!
 //! The publisher and sampler are this test binary re-run with an ignored child test.
 
-use deadend_common::metrics_http::{metric_value, scrape};
-use deadend_common::replay_client::{ReplayClient, ReplayClientConfig};
-use deadend_common::transport::{Backend, Topic, Transport, TransportConfig, ZenohConfig};
+use deadend_common::net::lifecycle::{self, ShardReady};
+use deadend_common::net::metrics_http::{metric_value, scrape};
+use deadend_common::net::replay_client::{ReplayClient, ReplayClientConfig};
+use deadend_common::net::transport::{Backend, Topic, Transport, TransportConfig, ZenohConfig};
 use deadend_common::wire::{TransitionRecord, encode_batch};
 use std::io::{BufRead, BufReader};
 use std::net::SocketAddr;
@@ -62,14 +63,21 @@ fn record(i: u32) -> TransitionRecord {
     r
 }
 
+/// The children below are halves of the service tests, not tests: run on their own
+/// (`cargo test -- --ignored`) they fail instead of passing without doing anything.
+fn require_parent() {
+    assert!(
+        std::env::var("DEADEND_TEST_NS").is_ok(),
+        "not a test: a child process that the service tests start with DEADEND_TEST_NS set"
+    );
+}
+
 /// Actor-like child: BATCHES good batches of PER_BATCH records (one record NaN), one
 /// batch with a foreign magic, one with a wrong layout.
 #[test]
 #[ignore = "child process of the service tests"]
 fn child_publisher() {
-    if std::env::var("DEADEND_TEST_NS").is_err() {
-        return;
-    }
+    require_parent();
     let t = Transport::open(&child_transport()).unwrap();
     let mut p = t.publisher(Topic::Transitions(0)).unwrap();
     assert!(p.wait_for_receivers(Duration::from_secs(20)).unwrap());
@@ -96,9 +104,7 @@ fn child_publisher() {
 #[test]
 #[ignore = "child process of the service tests"]
 fn child_sampler() {
-    if std::env::var("DEADEND_TEST_NS").is_err() {
-        return;
-    }
+    require_parent();
     let t = Transport::open(&child_transport()).unwrap();
     let mut client = ReplayClient::new(
         &t,
@@ -184,17 +190,13 @@ fn start_shard(backend: &str, ns: &str, listen: Option<&str>, ckpt: &std::path::
     }
     let mut child = cmd.spawn().unwrap();
     let mut out = BufReader::new(child.stdout.take().unwrap());
-    let mut line = String::new();
-    out.read_line(&mut line).unwrap();
-    let v: serde_json::Value =
-        serde_json::from_str(&line).unwrap_or_else(|e| panic!("ready line {line:?}: {e}"));
-    assert_eq!(v["event"], "ready");
+    let ready: ShardReady = lifecycle::await_ready(&mut out).unwrap();
     // Keep draining stdout so the final line never blocks the shard.
     std::thread::spawn(move || for _ in out.lines() {});
     Shard {
         child,
-        metrics: v["metrics"].as_str().unwrap().parse().unwrap(),
-        restored: v["restored"].as_u64().unwrap() as usize,
+        metrics: ready.metrics,
+        restored: ready.restored,
     }
 }
 
@@ -367,14 +369,12 @@ fn start_shard_with(args: &[&str], ns: &str, ckpt: &std::path::Path) -> Shard {
         .stdout(Stdio::piped());
     let mut child = cmd.spawn().unwrap();
     let mut out = BufReader::new(child.stdout.take().unwrap());
-    let mut line = String::new();
-    out.read_line(&mut line).unwrap();
-    let v: serde_json::Value = serde_json::from_str(&line).unwrap();
+    let ready: ShardReady = lifecycle::await_ready(&mut out).unwrap();
     std::thread::spawn(move || for _ in out.lines() {});
     Shard {
         child,
-        metrics: v["metrics"].as_str().unwrap().parse().unwrap(),
-        restored: v["restored"].as_u64().unwrap() as usize,
+        metrics: ready.metrics,
+        restored: ready.restored,
     }
 }
 

@@ -231,9 +231,10 @@ const CHILD_ENV: &str = "DEADEND_CKPT_CHILD";
 #[test]
 #[ignore = "run as a child process by checkpoint_survives_kill_9"]
 fn checkpoint_child_writer() {
-    let Some(path) = std::env::var_os(CHILD_ENV) else {
-        return;
-    };
+    // Not a test on its own: run with `--ignored` outside its parent it fails, rather
+    // than passing without doing anything.
+    let path = std::env::var_os(CHILD_ENV)
+        .expect("not a test: the child process that checkpoint_survives_kill_9 starts");
     let cfg = open_config(60_000, SamplerConfig::Uniform);
     let mut shard = filled(&cfg, 60_000);
     for round in 0..10_000u32 {

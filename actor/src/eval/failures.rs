@@ -7,14 +7,14 @@
 use super::{Trial, run_trial_traced};
 use crate::methods::Method;
 use deadend_common::Pose;
-use deadend_common::env::EnvConfig;
-use deadend_common::scenario::Scenario;
+use deadend_common::sim::env::EnvConfig;
+use deadend_common::world::scenario::Scenario;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
 /// The instance's SVG with `path` (pose after each step, collided or not) drawn on it.
 pub fn render(scenario: &Scenario, path: &[(Pose, bool)], caption: &str) -> String {
-    let mut svg = deadend_common::export::svg::render(scenario);
+    let mut svg = deadend_common::world::export::svg::render(scenario);
     let mut overlay = String::from("<g transform=\"scale(1,-1)\">\n");
     let start = scenario.start;
     let points: Vec<String> = std::iter::once(&(start, false))

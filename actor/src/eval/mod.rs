@@ -9,8 +9,8 @@ pub mod stats;
 pub mod watch;
 
 use crate::methods::{Method, Sensing, relative_point, relative_pose};
-use deadend_common::env::{DeadEndEnv, EnvConfig};
-use deadend_common::scenario::Scenario;
+use deadend_common::sim::env::{DeadEndEnv, EnvConfig};
+use deadend_common::world::scenario::Scenario;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;

@@ -9,7 +9,7 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write;
 
-/// The paper's Table 1 (REFERENCE.md): method, success %, steps, collisions.
+/// The paper's Table 1 (docs/paper.md): method, success %, steps, collisions.
 pub const PAPER_TABLE: [(&str, &str, &str, &str); 4] = [
     (
         "DRL (SAC)",

@@ -10,13 +10,16 @@
 use super::{Trial, run_all};
 use crate::methods::Method;
 use crate::methods::learned::{LearnedPolicy, load_policy};
-use deadend_common::checkpoint_store;
-use deadend_common::env::EnvConfig;
-use deadend_common::generator::{GeneratorConfig, InstanceSpec, benchmark_specs, generate_all};
-use deadend_common::metrics_http::MetricsServer;
-use deadend_common::scenario::Scenario;
-use deadend_common::seeds::Stream;
-use prometheus::{Gauge, IntCounter, IntGauge, Registry};
+use deadend_common::net::checkpoint_store;
+use deadend_common::net::metrics::RoleMetrics;
+use deadend_common::net::metrics_http::MetricsServer;
+use deadend_common::sim::env::EnvConfig;
+use deadend_common::world::generator::{
+    GeneratorConfig, InstanceSpec, benchmark_specs, generate_all,
+};
+use deadend_common::world::scenario::Scenario;
+use deadend_common::world::seeds::Stream;
+
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -27,7 +30,7 @@ use std::time::{Duration, Instant};
 /// master seed `seed`. A count that is not a multiple of 180 takes the first
 /// `count mod 180 / 6` of each cell of the last generation, so every cell stays equal.
 pub fn validation_scenarios(seed: u64, count: usize) -> anyhow::Result<Vec<Scenario>> {
-    use deadend_common::generator::BENCHMARK_PER_CELL;
+    use deadend_common::world::generator::BENCHMARK_PER_CELL;
     let per_generation = 6 * BENCHMARK_PER_CELL;
     let mut specs: Vec<InstanceSpec> = Vec::with_capacity(count);
     for g in 0..count.div_ceil(per_generation) as u32 {
@@ -50,8 +53,8 @@ pub fn validation_scenarios(seed: u64, count: usize) -> anyhow::Result<Vec<Scena
 }
 
 /// Writes `eval_score` into a checkpoint's meta.json, atomically.
-pub use deadend_common::checkpoint_store::record_eval_score as record_score;
-use deadend_common::checkpoint_store::{EvalScore, record_eval};
+pub use deadend_common::net::checkpoint_store::record_eval_score as record_score;
+use deadend_common::net::checkpoint_store::{EvalScore, record_eval};
 
 /// Settings of the watch loop.
 #[derive(Debug, Clone)]
@@ -75,29 +78,15 @@ pub fn run(
     stop: Arc<AtomicBool>,
     ready: Option<Box<dyn FnOnce(std::net::SocketAddr) + Send>>,
 ) -> anyhow::Result<WatchSummary> {
-    let registry = Registry::new();
-    let score = Gauge::new(
-        "eval_success_rate",
-        "Success rate of the newest evaluated checkpoint on the validation slice",
-    )?;
-    let best = Gauge::new("eval_best_success_rate", "Best success rate so far")?;
-    let updates = IntGauge::new(
-        "eval_checkpoint_updates",
-        "Updates of the newest evaluated checkpoint",
-    )?;
-    let version = IntGauge::new(
-        "eval_policy_version",
-        "Policy version of the newest evaluated checkpoint",
-    )?;
-    let seconds = Gauge::new("eval_seconds", "Duration of the newest evaluation")?;
-    let count = IntCounter::new("eval_checkpoints_total", "Checkpoints evaluated")?;
-    for m in [&score, &best, &seconds] {
-        registry.register(Box::new(m.clone()))?;
-    }
-    registry.register(Box::new(updates.clone()))?;
-    registry.register(Box::new(version.clone()))?;
-    registry.register(Box::new(count.clone()))?;
-    let server = MetricsServer::start(&cfg.metrics_addr, registry)?;
+    use deadend_common::net::metrics::names::eval as n;
+    let metrics = RoleMetrics::new(&[])?;
+    let score = metrics.gauge(n::SUCCESS_RATE)?;
+    let best = metrics.gauge(n::BEST_SUCCESS_RATE)?;
+    let updates = metrics.int_gauge(n::CHECKPOINT_UPDATES)?;
+    let version = metrics.int_gauge(n::POLICY_VERSION)?;
+    let seconds = metrics.gauge(n::SECONDS)?;
+    let count = metrics.counter(n::CHECKPOINTS)?;
+    let server = MetricsServer::start(&cfg.metrics_addr, metrics.registry)?;
     std::fs::create_dir_all(&cfg.out)?;
     if let Some(hook) = ready {
         hook(server.addr());

@@ -12,7 +12,7 @@
 //! paper's rule, since FTG itself never reverses), unless the rear is blocked too.
 
 use super::{Method, Sensing};
-use deadend_common::scenario::Scenario;
+use deadend_common::world::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{PI, TAU};
 

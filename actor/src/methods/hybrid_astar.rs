@@ -15,9 +15,9 @@ use crate::planning::hybrid_astar::{HybridAStar, HybridAStarConfig, PathPoint};
 use crate::planning::occupancy::OccupancyGrid;
 use crate::planning::pure_pursuit::{PurePursuit, PurePursuitConfig};
 use deadend_common::geometry::{OrientedBox, Pose, Vec2};
-use deadend_common::kinematics::RobotSpec;
-use deadend_common::lidar::LidarSpec;
-use deadend_common::scenario::Scenario;
+use deadend_common::sim::kinematics::RobotSpec;
+use deadend_common::sim::lidar::LidarSpec;
+use deadend_common::world::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 
 /// The method's settings; every default is the value shown.

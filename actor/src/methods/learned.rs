@@ -4,7 +4,7 @@
 
 use super::{Method, Sensing};
 use deadend_common::policy::{Dense, Policy, PolicyError, PolicyScratch, PolicyWeights};
-use deadend_common::scenario::Scenario;
+use deadend_common::world::scenario::Scenario;
 use std::path::{Path, PathBuf};
 
 /// Why a checkpoint could not become a policy.
@@ -39,7 +39,7 @@ pub fn checkpoint_folder(path: &Path, pick: Pick) -> Result<PathBuf, LoadError> 
     if path.join("model.safetensors").exists() {
         return Ok(path.to_path_buf());
     }
-    use deadend_common::checkpoint_store::{best, latest};
+    use deadend_common::net::checkpoint_store::{best, latest};
     let found = match pick {
         Pick::Best => best(path),
         Pick::Latest => latest(path),
@@ -108,19 +108,20 @@ pub fn load_policy(folder: &Path) -> Result<PolicyWeights, LoadError> {
     }
     let mean = dense("actor.mean")?;
     let log_std = dense("actor.log_std")?;
-    let meta =
-        deadend_common::checkpoint_store::read_meta(folder).map_err(|e| LoadError::Invalid {
-            path: folder.join(deadend_common::checkpoint_store::META_FILE),
+    let meta = deadend_common::net::checkpoint_store::read_meta(folder).map_err(|e| {
+        LoadError::Invalid {
+            path: folder.join(deadend_common::net::checkpoint_store::META_FILE),
             detail: e.to_string(),
-        })?;
+        }
+    })?;
     if let Some(layout) = meta["trained_with"]["observation"].as_str()
-        && layout != deadend_common::observation::LAYOUT
+        && layout != deadend_common::sim::observation::LAYOUT
     {
         return Err(LoadError::Invalid {
-            path: folder.join(deadend_common::checkpoint_store::META_FILE),
+            path: folder.join(deadend_common::net::checkpoint_store::META_FILE),
             detail: format!(
                 "trained on observation layout {layout:?}; this evaluator feeds {:?}",
-                deadend_common::observation::LAYOUT
+                deadend_common::sim::observation::LAYOUT
             ),
         });
     }

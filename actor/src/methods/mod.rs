@@ -11,7 +11,7 @@ pub mod teb;
 
 use deadend_common::OBS_DIM;
 use deadend_common::geometry::{Pose, Vec2};
-use deadend_common::scenario::Scenario;
+use deadend_common::world::scenario::Scenario;
 
 /// What a method senses at one step.
 #[derive(Debug, Clone, Copy)]

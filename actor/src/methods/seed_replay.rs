@@ -2,7 +2,7 @@
 //! must reach every goal; anything less means the evaluator and the generator disagree.
 
 use super::{Method, Sensing};
-use deadend_common::scenario::Scenario;
+use deadend_common::world::scenario::Scenario;
 
 #[derive(Debug, Default)]
 pub struct SeedReplay {

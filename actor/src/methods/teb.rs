@@ -10,9 +10,9 @@ use super::{CollisionRecovery, Method, Sensing, relative_point};
 use crate::planning::occupancy::OccupancyGrid;
 use crate::planning::teb::{Band, Teb, TebConfig};
 use deadend_common::geometry::{Pose, Vec2};
-use deadend_common::kinematics::RobotSpec;
-use deadend_common::lidar::LidarSpec;
-use deadend_common::scenario::Scenario;
+use deadend_common::sim::kinematics::RobotSpec;
+use deadend_common::sim::lidar::LidarSpec;
+use deadend_common::world::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 
 /// The method's settings; every default is the value shown.

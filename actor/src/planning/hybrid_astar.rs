@@ -9,7 +9,7 @@
 use super::occupancy::OccupancyGrid;
 use super::reeds_shepp;
 use deadend_common::geometry::{Pose, Vec2, wrap_angle};
-use deadend_common::kinematics::{RobotSpec, integrate_arc};
+use deadend_common::sim::kinematics::{RobotSpec, integrate_arc};
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, HashMap, HashSet};

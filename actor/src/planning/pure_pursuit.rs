@@ -6,7 +6,7 @@
 
 use super::hybrid_astar::PathPoint;
 use deadend_common::geometry::Pose;
-use deadend_common::kinematics::RobotSpec;
+use deadend_common::sim::kinematics::RobotSpec;
 use serde::{Deserialize, Serialize};
 
 /// Tracker parameters; every default is the value shown.
@@ -205,7 +205,7 @@ mod tests {
                 break;
             };
             reversed |= a[0] < 0.0;
-            let twist = robot.twist(deadend_common::kinematics::Command::new(
+            let twist = robot.twist(deadend_common::sim::kinematics::Command::new(
                 a[0] as f64,
                 a[1] as f64,
             ));

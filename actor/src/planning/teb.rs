@@ -15,14 +15,14 @@ use argmin::core::{CostFunction, Error as ArgminError, Executor, Gradient, State
 use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
 use deadend_common::geometry::{Pose, Vec2, wrap_angle};
-use deadend_common::kinematics::RobotSpec;
+use deadend_common::sim::kinematics::RobotSpec;
 use serde::{Deserialize, Serialize};
 
 /// TEB parameters (teb_local_planner names); every default is the value shown.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TebConfig {
-    /// Reference time between poses, s (0.3: REFERENCE.md), and the hysteresis of
+    /// Reference time between poses, s (0.3: TEB's `dt_ref`, docs/paper.md), and the hysteresis of
     /// the band's resizing (0.1).
     pub dt_ref: f64,
     pub dt_hysteresis: f64,

@@ -2,8 +2,8 @@
 //! is the value shown; the role binaries keep their own defaults for the rest.
 
 use deadend_common::curriculum::CurriculumConfig;
-use deadend_common::env::EnvConfig;
 use deadend_common::pool::PoolConfig;
+use deadend_common::sim::env::EnvConfig;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -68,6 +68,9 @@ pub struct ActorsConfig {
     pub envs: usize,
     /// Random-action env steps per actor before the policy acts (5,000).
     pub warmup_steps: u64,
+    /// Envs per actor that act with the policy's mean action, as the evaluator does,
+    /// instead of a sample (0).
+    pub deterministic_envs: usize,
     /// Master seed of the training scenarios; actor A draws its own indices (1).
     pub seed: u64,
     /// Record every K-th episode of each actor's env 0 to MCAP (500; 0: none).
@@ -87,6 +90,7 @@ impl Default for ActorsConfig {
             count: 2,
             envs: 16,
             warmup_steps: 5_000,
+            deterministic_envs: 0,
             seed: 1,
             record_every: 500,
             pool: PoolConfig::default(),
@@ -250,6 +254,9 @@ impl FleetConfig {
         if self.actors.count == 0 || self.actors.envs == 0 {
             return bad("actors.count and actors.envs must be ≥ 1");
         }
+        if self.actors.deterministic_envs > self.actors.envs {
+            return bad("actors.deterministic_envs must be ≤ actors.envs");
+        }
         if !["uniform", "prioritized"].contains(&self.shards.sampler.as_str()) {
             return bad("shards.sampler must be uniform or prioritized");
         }
@@ -278,7 +285,7 @@ impl FleetConfig {
     pub fn derive_seeds(&mut self) {
         if let Some(seed) = self.seed {
             // 63 bits: TOML integers are signed, and the role files carry the seeds.
-            let derive = |k| deadend_common::vec_env::mix(seed, k, 0) >> 1;
+            let derive = |k| deadend_common::sim::vec_env::mix(seed, k, 0) >> 1;
             self.actors.seed = derive(1);
             self.learner.seed = derive(2);
             self.shards.seed = derive(3);

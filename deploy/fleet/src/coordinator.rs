@@ -2,9 +2,11 @@
 //! tier with one [`Curriculum`] for the whole fleet, and announces it a few times a
 //! second so that actors that start late or restart follow it too.
 
-use deadend_common::curriculum::{Curriculum, CurriculumConfig, EpisodeReport, TierAnnouncement};
-use deadend_common::scenario::Tier;
-use deadend_common::transport::{Topic, Transport, TransportConfig};
+use deadend_common::curriculum::{Curriculum, CurriculumConfig};
+use deadend_common::net::transport::{Topic, Transport, TransportConfig};
+use deadend_common::wire::episode_report::EpisodeReport;
+use deadend_common::wire::tier_announcement::TierAnnouncement;
+use deadend_common::world::scenario::Tier;
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};

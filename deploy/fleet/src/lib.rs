@@ -7,3 +7,6 @@ pub mod coordinator;
 pub mod fleet;
 pub mod plot;
 pub mod process;
+mod progress;
+pub mod run_folder;
+pub mod summary;

@@ -4,6 +4,8 @@
 //! metrics address, and its `stopped` line kept for the summary.
 
 use anyhow::{Context, bail};
+use deadend_common::net::lifecycle::{self, Event, Up};
+use serde::de::DeserializeOwned;
 use serde_json::Value;
 use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, Write};
@@ -25,7 +27,7 @@ pub struct RoleSpec {
 
 #[derive(Debug, Default)]
 struct Lines {
-    ready: Option<Value>,
+    ready: Option<Up>,
     stopped: Option<Value>,
 }
 
@@ -76,13 +78,10 @@ impl Supervised {
                 for line in BufReader::new(stdout).lines() {
                     let Ok(line) = line else { break };
                     let _ = writeln!(log, "{line}");
-                    if let Ok(v) = serde_json::from_str::<Value>(&line) {
-                        let mut l = lines.lock().unwrap();
-                        match v["event"].as_str() {
-                            Some("ready") => l.ready = Some(v),
-                            Some("stopped") => l.stopped = Some(v),
-                            _ => {}
-                        }
+                    match lifecycle::parse::<Up, Value>(&line) {
+                        Some(Event::Ready(up)) => lines.lock().unwrap().ready = Some(up),
+                        Some(Event::Stopped(v)) => lines.lock().unwrap().stopped = Some(v),
+                        None => {}
                     }
                 }
             }
@@ -101,13 +100,7 @@ impl Supervised {
     pub fn wait_ready(&mut self, timeout: Duration) -> anyhow::Result<SocketAddr> {
         let deadline = Instant::now() + timeout;
         loop {
-            if let Some(v) = self.lines.lock().unwrap().ready.clone() {
-                let addr: SocketAddr = v["metrics"]
-                    .as_str()
-                    .and_then(|s| s.parse().ok())
-                    .with_context(|| {
-                        format!("{}: ready line without metrics: {v}", self.spec.name)
-                    })?;
+            if let Some(Up { metrics: addr }) = self.lines.lock().unwrap().ready.clone() {
                 self.metrics = Some(addr);
                 return Ok(addr);
             }
@@ -129,9 +122,11 @@ impl Supervised {
         Ok(self.child.try_wait()?)
     }
 
-    /// The `stopped` line the process printed, if any.
-    pub fn stopped_line(&self) -> Option<Value> {
-        self.lines.lock().unwrap().stopped.clone()
+    /// The `stopped` line the process printed, if any, as the role's type (`None` also
+    /// when it does not read as one).
+    pub fn stopped<S: DeserializeOwned>(&self) -> Option<S> {
+        let v = self.lines.lock().unwrap().stopped.clone()?;
+        serde_json::from_value(v).ok()
     }
 
     /// Starts the same role again (after a crash), keeping the restart count.

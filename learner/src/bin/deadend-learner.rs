@@ -4,6 +4,7 @@
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
+use deadend_common::net::lifecycle::{self, LearnerEvent, LearnerReady, LearnerStopped};
 
 #[derive(Parser)]
 #[command(name = "deadend-learner", version, about = "SAC learner for deadend")]
@@ -70,7 +71,7 @@ struct TrainArgs {
     shards: Option<u32>,
     /// Transport: `ipc` (iceoryx2, this host) or `zenoh`.
     #[arg(long, value_enum)]
-    backend: Option<deadend_common::transport::Backend>,
+    backend: Option<deadend_common::net::transport::Backend>,
     /// Topic prefix shared with the shards and actors of this run.
     #[arg(long)]
     namespace: Option<String>,
@@ -138,7 +139,7 @@ fn train_config(a: &TrainArgs) -> Result<deadend_learner::service::LearnerConfig
         cfg.checkpoint.every_updates = v;
     }
     if let Some(v) = &a.serve_checkpoints {
-        cfg.checkpoint.serve = Some(deadend_common::transport::ZenohConfig {
+        cfg.checkpoint.serve = Some(deadend_common::net::transport::ZenohConfig {
             listen: vec![v.clone()],
             ..Default::default()
         });
@@ -175,25 +176,19 @@ fn main() -> Result<()> {
     match Cli::parse().command {
         Command::Train(args) => {
             let cfg = train_config(&args)?;
-            let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-            for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
-                signal_hook::flag::register(sig, std::sync::Arc::clone(&stop))?;
-            }
+            let stop = lifecycle::stop_on_signals()?;
             let summary = deadend_learner::service::run(
                 cfg,
                 stop,
-                Some(Box::new(|addr, updates| {
-                    println!(
-                        "{{\"event\":\"ready\",\"metrics\":\"{addr}\",\"updates\":{updates}}}"
-                    );
+                Some(Box::new(|metrics, updates| {
+                    lifecycle::announce(&LearnerEvent::Ready(LearnerReady { metrics, updates }));
                 })),
             )?;
-            println!(
-                "{{\"event\":\"stopped\",\"updates\":{},\"policy_version\":{},\"checkpoint\":{}}}",
-                summary.updates,
-                summary.policy_version,
-                serde_json::to_string(&summary.checkpoint).unwrap_or_default()
-            );
+            lifecycle::announce(&LearnerEvent::Stopped(LearnerStopped {
+                updates: summary.updates,
+                policy_version: summary.policy_version,
+                checkpoint: summary.checkpoint,
+            }));
         }
         Command::ExportPolicy { checkpoint, out } => {
             let bytes = deadend_learner::checkpoint::export_policy(&checkpoint, &out)?;

@@ -3,8 +3,6 @@
 use clap::Parser;
 use deadend_fleet::config::FleetConfig;
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 
 /// Starts a local deadend training fleet (replay shards, the SAC learner, actors and the
 /// curriculum coordinator) from a TOML file, restarts processes that die, prints live
@@ -72,10 +70,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     if let Some(d) = cli.bin_dir {
         cfg.bin_dir = Some(d);
     }
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
-        signal_hook::flag::register(sig, Arc::clone(&stop))?;
-    }
+    let stop = deadend_common::net::lifecycle::stop_on_signals()?;
     let summary = deadend_fleet::fleet::run(cfg, stop, !cli.no_progress)?;
     println!("{}", deadend_fleet::fleet::summary_table(&summary));
     println!("run folder: {}", summary.run_dir.display());

@@ -8,7 +8,7 @@
 //! commanded velocities. No normalisation, as in the paper's code.
 
 use crate::geometry::{Pose, Vec2, wrap_angle};
-use crate::kinematics::Twist;
+use crate::sim::kinematics::Twist;
 
 /// Length of the observation vector.
 pub const OBS_DIM: usize = 45;

@@ -2,7 +2,7 @@
 //! cylinders placed at a spacing that leaves every gap narrower than the robot.
 
 use crate::geometry::{OrientedBox, Vec2};
-use crate::obstacles::{Cylinder, Wall};
+use crate::sim::obstacles::{Cylinder, Wall};
 use rand::Rng;
 
 /// Wall parameters (paper's code: boxes 0.01 m thick, 0.6 m high).

@@ -2,7 +2,7 @@
 //! compiled form the simulator queries for collisions and ray casts.
 
 use crate::geometry::{OrientedBox, Vec2};
-use crate::lidar::WallFaces;
+use crate::sim::lidar::WallFaces;
 use serde::{Deserialize, Serialize};
 
 /// A straight wall: a box `length` × `thickness` × `height` centred at (x, y), long axis

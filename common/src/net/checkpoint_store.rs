@@ -3,12 +3,13 @@
 //! moving one checkpoint as a single message (a bundle) so evaluators on other hosts
 //! can pull it from the learner's zenoh queryable.
 
+use crate::wire::WireMessage;
+use crate::wire::checkpoint_bundle::CheckpointBundle;
 use std::fs;
 use std::path::{Path, PathBuf};
 
 pub const MODEL_FILE: &str = "model.safetensors";
 pub const META_FILE: &str = "meta.json";
-const BUNDLE_MAGIC: [u8; 8] = *b"DEADCKPT";
 /// The query path under the namespace: `NAMESPACE/checkpoints/{latest,best,step/N}`.
 pub const QUERY_PATH: &str = "checkpoints";
 
@@ -183,18 +184,13 @@ pub fn prune(dir: &Path, keep_last: usize) -> Result<(), StoreError> {
     Ok(())
 }
 
-/// One checkpoint as one message: magic, u64 length of meta.json, meta.json, model.
+/// One checkpoint as one message ([`CheckpointBundle`]).
 pub fn bundle(ckpt: &Path) -> Result<Vec<u8>, StoreError> {
     let meta_path = ckpt.join(META_FILE);
     let model_path = ckpt.join(MODEL_FILE);
     let meta = fs::read(&meta_path).map_err(io(&meta_path))?;
     let model = fs::read(&model_path).map_err(io(&model_path))?;
-    let mut b = Vec::with_capacity(16 + meta.len() + model.len());
-    b.extend_from_slice(&BUNDLE_MAGIC);
-    b.extend_from_slice(&(meta.len() as u64).to_le_bytes());
-    b.extend_from_slice(&meta);
-    b.extend_from_slice(&model);
-    Ok(b)
+    Ok(CheckpointBundle { meta, model }.encode())
 }
 
 /// Writes a bundle into `dest/NAME/` (through a hidden `.partial` folder and a rename)
@@ -204,15 +200,9 @@ pub fn unbundle(bytes: &[u8], dest: &Path, name: &str) -> Result<PathBuf, StoreE
         path: dest.join(name),
         detail: detail.into(),
     };
-    if bytes.len() < 16 || bytes[..8] != BUNDLE_MAGIC {
-        return Err(bad("not a checkpoint bundle"));
-    }
-    let meta_len = u64::from_le_bytes(bytes[8..16].try_into().unwrap()) as usize;
-    if bytes.len() < 16 + meta_len {
-        return Err(bad("bundle shorter than its meta.json"));
-    }
-    let (meta, model) = bytes[16..].split_at(meta_len);
-    serde_json::from_slice::<serde_json::Value>(meta).map_err(|e| bad(&e.to_string()))?;
+    let CheckpointBundle { meta, model } =
+        CheckpointBundle::decode(bytes).map_err(|e| bad(&e.to_string()))?;
+    serde_json::from_slice::<serde_json::Value>(&meta).map_err(|e| bad(&e.to_string()))?;
     fs::create_dir_all(dest).map_err(io(dest))?;
     let tmp = dest.join(format!(".{name}.partial"));
     let out = dest.join(name);
@@ -230,9 +220,9 @@ pub fn unbundle(bytes: &[u8], dest: &Path, name: &str) -> Result<PathBuf, StoreE
 /// Serves `dir` on the learner's zenoh queryable `NAMESPACE/checkpoints/**`.
 #[cfg(feature = "net")]
 pub fn serve(
-    transport: &crate::transport::Transport,
+    transport: &crate::net::transport::Transport,
     dir: PathBuf,
-) -> Result<crate::transport::QueryServer, crate::transport::TransportError> {
+) -> Result<crate::net::transport::QueryServer, crate::net::transport::TransportError> {
     transport.serve_queries(QUERY_PATH, move |what| {
         resolve(&dir, what).ok().and_then(|p| bundle(&p).ok())
     })
@@ -243,7 +233,7 @@ pub fn serve(
 #[derive(Debug, thiserror::Error)]
 pub enum PullError {
     #[error(transparent)]
-    Transport(#[from] crate::transport::TransportError),
+    Transport(#[from] crate::net::transport::TransportError),
     #[error(transparent)]
     Store(#[from] StoreError),
 }
@@ -252,7 +242,7 @@ pub enum PullError {
 /// `None` when the learner has no such checkpoint or did not answer in `timeout`.
 #[cfg(feature = "net")]
 pub fn pull(
-    transport: &crate::transport::Transport,
+    transport: &crate::net::transport::Transport,
     what: &str,
     dest: &Path,
     timeout: std::time::Duration,

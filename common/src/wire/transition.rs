@@ -1,12 +1,14 @@
-//! Transitions on the wire: a fixed-layout, little-endian record that actors send in
-//! batches, with a header that lets a peer refuse a batch of another layout instead of
-//! misreading it. `docs/wire.md` gives the byte layout for other languages.
+//! Transitions on the wire (actor → shard): a fixed-layout, little-endian record that
+//! actors send in batches, with a header that lets a peer refuse a batch of another
+//! layout instead of misreading it. `docs/wire.md` gives the byte layout for other
+//! languages.
 //!
 //! The record is `#[repr(C)]` with explicit padding and no pointers, so a batch is a
 //! plain byte image: shared-memory transports can hand it over without copying and
 //! network transports can send the bytes as they are.
 
-use crate::observation::OBS_DIM;
+use super::{HeaderError, WireMessage, le, read_header};
+use crate::sim::observation::OBS_DIM;
 
 /// Action dimension (v̂, δ̂).
 pub const ACTION_DIM: usize = 2;
@@ -46,11 +48,6 @@ pub struct TransitionRecord {
     pub _pad: [u8; 6],
 }
 
-// SAFETY: repr(C), fixed size, no pointers or references: valid to place in shared
-// memory and read from another process, which is what iceoryx2's marker asks.
-#[cfg(feature = "net")]
-unsafe impl iceoryx2::prelude::ZeroCopySend for TransitionRecord {}
-
 /// Size of one record on the wire.
 pub const RECORD_SIZE: usize = 408;
 const _: () = assert!(std::mem::size_of::<TransitionRecord>() == RECORD_SIZE);
@@ -87,12 +84,12 @@ impl BatchHeader {
     pub fn to_bytes(&self) -> [u8; HEADER_SIZE] {
         let mut b = [0u8; HEADER_SIZE];
         b[..8].copy_from_slice(&BATCH_MAGIC);
-        b[8..10].copy_from_slice(&self.schema_version.to_le_bytes());
-        b[10..12].copy_from_slice(&self.obs_dim.to_le_bytes());
-        b[12..14].copy_from_slice(&self.action_dim.to_le_bytes());
-        b[14..16].copy_from_slice(&self.record_size.to_le_bytes());
-        b[16..20].copy_from_slice(&self.count.to_le_bytes());
-        b[20..24].copy_from_slice(&self.seq.to_le_bytes());
+        le::put_u16(&mut b, 8, self.schema_version);
+        le::put_u16(&mut b, 10, self.obs_dim);
+        le::put_u16(&mut b, 12, self.action_dim);
+        le::put_u16(&mut b, 14, self.record_size);
+        le::put_u32(&mut b, 16, self.count);
+        le::put_u32(&mut b, 20, self.seq);
         b
     }
 }
@@ -118,6 +115,16 @@ pub enum WireError {
         expected: usize,
         actual: usize,
     },
+}
+
+impl From<HeaderError> for WireError {
+    fn from(e: HeaderError) -> Self {
+        match e {
+            HeaderError::Truncated { len, .. } => WireError::Truncated(len),
+            HeaderError::BadMagic { found, .. } => WireError::BadMagic(found),
+            HeaderError::Version { found, .. } => WireError::SchemaVersion { found },
+        }
+    }
 }
 
 /// Why a single record is refused (counted by reason, never stored).
@@ -248,9 +255,9 @@ impl TransitionRecord {
 
     #[cfg_attr(target_endian = "little", allow(dead_code))]
     fn read_le_fields(bytes: &[u8]) -> Self {
-        let u64_at = |o: usize| u64::from_le_bytes(bytes[o..o + 8].try_into().unwrap());
-        let u32_at = |o: usize| u32::from_le_bytes(bytes[o..o + 4].try_into().unwrap());
-        let f32_at = |o: usize| f32::from_le_bytes(bytes[o..o + 4].try_into().unwrap());
+        let u64_at = |o: usize| le::u64_at(bytes, o);
+        let u32_at = |o: usize| le::u32_at(bytes, o);
+        let f32_at = |o: usize| le::f32_at(bytes, o);
         let mut r = Self::zeroed();
         r.episode_id = u64_at(0);
         r.policy_version = u64_at(8);
@@ -298,27 +305,15 @@ pub fn encode_batch_into(records: &[TransitionRecord], seq: u32, out: &mut [u8])
 
 /// Checks a batch's header and length; returns the header and the records' bytes.
 pub fn parse_batch(bytes: &[u8]) -> Result<(BatchHeader, &[u8]), WireError> {
-    if bytes.len() < HEADER_SIZE {
-        return Err(WireError::Truncated(bytes.len()));
-    }
-    let magic: [u8; 8] = bytes[..8].try_into().unwrap();
-    if magic != BATCH_MAGIC {
-        return Err(WireError::BadMagic(magic));
-    }
-    let u16_at = |o: usize| u16::from_le_bytes([bytes[o], bytes[o + 1]]);
+    read_header::<TransitionBatch>(bytes, HEADER_SIZE)?;
     let header = BatchHeader {
-        schema_version: u16_at(8),
-        obs_dim: u16_at(10),
-        action_dim: u16_at(12),
-        record_size: u16_at(14),
-        count: u32::from_le_bytes(bytes[16..20].try_into().unwrap()),
-        seq: u32::from_le_bytes(bytes[20..24].try_into().unwrap()),
+        schema_version: le::u16_at(bytes, 8),
+        obs_dim: le::u16_at(bytes, 10),
+        action_dim: le::u16_at(bytes, 12),
+        record_size: le::u16_at(bytes, 14),
+        count: le::u32_at(bytes, 16),
+        seq: le::u32_at(bytes, 20),
     };
-    if header.schema_version != SCHEMA_VERSION {
-        return Err(WireError::SchemaVersion {
-            found: header.schema_version,
-        });
-    }
     if header.obs_dim as usize != OBS_DIM
         || header.action_dim as usize != ACTION_DIM
         || header.record_size as usize != RECORD_SIZE
@@ -348,6 +343,36 @@ pub fn decode_batch(bytes: &[u8]) -> Result<Vec<TransitionRecord>, WireError> {
         .chunks_exact(RECORD_SIZE)
         .map(TransitionRecord::read_le)
         .collect())
+}
+
+/// A whole batch, owned: what [`WireMessage`] encodes and decodes. The actor's hot path
+/// encodes straight into a transport loan with [`encode_batch_into`] and the shard reads
+/// records in place after [`parse_batch`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct TransitionBatch {
+    /// The sender's batch number.
+    pub seq: u32,
+    pub records: Vec<TransitionRecord>,
+}
+
+impl WireMessage for TransitionBatch {
+    const WHAT: &'static str = "transition batch";
+    const MAGIC: [u8; 8] = BATCH_MAGIC;
+    const VERSION: u16 = SCHEMA_VERSION;
+    type Error = WireError;
+    fn encode(&self) -> Vec<u8> {
+        encode_batch(&self.records, self.seq)
+    }
+    fn decode(bytes: &[u8]) -> Result<Self, WireError> {
+        let (header, body) = parse_batch(bytes)?;
+        Ok(Self {
+            seq: header.seq,
+            records: body
+                .chunks_exact(RECORD_SIZE)
+                .map(TransitionRecord::read_le)
+                .collect(),
+        })
+    }
 }
 
 #[cfg(test)]
@@ -395,6 +420,9 @@ mod tests {
         let batch: Vec<_> = (0..5).map(sample).collect();
         let bytes = encode_batch(&batch, 0xdead_0001);
         assert_eq!(decode_batch(&bytes).unwrap(), batch);
+        let owned = TransitionBatch::decode(&bytes).unwrap();
+        assert_eq!((owned.seq, &owned.records), (0xdead_0001, &batch));
+        assert_eq!(owned.encode(), bytes);
         assert_eq!(parse_batch(&bytes).unwrap().0.seq, 0xdead_0001);
         let mut bad = bytes.clone();
         bad[0] = b'X';

@@ -7,8 +7,8 @@
 //! direction of travel and one speed, and ramps the steering linearly, as a driver does.
 
 use crate::geometry::Pose;
-use crate::kinematics::{Command, RobotSpec};
-use crate::scenario::{ExitDirection, Style, VirtualCar};
+use crate::sim::kinematics::{Command, RobotSpec};
+use crate::world::scenario::{ExitDirection, Style, VirtualCar};
 use rand::Rng;
 
 /// One phase: constant direction and speed, steering ramped from `steer_from` to

@@ -1,8 +1,8 @@
 //! A Gazebo (SDF 1.9) world holding many instances, tiled into disjoint cells: one
 //! static model per instance with a box per wall and a cylinder per post.
 
-use crate::export::tiling::Tiling;
-use crate::scenario::Scenario;
+use crate::world::export::tiling::Tiling;
+use crate::world::scenario::Scenario;
 use std::fmt::Write;
 
 pub fn world(scenarios: &[Scenario], tiling: &Tiling) -> String {

@@ -3,9 +3,9 @@
 //! the instance is escapable.
 
 use crate::geometry::{OrientedBox, Pose, Vec2};
-use crate::kinematics::{Command, RobotSpec};
-use crate::obstacles::Obstacles;
-use crate::seeds::Stream;
+use crate::sim::kinematics::{Command, RobotSpec};
+use crate::sim::obstacles::Obstacles;
+use crate::world::seeds::Stream;
 use serde::{Deserialize, Serialize};
 
 /// Schema tag written into every scenario file.

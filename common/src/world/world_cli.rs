@@ -5,15 +5,15 @@
 //! Exit codes: 0 success; 1 verification found infeasible instances or generation gave
 //! up; 2 bad flags, unreadable or malformed input (nothing is written then).
 
-use crate::env::EnvConfig;
-use crate::export::{sdf, svg, tiling};
-use crate::generator::{
+use crate::sim::env::EnvConfig;
+use crate::world::export::{sdf, svg, tiling};
+use crate::world::generator::{
     BENCHMARK_GENERATIONS, GeneratorConfig, benchmark_specs, generate_all, instance_specs,
 };
-use crate::scenario::{Realization, Scenario, Tier};
-use crate::scenario_io::{self, ScenarioFileError, write_atomic};
-use crate::seeds::{BENCHMARK_SEED, Stream};
-use crate::verify::replay_all;
+use crate::world::scenario::{Realization, Scenario, Tier};
+use crate::world::scenario_io::{self, ScenarioFileError, write_atomic};
+use crate::world::seeds::{BENCHMARK_SEED, Stream};
+use crate::world::verify::replay_all;
 use clap::{Parser, Subcommand, ValueEnum};
 use std::collections::BTreeMap;
 use std::ffi::OsString;
@@ -134,7 +134,7 @@ pub enum WorldError {
     #[error("{0}")]
     Input(String),
     #[error(transparent)]
-    Generator(#[from] crate::generator::GeneratorError),
+    Generator(#[from] crate::world::generator::GeneratorError),
     #[error("verified {feasible}/{total} feasible")]
     Infeasible { feasible: usize, total: usize },
 }

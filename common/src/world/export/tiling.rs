@@ -3,7 +3,7 @@
 //! bounds' lower-left corner sits at its cell's lower-left corner.
 
 use crate::geometry::Vec2;
-use crate::scenario::Scenario;
+use crate::world::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 
 /// Where one instance was placed.

@@ -13,9 +13,9 @@
 //! picks each arc (padded by a slack), so the reported ranges are exact f64
 //! intersections. Noise comes from [`QuantileNormal`], four draws per 64 random bits.
 
-use crate::gaussian::QuantileNormal;
 use crate::geometry::{OrientedBox, Pose, Vec2};
-use crate::obstacles::ObstacleField;
+use crate::sim::gaussian::QuantileNormal;
+use crate::sim::obstacles::ObstacleField;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;

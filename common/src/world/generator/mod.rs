@@ -14,13 +14,13 @@ pub mod realize;
 pub mod seed_path;
 
 use crate::geometry::{OrientedBox, Pose, Vec2};
-use crate::kinematics::{Command, RobotSpec};
-use crate::obstacles::{ObstacleField, Obstacles};
-use crate::scenario::{
+use crate::sim::kinematics::{Command, RobotSpec};
+use crate::sim::obstacles::{ObstacleField, Obstacles};
+use crate::world::scenario::{
     ExitDirection, ExitStrip, Realization, Scenario, Style, Tier, TimedCommand, TimedPose,
     VirtualCar,
 };
-use crate::seeds::{Stream, instance_rng};
+use crate::world::seeds::{Stream, instance_rng};
 use envelope::{Envelope, cut_ring, march_until_clear};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -155,7 +155,7 @@ pub fn virtual_footprint(
 #[derive(Debug, Clone)]
 pub struct InstanceDetail {
     /// Cylinder runs in boundary order (empty for walls).
-    pub cylinder_runs: Vec<Vec<crate::obstacles::Cylinder>>,
+    pub cylinder_runs: Vec<Vec<crate::sim::obstacles::Cylinder>>,
 }
 
 /// Generates one instance, redrawing (from the instance's own stream) until every check

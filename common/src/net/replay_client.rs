@@ -7,9 +7,11 @@
 //! (n_s) ~ Multinomial(B, |s| / Σ|s|); importance weights use the global draw
 //! probability P(i) = (|s| / N) · p_s(i), w_i = (N · P(i))^−β / max_j w_j.
 
-use crate::replay_protocol::{Credit, PriorityUpdate, SampleBatch, decode_sample_batch};
-use crate::transport::{Publisher, Subscriber, Topic, Transport, TransportError};
+use crate::net::transport::{Publisher, Subscriber, Topic, Transport, TransportError};
 use crate::wire::TransitionRecord;
+use crate::wire::credit::Credit;
+use crate::wire::priority_update::PriorityUpdate;
+use crate::wire::sample_batch::{SampleBatch, decode_sample_batch};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use std::collections::VecDeque;

@@ -3,7 +3,7 @@
 //! footprint as a green box with a heading arrow, and the terminal footprint in red.
 
 use crate::geometry::OrientedBox;
-use crate::scenario::Scenario;
+use crate::world::scenario::Scenario;
 use std::fmt::Write;
 
 fn poly(points: &[(f64, f64)]) -> String {

@@ -1,7 +1,7 @@
 //! Reading and writing scenario files, with errors that name the file and the field,
 //! and atomic writes (temporary file, fsync, rename) so nothing is ever half-written.
 
-use crate::scenario::{SCENARIO_SCHEMA, Scenario, ScenarioSet};
+use crate::world::scenario::{SCENARIO_SCHEMA, Scenario, ScenarioSet};
 use std::fs;
 use std::path::{Path, PathBuf};
 

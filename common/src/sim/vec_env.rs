@@ -6,8 +6,8 @@
 //! episode runs task `(i + k·N) mod T` with LiDAR-noise seed `mix(seed, i, k)`, so a
 //! vectorised run is reproducible from its seed.
 
-use crate::env::{DeadEndEnv, EnvConfig, StepInfo, Task};
-use crate::observation::OBS_DIM;
+use crate::sim::env::{DeadEndEnv, EnvConfig, StepInfo, Task};
+use crate::sim::observation::OBS_DIM;
 use std::sync::Arc;
 
 /// Statistics of a finished episode.

@@ -1,8 +1,8 @@
 //! Replaying an instance's seed controls on the robot in the simulator (LiDAR and
 //! collisions on): the proof that the instance is escapable.
 
-use crate::env::{DeadEndEnv, EnvConfig};
-use crate::scenario::Scenario;
+use crate::sim::env::{DeadEndEnv, EnvConfig};
+use crate::world::scenario::Scenario;
 use rayon::prelude::*;
 
 /// How one replay went.

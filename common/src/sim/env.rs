@@ -8,12 +8,12 @@
 //! Both are *terminated*; running out of `max_steps` is *truncated*.
 
 use crate::geometry::{Pose, Vec2};
-use crate::kinematics::{Command, RobotSpec, Twist};
-use crate::lidar::{Lidar, LidarSpec};
-use crate::observation::{self, OBS_DIM};
-use crate::obstacles::ObstacleField;
-use crate::reward::{RewardConfig, StepEvents};
-use crate::scenario::Scenario;
+use crate::sim::kinematics::{Command, RobotSpec, Twist};
+use crate::sim::lidar::{Lidar, LidarSpec};
+use crate::sim::observation::{self, OBS_DIM};
+use crate::sim::obstacles::ObstacleField;
+use crate::sim::reward::{RewardConfig, StepEvents};
+use crate::world::scenario::Scenario;
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};

@@ -1,0 +1,15 @@
+//! What every role shares on the network side: the transports (iceoryx2 on one host,
+//! zenoh across hosts), the learner's replay client, the `/metrics` server, the
+//! checkpoint store and the lifecycle lines a supervisor reads. The transports, the
+//! client and the server need the `net` feature.
+
+pub mod checkpoint_store;
+pub mod lifecycle;
+#[cfg(feature = "net")]
+pub mod metrics;
+#[cfg(feature = "net")]
+pub mod metrics_http;
+#[cfg(feature = "net")]
+pub mod replay_client;
+#[cfg(feature = "net")]
+pub mod transport;

@@ -1,6 +1,7 @@
 //! Criterion benchmarks: one environment step (360-beam LiDAR, collisions, observation,
 //! reward) on a hard-tier wall instance and on a hard-tier cylinder instance, and
-//! generator throughput. Run: `cargo bench -p deadend-common --bench sim`.
+//! generator throughput, and our contact queries against parry2d-f64's (`contact`).
+//! Run: `cargo bench -p deadend-common --bench sim`.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use deadend_common::sim::env::{DeadEndEnv, EnvConfig};
@@ -101,5 +102,138 @@ fn generator(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, env_steps, generator);
+/// Our footprint-vs-box and footprint-vs-disc queries against parry2d-f64's on the same
+/// pairs: every wall and post of a hard-tier instance against the footprint at every
+/// pose of its seed trajectory (the pairs the simulator and the generator's clearance
+/// check test). parry is the maintained library; ours stays only where this is faster by
+/// more than 10 % (README "Measured").
+fn contact(c: &mut Criterion) {
+    use deadend_common::geometry::OrientedBox;
+    use parry2d_f64::math::{Isometry, Vector};
+    use parry2d_f64::shape::{Ball, Cuboid};
+    let robot = deadend_common::RobotSpec::default();
+    let pairs = |s: &Scenario| -> Vec<OrientedBox> {
+        s.seed_trajectory
+            .iter()
+            .map(|p| robot.footprint(&deadend_common::Pose::new(p.x, p.y, p.theta)))
+            .collect()
+    };
+    let wall = instance(Realization::Wall, 3);
+    let cyl = instance(Realization::Cylinder, 4);
+    let (fw, fc) = (pairs(&wall), pairs(&cyl));
+    let boxes: Vec<OrientedBox> = wall.obstacles.walls.iter().map(|w| w.as_box()).collect();
+    let discs: Vec<(deadend_common::Vec2, f64)> = cyl
+        .obstacles
+        .cylinders
+        .iter()
+        .map(|c| (c.center(), c.radius))
+        .collect();
+    let iso = |b: &OrientedBox| Isometry::new(Vector::new(b.center.x, b.center.y), b.yaw);
+    let cub = |b: &OrientedBox| Cuboid::new(Vector::new(b.half_length, b.half_width));
+    let p_fw: Vec<_> = fw.iter().map(|b| (iso(b), cub(b))).collect();
+    let p_fc: Vec<_> = fc.iter().map(|b| (iso(b), cub(b))).collect();
+    let p_boxes: Vec<_> = boxes.iter().map(|b| (iso(b), cub(b))).collect();
+    let p_discs: Vec<_> = discs
+        .iter()
+        .map(|&(c, r)| (Isometry::translation(c.x, c.y), Ball::new(r)))
+        .collect();
+    let n_box = (fw.len() * boxes.len()) as u64;
+    let n_disc = (fc.len() * discs.len()) as u64;
+    eprintln!("contact pairs: {n_box} footprint-box, {n_disc} footprint-disc");
+
+    let mut g = c.benchmark_group("contact");
+    g.throughput(Throughput::Elements(n_box));
+    g.bench_function("box_overlap_ours", |b| {
+        b.iter(|| {
+            let mut hits = 0u32;
+            for f in &fw {
+                for o in &boxes {
+                    hits += f.intersects_box(o) as u32;
+                }
+            }
+            black_box(hits)
+        })
+    });
+    g.bench_function("box_overlap_parry", |b| {
+        b.iter(|| {
+            let mut hits = 0u32;
+            for (fi, fs) in &p_fw {
+                for (oi, os) in &p_boxes {
+                    hits += parry2d_f64::query::intersection_test(fi, fs, oi, os).unwrap() as u32;
+                }
+            }
+            black_box(hits)
+        })
+    });
+    g.bench_function("box_distance_ours", |b| {
+        b.iter(|| {
+            let mut s = 0.0;
+            for f in &fw {
+                for o in &boxes {
+                    s += f.distance_to_box(o);
+                }
+            }
+            black_box(s)
+        })
+    });
+    g.bench_function("box_distance_parry", |b| {
+        b.iter(|| {
+            let mut s = 0.0;
+            for (fi, fs) in &p_fw {
+                for (oi, os) in &p_boxes {
+                    s += parry2d_f64::query::distance(fi, fs, oi, os).unwrap();
+                }
+            }
+            black_box(s)
+        })
+    });
+    g.throughput(Throughput::Elements(n_disc));
+    g.bench_function("disc_overlap_ours", |b| {
+        b.iter(|| {
+            let mut hits = 0u32;
+            for f in &fc {
+                for &(c, r) in &discs {
+                    hits += f.intersects_circle(c, r) as u32;
+                }
+            }
+            black_box(hits)
+        })
+    });
+    g.bench_function("disc_overlap_parry", |b| {
+        b.iter(|| {
+            let mut hits = 0u32;
+            for (fi, fs) in &p_fc {
+                for (oi, os) in &p_discs {
+                    hits += parry2d_f64::query::intersection_test(fi, fs, oi, os).unwrap() as u32;
+                }
+            }
+            black_box(hits)
+        })
+    });
+    g.bench_function("disc_distance_ours", |b| {
+        b.iter(|| {
+            let mut s = 0.0;
+            for f in &fc {
+                for &(c, r) in &discs {
+                    s += (f.distance_to_point(c) - r).max(0.0);
+                }
+            }
+            black_box(s)
+        })
+    });
+    g.bench_function("disc_distance_parry", |b| {
+        b.iter(|| {
+            let mut s = 0.0;
+            for (fi, fs) in &p_fc {
+                for (oi, os) in &p_discs {
+                    s += parry2d_f64::query::distance(fi, fs, oi, os).unwrap();
+                }
+            }
+            black_box(s)
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, env_steps, generator, contact);
 criterion_main!(benches);

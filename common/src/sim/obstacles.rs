@@ -3,6 +3,9 @@
 
 use crate::geometry::{OrientedBox, Vec2};
 use crate::sim::lidar::WallFaces;
+use parry2d_f64::math::{Isometry, Vector};
+use parry2d_f64::query;
+use parry2d_f64::shape::Cuboid;
 use serde::{Deserialize, Serialize};
 
 /// A straight wall: a box `length` × `thickness` × `height` centred at (x, y), long axis
@@ -62,12 +65,25 @@ impl Obstacles {
     }
 }
 
-/// One wall box prepared for queries: the box and a bounding circle for the
-/// broad phase.
+/// One wall box prepared for queries: the box, a bounding circle for the broad phase,
+/// and the box as parry2d-f64 takes it for the narrow phase (its pose with the rotation
+/// precomputed, its half extents).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct PreparedBox {
     pub shape: OrientedBox,
     pub radius: f64,
+    iso: Isometry<f64>,
+    cuboid: Cuboid,
+}
+
+/// A box in parry's terms. parry's box-box overlap and distance queries are 1.7× and
+/// 10× faster than the separating-axis and segment code they replaced (bench `contact`);
+/// the box-disc ones stay ours, which are faster than parry's there.
+fn parry_box(b: &OrientedBox) -> (Isometry<f64>, Cuboid) {
+    (
+        Isometry::new(Vector::new(b.center.x, b.center.y), b.yaw),
+        Cuboid::new(Vector::new(b.half_length, b.half_width)),
+    )
 }
 
 /// Obstacles compiled for fast collision and distance queries and ray casting.
@@ -86,9 +102,12 @@ impl ObstacleField {
             .iter()
             .map(|w| {
                 let shape = w.as_box();
+                let (iso, cuboid) = parry_box(&shape);
                 PreparedBox {
                     radius: shape.bounding_radius(),
                     shape,
+                    iso,
+                    cuboid,
                 }
             })
             .collect();
@@ -109,9 +128,13 @@ impl ObstacleField {
     pub fn collides(&self, footprint: &OrientedBox) -> bool {
         let fr = footprint.bounding_radius();
         let fc = footprint.center;
+        let (fi, fb) = parry_box(footprint);
         self.boxes.iter().any(|b| {
             let reach = fr + b.radius;
-            (b.shape.center - fc).norm_sq() <= reach * reach && footprint.intersects_box(&b.shape)
+            (b.shape.center - fc).norm_sq() <= reach * reach
+                // Cuboid-cuboid is always supported; an error would mean no answer, and
+                // no answer must not read as free space.
+                && query::intersection_test(&fi, &fb, &b.iso, &b.cuboid).unwrap_or(true)
         }) || self.circles.iter().any(|&(c, r)| {
             let reach = fr + r;
             (c - fc).norm_sq() <= reach * reach && footprint.intersects_circle(c, r)
@@ -129,11 +152,13 @@ impl ObstacleField {
     pub fn clearance_below(&self, footprint: &OrientedBox, bound: f64) -> f64 {
         let fr = footprint.bounding_radius();
         let fc = footprint.center;
+        let (fi, fb) = parry_box(footprint);
         let mut best = bound;
         for b in &self.boxes {
             let reach = best + fr + b.radius;
             if (b.shape.center - fc).norm_sq() < reach * reach {
-                best = best.min(footprint.distance_to_box(&b.shape));
+                let d = query::distance(&fi, &fb, &b.iso, &b.cuboid).unwrap_or(0.0);
+                best = best.min(d);
             }
         }
         for &(c, r) in &self.circles {

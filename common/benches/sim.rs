@@ -102,11 +102,11 @@ fn generator(c: &mut Criterion) {
     g.finish();
 }
 
-/// Our footprint-vs-box and footprint-vs-disc queries against parry2d-f64's on the same
-/// pairs: every wall and post of a hard-tier instance against the footprint at every
-/// pose of its seed trajectory (the pairs the simulator and the generator's clearance
-/// check test). parry is the maintained library; ours stays only where this is faster by
-/// more than 10 % (README "Measured").
+/// The contact queries on real pairs: every wall and post of a hard-tier instance against
+/// the footprint at every pose of its seed trajectory (what the simulator and the
+/// generator's clearance check test). Box-box runs on parry2d-f64 (ours was 1.7× and 10×
+/// slower: this bench at commit f3e57e8 still has it); box-disc stays ours because it is
+/// faster than parry's, which the `_parry` rows show (README "Measured").
 fn contact(c: &mut Criterion) {
     use deadend_common::geometry::OrientedBox;
     use parry2d_f64::math::{Isometry, Vector};
@@ -143,17 +143,6 @@ fn contact(c: &mut Criterion) {
 
     let mut g = c.benchmark_group("contact");
     g.throughput(Throughput::Elements(n_box));
-    g.bench_function("box_overlap_ours", |b| {
-        b.iter(|| {
-            let mut hits = 0u32;
-            for f in &fw {
-                for o in &boxes {
-                    hits += f.intersects_box(o) as u32;
-                }
-            }
-            black_box(hits)
-        })
-    });
     g.bench_function("box_overlap_parry", |b| {
         b.iter(|| {
             let mut hits = 0u32;
@@ -163,17 +152,6 @@ fn contact(c: &mut Criterion) {
                 }
             }
             black_box(hits)
-        })
-    });
-    g.bench_function("box_distance_ours", |b| {
-        b.iter(|| {
-            let mut s = 0.0;
-            for f in &fw {
-                for o in &boxes {
-                    s += f.distance_to_box(o);
-                }
-            }
-            black_box(s)
         })
     });
     g.bench_function("box_distance_parry", |b| {

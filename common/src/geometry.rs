@@ -166,21 +166,6 @@ impl OrientedBox {
         self.distance_to_point(c) <= r
     }
 
-    /// Separating-axis test between two oriented boxes (touching counts as overlap).
-    pub fn intersects_box(&self, o: &OrientedBox) -> bool {
-        let (a0, a1) = self.axes();
-        let (b0, b1) = o.axes();
-        let d = o.center - self.center;
-        for axis in [a0, a1, b0, b1] {
-            let ra = self.half_length * a0.dot(axis).abs() + self.half_width * a1.dot(axis).abs();
-            let rb = o.half_length * b0.dot(axis).abs() + o.half_width * b1.dot(axis).abs();
-            if d.dot(axis).abs() > ra + rb {
-                return false;
-            }
-        }
-        true
-    }
-
     /// The parameter interval [t0, t1] ⊂ [0, 1] of the segment a → b that lies in the
     /// (closed) box, if any: Liang–Barsky clipping in the box's own frame.
     pub fn clip_segment(&self, a: Vec2, b: Vec2) -> Option<(f64, f64)> {
@@ -212,47 +197,6 @@ impl OrientedBox {
         }
         Some((t0, t1))
     }
-
-    /// Whether the box and a segment overlap (touching counts).
-    pub fn intersects_segment(&self, a: Vec2, b: Vec2) -> bool {
-        self.clip_segment(a, b).is_some()
-    }
-
-    /// Euclidean distance between the box and a segment (0 if they overlap).
-    pub fn distance_to_segment(&self, a: Vec2, b: Vec2) -> f64 {
-        if self.intersects_segment(a, b) {
-            return 0.0;
-        }
-        let corners = self.corners();
-        let mut best = self.distance_to_point(a).min(self.distance_to_point(b));
-        for c in corners {
-            best = best.min(point_segment_distance(c, a, b));
-        }
-        best
-    }
-
-    /// Euclidean distance between two boxes (0 if they overlap).
-    pub fn distance_to_box(&self, o: &OrientedBox) -> f64 {
-        if self.intersects_box(o) {
-            return 0.0;
-        }
-        let c = o.corners();
-        (0..4)
-            .map(|i| self.distance_to_segment(c[i], c[(i + 1) % 4]))
-            .fold(f64::INFINITY, f64::min)
-    }
-}
-
-/// Distance from `p` to the segment `a`–`b`.
-pub fn point_segment_distance(p: Vec2, a: Vec2, b: Vec2) -> f64 {
-    let ab = b - a;
-    let len2 = ab.norm_sq();
-    let t = if len2 == 0.0 {
-        0.0
-    } else {
-        ((p - a).dot(ab) / len2).clamp(0.0, 1.0)
-    };
-    (p - (a + ab.scale(t))).norm()
 }
 
 #[cfg(test)]
@@ -285,27 +229,22 @@ mod tests {
     }
 
     #[test]
-    fn box_segment_cases() {
+    fn box_segment_clipping() {
         let b = unit_box();
         // crosses the box without an endpoint inside
-        assert!(b.intersects_segment(Vec2::new(-2.0, 0.0), Vec2::new(2.0, 0.1)));
-        // parallel, just outside
-        assert!(!b.intersects_segment(Vec2::new(-2.0, 0.6), Vec2::new(2.0, 0.6)));
         assert!(
-            (b.distance_to_segment(Vec2::new(-2.0, 0.6), Vec2::new(2.0, 0.6)) - 0.1).abs() < 1e-12
+            b.clip_segment(Vec2::new(-2.0, 0.0), Vec2::new(2.0, 0.1))
+                .is_some()
         );
-        // near a corner diagonally
-        let d = b.distance_to_segment(Vec2::new(2.0, 1.5), Vec2::new(3.0, 1.5));
-        assert!((d - 1.0f64.hypot(1.0)).abs() < 1e-12);
-    }
-
-    #[test]
-    fn rotated_boxes() {
-        let a = unit_box();
-        let mut b = unit_box();
-        b.center = Vec2::new(0.0, 1.4);
-        assert!(!a.intersects_box(&b));
-        b.yaw = PI / 2.0; // now its long axis points at `a`
-        assert!(a.intersects_box(&b));
+        // parallel, just outside
+        assert!(
+            b.clip_segment(Vec2::new(-2.0, 0.6), Vec2::new(2.0, 0.6))
+                .is_none()
+        );
+        // entering at x = -1 and leaving at x = 1 of a segment from -2 to 2
+        let (t0, t1) = b
+            .clip_segment(Vec2::new(-2.0, 0.0), Vec2::new(2.0, 0.0))
+            .unwrap();
+        assert!((t0 - 0.25).abs() < 1e-12 && (t1 - 0.75).abs() < 1e-12);
     }
 }

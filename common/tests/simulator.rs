@@ -71,7 +71,8 @@ proptest! {
         prop_assert!((along - tw.v).abs() < 1e-6);
     }
 
-    /// The footprint-vs-box and footprint-vs-disc tests agree with parry2d.
+    /// The simulator's footprint-vs-wall queries (parry2d-f64 underneath) and its own
+    /// footprint-vs-disc code agree with an independent oracle, parry2d in f32.
     #[test]
     fn collision_tests_agree_with_parry(
         x in -1.0f64..1.0, y in -1.0f64..1.0, yaw in -PI..PI,
@@ -87,10 +88,12 @@ proptest! {
         let c1 = Cuboid::new(Vector::new(fp.half_length as f32, fp.half_width as f32));
         let c2 = Cuboid::new(Vector::new(hl as f32, hw as f32));
         let d = parry2d::query::distance(&iso(&fp), &c1, &iso(&other), &c2).unwrap() as f64;
-        let ours = fp.distance_to_box(&other);
+        let wall = Wall { x: ox, y: oy, yaw: oyaw, length: 2.0 * hl, thickness: 2.0 * hw, height: 0.6 };
+        let field = ObstacleField::new(&Obstacles { walls: vec![wall], cylinders: vec![] });
+        let ours = field.clearance(&fp);
         prop_assert!((d - ours).abs() < 1e-4, "parry {d} ours {ours}");
-        if d > 1e-4 { prop_assert!(!fp.intersects_box(&other)); }
-        if d == 0.0 { prop_assert!(fp.intersects_box(&other)); }
+        if d > 1e-4 { prop_assert!(!field.collides(&fp)); }
+        if d == 0.0 { prop_assert!(field.collides(&fp)); }
         let ball = Ball::new(r as f32);
         let bi = Isometry::new(Vector::new(ox as f32, oy as f32), 0.0);
         let db = parry2d::query::distance(&iso(&fp), &c1, &bi, &ball).unwrap() as f64;

@@ -170,3 +170,61 @@ impl ObstacleField {
         best
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    fn field(wall: Wall) -> ObstacleField {
+        ObstacleField::new(&Obstacles {
+            walls: vec![wall],
+            cylinders: vec![Cylinder {
+                x: 5.0,
+                y: 0.0,
+                radius: 0.5,
+                height: 0.6,
+            }],
+        })
+    }
+
+    fn unit_box(center: Vec2) -> OrientedBox {
+        OrientedBox {
+            center,
+            yaw: 0.0,
+            half_length: 1.0,
+            half_width: 0.5,
+        }
+    }
+
+    /// The wall's pose and extents reach the box queries as they are: a 2 × 1 wall 1.4 m
+    /// above a 2 × 1 footprint is 0.4 m away lying down and overlaps it standing up.
+    #[test]
+    fn rotated_walls_and_posts() {
+        let mut wall = Wall {
+            x: 0.0,
+            y: 1.4,
+            yaw: 0.0,
+            length: 2.0,
+            thickness: 1.0,
+            height: 0.6,
+        };
+        let fp = unit_box(Vec2::new(0.0, 0.0));
+        let f = field(wall);
+        assert!(!f.collides(&fp));
+        assert!(
+            (f.clearance(&fp) - 0.4).abs() < 1e-12,
+            "{}",
+            f.clearance(&fp)
+        );
+        wall.yaw = PI / 2.0; // its long axis now points at the footprint
+        let f = field(wall);
+        assert!(f.collides(&fp));
+        assert_eq!(f.clearance(&fp), 0.0);
+        // The post: 5 − 1 − 0.5 = 3.5 m from the footprint's end, and touching counts.
+        let far = field(Wall { y: 50.0, ..wall });
+        assert!((far.clearance(&fp) - 3.5).abs() < 1e-12);
+        assert!(far.collides(&unit_box(Vec2::new(3.5, 0.0))));
+        assert!(!far.collides(&unit_box(Vec2::new(3.49, 0.0))));
+    }
+}

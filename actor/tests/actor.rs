@@ -6,7 +6,7 @@
 use deadend_actor::config::{ActorConfig, PoolConfig, RecordConfig};
 use deadend_actor::service;
 use deadend_common::net::transport::{Topic, Transport, TransportConfig};
-use deadend_common::policy::{Dense, PolicyWeights};
+use deadend_common::policy::PolicyWeights;
 use deadend_common::wire::episode_report::EpisodeReport;
 use deadend_common::wire::tier_announcement::TierAnnouncement;
 use deadend_common::wire::{TransitionRecord, decode_batch, parse_batch};
@@ -20,26 +20,10 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// A small random actor network with version `v` of learner incarnation `inc` (obs 45
-/// → 16 → 2 + 2).
+/// A small actor network (obs 45 → 16 → 2 + 2) with version `v` of learner
+/// incarnation `inc`.
 fn weights(inc: u64, v: u64) -> PolicyWeights {
-    let dense = |i: usize, o: usize, s: f32| Dense {
-        inputs: i,
-        outputs: o,
-        weight: (0..i * o)
-            .map(|k| ((k * 7919 % 97) as f32 / 97.0 - 0.5) * s)
-            .collect(),
-        bias: vec![0.01; o],
-    };
-    PolicyWeights {
-        incarnation: inc,
-        version: v,
-        obs_dim: 45,
-        act_dim: 2,
-        hidden: vec![dense(45, 16, 0.3)],
-        mean: dense(16, 2, 0.3),
-        log_std: dense(16, 2, 0.1),
-    }
+    deadend_common::testkit::small_policy(inc, v, &[16], 7919, 0.3)
 }
 
 #[test]

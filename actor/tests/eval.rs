@@ -244,23 +244,7 @@ fn write_checkpoint(dir: &std::path::Path, w: &PolicyWeights, updates: u64) {
 }
 
 fn small_weights() -> PolicyWeights {
-    let dense = |i: usize, o: usize, s: f32| Dense {
-        inputs: i,
-        outputs: o,
-        weight: (0..i * o)
-            .map(|k| ((k * 31 % 101) as f32 / 101.0 - 0.5) * s)
-            .collect(),
-        bias: (0..o).map(|k| k as f32 * 0.01).collect(),
-    };
-    PolicyWeights {
-        incarnation: 0,
-        version: 17,
-        obs_dim: 45,
-        act_dim: 2,
-        hidden: vec![dense(45, 8, 0.4), dense(8, 8, 0.4)],
-        mean: dense(8, 2, 0.5),
-        log_std: dense(8, 2, 0.1),
-    }
+    deadend_common::testkit::small_policy(0, 17, &[8, 8], 31, 0.4)
 }
 
 #[test]

@@ -24,6 +24,8 @@ pub mod net;
 pub mod policy;
 pub mod pool;
 pub mod sim;
+#[cfg(any(test, feature = "testkit"))]
+pub mod testkit;
 pub mod wire;
 pub mod world;
 

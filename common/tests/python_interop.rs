@@ -37,12 +37,7 @@ fn python_eclipse_zenoh_decodes_a_live_stream() {
         "{} is missing: run deploy/setup.sh (the test command does)",
         python.display()
     );
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let endpoint = deadend_common::testkit::free_endpoint();
     let cfg = TransportConfig {
         backend: Backend::Zenoh,
         namespace: format!("py-{}", std::process::id()),

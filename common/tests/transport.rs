@@ -4,21 +4,7 @@
 use deadend_common::net::transport::{Backend, Topic, Transport, TransportConfig, ZenohConfig};
 use std::time::{Duration, Instant};
 
-fn unique_namespace(tag: &str) -> String {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap()
-        .subsec_nanos();
-    format!("test-{tag}-{}-{nanos}", std::process::id())
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
+use deadend_common::testkit::{free_port, unique_namespace};
 
 fn ipc_config(tag: &str, depth: usize) -> TransportConfig {
     TransportConfig {

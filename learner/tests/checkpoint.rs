@@ -164,12 +164,7 @@ fn evaluators_pull_latest_best_and_a_step_over_zenoh() {
         s.update(&bs[0]);
         checkpoint::save(&s, dir.path(), s.updates, Some(score), BTreeMap::new()).unwrap();
     }
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let endpoint = deadend_common::testkit::free_endpoint();
     let ns = format!("pull-{}", std::process::id());
     let zenoh = |listen: bool| TransportConfig {
         backend: Backend::Zenoh,

@@ -62,12 +62,7 @@ fn run(backend: Backend, args: &Args) -> f64 {
         Backend::Zenoh => "zenoh",
     };
     let ns = format!("bench-ingest-{name}-{}", std::process::id());
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let endpoint = deadend_common::testkit::free_endpoint();
     let max_bytes = (batch_len(args.batch) + 4096)
         .next_power_of_two()
         .max(1 << 20);

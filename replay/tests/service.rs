@@ -21,13 +21,7 @@ const PER_BATCH: u32 = 10;
 const LEARNER_BATCHES: usize = 30;
 const LEARNER_BATCH: usize = 32;
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
+use deadend_common::testkit::free_port;
 
 /// The transport config a child rebuilds from the environment.
 fn child_transport() -> TransportConfig {

@@ -4,13 +4,13 @@
 //! version every `publish_every` updates, exports metrics and checkpoints.
 
 use crate::checkpoint;
-use crate::sac::{Sac, SacBatch, SacConfig};
+use crate::sac::{Sac, SacBatch, SacConfig, UpdateStats};
 use anyhow::Context;
 use deadend_common::OBS_DIM;
 use deadend_common::net::metrics::RoleMetrics;
 use deadend_common::net::metrics_http::{DEFAULT_METRICS_ADDR, MetricsServer};
 use deadend_common::net::replay_client::{LearnerBatch, ReplayClient, ReplayClientConfig};
-use deadend_common::net::transport::{Topic, Transport, TransportConfig};
+use deadend_common::net::transport::{Publisher, Topic, Transport, TransportConfig};
 use deadend_common::wire::ACTION_DIM;
 use prometheus::{Gauge, IntCounter, IntGauge, Registry};
 use serde::{Deserialize, Serialize};
@@ -166,162 +166,244 @@ pub fn run(
     stop: Arc<AtomicBool>,
     ready: Option<ReadyHook>,
 ) -> anyhow::Result<LearnerSummary> {
-    let resume_from = match &cfg.resume {
-        Some(p) if p.join("meta.json").exists() => Some(p.clone()),
-        Some(p) => {
-            Some(checkpoint::latest(p).with_context(|| format!("--resume {}", p.display()))?)
-        }
-        None => None,
-    };
-    let (mut sac, mut version) = match &resume_from {
-        Some(p) => {
-            let (sac, meta) = checkpoint::load(p, cfg.sac.device)
-                .with_context(|| format!("cannot resume from {}", p.display()))?;
-            tracing::info!(path = %p.display(), updates = meta.updates, "resumed");
-            (sac, meta.policy_version)
-        }
-        None => (Sac::new(cfg.sac.clone(), OBS_DIM, ACTION_DIM), 0),
-    };
-    let transport = Transport::open(&cfg.transport)?;
-    let mut client = ReplayClient::new(
-        &transport,
-        ReplayClientConfig {
-            shards: cfg.shards,
-            batch_size: sac.cfg.batch_size,
-            window: cfg.window,
-            seed: sac.cfg.seed,
-            ..Default::default()
-        },
-    )?;
-    let mut weights_out = transport.publisher(Topic::Weights)?;
-    // A separate zenoh session for checkpoint pulls, whatever carries the data.
-    let _checkpoint_server = match (&cfg.checkpoint.serve, &cfg.checkpoint.dir) {
-        (Some(z), Some(dir)) => {
-            let t = Transport::open(&TransportConfig {
-                backend: deadend_common::net::transport::Backend::Zenoh,
-                zenoh: z.clone(),
-                ..cfg.transport.clone()
-            })?;
-            std::fs::create_dir_all(dir)
-                .with_context(|| format!("cannot create {}", dir.display()))?;
-            let server = deadend_common::net::checkpoint_store::serve(&t, dir.clone())?;
-            Some((t, server))
-        }
-        (Some(_), None) => anyhow::bail!("checkpoint.serve needs checkpoint.dir"),
-        _ => None,
-    };
-    let metrics = LearnerMetrics::new()?;
-    let server = MetricsServer::start(&cfg.metrics_addr, metrics.registry.clone())?;
-    tracing::info!(device = ?sac.device, threads = sac.cfg.threads, metrics = %server.addr(), "learner up");
-    if let Some(hook) = ready {
-        hook(server.addr(), sac.updates);
-    }
-    // This process's incarnation: its start time, so it exceeds every earlier learner's
-    // of this run and actors take its weights although its version restarts lower.
-    let incarnation = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_millis() as u64);
-    // Weights that hold NaN or ∞ are never broadcast: actors keep the last good ones.
-    let publish = |sac: &Sac,
-                   version: u64,
-                   out: &mut deadend_common::net::transport::Publisher,
-                   metrics: &LearnerMetrics|
-     -> anyhow::Result<()> {
-        let mut w = sac.policy_weights(version);
-        w.incarnation = incarnation;
-        if let Err(e) = w.validate() {
-            metrics.nonfinite_weights.inc();
-            tracing::error!(version, error = %e, "weights not broadcast");
-            return Ok(());
-        }
-        out.send(&w.to_bytes())?;
-        Ok(())
-    };
-    publish(&sac, version, &mut weights_out, &metrics)?;
-    metrics.policy_version.set(version as i64);
-    let started = Instant::now();
-    let mut window_start = (Instant::now(), sac.updates);
-    let mut last_checkpoint = None;
-    let trained_with = (!cfg.trained_with.is_empty())
-        .then(|| serde_json::to_value(&cfg.trained_with))
-        .transpose()?;
-    let mut checkpointed_at = Instant::now();
-    let save =
-        |sac: &Sac, version: u64, metrics: &LearnerMetrics| -> anyhow::Result<Option<PathBuf>> {
-            let Some(dir) = &cfg.checkpoint.dir else {
-                return Ok(None);
-            };
-            let t0 = Instant::now();
-            let m = BTreeMap::from([("alpha".to_string(), sac.alpha())]);
-            let p = checkpoint::save_with(sac, dir, version, None, m, trained_with.clone())?;
-            checkpoint::prune(dir, cfg.checkpoint.keep_last)?;
-            metrics.checkpoint_seconds.set(t0.elapsed().as_secs_f64());
-            tracing::info!(path = %p.display(), "checkpoint written");
-            Ok(Some(p))
-        };
-    while !stop.load(Ordering::Relaxed) && cfg.max_updates.is_none_or(|m| sac.updates < m) {
-        let Some(batch) = client.next_batch(Duration::from_millis(100))? else {
+    let mut learner = Learner::start(cfg, ready)?;
+    while !stop.load(Ordering::Relaxed) && learner.wants_more() {
+        let Some(batch) = learner.client.next_batch(Duration::from_millis(100))? else {
             continue;
         };
+        let stats = learner.train_on(&batch)?;
+        learner.record(&batch, &stats);
+        learner.maybe_publish()?;
+        learner.maybe_checkpoint()?;
+    }
+    learner.finish()
+}
+
+/// The learner between updates.
+struct Learner {
+    cfg: LearnerConfig,
+    sac: Sac,
+    /// The policy version last broadcast.
+    version: u64,
+    /// This process's incarnation, sent beside the version.
+    incarnation: u64,
+    client: ReplayClient,
+    weights_out: Publisher,
+    metrics: LearnerMetrics,
+    /// What the checkpoints record they were trained with.
+    trained_with: Option<serde_json::Value>,
+    started: Instant,
+    /// Start of the current 10-second rate window and the update count then.
+    window_start: (Instant, u64),
+    checkpointed_at: Instant,
+    last_checkpoint: Option<PathBuf>,
+    // Kept alive for the ports and endpoints above; dropped last.
+    _metrics_server: MetricsServer,
+    _checkpoint_server: Option<(Transport, deadend_common::net::transport::QueryServer)>,
+    _transport: Transport,
+}
+
+impl Learner {
+    /// Loads or creates the SAC state, opens the shards' streams and the weights topic,
+    /// serves checkpoints and `/metrics`, and broadcasts the first weights.
+    fn start(cfg: LearnerConfig, ready: Option<ReadyHook>) -> anyhow::Result<Self> {
+        let resume_from = match &cfg.resume {
+            Some(p) if p.join("meta.json").exists() => Some(p.clone()),
+            Some(p) => {
+                Some(checkpoint::latest(p).with_context(|| format!("--resume {}", p.display()))?)
+            }
+            None => None,
+        };
+        let (sac, version) = match &resume_from {
+            Some(p) => {
+                let (sac, meta) = checkpoint::load(p, cfg.sac.device)
+                    .with_context(|| format!("cannot resume from {}", p.display()))?;
+                tracing::info!(path = %p.display(), updates = meta.updates, "resumed");
+                (sac, meta.policy_version)
+            }
+            None => (Sac::new(cfg.sac.clone(), OBS_DIM, ACTION_DIM), 0),
+        };
+        let transport = Transport::open(&cfg.transport)?;
+        let client = ReplayClient::new(
+            &transport,
+            ReplayClientConfig {
+                shards: cfg.shards,
+                batch_size: sac.cfg.batch_size,
+                window: cfg.window,
+                seed: sac.cfg.seed,
+                ..Default::default()
+            },
+        )?;
+        let weights_out = transport.publisher(Topic::Weights)?;
+        // A separate zenoh session for checkpoint pulls, whatever carries the data.
+        let checkpoint_server = match (&cfg.checkpoint.serve, &cfg.checkpoint.dir) {
+            (Some(z), Some(dir)) => {
+                let t = Transport::open(&TransportConfig {
+                    backend: deadend_common::net::transport::Backend::Zenoh,
+                    zenoh: z.clone(),
+                    ..cfg.transport.clone()
+                })?;
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("cannot create {}", dir.display()))?;
+                let server = deadend_common::net::checkpoint_store::serve(&t, dir.clone())?;
+                Some((t, server))
+            }
+            (Some(_), None) => anyhow::bail!("checkpoint.serve needs checkpoint.dir"),
+            _ => None,
+        };
+        let metrics = LearnerMetrics::new()?;
+        let server = MetricsServer::start(&cfg.metrics_addr, metrics.registry.clone())?;
+        tracing::info!(device = ?sac.device, threads = sac.cfg.threads, metrics = %server.addr(), "learner up");
+        if let Some(hook) = ready {
+            hook(server.addr(), sac.updates);
+        }
+        let trained_with = (!cfg.trained_with.is_empty())
+            .then(|| serde_json::to_value(&cfg.trained_with))
+            .transpose()?;
+        let updates = sac.updates;
+        let mut learner = Self {
+            cfg,
+            sac,
+            version,
+            // Its start time: above every earlier learner's of this run, so actors take
+            // its weights although its version restarts lower.
+            incarnation: deadend_common::net::lifecycle::incarnation_now(),
+            client,
+            weights_out,
+            metrics,
+            trained_with,
+            started: Instant::now(),
+            window_start: (Instant::now(), updates),
+            checkpointed_at: Instant::now(),
+            last_checkpoint: None,
+            _metrics_server: server,
+            _checkpoint_server: checkpoint_server,
+            _transport: transport,
+        };
+        learner.publish()?;
+        learner.metrics.policy_version.set(learner.version as i64);
+        Ok(learner)
+    }
+
+    fn wants_more(&self) -> bool {
+        self.cfg.max_updates.is_none_or(|m| self.sac.updates < m)
+    }
+
+    /// One SAC update on `batch`; new priorities go back when the shard samples by them.
+    fn train_on(&mut self, batch: &LearnerBatch) -> anyhow::Result<UpdateStats> {
         let prioritized = batch.prioritized;
-        let stats = sac.update(&to_sac_batch(&batch, prioritized, sac.device));
+        let stats = self
+            .sac
+            .update(&to_sac_batch(batch, prioritized, self.sac.device));
         if prioritized {
             let p: Vec<f64> = stats.td_abs.iter().map(|&x| x as f64).collect();
-            client.send_priorities(&batch, &p)?;
+            self.client.send_priorities(batch, &p)?;
         }
+        Ok(stats)
+    }
+
+    /// The update's figures, the batch's policy lag and the update rate into the metrics.
+    fn record(&mut self, batch: &LearnerBatch, stats: &UpdateStats) {
+        let m = &self.metrics;
         // Policy lag: how many versions behind the acting policy was (Sample Factory's
         // version_diff), from the versions the actors stamped on their transitions.
         let lags: Vec<f64> = batch
             .records
             .iter()
-            .map(|r| version.saturating_sub(r.policy_version) as f64)
+            .map(|r| self.version.saturating_sub(r.policy_version) as f64)
             .collect();
-        metrics
-            .lag_min
+        m.lag_min
             .set(lags.iter().cloned().fold(f64::INFINITY, f64::min));
-        metrics
-            .lag_max
-            .set(lags.iter().cloned().fold(0.0, f64::max));
-        metrics
-            .lag_avg
+        m.lag_max.set(lags.iter().cloned().fold(0.0, f64::max));
+        m.lag_avg
             .set(lags.iter().sum::<f64>() / lags.len().max(1) as f64);
-        metrics.updates.inc();
-        metrics.critic_loss.set(stats.critic_loss);
-        metrics.alpha.set(stats.alpha);
-        metrics.mean_q.set(stats.mean_q);
+        m.updates.inc();
+        m.critic_loss.set(stats.critic_loss);
+        m.alpha.set(stats.alpha);
+        m.mean_q.set(stats.mean_q);
         if stats.actor_loss != 0.0 {
-            metrics.actor_loss.set(stats.actor_loss);
-            metrics.entropy.set(stats.entropy);
+            m.actor_loss.set(stats.actor_loss);
+            m.entropy.set(stats.entropy);
         }
-        metrics
-            .sample_wait_fraction
-            .set(client.stats().wait_seconds / started.elapsed().as_secs_f64().max(1e-9));
-        if window_start.0.elapsed() >= Duration::from_secs(10) {
-            let rate =
-                (sac.updates - window_start.1) as f64 / window_start.0.elapsed().as_secs_f64();
-            metrics.updates_per_second.set(rate);
-            window_start = (Instant::now(), sac.updates);
+        m.sample_wait_fraction
+            .set(self.client.stats().wait_seconds / self.started.elapsed().as_secs_f64().max(1e-9));
+        if self.window_start.0.elapsed() >= Duration::from_secs(10) {
+            let rate = (self.sac.updates - self.window_start.1) as f64
+                / self.window_start.0.elapsed().as_secs_f64();
+            m.updates_per_second.set(rate);
+            self.window_start = (Instant::now(), self.sac.updates);
         }
-        if sac.updates.is_multiple_of(sac.cfg.publish_every) {
-            version += 1;
-            publish(&sac, version, &mut weights_out, &metrics)?;
-            metrics.policy_version.set(version as i64);
+    }
+
+    /// Every `publish_every` updates: the next version's weights to the actors.
+    fn maybe_publish(&mut self) -> anyhow::Result<()> {
+        if self.sac.updates.is_multiple_of(self.sac.cfg.publish_every) {
+            self.version += 1;
+            self.publish()?;
+            self.metrics.policy_version.set(self.version as i64);
         }
-        let by_count = cfg.checkpoint.every_updates > 0
-            && sac.updates.is_multiple_of(cfg.checkpoint.every_updates);
-        let by_time = cfg.checkpoint.every_seconds > 0.0
-            && checkpointed_at.elapsed().as_secs_f64() >= cfg.checkpoint.every_seconds;
+        Ok(())
+    }
+
+    /// Broadcasts the current weights; weights that hold NaN or ∞ are never sent (the
+    /// actors keep the last good ones) and are counted.
+    fn publish(&mut self) -> anyhow::Result<()> {
+        let mut w = self.sac.policy_weights(self.version);
+        w.incarnation = self.incarnation;
+        if let Err(e) = w.validate() {
+            self.metrics.nonfinite_weights.inc();
+            tracing::error!(version = self.version, error = %e, "weights not broadcast");
+            return Ok(());
+        }
+        self.weights_out.send(&w.to_bytes())?;
+        Ok(())
+    }
+
+    /// A checkpoint every `every_updates` updates or `every_seconds` seconds.
+    fn maybe_checkpoint(&mut self) -> anyhow::Result<()> {
+        let c = &self.cfg.checkpoint;
+        let by_count = c.every_updates > 0 && self.sac.updates.is_multiple_of(c.every_updates);
+        let by_time = c.every_seconds > 0.0
+            && self.checkpointed_at.elapsed().as_secs_f64() >= c.every_seconds;
         if by_count || by_time {
-            last_checkpoint = save(&sac, version, &metrics)?;
-            checkpointed_at = Instant::now();
+            self.last_checkpoint = self.save()?;
+            self.checkpointed_at = Instant::now();
         }
+        Ok(())
     }
-    if let Some(p) = save(&sac, version, &metrics)? {
-        last_checkpoint = Some(p);
+
+    /// Writes a checkpoint (none without a checkpoint folder) and prunes old ones.
+    fn save(&self) -> anyhow::Result<Option<PathBuf>> {
+        let Some(dir) = &self.cfg.checkpoint.dir else {
+            return Ok(None);
+        };
+        let t0 = Instant::now();
+        let m = BTreeMap::from([("alpha".to_string(), self.sac.alpha())]);
+        let p = checkpoint::save_with(
+            &self.sac,
+            dir,
+            self.version,
+            None,
+            m,
+            self.trained_with.clone(),
+        )?;
+        checkpoint::prune(dir, self.cfg.checkpoint.keep_last)?;
+        self.metrics
+            .checkpoint_seconds
+            .set(t0.elapsed().as_secs_f64());
+        tracing::info!(path = %p.display(), "checkpoint written");
+        Ok(Some(p))
     }
-    Ok(LearnerSummary {
-        updates: sac.updates,
-        policy_version: version,
-        checkpoint: last_checkpoint,
-    })
+
+    /// The last checkpoint, then the totals.
+    fn finish(mut self) -> anyhow::Result<LearnerSummary> {
+        if let Some(p) = self.save()? {
+            self.last_checkpoint = Some(p);
+        }
+        Ok(LearnerSummary {
+            updates: self.sac.updates,
+            policy_version: self.version,
+            checkpoint: self.last_checkpoint,
+        })
+    }
 }

@@ -162,6 +162,15 @@ pub fn stopped_in<S: DeserializeOwned>(lines: &str) -> Option<S> {
         })
 }
 
+/// A number for this process start that rises with every restart: its start time in
+/// milliseconds since 1970. Learner weights and tier announcements carry it beside their
+/// own sequence numbers, so a restarted sender, counting from 1 again, still wins.
+pub fn incarnation_now() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis() as u64)
+}
+
 /// A flag that SIGTERM and SIGINT (Ctrl-C) set: every role's loop polls it and stops
 /// cleanly, writing its last checkpoint and its stopped line.
 #[cfg(feature = "net")]

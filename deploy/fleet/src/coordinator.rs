@@ -65,9 +65,7 @@ impl Coordinator {
         let mut announce = t.publisher(Topic::Curriculum)?;
         let shared = stats.clone();
         // The start time: a restarted coordinator's announcements supersede the last one's.
-        let incarnation = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_millis() as u64);
+        let incarnation = deadend_common::net::lifecycle::incarnation_now();
         let thread = std::thread::spawn(move || -> anyhow::Result<()> {
             let _t = t;
             let mut curriculum = Curriculum::new(cfg);

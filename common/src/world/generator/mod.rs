@@ -26,7 +26,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use realize::{CylinderSpec, WallSpec, cylinders_along, walls_along};
-use seed_path::{densify, drive_phases, sample_phases};
+use seed_path::{SeedPath, densify, drive_phases, sample_phases};
 use serde::{Deserialize, Serialize};
 
 /// Generator settings; every default is the value shown.
@@ -241,131 +241,14 @@ fn try_once(
     let envelope = Envelope::from_footprints(&boxes, cfg.closing, cfg.simplify_area)
         .map_err(|e| e.to_string())?;
 
-    // Exit: march the (margin-widened) virtual footprint along the final direction of
-    // travel until it clears the envelope.
     let sign = spec.exit.sign();
-    let end = path.last();
-    let exit_foot = |p: &Pose| virtual_footprint(robot, car, p, cfg.exit_margin);
-    let cleared = march_until_clear(&envelope, &end, sign, cfg.exit_march_step, 5.0, exit_foot)
-        .ok_or("footprint never cleared the envelope along the exit heading")?;
-    let u = end.heading().scale(sign);
-    let centre = robot.footprint(&end).center;
-    let strip_len = cleared + car.length / 2.0 + cfg.exit_margin + 0.05;
-    let strip = OrientedBox {
-        center: centre + u.scale(strip_len / 2.0),
-        yaw: end.theta,
-        half_length: strip_len / 2.0,
-        half_width: car.width / 2.0 + cfg.exit_margin,
-    };
-    let (outer_pieces, outer_cuts) = cut_ring(&envelope.outer, &strip);
-    if outer_cuts != 1 {
-        return Err(format!(
-            "exit strip crosses the outer boundary {outer_cuts} times"
-        ));
-    }
-    for hole in &envelope.holes {
-        if cut_ring(hole, &strip).1 != 0 {
-            return Err("exit strip crosses an island".into());
-        }
-    }
-
-    // Extend the seed straight through the exit to the goal.
-    let run = cleared + cfg.goal_beyond_exit;
-    let ext_steps = (run / (cfg.exit_speed * robot.dt)).ceil() as usize;
-    let exit_cmd = Command::new(sign * cfg.exit_speed / robot.max_speed, 0.0);
-    for _ in 0..ext_steps {
-        path.push(robot, exit_cmd);
-    }
-    if path.commands.len() > cfg.max_seed_steps {
-        return Err(format!(
-            "seed trajectory of {} steps is too long",
-            path.commands.len()
-        ));
-    }
+    let (cleared, strip, outer_pieces) = cut_exit(cfg, car, &envelope, &path.last(), sign)?;
+    extend_to_goal(cfg, &mut path, cleared, sign)?;
     let goal = path.last().position();
-
-    // Obstacles.
-    let mut detail = InstanceDetail {
-        cylinder_runs: Vec::new(),
-    };
-    let obstacles = match spec.realization {
-        Realization::Wall => {
-            let mut lines = outer_pieces;
-            let mut closed = vec![false; lines.len()];
-            lines.extend(envelope.holes.iter().cloned());
-            closed.resize(lines.len(), true);
-            Obstacles {
-                walls: walls_along(&lines, &closed, &cfg.wall),
-                cylinders: Vec::new(),
-            }
-        }
-        Realization::Cylinder => {
-            let rings = envelope.grown(cfg.cylinder.radius);
-            let runs = cylinders_along(&rings, &strip, &cfg.cylinder, rng);
-            let cylinders = runs.iter().flatten().copied().collect();
-            detail.cylinder_runs = runs;
-            Obstacles {
-                walls: Vec::new(),
-                cylinders,
-            }
-        }
-    };
-
-    // The guarantee: the robot's footprint keeps `min_clearance` along the whole seed.
-    let field = ObstacleField::new(&obstacles);
-    let mut clearance = f64::INFINITY;
-    for p in densify(robot, &path, cfg.clearance_step) {
-        clearance = field.clearance_below(&robot.footprint(&p), clearance);
-        if clearance < cfg.min_clearance {
-            return Err(format!(
-                "seed path clearance {clearance:.4} m below the minimum"
-            ));
-        }
-    }
-
-    let dt = robot.dt;
-    let seed_trajectory = path
-        .poses
-        .iter()
-        .enumerate()
-        .map(|(k, p)| TimedPose {
-            t: k as f64 * dt,
-            x: p.x,
-            y: p.y,
-            theta: p.theta,
-        })
-        .collect::<Vec<_>>();
-    let controls = path
-        .commands
-        .iter()
-        .enumerate()
-        .map(|(k, c)| TimedCommand {
-            t: k as f64 * dt,
-            v: c.v,
-            steer: c.steer,
-        })
-        .collect();
-    let mut bounds = [
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-    ];
-    let mut grow = |p: Vec2, r: f64| {
-        bounds[0] = bounds[0].min(p.x - r);
-        bounds[1] = bounds[1].min(p.y - r);
-        bounds[2] = bounds[2].max(p.x + r);
-        bounds[3] = bounds[3].max(p.y + r);
-    };
-    for w in &obstacles.walls {
-        grow(Vec2::new(w.x, w.y), w.length / 2.0);
-    }
-    for c in &obstacles.cylinders {
-        grow(c.center(), c.radius);
-    }
-    for p in &path.poses {
-        grow(p.position(), robot.length);
-    }
+    let (obstacles, detail) = realize(spec, cfg, &envelope, outer_pieces, &strip, rng);
+    let clearance = seed_clearance(cfg, &obstacles, &path)?;
+    let (seed_trajectory, controls) = timed(&path, robot.dt);
+    let bounds = scene_bounds(&obstacles, &path, robot);
     let scenario = Scenario {
         id: id.to_string(),
         stream: spec.stream,
@@ -395,6 +278,179 @@ fn try_once(
         bounds,
     };
     Ok((scenario, detail))
+}
+
+/// The exit: march the (margin-widened) virtual footprint from the seed's last pose
+/// along its final direction of travel until it clears the envelope, then cut the
+/// boundary with a strip there. Returns the distance marched, the strip, and the outer
+/// ring's pieces without the cut.
+fn cut_exit(
+    cfg: &GeneratorConfig,
+    car: &VirtualCar,
+    envelope: &Envelope,
+    end: &Pose,
+    sign: f64,
+) -> Result<(f64, OrientedBox, Vec<Vec<Vec2>>), String> {
+    let robot = &cfg.robot;
+    let exit_foot = |p: &Pose| virtual_footprint(robot, car, p, cfg.exit_margin);
+    let cleared = march_until_clear(envelope, end, sign, cfg.exit_march_step, 5.0, exit_foot)
+        .ok_or("footprint never cleared the envelope along the exit heading")?;
+    let u = end.heading().scale(sign);
+    let centre = robot.footprint(end).center;
+    let strip_len = cleared + car.length / 2.0 + cfg.exit_margin + 0.05;
+    let strip = OrientedBox {
+        center: centre + u.scale(strip_len / 2.0),
+        yaw: end.theta,
+        half_length: strip_len / 2.0,
+        half_width: car.width / 2.0 + cfg.exit_margin,
+    };
+    let (outer_pieces, outer_cuts) = cut_ring(&envelope.outer, &strip);
+    if outer_cuts != 1 {
+        return Err(format!(
+            "exit strip crosses the outer boundary {outer_cuts} times"
+        ));
+    }
+    for hole in &envelope.holes {
+        if cut_ring(hole, &strip).1 != 0 {
+            return Err("exit strip crosses an island".into());
+        }
+    }
+    Ok((cleared, strip, outer_pieces))
+}
+
+/// Extends the seed straight through the exit, `goal_beyond_exit` past where the
+/// footprint cleared; the goal is its end.
+fn extend_to_goal(
+    cfg: &GeneratorConfig,
+    path: &mut SeedPath,
+    cleared: f64,
+    sign: f64,
+) -> Result<(), String> {
+    let robot = &cfg.robot;
+    let run = cleared + cfg.goal_beyond_exit;
+    let ext_steps = (run / (cfg.exit_speed * robot.dt)).ceil() as usize;
+    let exit_cmd = Command::new(sign * cfg.exit_speed / robot.max_speed, 0.0);
+    for _ in 0..ext_steps {
+        path.push(robot, exit_cmd);
+    }
+    if path.commands.len() > cfg.max_seed_steps {
+        return Err(format!(
+            "seed trajectory of {} steps is too long",
+            path.commands.len()
+        ));
+    }
+    Ok(())
+}
+
+/// The boundary as obstacles: thin walls along the cut outer ring and the islands, or
+/// posts along the rings grown by the post radius (leaving the exit strip free).
+fn realize(
+    spec: &InstanceSpec,
+    cfg: &GeneratorConfig,
+    envelope: &Envelope,
+    outer_pieces: Vec<Vec<Vec2>>,
+    strip: &OrientedBox,
+    rng: &mut ChaCha8Rng,
+) -> (Obstacles, InstanceDetail) {
+    let mut detail = InstanceDetail {
+        cylinder_runs: Vec::new(),
+    };
+    let obstacles = match spec.realization {
+        Realization::Wall => {
+            let mut lines = outer_pieces;
+            let mut closed = vec![false; lines.len()];
+            lines.extend(envelope.holes.iter().cloned());
+            closed.resize(lines.len(), true);
+            Obstacles {
+                walls: walls_along(&lines, &closed, &cfg.wall),
+                cylinders: Vec::new(),
+            }
+        }
+        Realization::Cylinder => {
+            let rings = envelope.grown(cfg.cylinder.radius);
+            let runs = cylinders_along(&rings, strip, &cfg.cylinder, rng);
+            let cylinders = runs.iter().flatten().copied().collect();
+            detail.cylinder_runs = runs;
+            Obstacles {
+                walls: Vec::new(),
+                cylinders,
+            }
+        }
+    };
+    (obstacles, detail)
+}
+
+/// The guarantee: the robot's footprint keeps `min_clearance` along the whole seed.
+/// Returns the least clearance met.
+fn seed_clearance(
+    cfg: &GeneratorConfig,
+    obstacles: &Obstacles,
+    path: &SeedPath,
+) -> Result<f64, String> {
+    let robot = &cfg.robot;
+    let field = ObstacleField::new(obstacles);
+    let mut clearance = f64::INFINITY;
+    for p in densify(robot, path, cfg.clearance_step) {
+        clearance = field.clearance_below(&robot.footprint(&p), clearance);
+        if clearance < cfg.min_clearance {
+            return Err(format!(
+                "seed path clearance {clearance:.4} m below the minimum"
+            ));
+        }
+    }
+    Ok(clearance)
+}
+
+/// The seed's poses and commands with their times.
+fn timed(path: &SeedPath, dt: f64) -> (Vec<TimedPose>, Vec<TimedCommand>) {
+    let poses = path
+        .poses
+        .iter()
+        .enumerate()
+        .map(|(k, p)| TimedPose {
+            t: k as f64 * dt,
+            x: p.x,
+            y: p.y,
+            theta: p.theta,
+        })
+        .collect();
+    let commands = path
+        .commands
+        .iter()
+        .enumerate()
+        .map(|(k, c)| TimedCommand {
+            t: k as f64 * dt,
+            v: c.v,
+            steer: c.steer,
+        })
+        .collect();
+    (poses, commands)
+}
+
+/// `[x_min, y_min, x_max, y_max]` around every obstacle and the robot along the seed.
+fn scene_bounds(obstacles: &Obstacles, path: &SeedPath, robot: &RobotSpec) -> [f64; 4] {
+    let mut bounds = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    let mut grow = |p: Vec2, r: f64| {
+        bounds[0] = bounds[0].min(p.x - r);
+        bounds[1] = bounds[1].min(p.y - r);
+        bounds[2] = bounds[2].max(p.x + r);
+        bounds[3] = bounds[3].max(p.y + r);
+    };
+    for w in &obstacles.walls {
+        grow(Vec2::new(w.x, w.y), w.length / 2.0);
+    }
+    for c in &obstacles.cylinders {
+        grow(c.center(), c.radius);
+    }
+    for p in &path.poses {
+        grow(p.position(), robot.length);
+    }
+    bounds
 }
 
 /// Instances of a training (or any) stream: index i of `count`, tier and realization

@@ -28,15 +28,10 @@ pub struct Dense {
 impl Dense {
     /// y = x·Wᵀ + b for a batch `x` of `n` rows (`n × inputs`), into `y` (`n × outputs`).
     fn forward(&self, x: &[f32], n: usize, y: &mut Vec<f32>) {
-        // The unsafe product below reads x and W by these strides: a short slice would be
-        // read out of bounds, so this is checked in release builds too.
+        // The unsafe product below reads x and W by these strides: a short input would be
+        // read out of bounds, so it is checked in release builds too (W's and b's lengths
+        // are checked once, when `Policy::new` validates the weights).
         assert_eq!(x.len(), n * self.inputs, "input batch shape");
-        assert_eq!(
-            self.weight.len(),
-            self.inputs * self.outputs,
-            "weight shape"
-        );
-        assert_eq!(self.bias.len(), self.outputs, "bias shape");
         y.clear();
         y.resize(n * self.outputs, 0.0);
         for row in y.chunks_exact_mut(self.outputs) {

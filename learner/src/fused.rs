@@ -45,7 +45,8 @@ pub fn usable(t: &Tensor) -> bool {
 /// (the callers check that the buffers they borrow together do not overlap).
 #[allow(clippy::mut_from_ref)] // the &mut comes from libtorch storage, not from the &Tensor
 unsafe fn elements(t: &Tensor) -> &mut [f32] {
-    assert!(usable(t), "fused kernels take contiguous f32 CPU tensors");
+    // The callers dispatch on `usable` first; checked again in debug builds.
+    debug_assert!(usable(t), "fused kernels take contiguous f32 CPU tensors");
     // SAFETY: contiguous f32 storage of numel elements, exclusive by the caller's promise.
     unsafe { std::slice::from_raw_parts_mut(t.data_ptr() as *mut f32, t.numel()) }
 }

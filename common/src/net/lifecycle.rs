@@ -142,16 +142,6 @@ pub fn await_ready<R: DeserializeOwned>(out: &mut impl std::io::BufRead) -> std:
     }
 }
 
-/// The first ready payload among `lines` (for tests that read a role's stdout).
-pub fn ready_in<R: DeserializeOwned>(lines: &str) -> Option<R> {
-    lines
-        .lines()
-        .find_map(|l| match parse::<R, serde_json::Value>(l)? {
-            Event::Ready(r) => Some(r),
-            Event::Stopped(_) => None,
-        })
-}
-
 /// The first stopped payload among `lines`.
 pub fn stopped_in<S: DeserializeOwned>(lines: &str) -> Option<S> {
     lines
@@ -215,7 +205,6 @@ mod tests {
             stopped_in::<LearnerStopped>(&text).map(|s| s.updates),
             Some(5)
         );
-        assert_eq!(ready_in::<LearnerReady>(&text), None);
         // Not a lifecycle line: no event, or an unknown one.
         assert!(parse::<Up, serde_json::Value>(r#"{"metrics":"127.0.0.1:1"}"#).is_none());
         assert!(parse::<Up, serde_json::Value>(r#"{"event":"paused"}"#).is_none());

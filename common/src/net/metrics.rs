@@ -14,222 +14,89 @@ pub struct Metric {
     pub help: &'static str,
 }
 
-const fn m(name: &'static str, help: &'static str) -> Metric {
-    Metric { name, help }
-}
-
-/// The catalog, by role.
+/// The catalog, by role: each role's metrics and `ALL`, the list of them.
 pub mod names {
-    use super::{Metric, m};
+    use super::Metric;
+
+    /// `ID = "name", "help";` lines become `pub const ID: Metric` and `ALL`.
+    macro_rules! catalog {
+        ($($id:ident = $name:literal, $help:literal;)*) => {
+            use super::Metric;
+            $(pub const $id: Metric = Metric { name: $name, help: $help };)*
+            pub const ALL: &[Metric] = &[$($id),*];
+        };
+    }
 
     pub mod actor {
-        use super::{Metric, m};
-        pub const ENV_STEPS: Metric = m("actor_env_steps_total", "Env steps (all envs)");
-        pub const EPISODES: Metric = m("actor_episodes_total", "Finished episodes");
-        pub const EPISODE_RETURN: Metric = m("actor_episode_return", "Undiscounted episode return");
-        pub const EPISODE_STEPS: Metric = m("actor_episode_steps", "Steps per episode");
-        pub const EPISODE_COLLISIONS: Metric =
-            m("actor_episode_collisions", "Collisions per episode");
-        pub const GOAL_RATE: Metric = m(
-            "actor_goal_rate",
-            "Goal rate over this actor's last 100 episodes",
-        );
-        pub const TIER: Metric = m("actor_tier", "Training tier: 0 easy, 1 medium, 2 hard");
-        pub const POLICY_VERSION: Metric = m(
-            "actor_policy_version",
-            "Version of the weights acting now (0: none yet)",
-        );
-        pub const ACTING_WITH_POLICY: Metric = m(
-            "actor_acting_with_policy",
-            "1 once warm-up is over and weights have arrived, else 0",
-        );
-        pub const WEIGHTS_RECEIVED: Metric =
-            m("actor_weights_received_total", "Weight messages taken");
-        pub const BAD_MESSAGES: Metric =
-            m("actor_bad_messages_total", "Messages refused, by topic");
-        pub const BATCHES_SENT: Metric = m("actor_batches_sent_total", "Transition batches sent");
-        pub const BATCHES_UNDELIVERED: Metric = m(
-            "actor_batches_undelivered_total",
-            "Batches no shard took (none listening, or its queue full)",
-        );
-        pub const TRANSITIONS_SENT: Metric = m("actor_transitions_sent_total", "Transitions sent");
-        pub const SEND_WAIT_SECONDS: Metric = m(
-            "actor_send_wait_seconds_total",
-            "Seconds waiting for room in the shard's queue (its rate limiter holding inserts back)",
-        );
-        pub const RECORDED_EPISODES: Metric =
-            m("actor_recorded_episodes_total", "Episodes written to MCAP");
-        pub const SECONDS: Metric = m("actor_seconds_total", "Loop time by part");
-        pub const POOL_INSTANCES_DRAWN: Metric = m(
-            "actor_pool_instances_drawn",
-            "Training instances generated so far",
-        );
-        pub const ALL: &[Metric] = &[
-            ENV_STEPS,
-            EPISODES,
-            EPISODE_RETURN,
-            EPISODE_STEPS,
-            EPISODE_COLLISIONS,
-            GOAL_RATE,
-            TIER,
-            POLICY_VERSION,
-            ACTING_WITH_POLICY,
-            WEIGHTS_RECEIVED,
-            BAD_MESSAGES,
-            BATCHES_SENT,
-            BATCHES_UNDELIVERED,
-            TRANSITIONS_SENT,
-            SEND_WAIT_SECONDS,
-            RECORDED_EPISODES,
-            SECONDS,
-            POOL_INSTANCES_DRAWN,
-        ];
+        catalog! {
+            ENV_STEPS = "actor_env_steps_total", "Env steps (all envs)";
+            EPISODES = "actor_episodes_total", "Finished episodes";
+            EPISODE_RETURN = "actor_episode_return", "Undiscounted episode return";
+            EPISODE_STEPS = "actor_episode_steps", "Steps per episode";
+            EPISODE_COLLISIONS = "actor_episode_collisions", "Collisions per episode";
+            GOAL_RATE = "actor_goal_rate", "Goal rate over this actor's last 100 episodes";
+            TIER = "actor_tier", "Training tier: 0 easy, 1 medium, 2 hard";
+            POLICY_VERSION = "actor_policy_version", "Version of the weights acting now (0: none yet)";
+            ACTING_WITH_POLICY = "actor_acting_with_policy", "1 once warm-up is over and weights have arrived, else 0";
+            WEIGHTS_RECEIVED = "actor_weights_received_total", "Weight messages taken";
+            BAD_MESSAGES = "actor_bad_messages_total", "Messages refused, by topic";
+            BATCHES_SENT = "actor_batches_sent_total", "Transition batches sent";
+            BATCHES_UNDELIVERED = "actor_batches_undelivered_total", "Batches no shard took (none listening, or its queue full)";
+            TRANSITIONS_SENT = "actor_transitions_sent_total", "Transitions sent";
+            SEND_WAIT_SECONDS = "actor_send_wait_seconds_total", "Seconds waiting for room in the shard's queue (its rate limiter holding inserts back)";
+            RECORDED_EPISODES = "actor_recorded_episodes_total", "Episodes written to MCAP";
+            SECONDS = "actor_seconds_total", "Loop time by part";
+            POOL_INSTANCES_DRAWN = "actor_pool_instances_drawn", "Training instances generated so far";
+        }
     }
 
     pub mod replay {
-        use super::{Metric, m};
-        pub const SIZE: Metric = m("replay_size", "Transitions stored");
-        pub const CAPACITY: Metric = m("replay_capacity", "Transitions the shard can hold");
-        pub const INSERTS: Metric = m("replay_inserts_total", "Transitions stored since start");
-        pub const SAMPLES: Metric = m(
-            "replay_samples_total",
-            "Transitions sampled for the learner",
-        );
-        pub const SAMPLE_BATCHES: Metric = m("replay_sample_batches_total", "Sample batches sent");
-        pub const REJECTED_RECORDS: Metric = m(
-            "replay_rejected_records_total",
-            "Records refused by validation, by reason",
-        );
-        pub const REFUSED_BATCHES: Metric = m(
-            "replay_refused_batches_total",
-            "Whole transition batches refused (header, layout, length), by reason",
-        );
-        pub const DROPPED_BATCHES: Metric = m(
-            "replay_dropped_batches_total",
-            "Transition batches lost between actors and the shard (sequence gaps)",
-        );
-        pub const BAD_MESSAGES: Metric = m(
-            "replay_bad_messages_total",
-            "Undecodable credit or priority messages, by topic",
-        );
-        pub const PRIORITY_UPDATES: Metric = m(
-            "replay_priority_updates_total",
-            "Priorities updated from the learner",
-        );
-        pub const BLOCKED_SECONDS: Metric = m(
-            "replay_rate_limiter_blocked_seconds_total",
-            "Seconds the rate limiter held inserts back, or refused samples the learner had credit for",
-        );
-        pub const CHECKPOINT_SECONDS: Metric =
-            m("replay_checkpoint_seconds", "Checkpoint write time");
-        pub const LAST_CHECKPOINT_SECONDS: Metric = m(
-            "replay_last_checkpoint_seconds",
-            "Duration of the latest checkpoint",
-        );
-        pub const CREDIT_OUTSTANDING: Metric = m(
-            "replay_credit_outstanding_batches",
-            "Sample batches the learner has granted and the shard has not sent yet",
-        );
-        pub const ALL: &[Metric] = &[
-            SIZE,
-            CAPACITY,
-            INSERTS,
-            SAMPLES,
-            SAMPLE_BATCHES,
-            REJECTED_RECORDS,
-            REFUSED_BATCHES,
-            DROPPED_BATCHES,
-            BAD_MESSAGES,
-            PRIORITY_UPDATES,
-            BLOCKED_SECONDS,
-            CHECKPOINT_SECONDS,
-            LAST_CHECKPOINT_SECONDS,
-            CREDIT_OUTSTANDING,
-        ];
+        catalog! {
+            SIZE = "replay_size", "Transitions stored";
+            CAPACITY = "replay_capacity", "Transitions the shard can hold";
+            INSERTS = "replay_inserts_total", "Transitions stored since start";
+            SAMPLES = "replay_samples_total", "Transitions sampled for the learner";
+            SAMPLE_BATCHES = "replay_sample_batches_total", "Sample batches sent";
+            REJECTED_RECORDS = "replay_rejected_records_total", "Records refused by validation, by reason";
+            REFUSED_BATCHES = "replay_refused_batches_total", "Whole transition batches refused (header, layout, length), by reason";
+            DROPPED_BATCHES = "replay_dropped_batches_total", "Transition batches lost between actors and the shard (sequence gaps)";
+            BAD_MESSAGES = "replay_bad_messages_total", "Undecodable credit or priority messages, by topic";
+            PRIORITY_UPDATES = "replay_priority_updates_total", "Priorities updated from the learner";
+            BLOCKED_SECONDS = "replay_rate_limiter_blocked_seconds_total", "Seconds the rate limiter held inserts back, or refused samples the learner had credit for";
+            CHECKPOINT_SECONDS = "replay_checkpoint_seconds", "Checkpoint write time";
+            LAST_CHECKPOINT_SECONDS = "replay_last_checkpoint_seconds", "Duration of the latest checkpoint";
+            CREDIT_OUTSTANDING = "replay_credit_outstanding_batches", "Sample batches the learner has granted and the shard has not sent yet";
+        }
     }
 
     pub mod learner {
-        use super::{Metric, m};
-        pub const UPDATES: Metric = m("learner_updates_total", "SAC updates done");
-        pub const POLICY_VERSION: Metric = m("learner_policy_version", "Latest broadcast version");
-        pub const NONFINITE_WEIGHTS: Metric = m(
-            "learner_nonfinite_weights_total",
-            "Broadcasts skipped because the actor's weights held NaN or ∞",
-        );
-        pub const UPDATES_PER_SECOND: Metric = m(
-            "learner_updates_per_second",
-            "Updates per second, last 10 s",
-        );
-        pub const CRITIC_LOSS: Metric = m("learner_critic_loss", "Critic loss of the last update");
-        pub const ACTOR_LOSS: Metric =
-            m("learner_actor_loss", "Actor loss of the last actor update");
-        pub const ALPHA: Metric = m("learner_alpha", "Temperature α");
-        pub const ENTROPY: Metric = m("learner_entropy", "−mean log π of the last batch");
-        pub const MEAN_Q: Metric = m("learner_mean_q", "Mean Q(s, a) of the last batch");
-        pub const SAMPLE_WAIT_FRACTION: Metric = m(
-            "learner_sample_wait_fraction",
-            "Fraction of learner time spent waiting for sample batches",
-        );
-        pub const LAG_MIN: Metric = m(
-            "learner_policy_lag_min",
-            "Versions behind, newest transition of the last batch",
-        );
-        pub const LAG_AVG: Metric = m(
-            "learner_policy_lag_avg",
-            "Versions behind, mean over the last batch",
-        );
-        pub const LAG_MAX: Metric = m(
-            "learner_policy_lag_max",
-            "Versions behind, oldest transition of the last batch",
-        );
-        pub const CHECKPOINT_SECONDS: Metric = m(
-            "learner_checkpoint_seconds",
-            "Duration of the latest checkpoint",
-        );
-        pub const ALL: &[Metric] = &[
-            UPDATES,
-            POLICY_VERSION,
-            NONFINITE_WEIGHTS,
-            UPDATES_PER_SECOND,
-            CRITIC_LOSS,
-            ACTOR_LOSS,
-            ALPHA,
-            ENTROPY,
-            MEAN_Q,
-            SAMPLE_WAIT_FRACTION,
-            LAG_MIN,
-            LAG_AVG,
-            LAG_MAX,
-            CHECKPOINT_SECONDS,
-        ];
+        catalog! {
+            UPDATES = "learner_updates_total", "SAC updates done";
+            POLICY_VERSION = "learner_policy_version", "Latest broadcast version";
+            NONFINITE_WEIGHTS = "learner_nonfinite_weights_total", "Broadcasts skipped because the actor's weights held NaN or ∞";
+            UPDATES_PER_SECOND = "learner_updates_per_second", "Updates per second, last 10 s";
+            CRITIC_LOSS = "learner_critic_loss", "Critic loss of the last update";
+            ACTOR_LOSS = "learner_actor_loss", "Actor loss of the last actor update";
+            ALPHA = "learner_alpha", "Temperature α";
+            ENTROPY = "learner_entropy", "−mean log π of the last batch";
+            MEAN_Q = "learner_mean_q", "Mean Q(s, a) of the last batch";
+            SAMPLE_WAIT_FRACTION = "learner_sample_wait_fraction", "Fraction of learner time spent waiting for sample batches";
+            LAG_MIN = "learner_policy_lag_min", "Versions behind, newest transition of the last batch";
+            LAG_AVG = "learner_policy_lag_avg", "Versions behind, mean over the last batch";
+            LAG_MAX = "learner_policy_lag_max", "Versions behind, oldest transition of the last batch";
+            CHECKPOINT_SECONDS = "learner_checkpoint_seconds", "Duration of the latest checkpoint";
+        }
     }
 
     pub mod eval {
-        use super::{Metric, m};
-        pub const SUCCESS_RATE: Metric = m(
-            "eval_success_rate",
-            "Success rate of the newest evaluated checkpoint on the validation slice",
-        );
-        pub const BEST_SUCCESS_RATE: Metric =
-            m("eval_best_success_rate", "Best success rate so far");
-        pub const CHECKPOINT_UPDATES: Metric = m(
-            "eval_checkpoint_updates",
-            "Updates of the newest evaluated checkpoint",
-        );
-        pub const POLICY_VERSION: Metric = m(
-            "eval_policy_version",
-            "Policy version of the newest evaluated checkpoint",
-        );
-        pub const SECONDS: Metric = m("eval_seconds", "Duration of the newest evaluation");
-        pub const CHECKPOINTS: Metric = m("eval_checkpoints_total", "Checkpoints evaluated");
-        pub const ALL: &[Metric] = &[
-            SUCCESS_RATE,
-            BEST_SUCCESS_RATE,
-            CHECKPOINT_UPDATES,
-            POLICY_VERSION,
-            SECONDS,
-            CHECKPOINTS,
-        ];
+        catalog! {
+            SUCCESS_RATE = "eval_success_rate", "Success rate of the newest evaluated checkpoint on the validation slice";
+            BEST_SUCCESS_RATE = "eval_best_success_rate", "Best success rate so far";
+            CHECKPOINT_UPDATES = "eval_checkpoint_updates", "Updates of the newest evaluated checkpoint";
+            POLICY_VERSION = "eval_policy_version", "Policy version of the newest evaluated checkpoint";
+            SECONDS = "eval_seconds", "Duration of the newest evaluation";
+            CHECKPOINTS = "eval_checkpoints_total", "Checkpoints evaluated";
+        }
     }
 
     /// Every metric any role exports.

@@ -128,13 +128,18 @@ impl ObstacleField {
     pub fn collides(&self, footprint: &OrientedBox) -> bool {
         let fr = footprint.bounding_radius();
         let fc = footprint.center;
-        let (fi, fb) = parry_box(footprint);
+        // The footprint in parry's terms (a sin and a cos) only once a wall passes the
+        // broad phase.
+        let mut fp = None;
         self.boxes.iter().any(|b| {
             let reach = fr + b.radius;
-            (b.shape.center - fc).norm_sq() <= reach * reach
-                // Cuboid-cuboid is always supported; an error would mean no answer, and
-                // no answer must not read as free space.
-                && query::intersection_test(&fi, &fb, &b.iso, &b.cuboid).unwrap_or(true)
+            if (b.shape.center - fc).norm_sq() > reach * reach {
+                return false;
+            }
+            let (fi, fb) = fp.get_or_insert_with(|| parry_box(footprint));
+            // Cuboid-cuboid is always supported; an error would mean no answer, and no
+            // answer must not read as free space.
+            query::intersection_test(fi, fb, &b.iso, &b.cuboid).unwrap_or(true)
         }) || self.circles.iter().any(|&(c, r)| {
             let reach = fr + r;
             (c - fc).norm_sq() <= reach * reach && footprint.intersects_circle(c, r)
@@ -152,12 +157,13 @@ impl ObstacleField {
     pub fn clearance_below(&self, footprint: &OrientedBox, bound: f64) -> f64 {
         let fr = footprint.bounding_radius();
         let fc = footprint.center;
-        let (fi, fb) = parry_box(footprint);
+        let mut fp = None;
         let mut best = bound;
         for b in &self.boxes {
             let reach = best + fr + b.radius;
             if (b.shape.center - fc).norm_sq() < reach * reach {
-                let d = query::distance(&fi, &fb, &b.iso, &b.cuboid).unwrap_or(0.0);
+                let (fi, fb) = fp.get_or_insert_with(|| parry_box(footprint));
+                let d = query::distance(fi, fb, &b.iso, &b.cuboid).unwrap_or(0.0);
                 best = best.min(d);
             }
         }

@@ -338,11 +338,7 @@ pub fn parse_batch(bytes: &[u8]) -> Result<(BatchHeader, &[u8]), WireError> {
 
 /// Decodes every record of a valid batch.
 pub fn decode_batch(bytes: &[u8]) -> Result<Vec<TransitionRecord>, WireError> {
-    let (_, body) = parse_batch(bytes)?;
-    Ok(body
-        .chunks_exact(RECORD_SIZE)
-        .map(TransitionRecord::read_le)
-        .collect())
+    TransitionBatch::decode(bytes).map(|b| b.records)
 }
 
 /// A whole batch, owned: what [`WireMessage`] encodes and decodes. The actor's hot path

@@ -100,8 +100,6 @@ fn binary(dir: &Path, name: &str) -> anyhow::Result<PathBuf> {
 struct RoleSpecs {
     cfg: FleetConfig,
     namespace: String,
-    run_dir: PathBuf,
-    learner_dir: PathBuf,
     actor_toml: PathBuf,
     learner_toml: PathBuf,
     replay_bin: PathBuf,
@@ -127,8 +125,6 @@ impl RoleSpecs {
         Ok(Self {
             cfg: cfg.clone(),
             namespace: namespace.into(),
-            run_dir: cfg.run_dir.clone(),
-            learner_dir: cfg.run_dir.join("learner"),
             actor_toml,
             learner_toml,
             replay_bin: binary(&bin_dir, "deadend-replay")?,
@@ -140,6 +136,11 @@ impl RoleSpecs {
                 None
             },
         })
+    }
+
+    /// Where the learner keeps its checkpoints (and the evaluator watches).
+    fn learner_dir(&self) -> PathBuf {
+        self.cfg.run_dir.join("learner")
     }
 
     fn shard(&self, i: u32) -> RoleSpec {
@@ -165,7 +166,11 @@ impl RoleSpecs {
                 "--error-buffer",
                 &s.error_buffer.to_string(),
                 "--checkpoint-dir",
-                &self.run_dir.join(format!("shard-{i}")).to_string_lossy(),
+                &self
+                    .cfg
+                    .run_dir
+                    .join(format!("shard-{i}"))
+                    .to_string_lossy(),
                 "--checkpoint-interval",
                 &s.checkpoint_interval_s.to_string(),
                 "--seed",
@@ -196,7 +201,7 @@ impl RoleSpecs {
             "--publish-every",
             &l.publish_every.to_string(),
             "--checkpoint-dir",
-            &self.learner_dir.to_string_lossy(),
+            &self.learner_dir().to_string_lossy(),
             "--checkpoint-every",
             &l.checkpoint_every.to_string(),
             "--seed",
@@ -204,10 +209,10 @@ impl RoleSpecs {
         ]
         .map(String::from)
         .to_vec();
-        if deadend_common::net::checkpoint_store::latest(&self.learner_dir).is_ok() {
+        if deadend_common::net::checkpoint_store::latest(&self.learner_dir()).is_ok() {
             args.extend([
                 "--resume".into(),
-                self.learner_dir.to_string_lossy().into_owned(),
+                self.learner_dir().to_string_lossy().into_owned(),
             ]);
         }
         RoleSpec {
@@ -247,7 +252,11 @@ impl RoleSpecs {
         if a.record_every > 0 {
             args.extend([
                 "--record-dir".into(),
-                self.run_dir.join("episodes").to_string_lossy().into_owned(),
+                self.cfg
+                    .run_dir
+                    .join("episodes")
+                    .to_string_lossy()
+                    .into_owned(),
                 "--record-every".into(),
                 a.record_every.to_string(),
             ]);
@@ -266,9 +275,9 @@ impl RoleSpecs {
             program: self.eval_bin.clone()?,
             args: vec![
                 "--watch".into(),
-                self.learner_dir.to_string_lossy().into_owned(),
+                self.learner_dir().to_string_lossy().into_owned(),
                 "--out".into(),
-                self.run_dir.join("eval").to_string_lossy().into_owned(),
+                self.cfg.run_dir.join("eval").to_string_lossy().into_owned(),
                 "--validation-seed".into(),
                 e.validation_seed.to_string(),
                 "--validation-instances".into(),

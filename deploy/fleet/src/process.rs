@@ -4,7 +4,7 @@
 //! metrics address, and its `stopped` line kept for the summary.
 
 use anyhow::{Context, bail};
-use deadend_common::net::lifecycle::{self, Event, Up};
+use deadend_common::net::lifecycle::{self, AnyEvent, Event, Up};
 use serde::de::DeserializeOwned;
 use serde_json::Value;
 use std::fs::{File, OpenOptions};
@@ -78,7 +78,8 @@ impl Supervised {
                 for line in BufReader::new(stdout).lines() {
                     let Ok(line) = line else { break };
                     let _ = writeln!(log, "{line}");
-                    match lifecycle::parse::<Up, Value>(&line) {
+                    let event: Option<AnyEvent> = lifecycle::parse(&line);
+                    match event {
                         Some(Event::Ready(up)) => lines.lock().unwrap().ready = Some(up),
                         Some(Event::Stopped(v)) => lines.lock().unwrap().stopped = Some(v),
                         None => {}

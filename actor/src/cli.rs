@@ -9,24 +9,18 @@ use deadend_common::net::transport::{Backend, ZenohMode};
 use deadend_common::world::scenario::Tier;
 use std::path::PathBuf;
 
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
-pub enum TierArg {
-    Easy,
-    Medium,
-    Hard,
-}
-
 /// One actor of deadend's training fleet: steps `--envs` simulators on training dead
 /// ends, acts with the newest policy the learner broadcasts (uniform random during
 /// warm-up) and sends transitions to shard `actor-id mod shards`. Flags override the
 /// TOML config, which overrides the built-in defaults (docs/actor.md). Prints
 /// `{"event":"ready",...}` when up and `{"event":"stopped",...}` after SIGTERM, Ctrl-C
 /// or `--max-steps`.
-#[derive(Debug, Parser)]
+#[derive(Debug, Parser, serde::Serialize)]
 #[command(name = "deadend-actor", version)]
 pub struct Cli {
     /// TOML file with an `ActorConfig`; flags below override it.
     #[arg(long)]
+    #[serde(skip)]
     pub config: Option<PathBuf>,
     /// This actor's number A (its transitions go to shard A mod S).
     #[arg(long)]
@@ -51,30 +45,43 @@ pub struct Cli {
     pub batch_size: Option<usize>,
     /// Tier to start at until the coordinator announces one.
     #[arg(long, value_enum)]
-    pub tier: Option<TierArg>,
+    pub tier: Option<Tier>,
     /// Stop after this many env steps.
     #[arg(long)]
     pub max_steps: Option<u64>,
     /// Folder for MCAP recordings of env 0's episodes.
     #[arg(long)]
+    #[serde(rename = "record.dir")]
     pub record_dir: Option<PathBuf>,
     /// Record every K-th episode of env 0.
     #[arg(long)]
+    #[serde(rename = "record.every")]
     pub record_every: Option<u64>,
     /// Transport: `ipc` (iceoryx2, this host) or `zenoh` (TCP).
     #[arg(long, value_enum)]
+    #[serde(rename = "transport.backend")]
     pub backend: Option<Backend>,
     /// Topic prefix; separate runs on one host use different ones.
     #[arg(long)]
+    #[serde(rename = "transport.namespace")]
     pub namespace: Option<String>,
     /// zenoh mode (`peer` or `client`).
     #[arg(long, value_enum)]
+    #[serde(rename = "transport.zenoh.mode")]
     pub zenoh_mode: Option<ZenohMode>,
     /// zenoh endpoint to listen on (repeatable).
     #[arg(long)]
+    #[serde(
+        rename = "transport.zenoh.listen",
+        skip_serializing_if = "Vec::is_empty"
+    )]
     pub listen: Vec<String>,
     /// zenoh endpoint to connect to, e.g. a shard's tcp/127.0.0.1:7447 (repeatable).
     #[arg(long)]
+    #[serde(
+        rename = "transport.zenoh.connect",
+        skip_serializing_if = "Vec::is_empty"
+    )]
     pub connect: Vec<String>,
     /// Address of the Prometheus `/metrics` endpoint (default 127.0.0.1, free port).
     #[arg(long)]
@@ -82,47 +89,14 @@ pub struct Cli {
 }
 
 impl Cli {
-    /// The config these flags describe.
+    /// The config these flags describe: the defaults, the file over them, the flags
+    /// over both.
     pub fn config(&self) -> anyhow::Result<ActorConfig> {
-        let mut cfg: ActorConfig = deadend_common::config_file::load(self.config.as_deref())?;
-        macro_rules! set {
-            ($flag:expr, $field:expr) => {
-                if let Some(v) = $flag.clone() {
-                    $field = v;
-                }
-            };
-        }
-        set!(self.actor_id, cfg.actor_id);
-        set!(self.shards, cfg.shards);
-        set!(self.envs, cfg.envs);
-        set!(self.seed, cfg.seed);
-        set!(self.warmup_steps, cfg.warmup_steps);
-        set!(self.deterministic_envs, cfg.deterministic_envs);
-        set!(self.batch_size, cfg.batch_size);
-        set!(self.record_every, cfg.record.every);
-        set!(self.backend, cfg.transport.backend);
-        set!(self.namespace, cfg.transport.namespace);
-        set!(self.zenoh_mode, cfg.transport.zenoh.mode);
-        set!(self.metrics_addr, cfg.metrics_addr);
-        if let Some(t) = self.tier {
-            cfg.tier = match t {
-                TierArg::Easy => Tier::Easy,
-                TierArg::Medium => Tier::Medium,
-                TierArg::Hard => Tier::Hard,
-            };
-        }
-        if self.max_steps.is_some() {
-            cfg.max_steps = self.max_steps;
-        }
-        if let Some(d) = &self.record_dir {
-            cfg.record.dir = Some(d.clone());
-        }
-        if !self.listen.is_empty() {
-            cfg.transport.zenoh.listen = self.listen.clone();
-        }
-        if !self.connect.is_empty() {
-            cfg.transport.zenoh.connect = self.connect.clone();
-        }
+        let cfg: ActorConfig = deadend_common::config::file::load_layered(
+            &ActorConfig::default(),
+            self.config.as_deref(),
+            self,
+        )?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -152,4 +126,80 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
         recorded: s.recorded.len(),
     }));
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_flag_sets_its_config_key_over_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("actor.toml");
+        std::fs::write(
+            &file,
+            "envs = 3\nseed = 5\n[pool]\nsize = 9\n[transport]\nnamespace = \"file\"\n",
+        )
+        .unwrap();
+        let path = file.to_str().unwrap();
+        let cli = Cli::try_parse_from([
+            "deadend-actor",
+            "--config",
+            path,
+            "--actor-id",
+            "3",
+            "--shards",
+            "2",
+            "--seed",
+            "11",
+            "--warmup-steps",
+            "7",
+            "--deterministic-envs",
+            "1",
+            "--batch-size",
+            "64",
+            "--tier",
+            "hard",
+            "--max-steps",
+            "100",
+            "--record-dir",
+            "rec",
+            "--record-every",
+            "4",
+            "--backend",
+            "zenoh",
+            "--zenoh-mode",
+            "client",
+            "--connect",
+            "tcp/127.0.0.1:7447",
+            "--metrics-addr",
+            "127.0.0.1:9100",
+        ])
+        .unwrap();
+        let c = cli.config().unwrap();
+        assert_eq!((c.envs, c.pool.size), (3, 9), "the file's keys stay");
+        assert_eq!(c.transport.namespace, "file");
+        assert_eq!((c.actor_id, c.shards, c.seed), (3, 2, 11), "flags win");
+        assert_eq!(
+            (c.warmup_steps, c.deterministic_envs, c.batch_size),
+            (7, 1, 64)
+        );
+        assert_eq!((c.tier, c.max_steps), (Tier::Hard, Some(100)));
+        assert_eq!(c.record.dir, Some(PathBuf::from("rec")));
+        assert_eq!(c.record.every, 4);
+        assert_eq!(c.transport.backend, Backend::Zenoh);
+        assert_eq!(c.transport.zenoh.mode, ZenohMode::Client);
+        assert_eq!(c.transport.zenoh.connect, vec!["tcp/127.0.0.1:7447"]);
+        assert!(c.transport.zenoh.listen.is_empty());
+        assert_eq!(c.metrics_addr, "127.0.0.1:9100");
+        // No flags, no file: the defaults.
+        let bare = Cli::try_parse_from(["deadend-actor"]).unwrap();
+        assert_eq!(bare.config().unwrap(), ActorConfig::default());
+        // A setting that cannot work is refused by name.
+        let bad =
+            Cli::try_parse_from(["deadend-actor", "--envs", "2", "--deterministic-envs", "3"])
+                .unwrap();
+        let e = bad.config().unwrap_err().to_string();
+        assert!(e.contains("deterministic_envs"), "{e}");
+    }
 }

@@ -4,14 +4,18 @@ use crate::eval::{self, Trial, report};
 use crate::methods::Method;
 use crate::methods::ftg::{FollowTheGap, FtgConfig};
 use crate::methods::hybrid_astar::{HybridAStarMethod, HybridAStarMethodConfig};
-use crate::methods::learned::{LearnedPolicy, Pick, checkpoint_folder, load_policy};
+use crate::methods::learned::{
+    LearnedPolicy, Pick, checkpoint_folder, load_policy, trained_observation,
+};
 use crate::methods::seed_replay::SeedReplay;
 use crate::methods::teb::{TebMethod, TebMethodConfig};
 use anyhow::{Context, bail};
 use clap::Parser;
+use deadend_common::config::evaluator::WatchSettings;
 use deadend_common::net::lifecycle::{self, EvaluatorEvent, EvaluatorReady, EvaluatorStopped};
 use deadend_common::policy::PolicyWeights;
 use deadend_common::sim::env::EnvConfig;
+use deadend_common::sim::observation::Variant;
 use deadend_common::world::generator::{
     BENCHMARK_GENERATIONS, BENCHMARK_PER_CELL, GeneratorConfig, benchmark_specs, generate_all,
 };
@@ -23,95 +27,124 @@ use std::time::{Duration, Instant};
 /// instances) and writes every trial (JSON, CSV) and the paper's table with breakdowns
 /// (Markdown). Every method acts in the same simulator with the same sensing (LiDAR,
 /// odometry, goal) and limits (actions in [−1, 1]² at 10 Hz, at most 500 steps).
-#[derive(Debug, Parser)]
+///
+/// Watch mode (`--watch DIR` or `--config FILE`) is the fleet's long-lived evaluator;
+/// its settings are a `WatchSettings` file with the flags marked "watch mode" over it.
+#[derive(Debug, Parser, serde::Serialize)]
 #[command(name = "deadend-eval", version)]
 pub struct Cli {
+    /// Watch mode: TOML file with a `WatchSettings` (docs/eval.md); the watch-mode flags
+    /// override it.
+    #[arg(long)]
+    #[serde(skip)]
+    pub config: Option<PathBuf>,
     /// Methods, comma-separated or repeated: sac, ftg (the paper's), ftg-goal (ours:
     /// steers at the goal when it is visible), hybrid-astar (grid from the scans),
     /// hybrid-astar-oracle (given the true obstacles), teb (timed elastic band on a
     /// grid-search global path), seed-replay.
-    #[arg(long, value_delimiter = ',', required_unless_present = "watch")]
+    #[arg(long, value_delimiter = ',', required_unless_present_any = ["watch", "config"])]
+    #[serde(skip)]
     pub method: Vec<String>,
     /// For `sac`: a checkpoint folder (or a folder of step-N checkpoints: see
     /// `--pick`), or `latest`, `best`, `step/N` pulled from the learner's zenoh
     /// queryable at `--connect`.
     #[arg(long)]
+    #[serde(skip)]
     pub checkpoint: Option<String>,
     /// For a folder of step-N checkpoints: `auto` (the best by the evaluator's
     /// validation score when any is scored, else the newest), `best` or `latest`.
     #[arg(long, value_enum, default_value_t = Pick::Auto)]
+    #[serde(skip)]
     pub pick: Pick,
     /// zenoh endpoint of the learner's checkpoint queryable, e.g. tcp/127.0.0.1:7448.
     #[arg(long)]
+    #[serde(skip)]
     pub connect: Option<String>,
     /// Topic prefix of the learner's run (for zenoh pulls).
     #[arg(long, default_value = "deadend")]
+    #[serde(skip)]
     pub namespace: String,
     /// A benchmark folder written by `deadend-world benchmark`.
     #[arg(long, conflicts_with = "seed")]
+    #[serde(skip)]
     pub benchmark: Option<PathBuf>,
     /// Generate the benchmark from this seed instead (same instances as
     /// `deadend-world benchmark --seed S`).
     #[arg(long)]
+    #[serde(skip)]
     pub seed: Option<u64>,
-    /// Output folder: trials.json, trials.csv, report.md.
-    #[arg(long)]
-    pub out: PathBuf,
+    /// Output folder: trials.json, trials.csv, report.md (required but in watch mode).
+    #[arg(long, required_unless_present_any = ["watch", "config"])]
+    pub out: Option<PathBuf>,
     /// Print the paper's Table 1 beside ours.
     #[arg(long)]
+    #[serde(skip)]
     pub compare_paper: bool,
     /// Worker threads (default: one per core; watch mode: 1).
     #[arg(long)]
     pub threads: Option<usize>,
     /// No progress bar.
     #[arg(long)]
+    #[serde(skip)]
     pub no_progress: bool,
     /// Long-lived mode: watch this learner checkpoint folder, evaluate each new
     /// checkpoint on the validation slice, write its success rate into its meta.json
     /// as eval_score (the learner keeps the best) and export it on /metrics.
     #[arg(long)]
+    #[serde(rename = "dir")]
     pub watch: Option<PathBuf>,
     /// Watch mode: master seed of the validation slice (training stream, never the
-    /// benchmark's).
-    #[arg(long, default_value_t = 7777)]
-    pub validation_seed: u64,
+    /// benchmark's; default 7777).
+    #[arg(long)]
+    pub validation_seed: Option<u64>,
     /// Evaluate only N instances of each tier × realization cell of each generation
     /// (of 30; styles and exits stay balanced): a quick slice.
     #[arg(long)]
+    #[serde(skip)]
     pub per_cell: Option<usize>,
     /// Draw the first N failed trials of each method as SVG into OUT/failures/ (the
     /// instance, the path driven, the collisions), for the report (0: none).
     #[arg(long, default_value_t = 0)]
+    #[serde(skip)]
     pub draw_failures: usize,
     /// Watch mode: instances in the validation slice, laid out like benchmark
-    /// generations of 180 (900: large enough to tell checkpoints apart above 99 %).
-    #[arg(long, default_value_t = 900)]
-    pub validation_instances: usize,
-    /// Watch mode: seconds between looks at the folder.
-    #[arg(long, default_value_t = 5.0)]
-    pub watch_interval: f64,
+    /// generations of 180 (default 900: large enough to tell checkpoints apart above
+    /// 99 %).
+    #[arg(long)]
+    pub validation_instances: Option<usize>,
+    /// Watch mode: seconds between looks at the folder (default 5).
+    #[arg(long)]
+    #[serde(rename = "interval_s")]
+    pub watch_interval: Option<f64>,
     /// Watch mode: address of /metrics (default 127.0.0.1, free port).
-    #[arg(long, default_value = "127.0.0.1:0")]
-    pub metrics_addr: String,
+    #[arg(long)]
+    pub metrics_addr: Option<String>,
 }
 
-fn watch(cli: &Cli, dir: &std::path::Path) -> anyhow::Result<()> {
+fn watch(cli: &Cli) -> anyhow::Result<()> {
+    let settings: WatchSettings = deadend_common::config::file::load_layered(
+        &WatchSettings::default(),
+        cli.config.as_deref(),
+        cli,
+    )?;
+    settings.validate()?;
     let stop = lifecycle::stop_on_signals().context("cannot install signal handler")?;
-    // One thread: the watcher shares the machine with the learner and the actors.
+    // One thread by default: the watcher shares the machine with the learner and the
+    // actors.
     rayon::ThreadPoolBuilder::new()
-        .num_threads(cli.threads.unwrap_or(1))
+        .num_threads(settings.threads)
         .build_global()
         .context("cannot set up the evaluation thread")?;
     let scenarios =
-        eval::watch::validation_scenarios(cli.validation_seed, cli.validation_instances)?;
+        eval::watch::validation_scenarios(settings.validation_seed, settings.validation_instances)?;
     let n = scenarios.len();
     let summary = eval::watch::run(
         eval::watch::WatchConfig {
-            dir: dir.to_path_buf(),
+            dir: settings.dir.clone().expect("validated"),
             scenarios,
-            interval: Duration::from_secs_f64(cli.watch_interval.max(0.05)),
-            out: cli.out.clone(),
-            metrics_addr: cli.metrics_addr.clone(),
+            interval: Duration::from_secs_f64(settings.interval_s.max(0.05)),
+            out: settings.out.clone(),
+            metrics_addr: settings.metrics_addr.clone(),
         },
         stop,
         Some(Box::new(move |metrics| {
@@ -158,7 +191,8 @@ pub fn load_benchmark(cli: &Cli) -> anyhow::Result<Vec<Scenario>> {
     Ok(scenarios)
 }
 
-fn sac_weights(cli: &Cli) -> anyhow::Result<PolicyWeights> {
+/// The policy under `--checkpoint` and the observation it was trained on.
+fn sac_weights(cli: &Cli, out: &std::path::Path) -> anyhow::Result<(PolicyWeights, Variant)> {
     let what = cli
         .checkpoint
         .as_deref()
@@ -182,13 +216,14 @@ fn sac_weights(cli: &Cli) -> anyhow::Result<PolicyWeights> {
                 ..Default::default()
             },
         )?;
-        let dest = cli.out.join("checkpoint");
+        let dest = out.join("checkpoint");
         deadend_common::net::checkpoint_store::pull(&t, what, &dest, Duration::from_secs(30))?
             .with_context(|| format!("the learner at {endpoint} has no checkpoint {what}"))?
     };
     let w = load_policy(&folder)?;
-    tracing::info!(folder = %folder.display(), version = w.version, "policy loaded");
-    Ok(w)
+    let observation = trained_observation(&folder)?;
+    tracing::info!(folder = %folder.display(), version = w.version, observation = observation.layout(), "policy loaded");
+    Ok((w, observation))
 }
 
 /// Every method `--method` takes.
@@ -196,9 +231,10 @@ const METHODS: &str = "sac, ftg, ftg-goal, hybrid-astar, hybrid-astar-oracle, te
 
 /// Runs the command line.
 pub fn main_with(cli: Cli) -> anyhow::Result<()> {
-    if let Some(dir) = cli.watch.clone() {
-        return watch(&cli, &dir);
+    if cli.watch.is_some() || cli.config.is_some() {
+        return watch(&cli);
     }
+    let out = cli.out.clone().context("--out FOLDER is required")?;
     if let Some(n) = cli.threads {
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)
@@ -218,20 +254,24 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
         }
     }
     let weights = if cli.method.iter().any(|m| m == "sac") {
-        Some(sac_weights(&cli)?)
+        Some(sac_weights(&cli, &out)?)
     } else {
         None
     };
     let scenarios = load_benchmark(&cli)?;
-    std::fs::create_dir_all(&cli.out)
-        .with_context(|| format!("cannot create {}", cli.out.display()))?;
-    let cfg = EnvConfig::default();
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    // Every method runs today's environment; the observation (what the learned policy
+    // is fed, no dynamics) is the one its checkpoint was trained on.
+    let cfg = EnvConfig {
+        observation: weights.as_ref().map_or(Variant::Paper, |w| w.1),
+        ..EnvConfig::default()
+    };
     let mut trials: Vec<Trial> = Vec::new();
     let mut timing = Vec::new();
     for m in &cli.method {
         let make: Box<dyn Fn() -> Box<dyn Method> + Sync> = match m.as_str() {
             "sac" => {
-                let w = weights.clone().expect("loaded above");
+                let w = weights.clone().expect("loaded above").0;
                 Box::new(move || {
                     Box::new(LearnedPolicy::new(w.clone()).expect("validated weights"))
                         as Box<dyn Method>
@@ -277,7 +317,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
         let secs = t0.elapsed().as_secs_f64();
         tracing::info!(method = %m, trials = got.len(), secs, "evaluated");
         if cli.draw_failures > 0 {
-            let dir = cli.out.join("failures");
+            let dir = out.join("failures");
             let drawn = eval::failures::draw(
                 &got,
                 &scenarios,
@@ -302,12 +342,9 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             .join(", "),
     );
     md.push('\n');
-    std::fs::write(
-        cli.out.join("trials.json"),
-        serde_json::to_vec_pretty(&trials)?,
-    )?;
-    std::fs::write(cli.out.join("trials.csv"), report::csv(&trials))?;
-    std::fs::write(cli.out.join("report.md"), &md)?;
+    std::fs::write(out.join("trials.json"), serde_json::to_vec_pretty(&trials)?)?;
+    std::fs::write(out.join("trials.csv"), report::csv(&trials))?;
+    std::fs::write(out.join("report.md"), &md)?;
     println!("{md}");
     Ok(())
 }

@@ -363,6 +363,11 @@ fn a_checkpoint_trained_on_another_observation_layout_is_refused() {
     };
     std::fs::write(ckpt.join("meta.json"), meta("paper-45")).unwrap();
     assert!(load_policy(&ckpt).is_ok());
+    use deadend_actor::methods::learned::trained_observation;
+    use deadend_common::sim::observation::Variant;
+    assert_eq!(trained_observation(&ckpt).unwrap(), Variant::Paper);
+    std::fs::write(ckpt.join("meta.json"), meta("odometry-45")).unwrap();
+    assert_eq!(trained_observation(&ckpt).unwrap(), Variant::Odometry);
     std::fs::write(ckpt.join("meta.json"), meta("scan-history-90")).unwrap();
     let e = load_policy(&ckpt).unwrap_err().to_string();
     assert!(

@@ -5,7 +5,8 @@
 //! The folders are the layers, each using only those above it:
 //!
 //! ```text
-//! geometry, atomic_file, config_file      plain helpers
+//! geometry, atomic_file                  plain helpers
+//! config/ every role's settings (data)
 //! sim/    the simulator                   world/  the dead ends (generator, exports)
 //! policy  the actor network in pure Rust  pool, curriculum  what training draws and when
 //! wire/   every message layout            net/    transports, replay client, /metrics,
@@ -17,7 +18,7 @@
 //! carries learning code.
 
 pub mod atomic_file;
-pub mod config_file;
+pub mod config;
 pub mod curriculum;
 pub mod geometry;
 pub mod net;

@@ -1,8 +1,12 @@
 //! What tests and benches of every crate share (feature `testkit`, a dev-dependency
 //! feature, so it never reaches a release binary): loopback endpoints on free ports,
-//! namespaces no other test run uses, and a small deterministic policy.
+//! namespaces no other test run uses, role binaries started and awaited through their
+//! ready line, a transition record and a small deterministic policy.
 
 use crate::policy::{Dense, PolicyWeights};
+use crate::wire::TransitionRecord;
+use std::io::{BufRead, BufReader};
+use std::process::{Child, ChildStdout, Command, Stdio};
 
 /// A TCP port on 127.0.0.1 that was free a moment ago.
 pub fn free_port() -> u16 {
@@ -63,6 +67,69 @@ pub fn small_policy(
     }
 }
 
+/// A role binary a test started: killed (if still running) when dropped.
+pub struct RoleProcess<R> {
+    pub child: Child,
+    /// Its ready line.
+    pub ready: R,
+    /// The rest of its stdout (its `stopped` line comes here), unless drained.
+    pub stdout: Option<BufReader<ChildStdout>>,
+}
+
+/// Starts `cmd` (stdout piped; `RUST_LOG=warn` unless the test set it) and waits for
+/// its ready line. Panics with the reason when the process ends first.
+pub fn spawn_role<R: serde::de::DeserializeOwned>(cmd: &mut Command) -> RoleProcess<R> {
+    if !cmd.get_envs().any(|(k, _)| k == "RUST_LOG") {
+        cmd.env("RUST_LOG", "warn");
+    }
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("cannot start {:?}: {e}", cmd.get_program()));
+    let mut out = BufReader::new(child.stdout.take().expect("piped stdout"));
+    let ready: R = crate::net::lifecycle::await_ready(&mut out)
+        .unwrap_or_else(|e| panic!("{:?}: no ready line: {e}", cmd.get_program()));
+    RoleProcess {
+        child,
+        ready,
+        stdout: Some(out),
+    }
+}
+
+impl<R> RoleProcess<R> {
+    /// Reads the rest of stdout on a thread, so that a process that prints more never
+    /// blocks on a full pipe.
+    pub fn drain_stdout(mut self) -> Self {
+        if let Some(out) = self.stdout.take() {
+            std::thread::spawn(move || for _ in out.lines() {});
+        }
+        self
+    }
+}
+
+impl<R> Drop for RoleProcess<R> {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+/// A valid transition numbered `i`: episode `i / 50`, step `i mod 50`, observation
+/// `obs[k] = i + k/100` (so `obs[0] = i`), next observation 0.5 above it, action
+/// (0.5, −0.25), reward −1, actor 0, nothing terminal.
+pub fn record(i: u32) -> TransitionRecord {
+    let mut r = TransitionRecord::zeroed();
+    r.episode_id = (i / 50) as u64;
+    r.step = i % 50;
+    r.obs = std::array::from_fn(|k| i as f32 + k as f32 * 0.01);
+    r.next_obs = std::array::from_fn(|k| r.obs[k] + 0.5);
+    r.action = [0.5, -0.25];
+    r.reward = -1.0;
+    r
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -77,5 +144,11 @@ mod tests {
             unique_namespace("a").replace('-', "_")
         );
         assert!(free_endpoint().starts_with("tcp/127.0.0.1:"));
+        let r = record(123);
+        assert_eq!(
+            (r.episode_id, r.step, r.obs[0], r.next_obs[0]),
+            (2, 23, 123.0, 123.5)
+        );
+        assert!(r.validate().is_ok());
     }
 }

@@ -232,13 +232,8 @@ fn boxed_in_front(gap: f64) -> Obstacles {
     }
 }
 
-#[test]
-fn blocked_step_keeps_pose_counts_and_pays() {
-    let cfg = EnvConfig {
-        lidar: noiseless(),
-        reward: RewardConfig::paper(),
-        ..EnvConfig::default()
-    };
+/// At the origin facing +x, a wall 0.05 m ahead of the bumper, the goal behind; reset.
+fn facing_a_wall(cfg: EnvConfig) -> DeadEndEnv {
     let t = task(
         boxed_in_front(0.05),
         Pose::new(0.0, 0.0, 0.0),
@@ -246,6 +241,16 @@ fn blocked_step_keeps_pose_counts_and_pays() {
     );
     let mut env = DeadEndEnv::new(t, cfg);
     env.reset(0);
+    env
+}
+
+#[test]
+fn blocked_step_keeps_pose_counts_and_pays() {
+    let mut env = facing_a_wall(EnvConfig {
+        lidar: noiseless(),
+        reward: RewardConfig::paper(),
+        ..EnvConfig::default()
+    });
     // 0.1 m forward would pass through the wall 0.05 m ahead: blocked.
     let r = env.step([1.0, 0.0]);
     assert!(r.info.collided);
@@ -278,6 +283,37 @@ fn blocked_step_keeps_pose_counts_and_pays() {
             );
         }
     }
+}
+
+#[test]
+fn the_odometry_observation_reads_no_motion_after_a_blocked_step() {
+    use deadend_common::sim::observation::Variant;
+    let run = |observation: Variant| {
+        let mut env = facing_a_wall(EnvConfig {
+            lidar: noiseless(),
+            observation,
+            ..EnvConfig::default()
+        });
+        let moved = env.step([-0.5, 0.0]);
+        let blocked = env.step([1.0, 0.0]);
+        assert!(!moved.info.collided && blocked.info.collided);
+        (moved, blocked)
+    };
+    let (paper_moved, paper_blocked) = run(Variant::Paper);
+    let (odo_moved, odo_blocked) = run(Variant::Odometry);
+    // A free step: both read the command that was executed.
+    assert_eq!(paper_moved, odo_moved);
+    assert!(paper_moved.obs[PREV_V] < 0.0);
+    // A blocked step: the paper's repeats the command, odometry measured nothing.
+    assert!(paper_blocked.obs[PREV_V] > 0.0);
+    assert_eq!(
+        (odo_blocked.obs[PREV_V], odo_blocked.obs[PREV_OMEGA]),
+        (0.0, 0.0)
+    );
+    // Nothing else differs: same pose, scan, reward and counts.
+    assert_eq!(paper_blocked.obs[..PREV_V], odo_blocked.obs[..PREV_V]);
+    assert_eq!(paper_blocked.info, odo_blocked.info);
+    assert_eq!(paper_blocked.reward, odo_blocked.reward);
 }
 
 #[test]

@@ -11,104 +11,17 @@
 use crate::adam::Adam;
 use crate::twin_critic::TwinCritic;
 use deadend_common::policy::{Dense, LOG_STD_MAX, LOG_STD_MIN, PolicyWeights};
-use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module};
 use tch::{Device, Kind, Tensor};
 
-/// Where the networks live.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum DeviceChoice {
-    /// CUDA 0 when libtorch sees a GPU, else the CPU.
-    #[default]
-    Auto,
-    Cpu,
-    Cuda,
-}
+pub use deadend_common::config::learner::{DeviceChoice, SacConfig};
 
-/// Every SAC hyperparameter, with the `default` preset's value and the paper's beside it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct SacConfig {
-    /// Hidden layer widths of actor and critics, ReLU (default [256, 256]; paper [1024, 1024]).
-    pub hidden: Vec<i64>,
-    /// Transitions per update (256; paper 40).
-    pub batch_size: usize,
-    /// Adam learning rate of actor, critics and α (3e-4; paper 1e-4).
-    pub lr: f64,
-    /// Discount γ (0.99; paper 0.99).
-    pub gamma: f64,
-    /// Polyak factor τ of the target critics (0.005; paper 0.005).
-    pub tau: f64,
-    /// Starting temperature α (1.0, CleanRL's log α = 0; paper 0.1).
-    pub initial_alpha: f64,
-    /// Tune α toward the target entropy (true; paper true).
-    pub autotune_alpha: bool,
-    /// Target entropy H̄; none means −|A| (none; paper −2 = −|A| for its 2-D action).
-    pub target_entropy: Option<f64>,
-    /// Critic updates per actor and α update (1, as SB3; CleanRL uses 2).
-    pub policy_frequency: u64,
-    /// Updates between target-network averages (1).
-    pub target_network_frequency: u64,
-    /// Updates between weight broadcasts to actors (10).
-    pub publish_every: u64,
-    /// libtorch intra-op threads on the CPU (1: the actors need the other core).
-    pub threads: i32,
-    pub device: DeviceChoice,
-    /// Seed of libtorch's RNG (initial weights and actor noise) (0).
-    pub seed: u64,
-}
-
-impl Default for SacConfig {
-    fn default() -> Self {
-        Self {
-            hidden: vec![256, 256],
-            batch_size: 256,
-            lr: 3e-4,
-            gamma: 0.99,
-            tau: 0.005,
-            initial_alpha: 1.0,
-            autotune_alpha: true,
-            target_entropy: None,
-            policy_frequency: 1,
-            target_network_frequency: 1,
-            publish_every: 10,
-            threads: 1,
-            device: DeviceChoice::Auto,
-            seed: 0,
-        }
-    }
-}
-
-impl SacConfig {
-    /// The paper's values (docs/paper.md): 2×1024, batch 40, lr 1e-4, α from 0.1, H̄ = −2.
-    /// Its schedule (500 updates every 2 episodes) belongs to the run, not the update.
-    pub fn paper() -> Self {
-        Self {
-            hidden: vec![1024, 1024],
-            batch_size: 40,
-            lr: 1e-4,
-            initial_alpha: 0.1,
-            target_entropy: Some(-2.0),
-            ..Self::default()
-        }
-    }
-
-    /// `default` or `paper`.
-    pub fn preset(name: &str) -> Option<Self> {
-        match name {
-            "default" => Some(Self::default()),
-            "paper" => Some(Self::paper()),
-            _ => None,
-        }
-    }
-
-    pub fn device(&self) -> Device {
-        match self.device {
-            DeviceChoice::Auto => Device::cuda_if_available(),
-            DeviceChoice::Cpu => Device::Cpu,
-            DeviceChoice::Cuda => Device::Cuda(0),
-        }
+/// The libtorch device a [`DeviceChoice`] names.
+pub fn torch_device(choice: DeviceChoice) -> Device {
+    match choice {
+        DeviceChoice::Auto => Device::cuda_if_available(),
+        DeviceChoice::Cpu => Device::Cpu,
+        DeviceChoice::Cuda => Device::Cuda(0),
     }
 }
 
@@ -273,7 +186,7 @@ impl Sac {
         crate::malloc_tuning::keep_freed_buffers();
         tch::set_num_threads(cfg.threads);
         tch::manual_seed(cfg.seed as i64);
-        let device = cfg.device();
+        let device = torch_device(cfg.device);
         let (o, a) = (obs_dim as i64, act_dim as i64);
         let actor_vs = nn::VarStore::new(device);
         let actor = Actor::new(actor_vs.root() / "actor", o, &cfg.hidden, a);

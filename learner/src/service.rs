@@ -4,89 +4,22 @@
 //! version every `publish_every` updates, exports metrics and checkpoints.
 
 use crate::checkpoint;
-use crate::sac::{Sac, SacBatch, SacConfig, UpdateStats};
+use crate::sac::{Sac, SacBatch, UpdateStats};
 use anyhow::Context;
 use deadend_common::OBS_DIM;
 use deadend_common::net::metrics::RoleMetrics;
-use deadend_common::net::metrics_http::{DEFAULT_METRICS_ADDR, MetricsServer};
+use deadend_common::net::metrics_http::MetricsServer;
 use deadend_common::net::replay_client::{LearnerBatch, ReplayClient, ReplayClientConfig};
 use deadend_common::net::transport::{Publisher, Topic, Transport, TransportConfig};
 use deadend_common::wire::ACTION_DIM;
 use prometheus::{Gauge, IntCounter, IntGauge, Registry};
-use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-/// Checkpoint settings.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct LearnerCheckpointConfig {
-    /// Folder of `step-N/` checkpoints (none: no checkpoints).
-    pub dir: Option<PathBuf>,
-    /// Updates between checkpoints (10,000; 0: only on shutdown).
-    pub every_updates: u64,
-    /// Seconds between checkpoints besides `every_updates` (0: off).
-    pub every_seconds: f64,
-    /// Checkpoints kept besides the best (3; 0: all).
-    pub keep_last: usize,
-    /// Serve the checkpoints on a zenoh queryable (`NAMESPACE/checkpoints/latest`,
-    /// `.../best`, `.../step/N`) with these endpoints, e.g. listen on
-    /// `tcp/127.0.0.1:7448` (none: not served).
-    pub serve: Option<deadend_common::net::transport::ZenohConfig>,
-}
-
-impl Default for LearnerCheckpointConfig {
-    fn default() -> Self {
-        Self {
-            dir: None,
-            every_updates: 10_000,
-            every_seconds: 0.0,
-            keep_last: 3,
-            serve: None,
-        }
-    }
-}
-
-/// Everything the learner process needs; every default is the value shown.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct LearnerConfig {
-    pub sac: SacConfig,
-    /// Replay shards to sample from (1).
-    pub shards: u32,
-    /// Sample batches each shard streams ahead (4).
-    pub window: u32,
-    pub transport: TransportConfig,
-    pub checkpoint: LearnerCheckpointConfig,
-    /// Continue from this checkpoint folder, or from the newest in this checkpoint dir.
-    pub resume: Option<PathBuf>,
-    /// Stop after this many updates (none: run until SIGTERM).
-    pub max_updates: Option<u64>,
-    /// `/metrics` address ("127.0.0.1:0").
-    pub metrics_addr: String,
-    /// What this run trains with (observation layout, reward, commit, ...), copied into
-    /// every checkpoint's meta.json as `trained_with` (empty; `deadend-fleet` fills it).
-    pub trained_with: toml::Table,
-}
-
-impl Default for LearnerConfig {
-    fn default() -> Self {
-        Self {
-            sac: SacConfig::default(),
-            shards: 1,
-            window: 4,
-            transport: TransportConfig::default(),
-            checkpoint: LearnerCheckpointConfig::default(),
-            resume: None,
-            max_updates: None,
-            metrics_addr: DEFAULT_METRICS_ADDR.into(),
-            trained_with: toml::Table::new(),
-        }
-    }
-}
+pub use deadend_common::config::learner::{LearnerCheckpointConfig, LearnerConfig};
 
 struct LearnerMetrics {
     registry: Registry,

@@ -9,6 +9,7 @@ use deadend_common::net::transport::{
     Backend, Publisher, Subscriber, Topic, Transport, TransportConfig,
 };
 use deadend_common::policy::{Policy, PolicyWeights};
+use deadend_common::testkit::{RoleProcess, spawn_role};
 use deadend_common::wire::TransitionRecord;
 use deadend_common::wire::credit::Credit;
 use deadend_common::wire::priority_update::PriorityUpdate;
@@ -16,7 +17,7 @@ use deadend_common::wire::sample_batch::{
     SampleBatchHeader, encode_sample_batch, sample_batch_len,
 };
 use std::io::BufReader;
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
 struct FakeShard {
@@ -142,41 +143,36 @@ fn spawn_learner(
     dir: &std::path::Path,
     extra: &[&str],
 ) -> (
-    Child,
-    std::net::SocketAddr,
-    u64,
+    RoleProcess<LearnerReady>,
     BufReader<std::process::ChildStdout>,
 ) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_deadend-learner"))
-        .args([
-            "train",
-            "--shards",
-            "1",
-            "--backend",
-            "ipc",
-            "--namespace",
-            ns,
-        ])
-        .args([
-            "--publish-every",
-            "10",
-            "--checkpoint-every",
-            "0",
-            "--threads",
-            "1",
-            "--device",
-            "cpu",
-        ])
-        .arg("--checkpoint-dir")
-        .arg(dir)
-        .args(extra)
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut out = BufReader::new(child.stdout.take().unwrap());
-    let ready: LearnerReady = lifecycle::await_ready(&mut out).unwrap();
-    (child, ready.metrics, ready.updates, out)
+    let mut learner: RoleProcess<LearnerReady> = spawn_role(
+        Command::new(env!("CARGO_BIN_EXE_deadend-learner"))
+            .args([
+                "train",
+                "--shards",
+                "1",
+                "--backend",
+                "ipc",
+                "--namespace",
+                ns,
+            ])
+            .args([
+                "--publish-every",
+                "10",
+                "--checkpoint-every",
+                "0",
+                "--threads",
+                "1",
+                "--device",
+                "cpu",
+            ])
+            .arg("--checkpoint-dir")
+            .arg(dir)
+            .args(extra),
+    );
+    let out = learner.stdout.take().expect("stdout");
+    (learner, out)
 }
 
 /// Serves the learner until it exits; returns the weight versions seen and its last line.
@@ -232,10 +228,11 @@ fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
     let dir = tempfile::tempdir().unwrap();
     let (_t, mut shard, mut weights) = open_shard(&ns, 77, false);
 
-    let (mut child, metrics, start_updates, out) =
-        spawn_learner(&ns, dir.path(), &["--max-updates", "60"]);
-    assert_eq!(start_updates, 0);
-    let (versions, last, scraped) = drive(&mut child, out, &mut shard, &mut weights, metrics);
+    let (mut learner, out) = spawn_learner(&ns, dir.path(), &["--max-updates", "60"]);
+    assert_eq!(learner.ready.updates, 0);
+    let metrics = learner.ready.metrics;
+    let (versions, last, scraped) =
+        drive(&mut learner.child, out, &mut shard, &mut weights, metrics);
     assert!(scraped, "metrics were never checked");
     assert_eq!(last.updates, 60);
     assert_eq!(last.policy_version, 6);
@@ -244,7 +241,7 @@ fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
     assert_eq!(*versions.last().unwrap(), 6);
     assert!(dir.path().join("step-000000060/model.safetensors").exists());
 
-    let (mut child, metrics, start_updates, out) = spawn_learner(
+    let (mut learner, out) = spawn_learner(
         &ns,
         dir.path(),
         &["--max-updates", "80", "--resume"]
@@ -253,8 +250,9 @@ fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
             .chain([dir.path().to_str().unwrap()])
             .collect::<Vec<_>>(),
     );
-    assert_eq!(start_updates, 60, "resumed from the checkpoint");
-    let (versions, last, _) = drive(&mut child, out, &mut shard, &mut weights, metrics);
+    assert_eq!(learner.ready.updates, 60, "resumed from the checkpoint");
+    let metrics = learner.ready.metrics;
+    let (versions, last, _) = drive(&mut learner.child, out, &mut shard, &mut weights, metrics);
     assert_eq!(last.updates, 80);
     assert_eq!(last.policy_version, 8, "versions continue after resume");
     assert_eq!(versions.first(), Some(&6));
@@ -272,8 +270,9 @@ fn a_prioritized_shard_gets_priority_updates_even_with_equal_weights() {
     let ns = format!("learner-per-{}", std::process::id());
     let dir = tempfile::tempdir().unwrap();
     let (_t, mut shard, mut weights) = open_shard(&ns, 78, true);
-    let (mut child, metrics, _, out) = spawn_learner(&ns, dir.path(), &["--max-updates", "20"]);
-    drive(&mut child, out, &mut shard, &mut weights, metrics);
+    let (mut learner, out) = spawn_learner(&ns, dir.path(), &["--max-updates", "20"]);
+    let metrics = learner.ready.metrics;
+    drive(&mut learner.child, out, &mut shard, &mut weights, metrics);
     // Drain what arrived after the last serve.
     let deadline = Instant::now() + Duration::from_millis(500);
     while shard.priority_updates.len() < 20 && Instant::now() < deadline {
@@ -292,5 +291,6 @@ fn bad_train_flags_are_refused() {
         .output()
         .unwrap();
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown preset"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("huge") && err.contains("--preset"), "{err}");
 }

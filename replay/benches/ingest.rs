@@ -6,11 +6,12 @@
 //!
 //! `cargo bench -p deadend-replay --bench ingest [-- ipc|zenoh] [--batch N] [--actors N] [--seconds S]`
 
+use deadend_common::net::lifecycle::ShardReady;
 use deadend_common::net::metrics_http::{metric_value, scrape};
 use deadend_common::net::transport::{Backend, Topic, Transport, TransportConfig, ZenohConfig};
+use deadend_common::testkit::{RoleProcess, spawn_role};
 use deadend_common::wire::{TransitionRecord, batch_len, encode_batch_into};
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -47,13 +48,10 @@ fn parse_args() -> Args {
 }
 
 fn record(i: u32, actor: u32) -> TransitionRecord {
-    let mut r = TransitionRecord::zeroed();
-    r.actor_id = actor;
-    r.step = i;
-    r.obs = std::array::from_fn(|k| (k as f32 + i as f32) * 0.01);
-    r.next_obs = r.obs;
-    r.action = [0.1, -0.2];
-    r
+    TransitionRecord {
+        actor_id: actor,
+        ..deadend_common::testkit::record(i)
+    }
 }
 
 fn run(backend: Backend, args: &Args) -> f64 {
@@ -76,18 +74,12 @@ fn run(backend: Backend, args: &Args) -> f64 {
             name,
             "--namespace",
             &ns,
-        ])
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::piped());
+        ]);
     if backend == Backend::Zenoh {
         cmd.args(["--listen", &endpoint]);
     }
-    let mut shard = cmd.spawn().expect("deadend-replay");
-    let mut out = BufReader::new(shard.stdout.take().unwrap());
-    let ready: deadend_common::net::lifecycle::ShardReady =
-        deadend_common::net::lifecycle::await_ready(&mut out).expect("shard ready line");
-    let metrics = ready.metrics;
-    std::thread::spawn(move || for _ in out.lines() {});
+    let mut shard: RoleProcess<ShardReady> = spawn_role(&mut cmd).drain_stdout();
+    let metrics = shard.ready.metrics;
 
     let cfg = TransportConfig {
         backend,
@@ -144,9 +136,9 @@ fn run(backend: Backend, args: &Args) -> f64 {
     let text = scrape(metrics).unwrap();
     let dropped = metric_value(&text, "replay_dropped_batches_total", "").unwrap();
     let _ = Command::new("kill")
-        .args(["-TERM", &shard.id().to_string()])
+        .args(["-TERM", &shard.child.id().to_string()])
         .status();
-    let _ = shard.wait();
+    let _ = shard.child.wait();
     let rate = (n1 - n0) / dt;
     println!(
         "{name:>5}: {:>10.0} transitions/s stored ({:.2} GB/s), batch {}, {} actor(s); \

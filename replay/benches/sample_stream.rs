@@ -4,12 +4,13 @@
 //!
 //! `cargo bench -p deadend-replay --bench sample_stream [-- --work-ms W] [--window N]`
 
+use deadend_common::net::lifecycle::ShardReady;
 use deadend_common::net::metrics_http::{metric_value, scrape};
 use deadend_common::net::replay_client::{ReplayClient, ReplayClientConfig};
 use deadend_common::net::transport::{Backend, Topic, Transport, TransportConfig};
+use deadend_common::testkit::{RoleProcess, spawn_role};
 use deadend_common::wire::{TransitionRecord, encode_batch};
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 fn main() {
@@ -24,7 +25,8 @@ fn main() {
         }
     }
     let ns = format!("bench-stream-{}", std::process::id());
-    let mut shard = Command::new(env!("CARGO_BIN_EXE_deadend-replay"))
+    let mut shard = Command::new(env!("CARGO_BIN_EXE_deadend-replay"));
+    shard
         .args([
             "--capacity",
             "1000000",
@@ -35,16 +37,9 @@ fn main() {
         ])
         // Wide open: this measures the stream, not the limiter.
         .args(["--samples-per-insert", "1000000", "--error-buffer", "1e15"])
-        .args(["--backend", "ipc", "--namespace", &ns])
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::piped())
-        .spawn()
-        .expect("deadend-replay");
-    let mut out = BufReader::new(shard.stdout.take().unwrap());
-    let ready: deadend_common::net::lifecycle::ShardReady =
-        deadend_common::net::lifecycle::await_ready(&mut out).expect("shard ready line");
-    let metrics = ready.metrics;
-    std::thread::spawn(move || for _ in out.lines() {});
+        .args(["--backend", "ipc", "--namespace", &ns]);
+    let mut shard: RoleProcess<ShardReady> = spawn_role(&mut shard).drain_stdout();
+    let metrics = shard.ready.metrics;
 
     let cfg = TransportConfig {
         backend: Backend::Ipc,
@@ -114,7 +109,7 @@ fn main() {
         );
     }
     let _ = Command::new("kill")
-        .args(["-TERM", &shard.id().to_string()])
+        .args(["-TERM", &shard.child.id().to_string()])
         .status();
-    let _ = shard.wait();
+    let _ = shard.child.wait();
 }

@@ -1,9 +1,9 @@
 //! The `deadend-replay` command line: flags over an optional TOML config.
 
-use crate::sampler::SamplerConfig;
 use crate::service::{self, ServiceConfig};
 use anyhow::Context;
 use clap::Parser;
+use deadend_common::config::replay::SamplerKind;
 use deadend_common::net::lifecycle::{self, ShardEvent, ShardReady, ShardStopped};
 use deadend_common::net::transport::{Backend, ZenohMode};
 use std::path::PathBuf;
@@ -13,11 +13,12 @@ use std::path::PathBuf;
 /// the TOML config, which overrides the built-in defaults. On start the process prints
 /// one JSON line `{"event":"ready",...}` with its metrics address; SIGTERM or Ctrl-C
 /// writes a final checkpoint and exits 0.
-#[derive(Debug, Parser)]
+#[derive(Debug, Parser, serde::Serialize)]
 #[command(name = "deadend-replay", version)]
 pub struct Cli {
     /// TOML file with a `ServiceConfig` (see docs/replay.md); flags below override it.
     #[arg(long)]
+    #[serde(skip)]
     pub config: Option<PathBuf>,
     /// This shard's index I, 0 ≤ I < S.
     #[arg(long)]
@@ -27,42 +28,61 @@ pub struct Cli {
     pub shards: Option<u32>,
     /// Transitions this shard holds (FIFO eviction beyond it).
     #[arg(long)]
+    #[serde(rename = "storage.capacity")]
     pub capacity: Option<usize>,
     /// Items per sample batch until the learner asks for another size.
     #[arg(long)]
+    #[serde(rename = "storage.batch_size")]
     pub batch_size: Option<usize>,
     /// `uniform` (the paper's) or `prioritized` (α 0.6, β 0.4 unless the config says otherwise).
-    #[arg(long, value_parser = ["uniform", "prioritized"])]
-    pub sampler: Option<String>,
+    #[arg(long, value_enum)]
+    #[serde(rename = "storage.sampler.kind")]
+    pub sampler: Option<SamplerKind>,
     /// Transitions stored before the first sample.
     #[arg(long)]
+    #[serde(rename = "storage.rate_limiter.min_size_to_sample")]
     pub min_size: Option<u64>,
     /// Target samples per inserted transition.
     #[arg(long)]
+    #[serde(rename = "storage.rate_limiter.samples_per_insert")]
     pub samples_per_insert: Option<f64>,
     /// Allowed drift from the target ratio, in samples.
     #[arg(long)]
+    #[serde(rename = "storage.rate_limiter.error_buffer")]
     pub error_buffer: Option<f64>,
     /// Transport: `ipc` (iceoryx2, this host) or `zenoh` (TCP).
     #[arg(long, value_enum)]
+    #[serde(rename = "transport.backend")]
     pub backend: Option<Backend>,
     /// Topic prefix; separate runs on one host use different ones.
     #[arg(long)]
+    #[serde(rename = "transport.namespace")]
     pub namespace: Option<String>,
     /// zenoh mode (`peer` or `client`).
     #[arg(long, value_enum)]
+    #[serde(rename = "transport.zenoh.mode")]
     pub zenoh_mode: Option<ZenohMode>,
     /// zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable).
     #[arg(long)]
+    #[serde(
+        rename = "transport.zenoh.listen",
+        skip_serializing_if = "Vec::is_empty"
+    )]
     pub listen: Vec<String>,
     /// zenoh endpoint to connect to (repeatable).
     #[arg(long)]
+    #[serde(
+        rename = "transport.zenoh.connect",
+        skip_serializing_if = "Vec::is_empty"
+    )]
     pub connect: Vec<String>,
     /// Folder for checkpoints; restored from on start when a checkpoint is there.
     #[arg(long)]
+    #[serde(rename = "checkpoint.dir")]
     pub checkpoint_dir: Option<PathBuf>,
     /// Seconds between periodic checkpoints (0: only on shutdown).
     #[arg(long)]
+    #[serde(rename = "checkpoint.interval_s")]
     pub checkpoint_interval: Option<f64>,
     /// Address of the Prometheus `/metrics` endpoint (default 127.0.0.1, free port).
     #[arg(long)]
@@ -73,54 +93,14 @@ pub struct Cli {
 }
 
 impl Cli {
-    /// The config these flags describe.
+    /// The config these flags describe: the defaults, the file over them, the flags
+    /// over both.
     pub fn config(&self) -> anyhow::Result<ServiceConfig> {
-        let mut cfg: ServiceConfig = deadend_common::config_file::load(self.config.as_deref())?;
-        macro_rules! set {
-            ($flag:expr, $field:expr) => {
-                if let Some(v) = $flag.clone() {
-                    $field = v;
-                }
-            };
-        }
-        set!(self.shard, cfg.shard);
-        set!(self.shards, cfg.shards);
-        set!(self.capacity, cfg.storage.capacity);
-        set!(self.batch_size, cfg.storage.batch_size);
-        set!(self.min_size, cfg.storage.rate_limiter.min_size_to_sample);
-        set!(
-            self.samples_per_insert,
-            cfg.storage.rate_limiter.samples_per_insert
-        );
-        set!(self.error_buffer, cfg.storage.rate_limiter.error_buffer);
-        set!(self.backend, cfg.transport.backend);
-        set!(self.namespace, cfg.transport.namespace);
-        set!(self.zenoh_mode, cfg.transport.zenoh.mode);
-        set!(self.checkpoint_interval, cfg.checkpoint.interval_s);
-        set!(self.metrics_addr, cfg.metrics_addr);
-        set!(self.seed, cfg.seed);
-        if let Some(d) = &self.checkpoint_dir {
-            cfg.checkpoint.dir = Some(d.clone());
-        }
-        if !self.listen.is_empty() {
-            cfg.transport.zenoh.listen = self.listen.clone();
-        }
-        if !self.connect.is_empty() {
-            cfg.transport.zenoh.connect = self.connect.clone();
-        }
-        match self.sampler.as_deref() {
-            Some("uniform") => cfg.storage.sampler = SamplerConfig::Uniform,
-            Some("prioritized")
-                if !matches!(cfg.storage.sampler, SamplerConfig::Prioritized { .. }) =>
-            {
-                cfg.storage.sampler = SamplerConfig::Prioritized {
-                    alpha: 0.6,
-                    beta: 0.4,
-                    epsilon: 1e-6,
-                }
-            }
-            _ => {}
-        }
+        let cfg: ServiceConfig = deadend_common::config::file::load_layered(
+            &ServiceConfig::default(),
+            self.config.as_deref(),
+            self,
+        )?;
         cfg.validate()?;
         Ok(cfg)
     }

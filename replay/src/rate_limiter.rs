@@ -5,30 +5,7 @@
 //! ≤ max_diff, a sample while inserts ≥ min_size and inserts·spi − (samples+1) ≥ min_diff,
 //! with min_diff = min_size·spi − error_buffer and max_diff = min_size·spi + error_buffer.
 
-use serde::{Deserialize, Serialize};
-
-/// Rate-limiter settings; every default is the value shown.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct RateLimiterConfig {
-    /// Inserts before the first sample (1000).
-    pub min_size_to_sample: u64,
-    /// Target samples per insert, counting items, not batches (spi; 8.0 = batch 256 per
-    /// 32 inserted transitions).
-    pub samples_per_insert: f64,
-    /// Allowed drift from the target, in samples (default 25,600: 100 batches of 256).
-    pub error_buffer: f64,
-}
-
-impl Default for RateLimiterConfig {
-    fn default() -> Self {
-        Self {
-            min_size_to_sample: 1000,
-            samples_per_insert: 8.0,
-            error_buffer: 25_600.0,
-        }
-    }
-}
+pub use deadend_common::config::replay::RateLimiterConfig;
 
 /// A configuration under which inserts and samples could block each other forever.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -5,28 +5,8 @@
 use crate::ring::ReplayRing;
 use crate::sum_tree::SumTree;
 use rand::Rng;
-use serde::{Deserialize, Serialize};
 
-/// Sampling strategy, chosen by config.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
-pub enum SamplerConfig {
-    /// Every stored transition equally likely (the paper's).
-    #[default]
-    Uniform,
-    /// Proportional prioritized replay; Ape-X values: α 0.6, β 0.4.
-    Prioritized {
-        alpha: f64,
-        beta: f64,
-        /// Added to |TD error| so no item starves (default 1e-6).
-        #[serde(default = "default_epsilon")]
-        epsilon: f64,
-    },
-}
-
-fn default_epsilon() -> f64 {
-    1e-6
-}
+pub use deadend_common::config::replay::SamplerConfig;
 
 /// One sampled transition's bookkeeping.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -11,12 +11,11 @@
 
 use crate::checkpoint;
 use crate::metrics::{ShardMetrics, refusal_reason};
-use crate::shard::{ReplayShard, ShardConfig};
-use anyhow::{Context, bail};
-use deadend_common::net::metrics_http::{DEFAULT_METRICS_ADDR, MetricsServer};
-use deadend_common::net::transport::{
-    GapCounter, Publisher, Subscriber, Topic, Transport, TransportConfig,
-};
+use crate::shard::ReplayShard;
+use anyhow::Context;
+pub use deadend_common::config::replay::{CheckpointConfig, ServiceConfig};
+use deadend_common::net::metrics_http::MetricsServer;
+use deadend_common::net::transport::{GapCounter, Publisher, Subscriber, Topic, Transport};
 use deadend_common::wire::credit::Credit;
 use deadend_common::wire::priority_update::PriorityUpdate;
 use deadend_common::wire::sample_batch::{
@@ -25,115 +24,9 @@ use deadend_common::wire::sample_batch::{
 use deadend_common::wire::{HEADER_SIZE, RECORD_SIZE, parse_batch};
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
-use serde::{Deserialize, Serialize};
-use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
-
-/// Checkpoint settings.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct CheckpointConfig {
-    /// Folder for `shard-I.ckpt` (none: no checkpoints, nothing restored).
-    pub dir: Option<PathBuf>,
-    /// Seconds between periodic checkpoints (300; 0 turns periodic ones off, the one on
-    /// shutdown is still written).
-    pub interval_s: f64,
-}
-
-impl Default for CheckpointConfig {
-    fn default() -> Self {
-        Self {
-            dir: None,
-            interval_s: 300.0,
-        }
-    }
-}
-
-/// Everything one shard process needs; every default is the value shown.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ServiceConfig {
-    /// This shard's index I (0).
-    pub shard: u32,
-    /// Shards S in the service (1). Actor `a` writes to shard `a mod S`.
-    pub shards: u32,
-    pub storage: ShardConfig,
-    pub transport: TransportConfig,
-    pub checkpoint: CheckpointConfig,
-    /// Where `/metrics` is served ("127.0.0.1:0": loopback, a free port, announced on
-    /// stdout).
-    pub metrics_addr: String,
-    /// Seed of the sampling RNG (0).
-    pub seed: u64,
-    /// Transition batches taken in per loop turn before the learner is served (64), so
-    /// a flood of inserts never starves sampling.
-    pub max_batches_per_turn: usize,
-}
-
-impl Default for ServiceConfig {
-    fn default() -> Self {
-        Self {
-            shard: 0,
-            shards: 1,
-            storage: ShardConfig::default(),
-            transport: TransportConfig::default(),
-            checkpoint: CheckpointConfig::default(),
-            metrics_addr: DEFAULT_METRICS_ADDR.into(),
-            seed: 0,
-            max_batches_per_turn: 64,
-        }
-    }
-}
-
-impl ServiceConfig {
-    /// Refuses settings the service cannot run with, naming the field.
-    pub fn validate(&self) -> anyhow::Result<()> {
-        if self.shards == 0 {
-            bail!("shards must be ≥ 1");
-        }
-        if self.shard >= self.shards {
-            bail!(
-                "shard {} is out of range for {} shards",
-                self.shard,
-                self.shards
-            );
-        }
-        if self.storage.capacity == 0 {
-            bail!("storage.capacity must be ≥ 1");
-        }
-        if self.storage.batch_size == 0 || self.storage.batch_size > self.storage.capacity {
-            bail!(
-                "storage.batch_size {} must be between 1 and the capacity {}",
-                self.storage.batch_size,
-                self.storage.capacity
-            );
-        }
-        if sample_batch_len(self.storage.batch_size) > self.transport.max_message_bytes {
-            bail!(
-                "a sample batch of {} items ({} bytes) exceeds transport.max_message_bytes {}",
-                self.storage.batch_size,
-                sample_batch_len(self.storage.batch_size),
-                self.transport.max_message_bytes
-            );
-        }
-        if !(self.checkpoint.interval_s >= 0.0 && self.checkpoint.interval_s.is_finite()) {
-            bail!("checkpoint.interval_s must be ≥ 0");
-        }
-        if self.max_batches_per_turn == 0 {
-            bail!("max_batches_per_turn must be ≥ 1");
-        }
-        Ok(())
-    }
-
-    pub fn checkpoint_path(&self) -> Option<PathBuf> {
-        self.checkpoint
-            .dir
-            .as_ref()
-            .map(|d| d.join(format!("shard-{}.ckpt", self.shard)))
-    }
-}
 
 /// What a finished run reports.
 #[derive(Debug, Clone, PartialEq)]

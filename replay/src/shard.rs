@@ -2,36 +2,14 @@
 //! exports. Batches arrive as wire bytes; a malformed batch is refused whole, a bad
 //! record is counted by reason and dropped, and nothing else is disturbed.
 
-use crate::rate_limiter::{LimiterConfigError, RateLimiterConfig, SampleToInsertLimiter};
+use crate::rate_limiter::{LimiterConfigError, SampleToInsertLimiter};
 use crate::ring::ReplayRing;
-use crate::sampler::{SampledItem, Sampler, SamplerConfig};
+use crate::sampler::{SampledItem, Sampler};
 use deadend_common::wire::{RECORD_SIZE, RejectReason, TransitionRecord, WireError, parse_batch};
 use rand::Rng;
-use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-/// Shard settings; every default is the value shown.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ShardConfig {
-    /// Transitions kept (1,000,000, the paper's replay size).
-    pub capacity: usize,
-    /// Learner batch size the limiter is checked against (256).
-    pub batch_size: usize,
-    pub sampler: SamplerConfig,
-    pub rate_limiter: RateLimiterConfig,
-}
-
-impl Default for ShardConfig {
-    fn default() -> Self {
-        Self {
-            capacity: 1_000_000,
-            batch_size: 256,
-            sampler: SamplerConfig::Uniform,
-            rate_limiter: RateLimiterConfig::default(),
-        }
-    }
-}
+pub use deadend_common::config::replay::ShardConfig;
 
 /// What happened to one incoming batch.
 #[derive(Debug, Clone, PartialEq, Default)]

@@ -5,12 +5,11 @@
 //!
 //! The publisher and sampler are this test binary re-run with an ignored child test.
 
-use deadend_common::net::lifecycle::{self, ShardReady};
+use deadend_common::net::lifecycle::ShardReady;
 use deadend_common::net::metrics_http::{metric_value, scrape};
 use deadend_common::net::replay_client::{ReplayClient, ReplayClientConfig};
 use deadend_common::net::transport::{Backend, Topic, Transport, TransportConfig, ZenohConfig};
 use deadend_common::wire::{TransitionRecord, encode_batch};
-use std::io::{BufRead, BufReader};
 use std::net::SocketAddr;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -21,7 +20,7 @@ const PER_BATCH: u32 = 10;
 const LEARNER_BATCHES: usize = 30;
 const LEARNER_BATCH: usize = 32;
 
-use deadend_common::testkit::free_port;
+use deadend_common::testkit::{RoleProcess, free_port, spawn_role};
 
 /// The transport config a child rebuilds from the environment.
 fn child_transport() -> TransportConfig {
@@ -46,15 +45,10 @@ fn child_transport() -> TransportConfig {
 }
 
 fn record(i: u32) -> TransitionRecord {
-    let mut r = TransitionRecord::zeroed();
-    r.actor_id = ACTOR;
-    r.episode_id = (i / 50) as u64;
-    r.step = i % 50;
-    r.obs[0] = i as f32;
-    r.next_obs[0] = i as f32 + 0.5;
-    r.action = [0.5, -0.25];
-    r.reward = -1.0;
-    r
+    TransitionRecord {
+        actor_id: ACTOR,
+        ..deadend_common::testkit::record(i)
+    }
 }
 
 /// The children below are halves of the service tests, not tests: run on their own
@@ -139,17 +133,21 @@ fn child_sampler() {
     assert_eq!(stats.bad_messages, 0);
 }
 
+/// A shard process; a failing test leaves none behind (killed on drop).
 struct Shard {
-    child: Child,
+    process: RoleProcess<ShardReady>,
     metrics: SocketAddr,
     restored: usize,
 }
 
-/// A failing test must not leave shard processes behind.
-impl Drop for Shard {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+impl Shard {
+    fn start(cmd: &mut Command) -> Self {
+        let process: RoleProcess<ShardReady> = spawn_role(cmd).drain_stdout();
+        Shard {
+            metrics: process.ready.metrics,
+            restored: process.ready.restored,
+            process,
+        }
     }
 }
 
@@ -176,22 +174,11 @@ fn start_shard(backend: &str, ns: &str, listen: Option<&str>, ckpt: &std::path::
     .args(["--backend", backend, "--namespace", ns])
     .args(["--checkpoint-interval", "0", "--checkpoint-dir"])
     .arg(ckpt)
-    .env("RUST_LOG", "warn")
-    .stdout(Stdio::piped())
     .stderr(Stdio::inherit());
     if let Some(l) = listen {
         cmd.args(["--listen", l]);
     }
-    let mut child = cmd.spawn().unwrap();
-    let mut out = BufReader::new(child.stdout.take().unwrap());
-    let ready: ShardReady = lifecycle::await_ready(&mut out).unwrap();
-    // Keep draining stdout so the final line never blocks the shard.
-    std::thread::spawn(move || for _ in out.lines() {});
-    Shard {
-        child,
-        metrics: ready.metrics,
-        restored: ready.restored,
-    }
+    Shard::start(&mut cmd)
 }
 
 fn child(test: &str, backend: &str, ns: &str, connect: &str) -> Child {
@@ -305,7 +292,7 @@ fn pipeline(backend: &str) {
     assert!(metric(m, "replay_samples_total", "") >= (LEARNER_BATCHES * LEARNER_BATCH) as f64);
     assert_eq!(metric(m, "replay_capacity", "shard=\"0\""), 5000.0);
 
-    let status = sigterm(&mut shard.child);
+    let status = sigterm(&mut shard.process.child);
     assert!(status.success(), "shard exit {status}");
     assert!(dir.path().join("shard-0.ckpt").exists());
     let mut again = start_shard(backend, &ns, listen.as_deref(), dir.path());
@@ -314,7 +301,7 @@ fn pipeline(backend: &str) {
         "restart restores the checkpoint"
     );
     assert_eq!(metric(again.metrics, "replay_size", ""), good);
-    assert!(sigterm(&mut again.child).success());
+    assert!(sigterm(&mut again.process.child).success());
 }
 
 #[test]
@@ -355,21 +342,12 @@ fn configs_that_could_deadlock_or_do_not_fit_are_refused_at_start() {
 }
 
 fn start_shard_with(args: &[&str], ns: &str, ckpt: &std::path::Path) -> Shard {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_deadend-replay"));
-    cmd.args(args)
-        .args(["--backend", "ipc", "--namespace", ns, "--checkpoint-dir"])
-        .arg(ckpt)
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::piped());
-    let mut child = cmd.spawn().unwrap();
-    let mut out = BufReader::new(child.stdout.take().unwrap());
-    let ready: ShardReady = lifecycle::await_ready(&mut out).unwrap();
-    std::thread::spawn(move || for _ in out.lines() {});
-    Shard {
-        child,
-        metrics: ready.metrics,
-        restored: ready.restored,
-    }
+    Shard::start(
+        Command::new(env!("CARGO_BIN_EXE_deadend-replay"))
+            .args(args)
+            .args(["--backend", "ipc", "--namespace", ns, "--checkpoint-dir"])
+            .arg(ckpt),
+    )
 }
 
 fn ipc(ns: &str) -> TransportConfig {
@@ -480,7 +458,7 @@ fn the_learner_mixes_shards_in_proportion_to_their_sizes() {
     // Expected 0.75; 2560 draws give a standard error of 0.009.
     assert!((share - 0.75).abs() < 0.04, "shard 0 share {share}");
     assert_eq!(client.shard_sizes(), vec![3000, 1000]);
-    assert!(sigterm(&mut s0.child).success() && sigterm(&mut s1.child).success());
+    assert!(sigterm(&mut s0.process.child).success() && sigterm(&mut s1.process.child).success());
 }
 
 #[test]
@@ -556,7 +534,7 @@ fn priority_updates_from_the_learner_steer_prioritized_sampling() {
         "frequent items must get importance weights below 1"
     );
     assert!(metric(s.metrics, "replay_priority_updates_total", "") > 1000.0);
-    assert!(sigterm(&mut s.child).success());
+    assert!(sigterm(&mut s.process.child).success());
 }
 
 #[test]
@@ -619,5 +597,5 @@ fn periodic_checkpoints_are_written_while_the_shard_runs() {
     .unwrap();
     deadend_replay::checkpoint::restore(&mut copy, &dir.path().join("shard-0.ckpt")).unwrap();
     assert_eq!(copy.len(), 200);
-    assert!(sigterm(&mut s.child).success());
+    assert!(sigterm(&mut s.process.child).success());
 }

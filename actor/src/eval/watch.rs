@@ -9,7 +9,7 @@
 
 use super::{Trial, run_all};
 use crate::methods::Method;
-use crate::methods::learned::{LearnedPolicy, load_policy};
+use crate::methods::learned::{LearnedPolicy, load_policy, trained_observation};
 use deadend_common::net::checkpoint_store;
 use deadend_common::net::metrics::RoleMetrics;
 use deadend_common::net::metrics_http::MetricsServer;
@@ -108,7 +108,8 @@ pub fn run(
             continue;
         };
         last = Some(ckpt.clone());
-        let weights = match load_policy(&ckpt) {
+        let loaded = load_policy(&ckpt).and_then(|w| Ok((w, trained_observation(&ckpt)?)));
+        let (weights, observation) = match loaded {
             Ok(w) => w,
             Err(e) => {
                 // Pruned under our feet, or half-written: the next one will do.
@@ -121,7 +122,13 @@ pub fn run(
         let make = move || -> Box<dyn Method> {
             Box::new(LearnedPolicy::new(weights.clone()).expect("validated weights"))
         };
-        let trials: Vec<Trial> = run_all("sac", &make, &cfg.scenarios, &env, &|| {});
+        let trials: Vec<Trial> = run_all(
+            "sac",
+            &make,
+            &cfg.scenarios,
+            &EnvConfig { observation, ..env },
+            &|| {},
+        );
         let n = trials.len().max(1) as f64;
         let rate = trials.iter().filter(|t| t.success).count() as f64 / n;
         let measured = EvalScore {

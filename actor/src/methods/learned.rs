@@ -4,6 +4,7 @@
 
 use super::{Method, Sensing};
 use deadend_common::policy::{Dense, Policy, PolicyError, PolicyScratch, PolicyWeights};
+use deadend_common::sim::observation::Variant;
 use deadend_common::world::scenario::Scenario;
 use std::path::{Path, PathBuf};
 
@@ -108,23 +109,8 @@ pub fn load_policy(folder: &Path) -> Result<PolicyWeights, LoadError> {
     }
     let mean = dense("actor.mean")?;
     let log_std = dense("actor.log_std")?;
-    let meta = deadend_common::net::checkpoint_store::read_meta(folder).map_err(|e| {
-        LoadError::Invalid {
-            path: folder.join(deadend_common::net::checkpoint_store::META_FILE),
-            detail: e.to_string(),
-        }
-    })?;
-    if let Some(layout) = meta["trained_with"]["observation"].as_str()
-        && layout != deadend_common::sim::observation::LAYOUT
-    {
-        return Err(LoadError::Invalid {
-            path: folder.join(deadend_common::net::checkpoint_store::META_FILE),
-            detail: format!(
-                "trained on observation layout {layout:?}; this evaluator feeds {:?}",
-                deadend_common::sim::observation::LAYOUT
-            ),
-        });
-    }
+    trained_observation(folder)?;
+    let meta = read_meta(folder)?;
     let w = PolicyWeights {
         incarnation: 0,
         version: meta["policy_version"].as_u64().unwrap_or(0),
@@ -136,6 +122,31 @@ pub fn load_policy(folder: &Path) -> Result<PolicyWeights, LoadError> {
     };
     w.validate()?;
     Ok(w)
+}
+
+fn read_meta(folder: &Path) -> Result<serde_json::Value, LoadError> {
+    use deadend_common::net::checkpoint_store::{META_FILE, read_meta};
+    read_meta(folder).map_err(|e| LoadError::Invalid {
+        path: folder.join(META_FILE),
+        detail: e.to_string(),
+    })
+}
+
+/// The observation a checkpoint was trained on (`trained_with.observation` in its
+/// `meta.json`; the paper's when it names none), which the evaluator must feed it. A
+/// layout this build does not know is refused.
+pub fn trained_observation(folder: &Path) -> Result<Variant, LoadError> {
+    let meta = read_meta(folder)?;
+    let Some(layout) = meta["trained_with"]["observation"].as_str() else {
+        return Ok(Variant::Paper);
+    };
+    Variant::from_layout(layout).ok_or_else(|| LoadError::Invalid {
+        path: folder.join(deadend_common::net::checkpoint_store::META_FILE),
+        detail: format!(
+            "trained on observation layout {layout:?}; this evaluator feeds {}",
+            Variant::ALL.map(Variant::layout).join(" or ")
+        ),
+    })
 }
 
 /// Acts with tanh(μ(s)).

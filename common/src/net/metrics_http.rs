@@ -6,7 +6,7 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 
 /// Default bind address: loopback, port chosen by the OS.
-pub const DEFAULT_METRICS_ADDR: &str = "127.0.0.1:0";
+pub use crate::config::DEFAULT_METRICS_ADDR;
 
 #[derive(Debug, thiserror::Error)]
 #[error("cannot serve metrics on {addr}: {detail}")]

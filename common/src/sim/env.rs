@@ -10,7 +10,7 @@
 use crate::geometry::{Pose, Vec2};
 use crate::sim::kinematics::{Command, RobotSpec, Twist};
 use crate::sim::lidar::{Lidar, LidarSpec};
-use crate::sim::observation::{self, OBS_DIM};
+use crate::sim::observation::{self, OBS_DIM, Variant};
 use crate::sim::obstacles::ObstacleField;
 use crate::sim::reward::{RewardConfig, StepEvents};
 use crate::world::scenario::Scenario;
@@ -36,6 +36,10 @@ pub struct EnvConfig {
     pub max_collisions: u32,
     /// Largest corner travel between two collision checks within a step, m (0.05).
     pub collision_substep: f64,
+    /// The observation the policy sees (`paper`: the paper's 45-D; `odometry`: the same
+    /// with the previous step's measured motion for its command). Evaluators take it from
+    /// the checkpoint; it changes no dynamics.
+    pub observation: Variant,
 }
 
 impl Default for EnvConfig {
@@ -48,6 +52,7 @@ impl Default for EnvConfig {
             goal_radius: 0.2,
             max_collisions: 10,
             collision_substep: 0.05,
+            observation: Variant::Paper,
         }
     }
 }
@@ -228,7 +233,7 @@ impl DeadEndEnv {
                 reached_goal,
             })
         };
-        self.prev = twist;
+        self.prev = self.cfg.observation.previous_twist(twist, collided);
         let terminated = self.done || crashed || reached_goal;
         let truncated = !terminated && self.steps >= self.cfg.max_steps;
         self.done = terminated || truncated;

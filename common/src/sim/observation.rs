@@ -6,15 +6,57 @@
 //! counter-clockwise), d is the distance from the rear axle to the goal, θ the angle
 //! from the heading to the goal (wrapped to (−π, π]), and (v, ω) the previous step's
 //! commanded velocities. No normalisation, as in the paper's code.
+//!
+//! [`Variant::Odometry`] is the one named on-board variant: the same 45 numbers, but
+//! (v, ω) is the previous step's *measured* motion (odometry), which reads zero after a
+//! blocked step where the commanded one repeats the command that was blocked.
 
 use crate::geometry::{Pose, Vec2, wrap_angle};
 use crate::sim::kinematics::Twist;
 
 /// Length of the observation vector.
 pub const OBS_DIM: usize = 45;
-/// The name of this layout, recorded in checkpoints: evaluators refuse a policy trained
-/// on another.
+/// The name of the paper's layout, recorded in checkpoints: evaluators feed a policy the
+/// layout it was trained on and refuse one they do not know.
 pub const LAYOUT: &str = "paper-45";
+
+/// Which observation the simulator builds: the paper's or a named on-board variant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Variant {
+    /// The paper's: (v, ω) is the previous step's command.
+    #[default]
+    Paper,
+    /// (v, ω) is the previous step's measured motion: zero after a blocked step.
+    Odometry,
+}
+
+impl Variant {
+    pub const ALL: [Variant; 2] = [Variant::Paper, Variant::Odometry];
+
+    /// The layout's name in checkpoints (`trained_with.observation`).
+    pub fn layout(self) -> &'static str {
+        match self {
+            Variant::Paper => LAYOUT,
+            Variant::Odometry => "odometry-45",
+        }
+    }
+
+    /// The variant a checkpoint's layout name stands for.
+    pub fn from_layout(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|v| v.layout() == name)
+    }
+
+    /// What the observation's (v, ω) holds after a step that commanded `commanded`.
+    pub fn previous_twist(self, commanded: Twist, blocked: bool) -> Twist {
+        match self {
+            Variant::Paper => commanded,
+            // The pose did not change: odometry measured no motion.
+            Variant::Odometry if blocked => Twist::default(),
+            Variant::Odometry => commanded,
+        }
+    }
+}
 /// LiDAR bins (minima and maxima each).
 pub const LIDAR_BINS: usize = 20;
 /// Index of the goal distance d.
@@ -64,6 +106,21 @@ pub fn build(ranges: &[f32], pose: &Pose, goal: Vec2, prev: Twist, out: &mut [f3
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn variants_name_their_layouts_and_differ_only_after_a_blocked_step() {
+        for v in Variant::ALL {
+            assert_eq!(Variant::from_layout(v.layout()), Some(v));
+        }
+        assert_eq!(Variant::from_layout("scan-history-90"), None);
+        let t = Twist {
+            v: 0.3,
+            omega: -0.2,
+        };
+        assert_eq!(Variant::Paper.previous_twist(t, true), t);
+        assert_eq!(Variant::Odometry.previous_twist(t, false), t);
+        assert_eq!(Variant::Odometry.previous_twist(t, true), Twist::default());
+    }
 
     #[test]
     fn layout_and_clipping() {

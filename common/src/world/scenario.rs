@@ -12,7 +12,19 @@ use serde::{Deserialize, Serialize};
 pub const SCENARIO_SCHEMA: &str = "deadend-scenarios/1";
 
 /// Curriculum tier: the size of the virtual car whose swept footprint carves the dead end.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    clap::ValueEnum,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum Tier {
     Easy,

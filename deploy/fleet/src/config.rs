@@ -1,6 +1,8 @@
 //! The fleet file (`deploy/local.toml`): what to start and when to stop. Every default
 //! is the value shown; the role binaries keep their own defaults for the rest.
 
+use deadend_common::config::learner::{DeviceChoice, Preset, SacConfig};
+use deadend_common::config::replay::SamplerKind;
 use deadend_common::curriculum::CurriculumConfig;
 use deadend_common::pool::PoolConfig;
 use deadend_common::sim::env::EnvConfig;
@@ -27,8 +29,8 @@ pub struct ShardsConfig {
     pub count: u32,
     /// Transitions per shard (1,000,000).
     pub capacity: usize,
-    /// `uniform` or `prioritized` ("uniform").
-    pub sampler: String,
+    /// `uniform` or `prioritized` (uniform; prioritized takes α 0.6, β 0.4).
+    pub sampler: SamplerKind,
     /// Transitions a shard holds before it serves samples (5,000).
     pub min_size: u64,
     /// Samples per inserted transition the rate limiter keeps (8: the learner's ~150
@@ -48,7 +50,7 @@ impl Default for ShardsConfig {
         Self {
             count: 2,
             capacity: 1_000_000,
-            sampler: "uniform".into(),
+            sampler: SamplerKind::Uniform,
             min_size: 5_000,
             samples_per_insert: 8.0,
             error_buffer: 25_600.0,
@@ -79,9 +81,28 @@ pub struct ActorsConfig {
     /// replaced every 2,000 env steps).
     pub pool: PoolConfig,
     /// The simulator the actors train in (`[actors.env]`, `[actors.env.reward]`, ...;
-    /// the simulator's defaults, reward `progress`). Evaluation always uses the
-    /// simulator's defaults, whatever is set here.
+    /// the simulator's defaults, reward `progress`, and the named on-board observation
+    /// variant `odometry`, chosen on the validation slice: README "Training").
+    /// Evaluation uses the simulator's defaults whatever is set here, and feeds a
+    /// policy the observation its checkpoint names. Keys given here are laid over these
+    /// defaults (not the simulator's), so `observation` stays `odometry` unless named.
+    #[serde(deserialize_with = "env_over_fleet_defaults")]
     pub env: EnvConfig,
+}
+
+fn fleet_env() -> EnvConfig {
+    EnvConfig {
+        observation: deadend_common::sim::observation::Variant::Odometry,
+        ..EnvConfig::default()
+    }
+}
+
+fn env_over_fleet_defaults<'de, D: serde::Deserializer<'de>>(d: D) -> Result<EnvConfig, D::Error> {
+    use serde::de::Error;
+    let over = toml::Table::deserialize(d)?;
+    let mut env = toml::Table::try_from(fleet_env()).map_err(D::Error::custom)?;
+    deadend_common::config::file::merge(&mut env, over);
+    env.try_into().map_err(D::Error::custom)
 }
 
 impl Default for ActorsConfig {
@@ -94,7 +115,7 @@ impl Default for ActorsConfig {
             seed: 1,
             record_every: 500,
             pool: PoolConfig::default(),
-            env: EnvConfig::default(),
+            env: fleet_env(),
         }
     }
 }
@@ -103,12 +124,12 @@ impl Default for ActorsConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LearnerSection {
-    /// `default` (2×256) or `paper` (2×1024) ("default").
-    pub preset: String,
+    /// `default` (2×256) or `paper` (2×1024) (default).
+    pub preset: Preset,
     /// libtorch CPU threads (1).
     pub threads: u32,
-    /// `auto`, `cpu` or `cuda` ("auto").
-    pub device: String,
+    /// `auto` (CUDA when the learner sees a GPU), `cpu` or `cuda` (auto).
+    pub device: DeviceChoice,
     /// Updates between weight broadcasts (10).
     pub publish_every: u64,
     /// Updates between checkpoints (0: by time only, `checkpoint_every_s`, and at
@@ -131,9 +152,9 @@ pub struct LearnerSection {
 impl Default for LearnerSection {
     fn default() -> Self {
         Self {
-            preset: "default".into(),
+            preset: Preset::Default,
             threads: 1,
-            device: "auto".into(),
+            device: DeviceChoice::Auto,
             publish_every: 10,
             checkpoint_every: 0,
             seed: 0,
@@ -257,15 +278,7 @@ impl FleetConfig {
         if self.actors.deterministic_envs > self.actors.envs {
             return bad("actors.deterministic_envs must be ≤ actors.envs");
         }
-        if !["uniform", "prioritized"].contains(&self.shards.sampler.as_str()) {
-            return bad("shards.sampler must be uniform or prioritized");
-        }
-        if !["default", "paper"].contains(&self.learner.preset.as_str()) {
-            return bad("learner.preset must be default or paper");
-        }
-        if !["auto", "cpu", "cuda"].contains(&self.learner.device.as_str()) {
-            return bad("learner.device must be auto, cpu or cuda");
-        }
+        self.sac_config()?;
         if self.learner.threads == 0 || self.learner.publish_every == 0 {
             return bad("learner.threads and learner.publish_every must be ≥ 1");
         }
@@ -279,6 +292,17 @@ impl FleetConfig {
             return bad("curriculum.threshold must lie in [0, 1] and curriculum.window be ≥ 1");
         }
         Ok(())
+    }
+
+    /// The learner's SAC values: the preset with `[learner.sac]` over it. A key SacConfig
+    /// does not have is refused by name.
+    pub fn sac_config(&self) -> Result<SacConfig, FleetConfigError> {
+        let mut table = toml::Table::try_from(self.learner.preset.sac())
+            .expect("a SacConfig serialises to a table");
+        deadend_common::config::file::merge(&mut table, self.learner.sac.clone());
+        table
+            .try_into()
+            .map_err(|e: toml::de::Error| FleetConfigError(format!("learner.sac: {}", e.message())))
     }
 
     /// Applies `seed`, if set, to every section's seed.
@@ -302,11 +326,12 @@ impl FleetConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use deadend_common::sim::observation::Variant;
 
     #[test]
     fn the_shipped_fleet_file_states_the_defaults_and_typos_are_named() {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../local.toml");
-        let file: FleetConfig = deadend_common::config_file::load(Some(&path)).unwrap();
+        let file: FleetConfig = deadend_common::config::file::load(Some(&path)).unwrap();
         let mut expected = FleetConfig {
             budget: Budget {
                 seconds: Some(1140.0),
@@ -321,6 +346,23 @@ mod tests {
         );
         let bad: Result<FleetConfig, _> = toml::from_str("[actors.env.reward]\ngaol = 1.0\n");
         assert!(bad.unwrap_err().to_string().contains("gaol"));
+        // Other [actors.env] keys keep the fleet's observation; naming it changes it.
+        let some: FleetConfig = toml::from_str("[actors.env]\nmax_steps = 300\n").unwrap();
+        assert_eq!(some.actors.env.max_steps, 300);
+        assert_eq!(some.actors.env.observation, Variant::Odometry);
+        let paper: FleetConfig = toml::from_str("[actors.env]\nobservation = \"paper\"\n").unwrap();
+        assert_eq!(paper.actors.env.observation, Variant::Paper);
+        let bad: Result<FleetConfig, _> = toml::from_str("[shards]\nsampler = \"prioritised\"\n");
+        assert!(bad.unwrap_err().to_string().contains("prioritised"));
+        // [learner.sac] is laid over the preset when the fleet starts: a typo is
+        // refused then, by name, before any process runs.
+        let typo: FleetConfig = toml::from_str("[learner.sac]\nlrr = 1e-3\n").unwrap();
+        let e = typo.validate().unwrap_err().to_string();
+        assert!(e.contains("learner.sac") && e.contains("lrr"), "{e}");
+        let ok: FleetConfig =
+            toml::from_str("[learner]\npreset = \"paper\"\n[learner.sac]\nlr = 1e-3\n").unwrap();
+        let sac = ok.sac_config().unwrap();
+        assert_eq!((sac.lr, sac.hidden.as_slice()), (1e-3, &[1024, 1024][..]));
     }
 
     #[test]

@@ -18,12 +18,13 @@ use crate::config::FleetConfig;
 use crate::coordinator::Coordinator;
 use crate::process::{RoleSpec, Supervised};
 use crate::progress::{ProgressSampler, bar_message};
+use crate::role_specs::RoleSpecs;
 use crate::run_folder;
 pub use crate::summary::{FleetSummary, StepCost, summary_table};
 use anyhow::{Context, bail};
 use deadend_common::net::lifecycle::{ActorStopped, EvaluatorStopped, LearnerStopped};
 use deadend_common::net::transport::TransportConfig;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -84,211 +85,6 @@ impl Roles {
     }
 }
 
-fn binary(dir: &Path, name: &str) -> anyhow::Result<PathBuf> {
-    let p = dir.join(name);
-    if !p.exists() {
-        bail!(
-            "{} not found: build the workspace first (cargo build --release) or set bin_dir",
-            p.display()
-        );
-    }
-    Ok(p)
-}
-
-/// How each role is started: its binary, its config file in the run folder and the
-/// flags the fleet config sets.
-struct RoleSpecs {
-    cfg: FleetConfig,
-    namespace: String,
-    actor_toml: PathBuf,
-    learner_toml: PathBuf,
-    replay_bin: PathBuf,
-    learner_bin: PathBuf,
-    actor_bin: PathBuf,
-    eval_bin: Option<PathBuf>,
-}
-
-impl RoleSpecs {
-    fn new(
-        cfg: &FleetConfig,
-        namespace: &str,
-        actor_toml: PathBuf,
-        learner_toml: PathBuf,
-    ) -> anyhow::Result<Self> {
-        let bin_dir = match &cfg.bin_dir {
-            Some(d) => d.clone(),
-            None => std::env::current_exe()?
-                .parent()
-                .context("launcher has no folder")?
-                .to_path_buf(),
-        };
-        Ok(Self {
-            cfg: cfg.clone(),
-            namespace: namespace.into(),
-            actor_toml,
-            learner_toml,
-            replay_bin: binary(&bin_dir, "deadend-replay")?,
-            learner_bin: binary(&bin_dir, "deadend-learner")?,
-            actor_bin: binary(&bin_dir, "deadend-actor")?,
-            eval_bin: if cfg.evaluator.enabled {
-                Some(binary(&bin_dir, "deadend-eval")?)
-            } else {
-                None
-            },
-        })
-    }
-
-    /// Where the learner keeps its checkpoints (and the evaluator watches).
-    fn learner_dir(&self) -> PathBuf {
-        self.cfg.run_dir.join("learner")
-    }
-
-    fn shard(&self, i: u32) -> RoleSpec {
-        let s = &self.cfg.shards;
-        RoleSpec {
-            name: format!("shard-{i}"),
-            program: self.replay_bin.clone(),
-            args: [
-                "--shard",
-                &i.to_string(),
-                "--shards",
-                &s.count.to_string(),
-                "--namespace",
-                &self.namespace,
-                "--capacity",
-                &s.capacity.to_string(),
-                "--sampler",
-                &s.sampler,
-                "--min-size",
-                &s.min_size.to_string(),
-                "--samples-per-insert",
-                &s.samples_per_insert.to_string(),
-                "--error-buffer",
-                &s.error_buffer.to_string(),
-                "--checkpoint-dir",
-                &self
-                    .cfg
-                    .run_dir
-                    .join(format!("shard-{i}"))
-                    .to_string_lossy(),
-                "--checkpoint-interval",
-                &s.checkpoint_interval_s.to_string(),
-                "--seed",
-                &s.seed.wrapping_add(i as u64).to_string(),
-            ]
-            .map(String::from)
-            .to_vec(),
-        }
-    }
-
-    /// The learner, resuming from its newest checkpoint when there is one.
-    fn learner(&self) -> RoleSpec {
-        let l = &self.cfg.learner;
-        let mut args: Vec<String> = [
-            "train",
-            "--config",
-            &self.learner_toml.to_string_lossy(),
-            "--shards",
-            &self.cfg.shards.count.to_string(),
-            "--namespace",
-            &self.namespace,
-            "--preset",
-            &l.preset,
-            "--threads",
-            &l.threads.to_string(),
-            "--device",
-            &l.device,
-            "--publish-every",
-            &l.publish_every.to_string(),
-            "--checkpoint-dir",
-            &self.learner_dir().to_string_lossy(),
-            "--checkpoint-every",
-            &l.checkpoint_every.to_string(),
-            "--seed",
-            &l.seed.to_string(),
-        ]
-        .map(String::from)
-        .to_vec();
-        if deadend_common::net::checkpoint_store::latest(&self.learner_dir()).is_ok() {
-            args.extend([
-                "--resume".into(),
-                self.learner_dir().to_string_lossy().into_owned(),
-            ]);
-        }
-        RoleSpec {
-            name: "learner".into(),
-            program: self.learner_bin.clone(),
-            args,
-        }
-    }
-
-    /// Actor `i` at `tier`; `warm`: a policy already exists (a resume, or an actor
-    /// restarted mid-run), so it skips the random warm-up.
-    fn actor(&self, i: u32, tier: &str, warm: bool) -> RoleSpec {
-        let a = &self.cfg.actors;
-        let warmup = if warm { 0 } else { a.warmup_steps };
-        let mut args: Vec<String> = [
-            "--config",
-            &self.actor_toml.to_string_lossy(),
-            "--actor-id",
-            &i.to_string(),
-            "--shards",
-            &self.cfg.shards.count.to_string(),
-            "--envs",
-            &a.envs.to_string(),
-            "--seed",
-            &a.seed.to_string(),
-            "--warmup-steps",
-            &warmup.to_string(),
-            "--deterministic-envs",
-            &a.deterministic_envs.to_string(),
-            "--namespace",
-            &self.namespace,
-            "--tier",
-            tier,
-        ]
-        .map(String::from)
-        .to_vec();
-        if a.record_every > 0 {
-            args.extend([
-                "--record-dir".into(),
-                self.cfg
-                    .run_dir
-                    .join("episodes")
-                    .to_string_lossy()
-                    .into_owned(),
-                "--record-every".into(),
-                a.record_every.to_string(),
-            ]);
-        }
-        RoleSpec {
-            name: format!("actor-{i}"),
-            program: self.actor_bin.clone(),
-            args,
-        }
-    }
-
-    fn evaluator(&self) -> Option<RoleSpec> {
-        let e = &self.cfg.evaluator;
-        Some(RoleSpec {
-            name: "evaluator".into(),
-            program: self.eval_bin.clone()?,
-            args: vec![
-                "--watch".into(),
-                self.learner_dir().to_string_lossy().into_owned(),
-                "--out".into(),
-                self.cfg.run_dir.join("eval").to_string_lossy().into_owned(),
-                "--validation-seed".into(),
-                e.validation_seed.to_string(),
-                "--validation-instances".into(),
-                e.instances.to_string(),
-                "--watch-interval".into(),
-                e.interval_s.to_string(),
-            ],
-        })
-    }
-}
-
 /// A running fleet between the steps of its loop.
 struct Fleet {
     cfg: FleetConfig,
@@ -333,12 +129,7 @@ impl Fleet {
             tracing::info!(tier = t.name(), "curriculum resumes at its saved tier");
             curriculum.start = t;
         }
-        let roles_dir = run_dir.join("roles");
-        std::fs::create_dir_all(&roles_dir)?;
-        let actor_toml = roles_dir.join("actor.toml");
-        let learner_toml = roles_dir.join("learner.toml");
-        run_folder::write_role_configs(&resolved, &actor_toml, &learner_toml)?;
-        let specs = RoleSpecs::new(&cfg, &namespace, actor_toml, learner_toml)?;
+        let specs = RoleSpecs::new(&resolved, &namespace, run_dir.join("roles"))?;
 
         let ready_timeout = Duration::from_secs_f64(cfg.supervise.ready_timeout_s);
         let started = |spec: RoleSpec| -> anyhow::Result<Supervised> {
@@ -348,19 +139,19 @@ impl Fleet {
             Ok(p)
         };
         let shards = (0..cfg.shards.count)
-            .map(|i| started(specs.shard(i)))
+            .map(|i| started(specs.shard(i)?))
             .collect::<anyhow::Result<Vec<_>>>()?;
-        let learner = started(specs.learner())?;
-        let evaluator = specs.evaluator().map(started).transpose()?;
+        let learner = started(specs.learner()?)?;
+        let evaluator = specs.evaluator()?.map(started).transpose()?;
         let coordinator_stop = Arc::new(AtomicBool::new(false));
         let transport = TransportConfig {
             namespace: namespace.clone(),
             ..Default::default()
         };
         let coordinator = Coordinator::start(&transport, curriculum, coordinator_stop.clone())?;
-        let start_tier = curriculum.start.name();
+        let start_tier = curriculum.start;
         let actors = (0..cfg.actors.count)
-            .map(|i| started(specs.actor(i, start_tier, resuming)))
+            .map(|i| started(specs.actor(i, start_tier, resuming)?))
             .collect::<anyhow::Result<Vec<_>>>()?;
         let roles = Roles {
             shards,
@@ -401,7 +192,7 @@ impl Fleet {
             progress,
             bar,
             show_progress,
-            saved_tier: start_tier.to_string(),
+            saved_tier: start_tier.name().to_string(),
             cfg,
         })
     }
@@ -413,21 +204,17 @@ impl Fleet {
         let tier = self.coordinator.stats().tier;
         let n_shards = self.roles.shards.len();
         for k in 0..n_shards + 2 + self.roles.actors.len() {
-            let (process, respawn): (&mut Supervised, Option<RoleSpec>) = if k < n_shards {
-                (&mut self.roles.shards[k], None)
+            let process = if k < n_shards {
+                &mut self.roles.shards[k]
             } else if k == n_shards {
-                (&mut self.roles.learner, Some(self.specs.learner()))
+                &mut self.roles.learner
             } else if k == n_shards + 1 {
                 match self.roles.evaluator.as_mut() {
-                    Some(e) => (e, None),
+                    Some(e) => e,
                     None => continue,
                 }
             } else {
-                let i = k - n_shards - 2;
-                (
-                    &mut self.roles.actors[i],
-                    Some(self.specs.actor(i as u32, tier.name(), true)),
-                )
+                &mut self.roles.actors[k - n_shards - 2]
             };
             let Some(status) = process.exited()? else {
                 continue;
@@ -441,8 +228,12 @@ impl Fleet {
                 );
             }
             tracing::warn!(role = %process.spec.name, %status, "died; restarting");
-            if let Some(spec) = respawn {
-                process.spec = spec;
+            // Shards and the evaluator come back as they were; the learner resumes from
+            // its newest checkpoint, an actor at the current tier without the warm-up.
+            if k == n_shards {
+                process.spec = self.specs.learner()?;
+            } else if k > n_shards + 1 {
+                process.spec = self.specs.actor((k - n_shards - 2) as u32, tier, true)?;
             }
             process.restart(&self.logs)?;
             process.wait_ready(self.ready_timeout)?;

@@ -8,5 +8,6 @@ pub mod fleet;
 pub mod plot;
 pub mod process;
 mod progress;
+mod role_specs;
 pub mod run_folder;
 pub mod summary;

@@ -25,6 +25,14 @@ pub struct RoleSpec {
     pub args: Vec<String>,
 }
 
+impl RoleSpec {
+    /// The file after `--config`, if any.
+    pub fn config_file(&self) -> Option<&Path> {
+        let i = self.args.iter().position(|a| a == "--config")?;
+        self.args.get(i + 1).map(Path::new)
+    }
+}
+
 #[derive(Debug, Default)]
 struct Lines {
     ready: Option<Up>,
@@ -56,6 +64,15 @@ impl Supervised {
         let log_path = log_dir.join(format!("{}.log", spec.name));
         let mut log = open_log(&log_path)?;
         writeln!(log, "# {} {}", spec.program.display(), spec.args.join(" "))?;
+        // The config file is rewritten at a restart; its text here keeps what each start
+        // of the process ran with.
+        if let Some(path) = spec.config_file() {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            for line in text.lines() {
+                writeln!(log, "#> {line}")?;
+            }
+        }
         let mut child = Command::new(&spec.program)
             .args(&spec.args)
             .stdin(Stdio::null())

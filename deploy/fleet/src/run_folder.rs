@@ -1,5 +1,5 @@
-//! What the fleet keeps in its run folder besides the roles' own files: the roles'
-//! TOML, the curriculum tier a resume starts at, where the last progress sample left
+//! What the fleet keeps in its run folder besides the roles' own files (their TOML is
+//! [`crate::role_specs`]'s): what the run trains with, the curriculum tier a resume starts at, where the last progress sample left
 //! off, and the Prometheus targets file.
 
 use crate::config::FleetConfig;
@@ -65,36 +65,17 @@ fn commit() -> String {
     }
 }
 
-/// Each role's TOML in the run folder: the actors' simulator and pool, the learner's
-/// SAC overrides, checkpoint cadence and what the run trains with (recorded in every
-/// checkpoint).
-pub fn write_role_configs(cfg: &FleetConfig, actor: &Path, learner: &Path) -> anyhow::Result<()> {
+/// What the run trains with, copied by the learner into every checkpoint's meta.json
+/// (`trained_with`): the observation layout (evaluators feed a policy the one it was
+/// trained on), the reward, the commit and the whole fleet file.
+pub fn trained_with(cfg: &FleetConfig) -> anyhow::Result<toml::Table> {
     let a = &cfg.actors;
-    let mut at = toml::Table::new();
-    at.insert("env".into(), toml::Value::try_from(a.env)?);
-    at.insert("pool".into(), toml::Value::try_from(a.pool)?);
-    std::fs::write(actor, toml::to_string_pretty(&at)?)?;
-    let l = &cfg.learner;
-    let mut checkpoint = toml::Table::new();
-    checkpoint.insert(
-        "every_seconds".into(),
-        toml::Value::Float(l.checkpoint_every_s),
-    );
-    checkpoint.insert("keep_last".into(), toml::Value::Integer(l.keep_last as i64));
-    let mut trained_with = toml::Table::new();
-    trained_with.insert(
-        "observation".into(),
-        deadend_common::sim::observation::LAYOUT.into(),
-    );
-    trained_with.insert("reward".into(), toml::Value::try_from(a.env.reward)?);
-    trained_with.insert("commit".into(), commit().into());
-    trained_with.insert("fleet".into(), toml::Value::try_from(cfg)?);
-    let mut lt = toml::Table::new();
-    lt.insert("sac".into(), toml::Value::Table(l.sac.clone()));
-    lt.insert("checkpoint".into(), toml::Value::Table(checkpoint));
-    lt.insert("trained_with".into(), toml::Value::Table(trained_with));
-    std::fs::write(learner, toml::to_string_pretty(&lt)?)?;
-    Ok(())
+    let mut t = toml::Table::new();
+    t.insert("observation".into(), a.env.observation.layout().into());
+    t.insert("reward".into(), toml::Value::try_from(a.env.reward)?);
+    t.insert("commit".into(), commit().into());
+    t.insert("fleet".into(), toml::Value::try_from(cfg)?);
+    Ok(t)
 }
 
 /// Prometheus file-based discovery (`file_sd_configs`): every process's `/metrics`

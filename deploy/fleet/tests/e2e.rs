@@ -72,7 +72,7 @@ fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
             ..Default::default()
         },
         learner: LearnerSection {
-            device: "cpu".into(),
+            device: deadend_common::config::learner::DeviceChoice::Cpu,
             checkpoint_every: 300,
             ..Default::default()
         },
@@ -103,8 +103,11 @@ fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
             .and_then(|v| v["updates"].as_u64())
             .unwrap_or(0);
         if !killed && updates >= 100 {
-            let pid = find_process(&["deadend-actor", "--actor-id\x001\x00", &namespace])
-                .expect("actor 1 is running");
+            let pid = find_process(&[
+                "deadend-actor",
+                &format!("{}/roles/actor-1.toml", run.path().display()),
+            ])
+            .expect("actor 1 is running");
             // SAFETY: kill(2) on a pid read from /proc; at worst it has just exited.
             assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
             killed = true;
@@ -193,24 +196,47 @@ fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
     // Each role's config is in the run folder, and checkpoints say what they trained with.
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(ck.join("meta.json")).unwrap()).unwrap();
-    assert_eq!(meta["trained_with"]["observation"], "paper-45", "{meta}");
+    assert_eq!(meta["trained_with"]["observation"], "odometry-45", "{meta}");
     assert_eq!(meta["trained_with"]["reward"]["kind"], "progress", "{meta}");
     assert!(meta["trained_with"]["commit"].is_string(), "{meta}");
-    for f in ["roles/actor.toml", "roles/learner.toml"] {
-        assert!(run.path().join(f).exists(), "{f} missing");
-    }
-    // The restarted actor acted with the policy at once instead of a second warm-up.
+    // Every process ran with `--config` on its own file, which parses as its role's
+    // config and carries what the fleet file set.
+    let role = |f: &str| -> String {
+        std::fs::read_to_string(run.path().join("roles").join(f))
+            .unwrap_or_else(|e| panic!("roles/{f}: {e}"))
+    };
+    use deadend_common::config::{actor, evaluator, learner, replay};
+    let shard: replay::ServiceConfig = toml::from_str(&role("shard-1.toml")).unwrap();
+    assert_eq!((shard.shard, shard.storage.capacity), (1, 50_000));
+    assert_eq!(shard.transport.namespace, namespace);
+    let l: learner::LearnerConfig = toml::from_str(&role("learner.toml")).unwrap();
+    assert_eq!(l.shards, 2);
+    assert_eq!(l.trained_with["observation"].as_str(), Some("odometry-45"));
+    let a: actor::ActorConfig = toml::from_str(&role("actor-0.toml")).unwrap();
+    assert_eq!((a.actor_id, a.envs), (0, 4));
+    let e: evaluator::WatchSettings = toml::from_str(&role("evaluator.toml")).unwrap();
+    assert_eq!(e.dir, Some(run.path().join("learner")));
+    // The restarted actor acted with the policy at once instead of a second warm-up:
+    // each start's log header holds the config it ran with.
     let starts = |name: &str| -> Vec<String> {
-        std::fs::read_to_string(run.path().join("logs").join(name))
-            .unwrap()
-            .lines()
-            .filter(|l| l.starts_with("# "))
-            .map(String::from)
-            .collect()
+        let log = std::fs::read_to_string(run.path().join("logs").join(name)).unwrap();
+        let mut out: Vec<String> = Vec::new();
+        for l in log.lines() {
+            if l.starts_with("# ") {
+                out.push(l.to_string());
+            } else if let (Some(cfg), Some(last)) = (l.strip_prefix("#> "), out.last_mut()) {
+                last.push('\n');
+                last.push_str(cfg);
+            }
+        }
+        out
     };
     let a1 = starts("actor-1.log");
     assert_eq!(a1.len(), 2, "{a1:?}");
-    assert!(a1[0].contains("--warmup-steps 400") && a1[1].contains("--warmup-steps 0"));
+    assert!(
+        a1[0].contains("\nwarmup_steps = 400\n") && a1[1].contains("\nwarmup_steps = 0\n"),
+        "{a1:?}"
+    );
 
     // Resume the same run folder: the learner continues from its newest checkpoint, the
     // curriculum from its saved tier, the actors skip the warm-up, the curves go on.
@@ -236,8 +262,14 @@ fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
     assert!(resumed.updates >= summary.updates + 100, "{resumed:?}");
     assert!(resumed.clean_shutdown, "{resumed:?}");
     let a0 = starts("actor-0.log");
-    assert!(a0.last().unwrap().contains("--warmup-steps 0"), "{a0:?}");
-    assert!(a0.last().unwrap().contains("--tier medium"), "{a0:?}");
+    assert!(
+        a0.last().unwrap().contains("\nwarmup_steps = 0\n"),
+        "{a0:?}"
+    );
+    assert!(
+        a0.last().unwrap().contains("\ntier = \"medium\"\n"),
+        "{a0:?}"
+    );
     let progress = std::fs::read_to_string(run.path().join("progress.jsonl")).unwrap();
     let ts: Vec<f64> = progress
         .lines()
@@ -259,9 +291,12 @@ fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
 
 #[test]
 fn a_bad_fleet_file_is_refused_with_the_key_named() {
+    let run = tempfile::tempdir().unwrap();
     let cfg = FleetConfig {
-        shards: ShardsConfig {
-            sampler: "greedy".into(),
+        run_dir: run.path().to_path_buf(),
+        bin_dir: Some(bin_dir()),
+        learner: LearnerSection {
+            sac: toml::from_str("lrr = 1e-3").unwrap(),
             ..Default::default()
         },
         ..Default::default()
@@ -269,7 +304,15 @@ fn a_bad_fleet_file_is_refused_with_the_key_named() {
     let e = deadend_fleet::fleet::run(cfg, Arc::new(AtomicBool::new(false)), false)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("shards.sampler"), "{e}");
+    assert!(e.contains("learner.sac") && e.contains("lrr"), "{e}");
+    assert!(
+        !run.path().join("logs").exists(),
+        "nothing started before the mistake was found"
+    );
+    let e = toml::from_str::<FleetConfig>("[shards]\nsampler = \"greedy\"\n")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("greedy") && e.contains("sampler"), "{e}");
     let text = "[actors]\ncount = 2\nenvz = 3\n";
     let e = toml::from_str::<FleetConfig>(text).unwrap_err().to_string();
     assert!(e.contains("envz"), "{e}");

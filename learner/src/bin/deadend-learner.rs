@@ -57,37 +57,51 @@ enum Command {
     },
 }
 
-#[derive(clap::Args)]
+#[derive(clap::Args, serde::Serialize)]
 struct TrainArgs {
     /// TOML file with a LearnerConfig (docs/learner.md), laid over the preset: its
     /// `[sac]` keys replace the preset's one by one; the flags below override both.
     #[arg(long)]
+    #[serde(skip)]
     config: Option<std::path::PathBuf>,
     /// Hyperparameter preset: `default` (2×256, batch 256, lr 3e-4) or `paper` (2×1024, batch 40, lr 1e-4).
-    #[arg(long)]
-    preset: Option<String>,
+    #[arg(long, value_enum)]
+    #[serde(skip)]
+    preset: Option<deadend_common::config::learner::Preset>,
     /// Replay shards to sample from (0..S).
     #[arg(long)]
     shards: Option<u32>,
     /// Transport: `ipc` (iceoryx2, this host) or `zenoh`.
     #[arg(long, value_enum)]
+    #[serde(rename = "transport.backend")]
     backend: Option<deadend_common::net::transport::Backend>,
     /// Topic prefix shared with the shards and actors of this run.
     #[arg(long)]
+    #[serde(rename = "transport.namespace")]
     namespace: Option<String>,
     /// zenoh endpoint to connect to, e.g. a shard's tcp/127.0.0.1:7447 (repeatable).
     #[arg(long)]
+    #[serde(
+        rename = "transport.zenoh.connect",
+        skip_serializing_if = "Vec::is_empty"
+    )]
     connect: Vec<String>,
     /// Folder for checkpoints.
     #[arg(long)]
+    #[serde(rename = "checkpoint.dir")]
     checkpoint_dir: Option<std::path::PathBuf>,
     /// Updates between checkpoints (0: only on shutdown).
     #[arg(long)]
+    #[serde(rename = "checkpoint.every_updates")]
     checkpoint_every: Option<u64>,
     /// Serve checkpoints to evaluators on a zenoh queryable listening here, e.g.
-    /// tcp/127.0.0.1:7448 (NAMESPACE/checkpoints/latest, best, step/N).
+    /// tcp/127.0.0.1:7448 (NAMESPACE/checkpoints/latest, best, step/N; repeatable).
     #[arg(long)]
-    serve_checkpoints: Option<String>,
+    #[serde(
+        rename = "checkpoint.serve.listen",
+        skip_serializing_if = "Vec::is_empty"
+    )]
+    serve_checkpoints: Vec<String>,
     /// Continue from a checkpoint folder, or from the newest checkpoint in a folder.
     #[arg(long)]
     resume: Option<std::path::PathBuf>,
@@ -96,78 +110,31 @@ struct TrainArgs {
     max_updates: Option<u64>,
     /// Updates between weight broadcasts.
     #[arg(long)]
+    #[serde(rename = "sac.publish_every")]
     publish_every: Option<u64>,
     /// libtorch intra-op threads on the CPU.
     #[arg(long)]
+    #[serde(rename = "sac.threads")]
     threads: Option<i32>,
     /// `auto` (CUDA when available), `cpu` or `cuda`.
     #[arg(long, value_enum)]
+    #[serde(rename = "sac.device")]
     device: Option<deadend_learner::sac::DeviceChoice>,
     /// Address of /metrics (default 127.0.0.1 with a free port).
     #[arg(long)]
     metrics_addr: Option<String>,
     /// Seed of initial weights and actor noise.
     #[arg(long)]
+    #[serde(rename = "sac.seed")]
     seed: Option<u64>,
 }
 
 fn train_config(a: &TrainArgs) -> Result<deadend_learner::service::LearnerConfig> {
     // The preset first, the file's keys over it, then the flags.
-    let preset = a.preset.as_deref().unwrap_or("default");
-    let base = deadend_learner::service::LearnerConfig {
-        sac: deadend_learner::sac::SacConfig::preset(preset)
-            .ok_or_else(|| anyhow::anyhow!("unknown preset {preset:?}: use default or paper"))?,
-        ..Default::default()
-    };
-    let mut cfg = deadend_common::config_file::load_over(&base, a.config.as_deref())?;
-    if let Some(v) = a.shards {
-        cfg.shards = v;
-    }
-    if let Some(v) = a.backend {
-        cfg.transport.backend = v;
-    }
-    if let Some(v) = &a.namespace {
-        cfg.transport.namespace = v.clone();
-    }
-    if !a.connect.is_empty() {
-        cfg.transport.zenoh.connect = a.connect.clone();
-    }
-    if let Some(v) = &a.checkpoint_dir {
-        cfg.checkpoint.dir = Some(v.clone());
-    }
-    if let Some(v) = a.checkpoint_every {
-        cfg.checkpoint.every_updates = v;
-    }
-    if let Some(v) = &a.serve_checkpoints {
-        cfg.checkpoint.serve = Some(deadend_common::net::transport::ZenohConfig {
-            listen: vec![v.clone()],
-            ..Default::default()
-        });
-    }
-    if let Some(v) = &a.resume {
-        cfg.resume = Some(v.clone());
-    }
-    if let Some(v) = a.max_updates {
-        cfg.max_updates = Some(v);
-    }
-    if let Some(v) = a.publish_every {
-        cfg.sac.publish_every = v;
-    }
-    if let Some(v) = a.threads {
-        cfg.sac.threads = v;
-    }
-    if let Some(v) = a.device {
-        cfg.sac.device = v;
-    }
-    if let Some(v) = &a.metrics_addr {
-        cfg.metrics_addr = v.clone();
-    }
-    if let Some(v) = a.seed {
-        cfg.sac.seed = v;
-    }
-    if cfg.shards == 0 || cfg.sac.publish_every == 0 || cfg.sac.threads < 1 {
-        anyhow::bail!("shards, publish_every and threads must be ≥ 1");
-    }
+    let base = deadend_learner::service::LearnerConfig::with_preset(a.preset.unwrap_or_default());
+    let cfg: deadend_learner::service::LearnerConfig =
+        deadend_common::config::file::load_layered(&base, a.config.as_deref(), a)?;
+    cfg.validate()?;
     Ok(cfg)
 }
 
@@ -241,4 +208,59 @@ fn main() -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn train_args(args: &[&str]) -> TrainArgs {
+        let mut argv = vec!["deadend-learner", "train"];
+        argv.extend_from_slice(args);
+        match Cli::try_parse_from(argv).unwrap().command {
+            Command::Train(a) => *a,
+            _ => unreachable!(),
+        }
+    }
+
+    #[test]
+    fn preset_then_file_then_flags() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("learner.toml");
+        std::fs::write(&file, "shards = 3\n[sac]\nlr = 1e-3\nthreads = 4\n").unwrap();
+        let cfg = train_config(&train_args(&[
+            "--preset",
+            "paper",
+            "--config",
+            file.to_str().unwrap(),
+            "--threads",
+            "2",
+            "--serve-checkpoints",
+            "tcp/127.0.0.1:7448",
+            "--resume",
+            "ck",
+            "--max-updates",
+            "5",
+            "--checkpoint-every",
+            "50",
+            "--device",
+            "cpu",
+        ]))
+        .unwrap();
+        assert_eq!(cfg.sac.hidden, vec![1024, 1024], "the preset");
+        assert_eq!((cfg.sac.lr, cfg.shards), (1e-3, 3), "the file over it");
+        assert_eq!(cfg.sac.threads, 2, "the flag over both");
+        assert_eq!(cfg.sac.device, deadend_learner::sac::DeviceChoice::Cpu);
+        let serve = cfg.checkpoint.serve.expect("served");
+        assert_eq!(serve.listen, vec!["tcp/127.0.0.1:7448"]);
+        assert_eq!(cfg.resume, Some(std::path::PathBuf::from("ck")));
+        assert_eq!(
+            (cfg.max_updates, cfg.checkpoint.every_updates),
+            (Some(5), 50)
+        );
+        let e = train_config(&train_args(&["--publish-every", "0"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("publish_every"), "{e}");
+    }
 }

@@ -50,7 +50,7 @@ fn main() -> std::process::ExitCode {
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
-    let mut cfg: FleetConfig = deadend_common::config_file::load(Some(&cli.config))?;
+    let mut cfg: FleetConfig = deadend_common::config::file::load(Some(&cli.config))?;
     if cli.quick {
         cfg.budget.env_steps = Some(200_000);
         cfg.budget.seconds = Some(240.0);

@@ -1,0 +1,122 @@
+//! The actor's settings (`deadend-actor --config`): which shard it feeds, how many
+//! environments it steps, what it trains on and where it records.
+
+use super::transport::TransportConfig;
+use super::{ConfigError, DEFAULT_METRICS_ADDR};
+use crate::pool::PoolConfig;
+use crate::sim::env::EnvConfig;
+use crate::world::generator::GeneratorConfig;
+use crate::world::scenario::Tier;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// Episode recording to MCAP.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RecordConfig {
+    /// Folder for `actor-A-episode-N.mcap` files (none: no recording).
+    pub dir: Option<PathBuf>,
+    /// Record env 0's every K-th episode (100).
+    pub every: u64,
+}
+
+impl Default for RecordConfig {
+    fn default() -> Self {
+        Self {
+            dir: None,
+            every: 100,
+        }
+    }
+}
+
+/// Everything an actor process needs; every default is the value shown.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ActorConfig {
+    /// This actor's number; its transitions go to shard `actor_id mod shards` (0).
+    pub actor_id: u32,
+    /// Replay shards in the service (1).
+    pub shards: u32,
+    /// Environments stepped together (16).
+    pub envs: usize,
+    /// Master seed of the training stream; each actor draws its own indices from it (1).
+    pub seed: u64,
+    /// Env steps (summed over envs) of uniformly random actions before acting with the
+    /// policy (5,000). The policy is also not used before the first weights arrive.
+    pub warmup_steps: u64,
+    /// Envs 0..K act with the policy's mean action tanh(μ(s)), as the evaluator does,
+    /// instead of a sample, so that replay holds the states a deterministic policy
+    /// reaches, its repeated blocked moves included (0: every env samples).
+    pub deterministic_envs: usize,
+    /// Transitions per batch sent to the shard (256).
+    pub batch_size: usize,
+    /// Longest wait for room in a full shard queue before a batch is dropped (and
+    /// counted), s (2.0). The wait is how the shard's rate limiter paces actors.
+    pub send_wait_max_s: f64,
+    /// Tier to start at until the coordinator announces one (easy).
+    pub tier: Tier,
+    /// Stop after this many env steps (none: until SIGTERM).
+    pub max_steps: Option<u64>,
+    pub pool: PoolConfig,
+    pub record: RecordConfig,
+    pub env: EnvConfig,
+    pub generator: GeneratorConfig,
+    pub transport: TransportConfig,
+    /// `/metrics` address ("127.0.0.1:0").
+    pub metrics_addr: String,
+}
+
+impl Default for ActorConfig {
+    fn default() -> Self {
+        Self {
+            actor_id: 0,
+            shards: 1,
+            envs: 16,
+            seed: 1,
+            warmup_steps: 5_000,
+            deterministic_envs: 0,
+            batch_size: 256,
+            send_wait_max_s: 2.0,
+            tier: Tier::Easy,
+            max_steps: None,
+            pool: PoolConfig::default(),
+            record: RecordConfig::default(),
+            env: EnvConfig::default(),
+            generator: GeneratorConfig::default(),
+            transport: TransportConfig::default(),
+            metrics_addr: DEFAULT_METRICS_ADDR.into(),
+        }
+    }
+}
+
+impl ActorConfig {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |m: String| Err(ConfigError::new("actor", m));
+        if self.shards == 0 {
+            return bad("shards must be ≥ 1".into());
+        }
+        if self.envs == 0 {
+            return bad("envs must be ≥ 1".into());
+        }
+        if self.deterministic_envs > self.envs {
+            return bad(format!(
+                "deterministic_envs {} must be ≤ envs {}",
+                self.deterministic_envs, self.envs
+            ));
+        }
+        if self.pool.size == 0 {
+            return bad("pool.size must be ≥ 1".into());
+        }
+        let max = crate::wire::batch_len(self.batch_size);
+        if self.batch_size == 0 || max > self.transport.max_message_bytes {
+            return bad(format!(
+                "batch_size {} must be ≥ 1 and fit transport.max_message_bytes {} ({} bytes needed)",
+                self.batch_size, self.transport.max_message_bytes, max
+            ));
+        }
+        if self.record.dir.is_some() && self.record.every == 0 {
+            return bad("record.every must be ≥ 1".into());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,63 @@
+//! The long-lived evaluator's settings (`deadend-eval --config`, watch mode): which
+//! checkpoint folder it watches and the validation slice it scores each checkpoint on.
+//! The benchmark mode (`deadend-eval --method ...`) takes flags only.
+
+use super::{ConfigError, DEFAULT_METRICS_ADDR};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// Watch mode; every default is the value shown.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct WatchSettings {
+    /// The learner's checkpoint folder to watch (none: required).
+    pub dir: Option<PathBuf>,
+    /// Folder for the watcher's own output ("runs/eval-watch").
+    pub out: PathBuf,
+    /// Master seed of the validation slice: the training stream, never the benchmark's
+    /// (7777).
+    pub validation_seed: u64,
+    /// Instances in the slice, laid out like benchmark generations of 180 (900: large
+    /// enough to tell checkpoints apart above 99 %).
+    pub validation_instances: usize,
+    /// Seconds between looks at the folder (5).
+    pub interval_s: f64,
+    /// Worker threads (1: the watcher shares the machine with the learner and actors).
+    pub threads: usize,
+    /// `/metrics` address ("127.0.0.1:0").
+    pub metrics_addr: String,
+}
+
+impl Default for WatchSettings {
+    fn default() -> Self {
+        Self {
+            dir: None,
+            out: "runs/eval-watch".into(),
+            validation_seed: 7777,
+            validation_instances: 900,
+            interval_s: 5.0,
+            threads: 1,
+            metrics_addr: DEFAULT_METRICS_ADDR.into(),
+        }
+    }
+}
+
+impl WatchSettings {
+    /// Refuses settings the watcher cannot run with, naming the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |m: &str| Err(ConfigError::new("evaluator", m));
+        if self.dir.is_none() {
+            return bad("dir (the checkpoint folder to watch, --watch DIR) is required");
+        }
+        if self.validation_instances == 0 {
+            return bad("validation_instances must be ≥ 1");
+        }
+        if !(self.interval_s.is_finite() && self.interval_s > 0.0) {
+            return bad("interval_s must be > 0");
+        }
+        if self.threads == 0 {
+            return bad("threads must be ≥ 1");
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,217 @@
+//! The learner's settings (`deadend-learner train --config`): the SAC hyperparameters
+//! with the reference values beside them, the shards it samples, its checkpoints and
+//! what the run trains with. Plain data: the learner turns [`DeviceChoice`] into a
+//! libtorch device, the fleet writes the file without linking libtorch.
+
+use super::transport::{TransportConfig, ZenohConfig};
+use super::{ConfigError, DEFAULT_METRICS_ADDR};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// Where the networks live.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum DeviceChoice {
+    /// CUDA 0 when libtorch sees a GPU, else the CPU.
+    #[default]
+    Auto,
+    Cpu,
+    Cuda,
+}
+
+/// A named starting point for the SAC hyperparameters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Preset {
+    /// 2×256, batch 256, lr 3e-4: what trains on this CPU.
+    #[default]
+    Default,
+    /// The paper's: 2×1024, batch 40, lr 1e-4.
+    Paper,
+}
+
+impl Preset {
+    pub fn sac(self) -> SacConfig {
+        match self {
+            Preset::Default => SacConfig::default(),
+            Preset::Paper => SacConfig::paper(),
+        }
+    }
+}
+
+/// Every SAC hyperparameter, with the `default` preset's value and the paper's beside it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SacConfig {
+    /// Hidden layer widths of actor and critics, ReLU (default [256, 256]; paper [1024, 1024]).
+    pub hidden: Vec<i64>,
+    /// Transitions per update (256; paper 40).
+    pub batch_size: usize,
+    /// Adam learning rate of actor, critics and α (3e-4; paper 1e-4).
+    pub lr: f64,
+    /// Discount γ (0.99; paper 0.99).
+    pub gamma: f64,
+    /// Polyak factor τ of the target critics (0.005; paper 0.005).
+    pub tau: f64,
+    /// Starting temperature α (1.0, CleanRL's log α = 0; paper 0.1).
+    pub initial_alpha: f64,
+    /// Tune α toward the target entropy (true; paper true).
+    pub autotune_alpha: bool,
+    /// Target entropy H̄; none means −|A| (none; paper −2 = −|A| for its 2-D action).
+    pub target_entropy: Option<f64>,
+    /// Critic updates per actor and α update (1, as SB3; CleanRL uses 2).
+    pub policy_frequency: u64,
+    /// Updates between target-network averages (1).
+    pub target_network_frequency: u64,
+    /// Updates between weight broadcasts to actors (10).
+    pub publish_every: u64,
+    /// libtorch intra-op threads on the CPU (1: the actors need the other core).
+    pub threads: i32,
+    pub device: DeviceChoice,
+    /// Seed of libtorch's RNG (initial weights and actor noise) (0).
+    pub seed: u64,
+}
+
+impl Default for SacConfig {
+    fn default() -> Self {
+        Self {
+            hidden: vec![256, 256],
+            batch_size: 256,
+            lr: 3e-4,
+            gamma: 0.99,
+            tau: 0.005,
+            initial_alpha: 1.0,
+            autotune_alpha: true,
+            target_entropy: None,
+            policy_frequency: 1,
+            target_network_frequency: 1,
+            publish_every: 10,
+            threads: 1,
+            device: DeviceChoice::Auto,
+            seed: 0,
+        }
+    }
+}
+
+impl SacConfig {
+    /// The paper's values (docs/paper.md): 2×1024, batch 40, lr 1e-4, α from 0.1, H̄ = −2.
+    /// Its schedule (500 updates every 2 episodes) belongs to the run, not the update.
+    pub fn paper() -> Self {
+        Self {
+            hidden: vec![1024, 1024],
+            batch_size: 40,
+            lr: 1e-4,
+            initial_alpha: 0.1,
+            target_entropy: Some(-2.0),
+            ..Self::default()
+        }
+    }
+
+    /// `default` or `paper`.
+    pub fn preset(name: &str) -> Option<Self> {
+        match name {
+            "default" => Some(Preset::Default.sac()),
+            "paper" => Some(Preset::Paper.sac()),
+            _ => None,
+        }
+    }
+}
+
+/// Checkpoint settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LearnerCheckpointConfig {
+    /// Folder of `step-N/` checkpoints (none: no checkpoints).
+    pub dir: Option<PathBuf>,
+    /// Updates between checkpoints (10,000; 0: only on shutdown).
+    pub every_updates: u64,
+    /// Seconds between checkpoints besides `every_updates` (0: off).
+    pub every_seconds: f64,
+    /// Checkpoints kept besides the best (3; 0: all).
+    pub keep_last: usize,
+    /// Serve the checkpoints on a zenoh queryable (`NAMESPACE/checkpoints/latest`,
+    /// `.../best`, `.../step/N`) with these endpoints, e.g. listen on
+    /// `tcp/127.0.0.1:7448` (none: not served).
+    pub serve: Option<ZenohConfig>,
+}
+
+impl Default for LearnerCheckpointConfig {
+    fn default() -> Self {
+        Self {
+            dir: None,
+            every_updates: 10_000,
+            every_seconds: 0.0,
+            keep_last: 3,
+            serve: None,
+        }
+    }
+}
+
+/// Everything the learner process needs; every default is the value shown.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LearnerConfig {
+    pub sac: SacConfig,
+    /// Replay shards to sample from (1).
+    pub shards: u32,
+    /// Sample batches each shard streams ahead (4).
+    pub window: u32,
+    pub transport: TransportConfig,
+    pub checkpoint: LearnerCheckpointConfig,
+    /// Continue from this checkpoint folder, or from the newest in this checkpoint dir.
+    pub resume: Option<PathBuf>,
+    /// Stop after this many updates (none: run until SIGTERM).
+    pub max_updates: Option<u64>,
+    /// `/metrics` address ("127.0.0.1:0").
+    pub metrics_addr: String,
+    /// What this run trains with (observation layout, reward, commit, ...), copied into
+    /// every checkpoint's meta.json as `trained_with` (empty; `deadend-fleet` fills it).
+    pub trained_with: toml::Table,
+}
+
+impl Default for LearnerConfig {
+    fn default() -> Self {
+        Self {
+            sac: SacConfig::default(),
+            shards: 1,
+            window: 4,
+            transport: TransportConfig::default(),
+            checkpoint: LearnerCheckpointConfig::default(),
+            resume: None,
+            max_updates: None,
+            metrics_addr: DEFAULT_METRICS_ADDR.into(),
+            trained_with: toml::Table::new(),
+        }
+    }
+}
+
+impl LearnerConfig {
+    /// The preset's SAC values with every other setting at its default.
+    pub fn with_preset(preset: Preset) -> Self {
+        Self {
+            sac: preset.sac(),
+            ..Self::default()
+        }
+    }
+
+    /// Refuses settings the learner cannot run with, naming the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |m: &str| Err(ConfigError::new("learner", m));
+        if self.shards == 0 {
+            return bad("shards must be ≥ 1");
+        }
+        if self.sac.publish_every == 0 {
+            return bad("sac.publish_every must be ≥ 1");
+        }
+        if self.sac.threads < 1 {
+            return bad("sac.threads must be ≥ 1");
+        }
+        if self.sac.batch_size == 0 || self.sac.hidden.iter().any(|&h| h < 1) {
+            return bad("sac.batch_size and every sac.hidden width must be ≥ 1");
+        }
+        if !(self.sac.lr.is_finite() && self.sac.lr >= 0.0) {
+            return bad("sac.lr must be finite and ≥ 0");
+        }
+        Ok(())
+    }
+}

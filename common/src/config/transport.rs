@@ -1,0 +1,68 @@
+//! Transport settings, shared by every role: which backend, the topic namespace, the
+//! message limits and the zenoh endpoints (`net::transport` opens them).
+
+use serde::{Deserialize, Serialize};
+
+/// Which transport carries the messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Backend {
+    /// iceoryx2 shared memory between processes of one host (the default).
+    #[default]
+    Ipc,
+    /// zenoh over TCP, for processes on several hosts.
+    Zenoh,
+}
+
+/// zenoh's role for this process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ZenohMode {
+    /// Talks directly to the peers it connects to or that connect to it (the default).
+    #[default]
+    Peer,
+    /// Talks through the router or peer named in `connect`.
+    Client,
+}
+
+/// zenoh settings. Multicast scouting is always off: peers are found only through the
+/// endpoints named here.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ZenohConfig {
+    /// `peer` or `client` (peer).
+    pub mode: ZenohMode,
+    /// Endpoints to listen on, e.g. `tcp/127.0.0.1:7447` (none: this process only
+    /// connects out and opens no port).
+    pub listen: Vec<String>,
+    /// Endpoints to connect to, e.g. a shard's `tcp/127.0.0.1:7447` (none).
+    pub connect: Vec<String>,
+}
+
+/// Transport settings, shared by every role; every default is the value shown.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TransportConfig {
+    /// `ipc` or `zenoh` (ipc).
+    pub backend: Backend,
+    /// Prefix of every topic, so that several runs can share a host ("deadend").
+    pub namespace: String,
+    /// Largest message on the data topics, in bytes (1 MiB: a batch of 2,500
+    /// transitions). iceoryx2 sizes its shared memory from it.
+    pub max_message_bytes: usize,
+    /// Messages a subscriber holds before newer ones are dropped (64).
+    pub queue_depth: usize,
+    pub zenoh: ZenohConfig,
+}
+
+impl Default for TransportConfig {
+    fn default() -> Self {
+        Self {
+            backend: Backend::Ipc,
+            namespace: "deadend".into(),
+            max_message_bytes: 1 << 20,
+            queue_depth: 64,
+            zenoh: ZenohConfig::default(),
+        }
+    }
+}

@@ -116,18 +116,24 @@ impl<R> Drop for RoleProcess<R> {
     }
 }
 
-/// A valid transition numbered `i`: episode `i / 50`, step `i mod 50`, observation
-/// `obs[k] = i + k/100` (so `obs[0] = i`), next observation 0.5 above it, action
-/// (0.5, −0.25), reward −1, actor 0, nothing terminal.
+/// A valid transition numbered `i` ([`record_index`] reads `i` back): episode `i / 50`,
+/// step `i mod 50`, observation values that vary with `i` and the index within a few
+/// units of 0 (inside the range a shard accepts for any `i`), next observation 0.5
+/// above, action (0.5, −0.25), reward −1, actor 0, nothing terminal.
 pub fn record(i: u32) -> TransitionRecord {
     let mut r = TransitionRecord::zeroed();
     r.episode_id = (i / 50) as u64;
     r.step = i % 50;
-    r.obs = std::array::from_fn(|k| i as f32 + k as f32 * 0.01);
+    r.obs = std::array::from_fn(|k| (i % 1000) as f32 * 0.001 + k as f32 * 0.01);
     r.next_obs = std::array::from_fn(|k| r.obs[k] + 0.5);
     r.action = [0.5, -0.25];
     r.reward = -1.0;
     r
+}
+
+/// The `i` a [`record`] was made with.
+pub fn record_index(r: &TransitionRecord) -> u32 {
+    r.episode_id as u32 * 50 + r.step
 }
 
 #[cfg(test)]
@@ -144,11 +150,11 @@ mod tests {
             unique_namespace("a").replace('-', "_")
         );
         assert!(free_endpoint().starts_with("tcp/127.0.0.1:"));
-        let r = record(123);
-        assert_eq!(
-            (r.episode_id, r.step, r.obs[0], r.next_obs[0]),
-            (2, 23, 123.0, 123.5)
-        );
-        assert!(r.validate().is_ok());
+        for i in [0, 123, 4_000_000] {
+            let r = record(i);
+            assert_eq!(record_index(&r), i);
+            assert!(r.validate().is_ok(), "record({i}) is one a shard stores");
+        }
+        assert_ne!(record(1).obs, record(2).obs);
     }
 }

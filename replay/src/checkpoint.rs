@@ -130,10 +130,17 @@ pub fn restore(shard: &mut ReplayShard, path: &Path) -> Result<(), CheckpointErr
     if body.len() != o + need || len > capacity as usize || next_slot >= capacity as usize {
         return Err(corrupt("sizes do not add up"));
     }
+    // A checkpoint is input like any other: records pass the checks an insert makes.
     let records: Vec<TransitionRecord> = body[o..o + len * RECORD_SIZE]
         .chunks_exact(RECORD_SIZE)
-        .map(TransitionRecord::read_le)
-        .collect();
+        .map(TransitionRecord::read_checked)
+        .collect::<Result<_, _>>()
+        .map_err(|why| {
+            corrupt(&format!(
+                "a stored record fails validation ({})",
+                why.name()
+            ))
+        })?;
     o += len * RECORD_SIZE;
     let keys: Vec<u64> = (0..len).map(|i| u64_at(o + 8 * i)).collect();
     o += len * 8;
@@ -142,6 +149,10 @@ pub fn restore(shard: &mut ReplayShard, path: &Path) -> Result<(), CheckpointErr
     } else {
         Vec::new()
     };
+    let usable = |p: f64| p.is_finite() && p >= 0.0;
+    if !pri.iter().all(|&p| usable(p)) || (has_pri && !usable(max_pri)) {
+        return Err(corrupt("a priority is negative or not finite"));
+    }
     shard.restore_parts(
         records,
         keys,

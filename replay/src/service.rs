@@ -334,9 +334,11 @@ impl Shard {
             Ok((header, body)) => {
                 if body.len() >= RECORD_SIZE {
                     let actor = u32::from_le_bytes(body[16..20].try_into().unwrap());
+                    let jumps = gaps.jumps();
                     metrics
                         .dropped_batches
                         .inc_by(gaps.observe(actor, header.seq));
+                    metrics.sequence_jumps.inc_by(gaps.jumps() - jumps);
                 }
             }
             Err(ref e) => {

@@ -77,9 +77,8 @@ impl ReplayShard {
         let (_, body) = parse_batch(bytes).inspect_err(|_| self.refused_batches += 1)?;
         let mut out = InsertOutcome::default();
         for chunk in body.chunks_exact(RECORD_SIZE) {
-            let r = TransitionRecord::read_le(chunk);
-            match r.validate() {
-                Ok(()) => {
+            match TransitionRecord::read_checked(chunk) {
+                Ok(r) => {
                     self.insert(r);
                     out.accepted += 1;
                 }

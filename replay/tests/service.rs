@@ -20,7 +20,7 @@ const PER_BATCH: u32 = 10;
 const LEARNER_BATCHES: usize = 30;
 const LEARNER_BATCH: usize = 32;
 
-use deadend_common::testkit::{RoleProcess, free_port, spawn_role};
+use deadend_common::testkit::{RoleProcess, free_port, record_index, spawn_role};
 
 /// The transport config a child rebuilds from the environment.
 fn child_transport() -> TransportConfig {
@@ -114,8 +114,8 @@ fn child_sampler() {
         for (r, w) in batch.records.iter().zip(&batch.weights) {
             assert_eq!(r.validate(), Ok(()), "an invalid record was stored");
             assert_eq!(r.actor_id, ACTOR);
-            let i = r.obs[0] as u32;
-            assert!(i < BATCHES * PER_BATCH && r.obs[0].fract() == 0.0);
+            let i = record_index(r);
+            assert!(i < BATCHES * PER_BATCH);
             assert_eq!(*r, record(i), "record {i} changed on the way");
             assert_eq!(*w, 1.0, "uniform replay has unit weights");
             seen.insert(i);
@@ -505,7 +505,7 @@ fn priority_updates_from_the_learner_steer_prioritized_sampling() {
             .records
             .iter()
             .map(|r| {
-                if (r.obs[0] as u32).is_multiple_of(10) {
+                if record_index(r).is_multiple_of(10) {
                     100.0
                 } else {
                     0.001
@@ -516,7 +516,7 @@ fn priority_updates_from_the_learner_steer_prioritized_sampling() {
         if round >= 250 {
             for (r, w) in b.records.iter().zip(&b.weights) {
                 late_total += 1;
-                if (r.obs[0] as u32).is_multiple_of(10) {
+                if record_index(r).is_multiple_of(10) {
                     late_hits += 1;
                     low_weight_seen |= *w < 0.5;
                 }

@@ -1,7 +1,7 @@
 //! Shard behaviour in-process: validation, sampling distributions, priorities, rate
 //! limiting, checkpoints (round trip, damage detection, kill -9 mid-write).
 
-use deadend_common::wire::{RejectReason, TransitionRecord, encode_batch};
+use deadend_common::wire::{RECORD_SIZE, RejectReason, TransitionRecord, encode_batch};
 use deadend_replay::checkpoint;
 use deadend_replay::rate_limiter::RateLimiterConfig;
 use deadend_replay::sampler::SamplerConfig;
@@ -13,8 +13,9 @@ use std::path::Path;
 fn rec(step: u32) -> TransitionRecord {
     let mut r = TransitionRecord::zeroed();
     r.step = step;
-    r.reward = step as f32;
-    r.obs[0] = step as f32;
+    // Values a simulator could produce (a shard refuses others); `step` identifies it.
+    r.reward = (step % 100) as f32;
+    r.obs[0] = (step % 1000) as f32 * 0.001;
     r
 }
 
@@ -34,17 +35,26 @@ fn open_config(capacity: usize, sampler: SamplerConfig) -> ShardConfig {
 #[test]
 fn bad_records_are_counted_and_never_stored() {
     let mut shard = ReplayShard::new(&open_config(100, SamplerConfig::Uniform)).unwrap();
-    let mut batch: Vec<_> = (0..6).map(rec).collect();
+    let mut batch: Vec<_> = (0..9).map(rec).collect();
     batch[1].obs[4] = f32::NAN;
     batch[2].action[0] = -3.0;
     batch[3].terminated = 1;
     batch[3].truncated = 1;
     batch[4].next_obs[0] = f32::NEG_INFINITY;
-    let out = shard.insert_batch(&encode_batch(&batch, 0)).unwrap();
+    // Finite, but nothing the simulator could produce.
+    batch[5].obs[3] = 5e3;
+    batch[6].reward = -2e4;
+    let mut wire = encode_batch(&batch, 0);
+    // Record 7 with a non-zero padding byte: a sender of another layout.
+    let header = wire.len() - batch.len() * RECORD_SIZE;
+    wire[header + 8 * RECORD_SIZE - 1] = 1;
+    let out = shard.insert_batch(&wire).unwrap();
     assert_eq!(out.accepted, 2);
     assert_eq!(out.rejected[&RejectReason::NonFinite], 2);
     assert_eq!(out.rejected[&RejectReason::ActionOutOfBounds], 1);
     assert_eq!(out.rejected[&RejectReason::BadFlags], 1);
+    assert_eq!(out.rejected[&RejectReason::OutOfRange], 2);
+    assert_eq!(out.rejected[&RejectReason::BadPadding], 1);
     assert_eq!(shard.len(), 2);
     // A batch of another layout is refused whole; the shard keeps running.
     let mut bytes = encode_batch(&batch, 0);
@@ -285,4 +295,62 @@ fn checkpoint_survives_kill_9() {
         torn > 0,
         "no kill landed during a write: the test proved nothing"
     );
+}
+
+#[test]
+fn corrupt_checkpoints_are_refused_and_the_shard_keeps_what_it_held() {
+    use rand::Rng;
+    let cfg = open_config(100, SamplerConfig::Uniform);
+    let mut src = ReplayShard::new(&cfg).unwrap();
+    for i in 0..20 {
+        src.insert(rec(i));
+    }
+    let valid = checkpoint::encode(&src);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("shard-0.ckpt");
+    let mut held = ReplayShard::new(&cfg).unwrap();
+    for i in 0..5 {
+        held.insert(rec(100 + i));
+    }
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+    let (mut refused, mut past_crc) = (0, 0);
+    for k in 0..400 {
+        let mut m = valid.clone();
+        let body = m.len() - 4;
+        for _ in 0..rng.random_range(1..4) {
+            let at = rng.random_range(0..body);
+            m[at] ^= rng.random_range(1..=255u8);
+        }
+        if k % 3 == 0 {
+            m.truncate(rng.random_range(0..m.len()));
+        } else if k % 2 == 0 {
+            // A consistent checksum, so the parser behind it is exercised too.
+            let crc = crc32fast::hash(&m[..body]);
+            m[body..].copy_from_slice(&crc.to_le_bytes());
+            past_crc += 1;
+        }
+        std::fs::write(&path, &m).unwrap();
+        match checkpoint::restore(&mut held, &path) {
+            Err(e) => {
+                refused += 1;
+                assert!(e.to_string().contains("shard-0.ckpt"), "{e}");
+                assert_eq!(held.len(), 5, "a refused checkpoint changed the shard");
+            }
+            // A flip the format cannot see (a record's value, still valid): the shard
+            // took a consistent checkpoint; start again from the five records.
+            Ok(()) => {
+                held = ReplayShard::new(&cfg).unwrap();
+                for i in 0..5 {
+                    held.insert(rec(100 + i));
+                }
+            }
+        }
+    }
+    assert!(
+        refused > 250 && past_crc > 100,
+        "{refused} refused, {past_crc} past the CRC"
+    );
+    std::fs::write(&path, &valid).unwrap();
+    checkpoint::restore(&mut held, &path).unwrap();
+    assert_eq!(held.len(), 20);
 }

@@ -120,7 +120,7 @@ pub fn load_policy(folder: &Path) -> Result<PolicyWeights, LoadError> {
         mean,
         log_std,
     };
-    w.validate()?;
+    w.validate().map_err(|e| invalid(e.to_string()))?;
     Ok(w)
 }
 

@@ -60,6 +60,7 @@ pub mod names {
             REJECTED_RECORDS = "replay_rejected_records_total", "Records refused by validation, by reason";
             REFUSED_BATCHES = "replay_refused_batches_total", "Whole transition batches refused (header, layout, length), by reason";
             DROPPED_BATCHES = "replay_dropped_batches_total", "Transition batches lost between actors and the shard (sequence gaps)";
+            SEQUENCE_JUMPS = "replay_sequence_jumps_total", "Sequence jumps too large to be losses (a restarted or forged sender), not counted as drops";
             BAD_MESSAGES = "replay_bad_messages_total", "Undecodable credit or priority messages, by topic";
             PRIORITY_UPDATES = "replay_priority_updates_total", "Priorities updated from the learner";
             BLOCKED_SECONDS = "replay_rate_limiter_blocked_seconds_total", "Seconds the rate limiter held inserts back, or refused samples the learner had credit for";

@@ -60,7 +60,12 @@ impl PolicyWeights {
             return Err(bad("implausible shape"));
         }
         let widths_end = WEIGHTS_HEADER + 4 * n_hidden;
-        if b.len() != widths_end + 4 * params {
+        // A count from the peer: checked, never trusted to size anything.
+        if params
+            .checked_mul(4)
+            .and_then(|n| n.checked_add(widths_end))
+            != Some(b.len())
+        {
             return Err(bad(&format!(
                 "{} bytes, header promises {}",
                 b.len(),

@@ -136,19 +136,36 @@ pub enum RejectReason {
     ActionOutOfBounds,
     /// `terminated`/`truncated` not 0 or 1, or both set.
     BadFlags,
+    /// Finite but far outside anything the simulator produces: an observation value
+    /// beyond ±[`MAX_ABS_OBSERVATION`] or a reward beyond ±[`MAX_ABS_REWARD`].
+    OutOfRange,
+    /// The six padding bytes at the record's end are not zero (a sender that does not
+    /// write this layout).
+    BadPadding,
 }
 
+/// Largest |value| an observation may hold: its ranges are clipped at 4 m, cos and sin
+/// lie in [−1, 1], the previous command is bounded by the robot, and the goal distance
+/// of any instance is a few metres. A thousand leaves room for other robots and scenes.
+pub const MAX_ABS_OBSERVATION: f32 = 1e3;
+/// Largest |reward| of a step: the paper's terminal terms are ±500.
+pub const MAX_ABS_REWARD: f32 = 1e4;
+
 impl RejectReason {
-    pub const ALL: [RejectReason; 3] = [
+    pub const ALL: [RejectReason; 5] = [
         RejectReason::NonFinite,
         RejectReason::ActionOutOfBounds,
         RejectReason::BadFlags,
+        RejectReason::OutOfRange,
+        RejectReason::BadPadding,
     ];
     pub fn name(self) -> &'static str {
         match self {
             RejectReason::NonFinite => "non_finite",
             RejectReason::ActionOutOfBounds => "action_out_of_bounds",
             RejectReason::BadFlags => "bad_flags",
+            RejectReason::OutOfRange => "out_of_range",
+            RejectReason::BadPadding => "bad_padding",
         }
     }
 }
@@ -193,7 +210,25 @@ impl TransitionRecord {
         {
             return Err(RejectReason::BadFlags);
         }
+        let observations_in_range = self
+            .obs
+            .iter()
+            .chain(&self.next_obs)
+            .all(|x| x.abs() <= MAX_ABS_OBSERVATION);
+        if !observations_in_range || self.reward.abs() > MAX_ABS_REWARD {
+            return Err(RejectReason::OutOfRange);
+        }
         Ok(())
+    }
+
+    /// Reads one record of a batch (`bytes.len() == RECORD_SIZE`) and checks it, its
+    /// padding bytes included: what a shard stores.
+    pub fn read_checked(bytes: &[u8]) -> Result<Self, RejectReason> {
+        if bytes[RECORD_SIZE - 6..].iter().any(|&b| b != 0) {
+            return Err(RejectReason::BadPadding);
+        }
+        let r = Self::read_le(bytes);
+        r.validate().map(|()| r)
     }
 
     /// Writes the record's little-endian byte image into `out` (`RECORD_SIZE` bytes).

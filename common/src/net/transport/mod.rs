@@ -354,19 +354,30 @@ impl Subscriber {
     }
 }
 
-/// Counts messages lost between senders and this receiver from the senders' consecutive
-/// sequence numbers (one counter per sender id, wrapping at 2³²). A sender that restarts
-/// from 0 is taken as a restart, not as 4 billion losses.
-#[derive(Debug, Default, Clone)]
+/// Counts messages lost between senders and this receiver from the senders' sequence
+/// numbers. A sender's number only vouches for itself, so what one message can add is
+/// capped: a jump above [`GapCounter::MAX_PLAUSIBLE_GAP`] (a restarted sender, or a
+/// forged number) is counted as a jump and resynchronises instead of counting as losses,
+/// and at most [`GapCounter::MAX_SENDERS`] senders are tracked.
+#[derive(Debug, Default)]
 pub struct GapCounter {
     next: HashMap<u32, u32>,
     lost: u64,
+    jumps: u64,
 }
 
 impl GapCounter {
+    /// Larger than any loss a receiver can plausibly see between two messages of one
+    /// sender (a minute of a stalled receiver at a thousand messages a second).
+    pub const MAX_PLAUSIBLE_GAP: u64 = 1 << 16;
+    /// Senders tracked; messages of further ones count nothing (bounded memory under a
+    /// flood of forged sender ids).
+    pub const MAX_SENDERS: usize = 4096;
+
     /// Records message `seq` from `sender`; returns how many were lost just before it.
     pub fn observe(&mut self, sender: u32, seq: u32) -> u64 {
         let gap = match self.next.get(&sender) {
+            None if self.next.len() >= Self::MAX_SENDERS => return 0,
             None => 0,
             Some(&expected) if seq == 0 && expected != 0 => 0, // restart
             Some(&expected) => {
@@ -376,6 +387,10 @@ impl GapCounter {
             }
         };
         self.next.insert(sender, seq.wrapping_add(1));
+        if gap > Self::MAX_PLAUSIBLE_GAP {
+            self.jumps += 1;
+            return 0;
+        }
         self.lost += gap;
         gap
     }
@@ -383,6 +398,11 @@ impl GapCounter {
     /// Messages lost so far.
     pub fn lost(&self) -> u64 {
         self.lost
+    }
+
+    /// Jumps too large to be losses so far.
+    pub fn jumps(&self) -> u64 {
+        self.jumps
     }
 
     /// Senders seen.
@@ -410,6 +430,16 @@ mod tests {
         w.observe(3, u32::MAX);
         assert_eq!(w.observe(3, 1), 1); // wrapped past 0, lost 0
         assert_eq!(g.senders(), 2);
+        // A forged sequence number cannot claim a million lost batches.
+        assert_eq!(g.observe(1, 1_000_000), 0);
+        assert_eq!((g.lost(), g.jumps()), (2, 1));
+        assert_eq!(g.observe(1, 1_000_003), 2, "resynchronised after the jump");
+        // Forged sender ids stop being tracked at the cap.
+        let mut f = GapCounter::default();
+        for id in 0..GapCounter::MAX_SENDERS as u32 + 100 {
+            f.observe(id, 5);
+        }
+        assert_eq!(f.senders(), GapCounter::MAX_SENDERS);
     }
 
     #[test]

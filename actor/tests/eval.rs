@@ -421,11 +421,59 @@ fn the_shipped_policy_loads_and_escapes_a_benchmark_slice() {
     let w = load_policy(&dir).unwrap();
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("meta.json")).unwrap()).unwrap();
-    assert_eq!(meta["trained_with"]["observation"], "paper-45");
+    assert_eq!(meta["trained_with"]["observation"], "odometry-45");
     assert!(meta["eval_score"].as_f64().unwrap() > 0.9, "{meta}");
+    // Fed the observation it was trained on, as deadend-eval does.
+    let observation = deadend_actor::methods::learned::trained_observation(&dir).unwrap();
+    assert_eq!(
+        observation,
+        deadend_common::sim::observation::Variant::Odometry
+    );
+    let cfg = EnvConfig {
+        observation,
+        ..EnvConfig::default()
+    };
     let scenarios = benchmark_slice(3, 4);
     let make = move || -> Box<dyn Method> { Box::new(LearnedPolicy::new(w.clone()).unwrap()) };
-    let trials = run_all("sac", &make, &scenarios, &EnvConfig::default(), &|| {});
+    let trials = run_all("sac", &make, &scenarios, &cfg, &|| {});
     let ok = trials.iter().filter(|t| t.success).count();
     assert!(ok >= 21, "{ok} of {} escaped", trials.len());
+}
+
+#[test]
+fn corrupt_policy_files_are_refused_by_name_never_panic() {
+    use rand::{Rng, SeedableRng};
+    let dir = tempfile::tempdir().unwrap();
+    let ckpt = dir.path().join("step-000000100");
+    write_checkpoint(&ckpt, &small_weights(), 100);
+    let model = std::fs::read(ckpt.join("model.safetensors")).unwrap();
+    let meta = std::fs::read(ckpt.join("meta.json")).unwrap();
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(5);
+    let mut refused = 0;
+    for k in 0..300 {
+        let (file, valid) = if k % 4 == 0 {
+            ("meta.json", &meta)
+        } else {
+            ("model.safetensors", &model)
+        };
+        let mut m = valid.clone();
+        // The safetensors header (its first few hundred bytes) is where a reader can be
+        // misled; the tensor bytes behind it are plain floats.
+        let span = m.len().min(if k % 2 == 0 { 256 } else { m.len() });
+        for _ in 0..rng.random_range(1..4) {
+            let at = rng.random_range(0..span);
+            m[at] ^= rng.random_range(1..=255u8);
+        }
+        if k % 5 == 0 {
+            m.truncate(rng.random_range(0..m.len()));
+        }
+        std::fs::write(ckpt.join(file), &m).unwrap();
+        if let Err(e) = load_policy(&ckpt) {
+            refused += 1;
+            assert!(e.to_string().contains(&ckpt.display().to_string()), "{e}");
+        }
+        std::fs::write(ckpt.join(file), valid).unwrap();
+    }
+    assert!(refused > 100, "{refused} of 300 refused");
+    assert!(load_policy(&ckpt).is_ok());
 }

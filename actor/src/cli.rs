@@ -4,8 +4,8 @@ use crate::config::ActorConfig;
 use crate::service;
 use anyhow::Context;
 use clap::Parser;
+use deadend_common::config::transport::TransportFlags;
 use deadend_common::net::lifecycle::{self, ActorEvent, ActorReady, ActorStopped};
-use deadend_common::net::transport::{Backend, ZenohMode};
 use deadend_common::world::scenario::Tier;
 use std::path::PathBuf;
 
@@ -57,32 +57,9 @@ pub struct Cli {
     #[arg(long)]
     #[serde(rename = "record.every")]
     pub record_every: Option<u64>,
-    /// Transport: `ipc` (iceoryx2, this host) or `zenoh` (TCP).
-    #[arg(long, value_enum)]
-    #[serde(rename = "transport.backend")]
-    pub backend: Option<Backend>,
-    /// Topic prefix; separate runs on one host use different ones.
-    #[arg(long)]
-    #[serde(rename = "transport.namespace")]
-    pub namespace: Option<String>,
-    /// zenoh mode (`peer` or `client`).
-    #[arg(long, value_enum)]
-    #[serde(rename = "transport.zenoh.mode")]
-    pub zenoh_mode: Option<ZenohMode>,
-    /// zenoh endpoint to listen on (repeatable).
-    #[arg(long)]
-    #[serde(
-        rename = "transport.zenoh.listen",
-        skip_serializing_if = "Vec::is_empty"
-    )]
-    pub listen: Vec<String>,
-    /// zenoh endpoint to connect to, e.g. a shard's tcp/127.0.0.1:7447 (repeatable).
-    #[arg(long)]
-    #[serde(
-        rename = "transport.zenoh.connect",
-        skip_serializing_if = "Vec::is_empty"
-    )]
-    pub connect: Vec<String>,
+    #[command(flatten)]
+    #[serde(flatten)]
+    pub transport: TransportFlags,
     /// Address of the Prometheus `/metrics` endpoint (default 127.0.0.1, free port).
     #[arg(long)]
     pub metrics_addr: Option<String>,
@@ -131,6 +108,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use deadend_common::net::transport::{Backend, ZenohMode};
 
     #[test]
     fn every_flag_sets_its_config_key_over_the_file() {

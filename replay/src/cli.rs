@@ -4,8 +4,8 @@ use crate::service::{self, ServiceConfig};
 use anyhow::Context;
 use clap::Parser;
 use deadend_common::config::replay::SamplerKind;
+use deadend_common::config::transport::TransportFlags;
 use deadend_common::net::lifecycle::{self, ShardEvent, ShardReady, ShardStopped};
-use deadend_common::net::transport::{Backend, ZenohMode};
 use std::path::PathBuf;
 
 /// One shard of deadend's replay service. Actor `a` sends its transitions to shard
@@ -50,32 +50,9 @@ pub struct Cli {
     #[arg(long)]
     #[serde(rename = "storage.rate_limiter.error_buffer")]
     pub error_buffer: Option<f64>,
-    /// Transport: `ipc` (iceoryx2, this host) or `zenoh` (TCP).
-    #[arg(long, value_enum)]
-    #[serde(rename = "transport.backend")]
-    pub backend: Option<Backend>,
-    /// Topic prefix; separate runs on one host use different ones.
-    #[arg(long)]
-    #[serde(rename = "transport.namespace")]
-    pub namespace: Option<String>,
-    /// zenoh mode (`peer` or `client`).
-    #[arg(long, value_enum)]
-    #[serde(rename = "transport.zenoh.mode")]
-    pub zenoh_mode: Option<ZenohMode>,
-    /// zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable).
-    #[arg(long)]
-    #[serde(
-        rename = "transport.zenoh.listen",
-        skip_serializing_if = "Vec::is_empty"
-    )]
-    pub listen: Vec<String>,
-    /// zenoh endpoint to connect to (repeatable).
-    #[arg(long)]
-    #[serde(
-        rename = "transport.zenoh.connect",
-        skip_serializing_if = "Vec::is_empty"
-    )]
-    pub connect: Vec<String>,
+    #[command(flatten)]
+    #[serde(flatten)]
+    pub transport: TransportFlags,
     /// Folder for checkpoints; restored from on start when a checkpoint is there.
     #[arg(long)]
     #[serde(rename = "checkpoint.dir")]

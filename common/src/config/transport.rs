@@ -66,3 +66,35 @@ impl Default for TransportConfig {
         }
     }
 }
+
+/// The transport's command-line flags, shared by every role binary (`#[command(flatten)]`
+/// and `#[serde(flatten)]` in its clap struct); each sets the `transport.*` key named.
+#[derive(Debug, Clone, Default, clap::Args, Serialize)]
+pub struct TransportFlags {
+    /// Transport: `ipc` (iceoryx2, this host) or `zenoh` (TCP).
+    #[arg(long, value_enum)]
+    #[serde(rename = "transport.backend")]
+    pub backend: Option<Backend>,
+    /// Topic prefix; the processes of one run share it, separate runs on one host differ.
+    #[arg(long)]
+    #[serde(rename = "transport.namespace")]
+    pub namespace: Option<String>,
+    /// zenoh mode (`peer` or `client`).
+    #[arg(long, value_enum)]
+    #[serde(rename = "transport.zenoh.mode")]
+    pub zenoh_mode: Option<ZenohMode>,
+    /// zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable).
+    #[arg(long)]
+    #[serde(
+        rename = "transport.zenoh.listen",
+        skip_serializing_if = "Vec::is_empty"
+    )]
+    pub listen: Vec<String>,
+    /// zenoh endpoint to connect to, e.g. a shard's tcp/127.0.0.1:7447 (repeatable).
+    #[arg(long)]
+    #[serde(
+        rename = "transport.zenoh.connect",
+        skip_serializing_if = "Vec::is_empty"
+    )]
+    pub connect: Vec<String>,
+}

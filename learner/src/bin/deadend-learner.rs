@@ -71,21 +71,9 @@ struct TrainArgs {
     /// Replay shards to sample from (0..S).
     #[arg(long)]
     shards: Option<u32>,
-    /// Transport: `ipc` (iceoryx2, this host) or `zenoh`.
-    #[arg(long, value_enum)]
-    #[serde(rename = "transport.backend")]
-    backend: Option<deadend_common::net::transport::Backend>,
-    /// Topic prefix shared with the shards and actors of this run.
-    #[arg(long)]
-    #[serde(rename = "transport.namespace")]
-    namespace: Option<String>,
-    /// zenoh endpoint to connect to, e.g. a shard's tcp/127.0.0.1:7447 (repeatable).
-    #[arg(long)]
-    #[serde(
-        rename = "transport.zenoh.connect",
-        skip_serializing_if = "Vec::is_empty"
-    )]
-    connect: Vec<String>,
+    #[command(flatten)]
+    #[serde(flatten)]
+    transport: deadend_common::config::transport::TransportFlags,
     /// Folder for checkpoints.
     #[arg(long)]
     #[serde(rename = "checkpoint.dir")]

@@ -191,6 +191,20 @@ impl TransitionRecord {
 
     /// Checks the values a learner would train on.
     pub fn validate(&self) -> Result<(), RejectReason> {
+        // The good path in one pass without early exits, which vectorises: `|x| ≤ bound`
+        // is false for NaN and ±∞ as well, so it covers finiteness too.
+        let obs_ok = self
+            .obs
+            .iter()
+            .chain(&self.next_obs)
+            .fold(true, |ok, x| ok & (x.abs() <= MAX_ABS_OBSERVATION));
+        let action_ok = self.action.iter().fold(true, |ok, a| ok & (a.abs() <= 1.0));
+        let flags_ok =
+            self.terminated <= 1 && self.truncated <= 1 && self.terminated + self.truncated <= 1;
+        if obs_ok && action_ok && flags_ok && self.reward.abs() <= MAX_ABS_REWARD {
+            return Ok(());
+        }
+        // Refused: name the reason, in this order.
         let finite = self
             .obs
             .iter()
@@ -201,24 +215,13 @@ impl TransitionRecord {
         if !finite {
             return Err(RejectReason::NonFinite);
         }
-        if self.action.iter().any(|a| a.abs() > 1.0) {
+        if !action_ok {
             return Err(RejectReason::ActionOutOfBounds);
         }
-        if self.terminated > 1
-            || self.truncated > 1
-            || (self.terminated == 1 && self.truncated == 1)
-        {
+        if !flags_ok {
             return Err(RejectReason::BadFlags);
         }
-        let observations_in_range = self
-            .obs
-            .iter()
-            .chain(&self.next_obs)
-            .all(|x| x.abs() <= MAX_ABS_OBSERVATION);
-        if !observations_in_range || self.reward.abs() > MAX_ABS_REWARD {
-            return Err(RejectReason::OutOfRange);
-        }
-        Ok(())
+        Err(RejectReason::OutOfRange)
     }
 
     /// Reads one record of a batch (`bytes.len() == RECORD_SIZE`) and checks it, its

@@ -40,11 +40,22 @@ need_debian() {
     local sudo=""
     [ "$(id -u)" -ne 0 ] && sudo=sudo
     $sudo apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}"
+    # No package may start a service here (Debian's prometheus would listen on all
+    # addresses): policy-rc.d answering 101 forbids it for the install's duration.
+    local guard=""
+    if [ ! -e /usr/sbin/policy-rc.d ]; then
+      printf '#!/bin/sh\nexit 101\n' | $sudo tee /usr/sbin/policy-rc.d >/dev/null
+      $sudo chmod +x /usr/sbin/policy-rc.d
+      guard=1
+    fi
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
+    if [ -n "$guard" ]; then $sudo rm -f /usr/sbin/policy-rc.d; fi
   fi
 }
 
-need_debian g++ unzip
+# iproute2: the fleet-across-hosts test builds its hosts as network namespaces;
+# prometheus: the metrics test scrapes a running fleet with the real thing.
+need_debian g++ unzip iproute2 prometheus
 
 pick_python() {
   for py in python3 /usr/bin/python3; do

@@ -107,6 +107,11 @@ pub struct Cli {
     #[arg(long, default_value_t = 0)]
     #[serde(skip)]
     pub draw_failures: usize,
+    /// Record the trials (`all` or `failures`) as MCAP into OUT/episodes/, in the
+    /// actors' layout (Foxglove opens them; `deadend-world render` draws them).
+    #[arg(long, value_enum)]
+    #[serde(skip)]
+    pub record: Option<eval::failures::RecordWhich>,
     /// Watch mode: instances in the validation slice, laid out like benchmark
     /// generations of 180 (default 900: large enough to tell checkpoints apart above
     /// 99 %).
@@ -145,6 +150,7 @@ fn watch(cli: &Cli) -> anyhow::Result<()> {
             interval: Duration::from_secs_f64(settings.interval_s.max(0.05)),
             out: settings.out.clone(),
             metrics_addr: settings.metrics_addr.clone(),
+            pull: settings.pull.clone(),
         },
         stop,
         Some(Box::new(move |metrics| {
@@ -328,6 +334,13 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             )
             .with_context(|| format!("cannot draw failures into {}", dir.display()))?;
             tracing::info!(method = %m, drawn = drawn.len(), dir = %dir.display(), "failures drawn");
+        }
+        if let Some(which) = cli.record {
+            let dir = out.join("episodes");
+            let files =
+                eval::failures::record(&got, &scenarios, make().as_mut(), &cfg, which, &dir)
+                    .with_context(|| format!("cannot record trials into {}", dir.display()))?;
+            tracing::info!(method = %m, recorded = files.len(), dir = %dir.display(), "trials recorded");
         }
         timing.push((m.clone(), got.len(), secs));
         trials.extend(got);

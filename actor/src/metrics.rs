@@ -34,7 +34,7 @@ pub struct ActorMetrics {
 impl ActorMetrics {
     pub fn new(actor: u32) -> prometheus::Result<Self> {
         use deadend_common::net::metrics::names::actor as n;
-        let r = RoleMetrics::new(&[("actor", actor.to_string())])?;
+        let r = RoleMetrics::new("actor", &[("actor", actor.to_string())])?;
         Ok(Self {
             env_steps: r.counter(n::ENV_STEPS)?,
             episodes: r.counter_vec(n::EPISODES, &["tier", "outcome"])?,

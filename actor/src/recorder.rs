@@ -7,6 +7,8 @@
 //! - `/scenario` (`foxglove.SceneUpdate`, once): walls as cubes, posts as cylinders,
 //!   the goal as a sphere;
 //! - `/scenario/meta` (`deadend.ScenarioMeta`, once): id, tier, realization, style, exit;
+//! - `/scenario/json` (`deadend.Scenario`, once): the whole instance as the scenario
+//!   files hold it, so `deadend-world render` draws the episode exactly;
 //! - `/robot/pose` (`foxglove.PoseInFrame`): the rear-axle pose at reset and after
 //!   every step (steps + 1 messages);
 //! - `/lidar` (`foxglove.LaserScan`): the scan the policy saw before each step (steps
@@ -74,7 +76,7 @@ fn color_schema() -> Value {
         "b": {"type": "number"}, "a": {"type": "number"}}})
 }
 
-fn schemas() -> [(&'static str, Value); 5] {
+fn schemas() -> [(&'static str, Value); 6] {
     let primitive = |extra: Value| {
         let mut p = json!({"pose": pose_schema(), "size": vec3_schema(), "color": color_schema()});
         if let (Some(o), Some(e)) = (p.as_object_mut(), extra.as_object()) {
@@ -134,21 +136,27 @@ fn schemas() -> [(&'static str, Value); 5] {
                 "reward": {"type": "number"}, "collided": {"type": "boolean"},
                 "policy_version": {"type": "integer"}}}),
         ),
+        (
+            "deadend.Scenario",
+            json!({"title": "deadend.Scenario", "type": "object",
+                "description": "the instance as deadend's scenario files hold it (docs/generator.md)"}),
+        ),
     ]
 }
 
-const TOPICS: [&str; 5] = [
+const TOPICS: [&str; 6] = [
     "/scenario",
     "/scenario/meta",
     "/robot/pose",
     "/lidar",
     "/step",
+    "/scenario/json",
 ];
 
 /// One episode being written.
 pub struct EpisodeRecorder {
     writer: mcap::Writer<BufWriter<File>>,
-    channels: [u16; 5],
+    channels: [u16; 6],
     sequence: u32,
     dt: f64,
     lidar: LidarSpec,
@@ -174,7 +182,7 @@ impl EpisodeRecorder {
             .profile("")
             .library("deadend-actor")
             .create(BufWriter::new(file))?;
-        let mut channels = [0u16; 5];
+        let mut channels = [0u16; 6];
         for (k, (name, schema)) in schemas().iter().enumerate() {
             let sid = writer.add_schema(name, "jsonschema", schema.to_string().as_bytes())?;
             channels[k] = writer.add_channel(sid, TOPICS[k], "json", &BTreeMap::new())?;
@@ -196,6 +204,11 @@ impl EpisodeRecorder {
                 "realization": scenario.realization.name(), "style": scenario.style.name(),
                 "exit_direction": scenario.exit_direction.name(),
                 "actor_id": actor_id, "episode_id": episode_id}),
+        )?;
+        rec.write(
+            5,
+            0.0,
+            &serde_json::to_value(scenario).expect("a scenario serialises"),
         )?;
         Ok(rec)
     }

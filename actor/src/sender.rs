@@ -3,7 +3,8 @@
 
 use crate::metrics::ActorMetrics;
 use anyhow::Context;
-use deadend_common::net::transport::Publisher;
+use deadend_common::net::transport::{Publisher, Subscriber};
+use deadend_common::wire::insert_ack::InsertAck;
 use deadend_common::wire::{TransitionRecord, batch_len, encode_batch_into};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -33,9 +34,95 @@ impl LoopCost {
     }
 }
 
+/// How long a shard may stay silent on `acks/I` before a batch goes out beyond the
+/// window (and then one per this interval): it finds a restarted shard again.
+const ACK_SILENCE: Duration = Duration::from_secs(1);
+
+/// The batches this actor has in flight to its shard over zenoh, from the shard's
+/// acknowledgements: at most `window` sent and not yet stored.
+pub(crate) struct AckWindow {
+    acks: Subscriber,
+    actor: u32,
+    shard: u32,
+    window: u32,
+    /// The shard epoch the acknowledgements came from (none heard yet).
+    epoch: Option<u64>,
+    /// The oldest batch number not acknowledged.
+    start: u32,
+    last_heard: Instant,
+    last_probe: Option<Instant>,
+    /// Acknowledgements that did not decode or named another shard.
+    pub(crate) bad: u64,
+}
+
+impl AckWindow {
+    pub(crate) fn new(acks: Subscriber, actor: u32, shard: u32, window: u32) -> Self {
+        Self {
+            acks,
+            actor,
+            shard,
+            window,
+            epoch: None,
+            start: 0,
+            last_heard: Instant::now(),
+            last_probe: None,
+            bad: 0,
+        }
+    }
+
+    /// Reads every waiting acknowledgement; `next` is the number of the next batch.
+    fn drain(&mut self, next: u32) -> anyhow::Result<()> {
+        while let Some(msg) = self.acks.try_recv_with(InsertAck::from_bytes)? {
+            match msg {
+                Ok(ack) if ack.shard == self.shard => self.observe(&ack, next),
+                _ => self.bad += 1,
+            }
+        }
+        Ok(())
+    }
+
+    fn observe(&mut self, ack: &InsertAck, next: u32) {
+        self.last_heard = Instant::now();
+        let stored = ack.for_actor(self.actor).map(|s| s.wrapping_add(1));
+        if self.epoch != Some(ack.epoch) {
+            // The first acknowledgement, or a shard process not heard before. Its entry
+            // for our id counts only if it can be ours: a shard that outlived an earlier
+            // process with our id names that one's numbers. What it has not stored of
+            // ours by now is lost with its predecessor, or is acknowledged by number.
+            self.epoch = Some(ack.epoch);
+            self.start = stored
+                .filter(|&s| next.wrapping_sub(s) <= self.window)
+                .unwrap_or(next);
+            return;
+        }
+        // Batch numbers wrap: `stored` counts only if it lies in (start, next].
+        if let Some(s) = stored
+            && s.wrapping_sub(self.start) <= next.wrapping_sub(self.start)
+        {
+            self.start = s;
+        }
+    }
+
+    /// Whether batch `next` may go out now.
+    fn admits(&mut self, next: u32) -> bool {
+        if next.wrapping_sub(self.start) < self.window {
+            return true;
+        }
+        let silent = self.last_heard.elapsed() >= ACK_SILENCE;
+        if silent && self.last_probe.is_none_or(|t| t.elapsed() >= ACK_SILENCE) {
+            self.last_probe = Some(Instant::now());
+            return true;
+        }
+        false
+    }
+}
+
 /// Transitions waiting to go out, and the sender's batch numbering.
 pub(crate) struct BatchSender {
     pub(crate) out: Publisher,
+    /// Over zenoh, the shard's acknowledgements pace the sends (on iceoryx2 a full
+    /// queue does).
+    pub(crate) acks: Option<AckWindow>,
     records: Vec<TransitionRecord>,
     size: usize,
     seq: u32,
@@ -45,9 +132,15 @@ pub(crate) struct BatchSender {
 }
 
 impl BatchSender {
-    pub(crate) fn new(out: Publisher, size: usize, max_wait: Duration) -> Self {
+    pub(crate) fn new(
+        out: Publisher,
+        acks: Option<AckWindow>,
+        size: usize,
+        max_wait: Duration,
+    ) -> Self {
         Self {
             out,
+            acks,
             records: Vec::with_capacity(size),
             size,
             seq: 0,
@@ -70,8 +163,10 @@ impl BatchSender {
     }
 
     /// Sends the waiting records. A full shard queue (the shard's rate limiter holding
-    /// inserts back) is waited out, up to `max_wait`, so that actors slow down to the
-    /// pace the learner sets instead of producing transitions that would be dropped.
+    /// inserts back), or over zenoh a full window of unacknowledged batches, is waited
+    /// out, up to `max_wait`, so that actors slow down to the pace the learner sets
+    /// instead of producing transitions that would be dropped. A batch still without
+    /// room after that is dropped here and counted, not sent.
     pub(crate) fn flush(&mut self, m: &ActorMetrics, stop: &AtomicBool) -> anyhow::Result<()> {
         if self.records.is_empty() {
             return Ok(());
@@ -79,7 +174,25 @@ impl BatchSender {
         let (records, seq) = (&self.records, self.seq);
         let started = Instant::now();
         let mut pause = Duration::from_micros(200);
+        let mut held_back = false;
         let delivered = loop {
+            if let Some(w) = self.acks.as_mut() {
+                let bad = w.bad;
+                w.drain(seq)?;
+                // Undecodable acknowledgements, or another shard's, counted by topic.
+                m.bad_messages
+                    .with_label_values(&["acks"])
+                    .inc_by(w.bad - bad);
+                if !w.admits(seq) {
+                    if started.elapsed() >= self.max_wait || stop.load(Ordering::Relaxed) {
+                        held_back = true;
+                        break false;
+                    }
+                    std::thread::sleep(pause);
+                    pause = (pause * 2).min(Duration::from_millis(5));
+                    continue;
+                }
+            }
             let delivered = self
                 .out
                 .send_with(batch_len(records.len()), |buf| {
@@ -95,6 +208,13 @@ impl BatchSender {
         let waited = started.elapsed().as_secs_f64();
         m.send_wait_seconds.inc_by(waited);
         self.waited += waited;
+        if held_back {
+            // Never sent: the number stays for the next batch, so the shard's gap count
+            // keeps meaning losses on the way.
+            m.batches_undelivered.inc();
+            self.records.clear();
+            return Ok(());
+        }
         self.seq = self.seq.wrapping_add(1);
         m.batches_sent.inc();
         m.transitions_sent.inc_by(records.len() as u64);
@@ -103,5 +223,63 @@ impl BatchSender {
         }
         self.records.clear();
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ack(epoch: u64, entries: &[(u32, u32)]) -> InsertAck {
+        InsertAck {
+            shard: 0,
+            epoch,
+            stored_through: entries.to_vec(),
+        }
+    }
+
+    /// The window's arithmetic without a transport: `observe` and the room it leaves.
+    fn window() -> AckWindow {
+        let t = deadend_common::net::transport::Transport::open(
+            &deadend_common::net::transport::TransportConfig {
+                namespace: format!("ackwin-{}", std::process::id()),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        AckWindow::new(
+            t.subscriber(deadend_common::net::transport::Topic::Acks(0))
+                .unwrap(),
+            3,
+            0,
+            4,
+        )
+    }
+
+    #[test]
+    fn the_window_opens_as_batches_are_acknowledged_and_survives_restarts() {
+        let mut w = window();
+        // Four may go out before anything is heard, not a fifth.
+        assert!((0..4).all(|n| w.admits(n)));
+        assert!(!w.admits(4));
+        // The shard stored 0 and 1: two more may go.
+        w.observe(&ack(7, &[(3, 1)]), 4);
+        assert!(w.admits(5) && !w.admits(6));
+        // Another actor's entry, an older number and one from the future change nothing.
+        w.observe(&ack(7, &[(2, 100), (3, 0)]), 4);
+        w.observe(&ack(7, &[(3, 900)]), 4);
+        assert!(w.admits(5) && !w.admits(6));
+        // A restarted shard (new epoch) has stored nothing of ours: the window restarts.
+        w.observe(&ack(8, &[]), 6);
+        assert!(w.admits(9) && !w.admits(10));
+        // A restarted actor (numbers from 0 again) meeting a shard that still names its
+        // predecessor's 5,000: that entry is not ours, the window is open.
+        let mut fresh = window();
+        fresh.observe(&ack(8, &[(3, 5000)]), 0);
+        assert!(fresh.admits(3) && !fresh.admits(4));
+        // Numbers wrap.
+        let mut wrap = window();
+        wrap.observe(&ack(1, &[(3, u32::MAX - 1)]), u32::MAX);
+        assert!(wrap.admits(2) && !wrap.admits(3));
     }
 }

@@ -15,11 +15,11 @@ use crate::config::ActorConfig;
 use crate::metrics::ActorMetrics;
 use crate::pool::TrainingPool;
 use crate::recorder::EnvZeroRecording;
-use crate::sender::BatchSender;
 pub use crate::sender::LoopCost;
+use crate::sender::{AckWindow, BatchSender};
 use deadend_common::OBS_DIM;
 use deadend_common::net::metrics_http::MetricsServer;
-use deadend_common::net::transport::{Publisher, Subscriber, Topic, Transport};
+use deadend_common::net::transport::{Backend, Publisher, Subscriber, Topic, Transport};
 use deadend_common::policy::{Policy, PolicyScratch, PolicyWeights};
 use deadend_common::sim::vec_env::{EpisodeStats, VecEnv};
 use deadend_common::wire::episode_report::EpisodeReport;
@@ -159,8 +159,18 @@ impl Actor {
         );
         let transport = Transport::open(&cfg.transport)?;
         let shard = id % cfg.shards;
+        let acks = match cfg.transport.backend {
+            Backend::Zenoh => Some(AckWindow::new(
+                transport.subscriber(Topic::Acks(shard))?,
+                id,
+                shard,
+                cfg.ack_window,
+            )),
+            Backend::Ipc => None,
+        };
         let sender = BatchSender::new(
             transport.publisher(Topic::Transitions(shard))?,
+            acks,
             cfg.batch_size,
             Duration::from_secs_f64(cfg.send_wait_max_s.max(0.0)),
         );

@@ -404,8 +404,8 @@ fn failed_episodes_are_drawn_with_the_path_and_the_collisions() {
     let svg = std::fs::read_to_string(&files[0]).unwrap();
     assert!(svg.trim_end().ends_with("</svg>"));
     assert!(
-        svg.contains("<polyline") && svg.contains("#0072b2"),
-        "the driven path"
+        svg.contains("#e69f00"),
+        "the path driven in reverse, orange"
     );
     let dots = svg.matches("fill=\"#d55e00\"").count();
     assert_eq!(dots as u32, first.collisions, "one dot per collided step");
@@ -476,4 +476,140 @@ fn corrupt_policy_files_are_refused_by_name_never_panic() {
     }
     assert!(refused > 100, "{refused} of 300 refused");
     assert!(load_policy(&ckpt).is_ok());
+}
+
+/// Drives straight ahead at full speed: into the dead end's far wall, every time.
+struct Ahead;
+impl Method for Ahead {
+    fn reset(&mut self, _: &deadend_common::world::scenario::Scenario) {}
+    fn act(&mut self, _: &deadend_actor::methods::Sensing) -> [f32; 2] {
+        [1.0, 0.0]
+    }
+}
+
+/// `--record`'s MCAP files hold the whole episode, and `deadend-world render` draws it:
+/// a replay with reverse segments and a crash into the far wall.
+#[test]
+fn recorded_trials_render_with_their_path_reversals_and_collisions() {
+    use deadend_actor::eval::failures::{RecordWhich, record};
+    use deadend_common::world::export::episode;
+    let scenarios = benchmark_slice(0, 2);
+    let cfg = EnvConfig::default();
+    let dir = tempfile::tempdir().unwrap();
+    let mut replay = SeedReplay::default();
+    let make_replay = || -> Box<dyn Method> { Box::new(SeedReplay::default()) };
+    let replays = run_all("seed-replay", &make_replay, &scenarios, &cfg, &|| {});
+    let files = record(
+        &replays,
+        &scenarios,
+        &mut replay,
+        &cfg,
+        RecordWhich::All,
+        dir.path(),
+    )
+    .unwrap();
+    assert_eq!(files.len(), scenarios.len());
+    // Failures only: the replays all succeed; driving straight ahead mostly does not.
+    assert!(
+        record(
+            &replays,
+            &scenarios,
+            &mut replay,
+            &cfg,
+            RecordWhich::Failures,
+            dir.path()
+        )
+        .unwrap()
+        .is_empty()
+    );
+    let make_ahead = || -> Box<dyn Method> { Box::new(Ahead) };
+    let crashes = run_all("ahead", &make_ahead, &scenarios, &cfg, &|| {});
+    let crashed = record(
+        &crashes,
+        &scenarios,
+        &mut Ahead,
+        &cfg,
+        RecordWhich::Failures,
+        dir.path(),
+    )
+    .unwrap();
+    let failed: Vec<_> = crashes.iter().filter(|t| !t.success).collect();
+    assert_eq!(crashed.len(), failed.len());
+    assert!(
+        failed.iter().any(|t| t.collisions > 0),
+        "straight ahead hits the far wall"
+    );
+    for (trial, file) in replays
+        .iter()
+        .zip(&files)
+        .chain(failed.into_iter().zip(&crashed))
+    {
+        let (s, ep) = episode::read_mcap(file).unwrap();
+        assert_eq!(s.id, trial.scenario);
+        assert_eq!(
+            ep.poses.len(),
+            trial.steps as usize + 1,
+            "{}",
+            file.display()
+        );
+        assert_eq!(
+            ep.collided.iter().filter(|c| **c).count(),
+            trial.collisions as usize
+        );
+        let reverses = ep.reverse.iter().filter(|r| **r).count();
+        if trial.method == "seed-replay" {
+            let seed: Vec<bool> = s.controls.iter().map(|c| c.v < 0.0).collect();
+            assert_eq!(
+                ep.reverse,
+                seed[..ep.reverse.len()],
+                "the replay drives the seed's directions"
+            );
+        } else {
+            assert_eq!(reverses, 0);
+        }
+        let svg = episode::svg(&s, &ep, "caption");
+        assert_eq!(
+            svg.matches("#d55e00\"/>").count(),
+            trial.collisions as usize,
+            "a dot per blocked step"
+        );
+        assert_eq!(
+            svg.contains("#e69f00"),
+            reverses > 0,
+            "reverse driving drawn orange"
+        );
+        let png = episode::png(&svg, 1.0).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    }
+    // The command line writes both files and refuses what is not a recording.
+    // deadend-world is common's binary: `cargo test --workspace` builds it beside ours.
+    let world = env!("CARGO_BIN_EXE_deadend-eval").replace("deadend-eval", "deadend-world");
+    assert!(
+        std::path::Path::new(&world).exists(),
+        "{world} missing: run the whole workspace's tests"
+    );
+    let out = dir.path().join("drawn");
+    let ok = Command::new(&world)
+        .args([
+            "render",
+            files[0].to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert!(out.with_extension("svg").exists() && out.with_extension("png").exists());
+    let junk = dir.path().join("junk.mcap");
+    std::fs::write(&junk, b"not an mcap file").unwrap();
+    let bad = Command::new(&world)
+        .args(["render", junk.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("junk.mcap"));
 }

@@ -11,6 +11,7 @@ use deadend_common::wire::WireMessage;
 use deadend_common::wire::checkpoint_bundle::CheckpointBundle;
 use deadend_common::wire::credit::Credit;
 use deadend_common::wire::episode_report::EpisodeReport;
+use deadend_common::wire::insert_ack::InsertAck;
 use deadend_common::wire::priority_update::PriorityUpdate;
 use deadend_common::wire::sample_batch::{SampleBatch, SampleBatchHeader};
 use deadend_common::wire::tier_announcement::TierAnnouncement;
@@ -60,6 +61,15 @@ fn priorities() -> Vec<u8> {
     PriorityUpdate {
         shard: 1,
         updates: vec![(5, 0.5), (6, 1.5)],
+    }
+    .encode()
+}
+
+fn acks() -> Vec<u8> {
+    InsertAck {
+        shard: 1,
+        epoch: 2,
+        stored_through: vec![(0, 9), (1, 4)],
     }
     .encode()
 }
@@ -120,6 +130,7 @@ fn every_decoder(bytes: &[u8]) {
     holds::<SampleBatch>(bytes);
     holds::<Credit>(bytes);
     holds::<PriorityUpdate>(bytes);
+    holds::<InsertAck>(bytes);
     holds::<deadend_common::policy::PolicyWeights>(bytes);
     holds::<EpisodeReport>(bytes);
     holds::<TierAnnouncement>(bytes);
@@ -133,6 +144,7 @@ fn valid() -> Vec<(&'static str, Vec<u8>)> {
         ("sample batch", sample_batch()),
         ("credit", credit()),
         ("priorities", priorities()),
+        ("acks", acks()),
         ("weights", weights()),
         ("episode", episode()),
         ("tier", tier()),
@@ -146,6 +158,7 @@ fn the_valid_messages_decode() {
     assert!(SampleBatch::decode(&sample_batch()).is_ok());
     assert!(Credit::decode(&credit()).is_ok());
     assert!(PriorityUpdate::decode(&priorities()).is_ok());
+    assert!(InsertAck::decode(&acks()).is_ok());
     assert!(deadend_common::policy::PolicyWeights::decode(&weights()).is_ok());
     assert!(EpisodeReport::decode(&episode()).is_ok());
     assert!(TierAnnouncement::decode(&tier()).is_ok());
@@ -189,7 +202,7 @@ proptest! {
 
     #[test]
     fn arbitrary_bytes_behind_a_valid_header_never_panic(
-        which in 0usize..8,
+        which in 0usize..9,
         tail in proptest::collection::vec(any::<u8>(), 0..2048),
     ) {
         let (_, msg) = &valid()[which];
@@ -200,7 +213,7 @@ proptest! {
 
     #[test]
     fn mutated_valid_messages_never_panic(
-        which in 0usize..8,
+        which in 0usize..9,
         flips in proptest::collection::vec((any::<usize>(), any::<u8>()), 1..8),
         cut in any::<usize>(),
         extra in proptest::collection::vec(any::<u8>(), 0..64),

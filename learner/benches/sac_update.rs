@@ -4,11 +4,14 @@
 //! With `--beside-actor`, a thread steps a hard dead-end instance (an actor's simulator
 //! loop) the whole time, to show how libtorch's threads fare when the cores are shared.
 //!
-//! `cargo bench -p deadend-learner --bench sac_update [-- --threads N] [--preset default|paper] [--beside-actor] [--seconds S] [--updates N]`
+//! `cargo bench -p deadend-learner --bench sac_update [-- --threads N] [--preset default|paper] [--matmul f32|bf16] [--beside-actor] [--seconds S] [--updates N]`
+//!
+//! `--matmul` picks the hidden layers' product precision (both by default).
 //!
 //! `--updates N` times exactly N updates instead of as many as fit in S seconds (4), for
 //! instruction counts under callgrind.
 
+use deadend_common::config::learner::MatmulPrecision;
 use deadend_learner::sac::{DeviceChoice, Sac, SacBatch, SacConfig};
 use std::time::{Duration, Instant};
 use tch::{Device, Kind, Tensor};
@@ -25,8 +28,15 @@ fn batch(n: i64) -> SacBatch {
     }
 }
 
-fn measure(preset: &str, threads: i32, seconds: f64, updates: Option<usize>) {
+fn measure(
+    preset: &str,
+    matmul: MatmulPrecision,
+    threads: i32,
+    seconds: f64,
+    updates: Option<usize>,
+) {
     let mut cfg = SacConfig::preset(preset).expect("preset");
+    cfg.matmul = matmul;
     cfg.threads = threads;
     cfg.device = DeviceChoice::Cpu;
     let n = cfg.batch_size as i64;
@@ -47,7 +57,7 @@ fn measure(preset: &str, threads: i32, seconds: f64, updates: Option<usize>) {
     }
     let rate = k as f64 / start.elapsed().as_secs_f64();
     println!(
-        "{preset:>7} ({}, batch {n}), {threads} thread(s): {rate:>6.1} updates/s ({:.2} ms/update)",
+        "{preset:>7} ({}, batch {n}, {matmul:?}), {threads} thread(s): {rate:>6.1} updates/s ({:.2} ms/update)",
         hidden
             .iter()
             .map(|h| h.to_string())
@@ -91,6 +101,7 @@ fn actor_loop(stop: std::sync::Arc<std::sync::atomic::AtomicBool>) -> f64 {
 fn main() {
     let mut threads = vec![1, 2];
     let mut presets = vec!["default".to_string(), "paper".to_string()];
+    let mut matmuls = vec![MatmulPrecision::F32, MatmulPrecision::Bf16];
     let mut beside = false;
     let mut seconds = 4.0;
     let mut updates = None;
@@ -99,6 +110,12 @@ fn main() {
         match a.as_str() {
             "--threads" => threads = vec![it.next().unwrap().parse().unwrap()],
             "--preset" => presets = vec![it.next().unwrap()],
+            "--matmul" => {
+                matmuls = vec![match it.next().unwrap().as_str() {
+                    "bf16" => MatmulPrecision::Bf16,
+                    _ => MatmulPrecision::F32,
+                }]
+            }
             "--beside-actor" => beside = true,
             "--seconds" => seconds = it.next().unwrap().parse().unwrap(),
             "--updates" => updates = Some(it.next().unwrap().parse().unwrap()),
@@ -111,8 +128,10 @@ fn main() {
         std::thread::spawn(move || actor_loop(stop))
     });
     for p in &presets {
-        for &t in &threads {
-            measure(p, t, seconds, updates);
+        for &m in &matmuls {
+            for &t in &threads {
+                measure(p, m, t, seconds, updates);
+            }
         }
     }
     stop.store(true, std::sync::atomic::Ordering::Relaxed);

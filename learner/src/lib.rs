@@ -8,6 +8,7 @@ pub mod dead_end_run;
 pub mod fused;
 pub mod malloc_tuning;
 pub mod pendulum_run;
+pub mod precision;
 pub mod sac;
 pub mod service;
 pub mod twin_critic;

@@ -9,6 +9,7 @@
 //! Targets: θ̄ ← τθ + (1 − τ)θ̄
 
 use crate::adam::Adam;
+use crate::precision::Matmul;
 use crate::twin_critic::TwinCritic;
 use deadend_common::policy::{Dense, LOG_STD_MAX, LOG_STD_MIN, PolicyWeights};
 use tch::nn::{self, Module};
@@ -83,16 +84,18 @@ pub struct UpdateStats {
 /// The tanh-squashed Gaussian actor.
 pub struct Actor {
     hidden: Vec<nn::Linear>,
+    matmul: Matmul,
     mean: nn::Linear,
     log_std: nn::Linear,
 }
 
 impl Actor {
-    fn new(p: nn::Path, obs_dim: i64, hidden: &[i64], act_dim: i64) -> Self {
+    fn new(p: nn::Path, obs_dim: i64, hidden: &[i64], act_dim: i64, matmul: Matmul) -> Self {
         let layers = crate::twin_critic::hidden_layers(&p, obs_dim, hidden);
         let width = *hidden.last().unwrap_or(&obs_dim);
         Self {
             hidden: layers,
+            matmul,
             mean: nn::linear(&p / "mean", width, act_dim, Default::default()),
             log_std: nn::linear(&p / "log_std", width, act_dim, Default::default()),
         }
@@ -102,7 +105,7 @@ impl Actor {
     pub fn heads(&self, obs: &Tensor) -> (Tensor, Tensor) {
         let mut x = obs.shallow_clone();
         for l in &self.hidden {
-            x = l.forward(&x).relu_();
+            x = self.matmul.linear(&x, l).relu_();
         }
         let log_std = self
             .log_std
@@ -189,9 +192,10 @@ impl Sac {
         let device = torch_device(cfg.device);
         let (o, a) = (obs_dim as i64, act_dim as i64);
         let actor_vs = nn::VarStore::new(device);
-        let actor = Actor::new(actor_vs.root() / "actor", o, &cfg.hidden, a);
-        let critic = TwinCritic::new(device, o, &cfg.hidden, a);
-        let mut critic_target = TwinCritic::new(device, o, &cfg.hidden, a);
+        let matmul = Matmul::new(crate::precision::effective(cfg.matmul, device));
+        let actor = Actor::new(actor_vs.root() / "actor", o, &cfg.hidden, a, matmul);
+        let critic = TwinCritic::with_matmul(device, o, &cfg.hidden, a, matmul);
+        let mut critic_target = TwinCritic::with_matmul(device, o, &cfg.hidden, a, matmul);
         critic_target
             .vs
             .copy(&critic.vs)

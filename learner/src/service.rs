@@ -42,7 +42,7 @@ struct LearnerMetrics {
 impl LearnerMetrics {
     fn new() -> prometheus::Result<Self> {
         use deadend_common::net::metrics::names::learner as n;
-        let r = RoleMetrics::new(&[])?;
+        let r = RoleMetrics::new("learner", &[])?;
         Ok(Self {
             updates_per_second: r.gauge(n::UPDATES_PER_SECOND)?,
             critic_loss: r.gauge(n::CRITIC_LOSS)?,
@@ -140,12 +140,13 @@ impl Learner {
     /// Loads or creates the SAC state, opens the shards' streams and the weights topic,
     /// serves checkpoints and `/metrics`, and broadcasts the first weights.
     fn start(cfg: LearnerConfig, ready: Option<ReadyHook>) -> anyhow::Result<Self> {
-        let resume_from = match &cfg.resume {
-            Some(p) if p.join("meta.json").exists() => Some(p.clone()),
-            Some(p) => {
+        let resume_from = match (&cfg.resume, &cfg.checkpoint.dir) {
+            (Some(p), _) if p.join("meta.json").exists() => Some(p.clone()),
+            (Some(p), _) => {
                 Some(checkpoint::latest(p).with_context(|| format!("--resume {}", p.display()))?)
             }
-            None => None,
+            (None, Some(dir)) if cfg.checkpoint.resume_newest => checkpoint::latest(dir).ok(),
+            (None, _) => None,
         };
         let (sac, version) = match &resume_from {
             Some(p) => {

@@ -12,6 +12,7 @@
 //! Backward from δ_L = ∂L/∂Q_j:   ∂L/∂W_l = δ_lᵀ h_{l−1},  ∂L/∂b_l = Σ_rows δ_l,
 //!                                δ_{l−1} = (δ_l W_l) ⊙ [h_{l−1} > 0],  ∂L/∂a = δ_1 W_1[:, |s|..]
 
+use crate::precision::Matmul;
 use tch::nn::{self, Module};
 use tch::{Device, Kind, Tensor};
 
@@ -37,6 +38,7 @@ pub struct TwinCritic {
     /// For each network and layer, the positions of (weight, bias) in
     /// `vs.trainable_variables()`, the order of the optimizer's gradient buffer.
     slots: [Vec<(usize, usize)>; 2],
+    matmul: Matmul,
 }
 
 /// What a forward pass keeps for the backward passes.
@@ -52,6 +54,17 @@ pub struct CriticPass {
 impl TwinCritic {
     /// Two networks of the given hidden widths, initialised as `nn::linear` does.
     pub fn new(device: Device, obs_dim: i64, hidden: &[i64], act_dim: i64) -> Self {
+        Self::with_matmul(device, obs_dim, hidden, act_dim, Matmul::default())
+    }
+
+    /// As [`TwinCritic::new`], multiplying matrices as `matmul` says.
+    pub fn with_matmul(
+        device: Device,
+        obs_dim: i64,
+        hidden: &[i64],
+        act_dim: i64,
+        matmul: Matmul,
+    ) -> Self {
         let mut vs = nn::VarStore::new(device);
         let net = |name: &str| {
             let p = vs.root() / name;
@@ -80,6 +93,7 @@ impl TwinCritic {
             nets,
             obs_dim,
             slots,
+            matmul,
         }
     }
 
@@ -92,7 +106,7 @@ impl TwinCritic {
                 let layers = &self.nets[j];
                 let mut h = input.shallow_clone();
                 for l in &layers[..layers.len() - 1] {
-                    h = l.forward(&h).relu_();
+                    h = self.matmul.linear(&h, l).relu_();
                     hidden[j].push(h.shallow_clone());
                 }
                 layers[layers.len() - 1].forward(&h)
@@ -112,7 +126,9 @@ impl TwinCritic {
         let layers = &self.nets[j];
         let mut deltas = vec![dq.shallow_clone()];
         for l in (0..layers.len() - 1).rev() {
-            let back = deltas.last().expect("δ_L").mm(&layers[l + 1].ws);
+            let back = self
+                .matmul
+                .mm(deltas.last().expect("δ_L"), &layers[l + 1].ws);
             deltas.push(pass.hidden[j][l].threshold_backward(&back, 0.0));
         }
         deltas
@@ -132,7 +148,7 @@ impl TwinCritic {
                     } else {
                         &pass.hidden[j][l - 1]
                     };
-                    let _ = delta.tr().mm_out(&grads[w], below);
+                    self.matmul.mm_into(&grads[w], &delta.tr(), below);
                     let _ = delta.sum_intlist_out(&grads[b], 0, false, Kind::Float);
                 }
             }

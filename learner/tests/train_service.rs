@@ -197,11 +197,11 @@ fn drive(
         }
         if !scraped && versions.len() >= 3 {
             let text = scrape(metrics).unwrap();
-            assert!(metric_value(&text, "learner_updates_total", "").unwrap() >= 10.0);
-            assert!(metric_value(&text, "learner_policy_version", "").unwrap() >= 1.0);
-            assert!(metric_value(&text, "learner_policy_lag_max", "").is_some());
+            assert!(metric_value(&text, "deadend_learner_updates_total", "").unwrap() >= 10.0);
+            assert!(metric_value(&text, "deadend_learner_policy_version", "").unwrap() >= 1.0);
+            assert!(metric_value(&text, "deadend_learner_policy_lag_max", "").is_some());
             assert!(
-                metric_value(&text, "learner_critic_loss", "")
+                metric_value(&text, "deadend_learner_critic_loss", "")
                     .unwrap()
                     .is_finite()
             );

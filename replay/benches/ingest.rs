@@ -118,7 +118,7 @@ fn run(backend: Backend, args: &Args) -> f64 {
     }
     let inserts = || {
         let text = scrape(metrics).unwrap();
-        metric_value(&text, "replay_inserts_total", "").unwrap()
+        metric_value(&text, "deadend_replay_inserts_total", "").unwrap()
     };
     // Warm up, then measure what the shard stores over the window.
     std::thread::sleep(Duration::from_millis(500));
@@ -134,7 +134,7 @@ fn run(backend: Backend, args: &Args) -> f64 {
         undelivered += u;
     }
     let text = scrape(metrics).unwrap();
-    let dropped = metric_value(&text, "replay_dropped_batches_total", "").unwrap();
+    let dropped = metric_value(&text, "deadend_replay_dropped_batches_total", "").unwrap();
     let _ = Command::new("kill")
         .args(["-TERM", &shard.child.id().to_string()])
         .status();

@@ -55,7 +55,7 @@ fn main() {
     let batch = encode_batch(&vec![r; 1000], 0);
     let mut seq = 0u32;
     loop {
-        let n = metric_value(&scrape(metrics).unwrap(), "replay_size", "").unwrap();
+        let n = metric_value(&scrape(metrics).unwrap(), "deadend_replay_size", "").unwrap();
         if n >= 1_000_000.0 {
             break;
         }

@@ -105,6 +105,8 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
         inserts: summary.inserts,
         samples: summary.samples,
         checkpoints: summary.checkpoints,
+        batches: summary.batches,
+        dropped_batches: summary.dropped_batches,
     }));
     Ok(())
 }

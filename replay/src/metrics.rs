@@ -37,7 +37,7 @@ pub fn refusal_reason(e: &WireError) -> &'static str {
 impl ShardMetrics {
     pub fn new(shard: u32) -> prometheus::Result<Self> {
         use deadend_common::net::metrics::names::replay as n;
-        let r = RoleMetrics::new(&[("shard", shard.to_string())])?;
+        let r = RoleMetrics::new("replay", &[("shard", shard.to_string())])?;
         let m = Self {
             size: r.int_gauge(n::SIZE)?,
             capacity: r.int_gauge(n::CAPACITY)?,

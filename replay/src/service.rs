@@ -5,9 +5,13 @@
 //!
 //! ```text
 //!  actors ──transitions/I──▶ ┌──────────────┐ ──samples/I──▶ learner
-//!                            │ ReplayShard I│ ◀─credits/I───
+//!         ◀──────acks/I───── │ ReplayShard I│ ◀─credits/I───
 //!                            └──────────────┘ ◀─priorities/I─
 //! ```
+//!
+//! `acks/I` says, per actor, the newest batch stored: over zenoh, actors keep only a
+//! window of unacknowledged batches in flight, which is how the rate limiter reaches
+//! them there (on iceoryx2 a full queue refuses their send).
 
 use crate::checkpoint;
 use crate::metrics::{ShardMetrics, refusal_reason};
@@ -17,6 +21,7 @@ pub use deadend_common::config::replay::{CheckpointConfig, ServiceConfig};
 use deadend_common::net::metrics_http::MetricsServer;
 use deadend_common::net::transport::{GapCounter, Publisher, Subscriber, Topic, Transport};
 use deadend_common::wire::credit::Credit;
+use deadend_common::wire::insert_ack::{InsertAck, MAX_ACKED_SENDERS};
 use deadend_common::wire::priority_update::PriorityUpdate;
 use deadend_common::wire::sample_batch::{
     SampleBatchHeader, encode_sample_batch, sample_batch_len,
@@ -35,6 +40,9 @@ pub struct RunSummary {
     pub inserts: u64,
     pub samples: u64,
     pub checkpoints: u64,
+    /// Transition batches taken in, and batches lost on the way (sequence gaps).
+    pub batches: u64,
+    pub dropped_batches: u64,
 }
 
 /// Called once the shard listens: the metrics address and the transitions restored.
@@ -48,6 +56,13 @@ struct Shard {
     samples: Publisher,
     credits: Subscriber,
     priorities: Subscriber,
+    acks: Publisher,
+    /// Per actor, the sequence number of its newest batch stored (for `acks/I`).
+    stored_through: std::collections::BTreeMap<u32, u32>,
+    acks_due: bool,
+    last_ack: Option<Instant>,
+    /// Transition batches that parsed (stored whole or in part).
+    batches_in: u64,
     gaps: GapCounter,
     rng: Xoshiro256PlusPlus,
     epoch: u64,
@@ -105,6 +120,11 @@ pub fn run(
         samples: transport.publisher(Topic::Samples(cfg.shard))?,
         credits: transport.subscriber(Topic::Credits(cfg.shard))?,
         priorities: transport.subscriber(Topic::Priorities(cfg.shard))?,
+        acks: transport.publisher(Topic::Acks(cfg.shard))?,
+        stored_through: Default::default(),
+        acks_due: false,
+        last_ack: None,
+        batches_in: 0,
         rng: Xoshiro256PlusPlus::seed_from_u64(
             cfg.seed ^ (cfg.shard as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
         ),
@@ -175,6 +195,8 @@ pub fn run(
         inserts: shard.store.limiter().inserts(),
         samples: shard.store.limiter().samples(),
         checkpoints: shard.checkpoints,
+        batches: shard.batches_in,
+        dropped_batches: shard.metrics.dropped_batches.get(),
     })
 }
 
@@ -186,6 +208,7 @@ impl Shard {
         busy |= self.take_transitions()?;
         busy |= self.serve_samples()?;
         self.report_status()?;
+        self.send_acks()?;
         self.metrics.size.set(self.store.len() as i64);
         Ok(busy)
     }
@@ -218,6 +241,27 @@ impl Shard {
         self.samples.send_with(sample_batch_len(0), |buf| {
             encode_sample_batch(&header, &[], &[], std::iter::empty(), buf)
         })?;
+        Ok(())
+    }
+
+    /// Sends `acks/I` when a batch went in since the last one (at most every 2 ms, so a
+    /// busy shard sends a few hundred small messages a second), and every 100 ms anyway:
+    /// the heartbeat tells actors this shard's epoch and that it is alive.
+    fn send_acks(&mut self) -> anyhow::Result<()> {
+        let since = self.last_ack.map_or(Duration::MAX, |t| t.elapsed());
+        if !(self.acks_due && since >= Duration::from_millis(2))
+            && since < Duration::from_millis(100)
+        {
+            return Ok(());
+        }
+        self.last_ack = Some(Instant::now());
+        self.acks_due = false;
+        let ack = InsertAck {
+            shard: self.cfg.shard,
+            epoch: self.epoch,
+            stored_through: self.stored_through.iter().map(|(&a, &s)| (a, s)).collect(),
+        };
+        self.acks.send(&ack.to_bytes())?;
         Ok(())
     }
 
@@ -288,7 +332,11 @@ impl Shard {
                 }
                 return Ok(false);
             }
-            Self::insert_into(&mut self.store, &self.metrics, &mut self.gaps, &held);
+            let acked = &mut self.stored_through;
+            if Self::insert_into(&mut self.store, &self.metrics, &mut self.gaps, acked, &held) {
+                self.batches_in += 1;
+            }
+            self.acks_due = true;
             if let Some(t) = self.held_since.take() {
                 self.metrics
                     .blocked_seconds
@@ -300,9 +348,19 @@ impl Shard {
         for _ in 0..self.cfg.max_batches_per_turn {
             // The batch is read in place from shared memory on ipc; only one the limiter
             // holds back is copied out.
+            let acked = &mut self.stored_through;
+            let batches_in = &mut self.batches_in;
             let got = self.transitions.try_recv_with(|bytes| {
                 if self.store.can_insert(Self::records_in(bytes)) {
-                    Self::insert_into(&mut self.store, &self.metrics, &mut self.gaps, bytes);
+                    if Self::insert_into(
+                        &mut self.store,
+                        &self.metrics,
+                        &mut self.gaps,
+                        acked,
+                        bytes,
+                    ) {
+                        *batches_in += 1;
+                    }
                     None
                 } else {
                     Some(bytes.to_vec())
@@ -310,7 +368,10 @@ impl Shard {
             })?;
             match got {
                 None => break,
-                Some(None) => any = true,
+                Some(None) => {
+                    any = true;
+                    self.acks_due = true;
+                }
                 Some(Some(held)) => {
                     any = true;
                     self.held = Some(held);
@@ -322,18 +383,22 @@ impl Shard {
         Ok(any)
     }
 
-    /// Stores one wire batch, counting refusals, rejects and gaps. An associated
-    /// function so the receive closure can borrow these fields beside the subscriber.
+    /// Stores one wire batch, counting refusals, rejects and gaps, and notes it for the
+    /// sender's acknowledgement. An associated function so the receive closure can
+    /// borrow these fields beside the subscriber.
     fn insert_into(
         store: &mut ReplayShard,
         metrics: &ShardMetrics,
         gaps: &mut GapCounter,
+        stored_through: &mut std::collections::BTreeMap<u32, u32>,
         bytes: &[u8],
-    ) {
+    ) -> bool {
+        let mut sender = None;
         match parse_batch(bytes) {
             Ok((header, body)) => {
                 if body.len() >= RECORD_SIZE {
                     let actor = u32::from_le_bytes(body[16..20].try_into().unwrap());
+                    sender = Some((actor, header.seq));
                     let jumps = gaps.jumps();
                     metrics
                         .dropped_batches
@@ -346,10 +411,15 @@ impl Shard {
                     .refused_batches
                     .with_label_values(&[refusal_reason(e)])
                     .inc();
-                return;
+                return false;
             }
         }
         let out = store.insert_batch(bytes).expect("parsed above");
+        if let Some((actor, seq)) = sender
+            && (stored_through.len() < MAX_ACKED_SENDERS || stored_through.contains_key(&actor))
+        {
+            stored_through.insert(actor, seq);
+        }
         metrics.inserts.inc_by(out.accepted as u64);
         for (why, n) in out.rejected {
             metrics
@@ -357,6 +427,7 @@ impl Shard {
                 .with_label_values(&[why.name()])
                 .inc_by(n as u64);
         }
+        true
     }
 
     fn serve_samples(&mut self) -> anyhow::Result<bool> {

@@ -268,29 +268,47 @@ fn pipeline(backend: &str) {
     );
 
     let m = shard.metrics;
-    let dropped = metric(m, "replay_dropped_batches_total", "");
+    let dropped = metric(m, "deadend_replay_dropped_batches_total", "");
     assert_eq!(dropped, 0.0, "paced publisher lost batches");
     let good = (BATCHES * PER_BATCH - 1) as f64;
-    assert_eq!(metric(m, "replay_inserts_total", ""), good);
-    assert_eq!(metric(m, "replay_size", ""), good);
+    assert_eq!(metric(m, "deadend_replay_inserts_total", ""), good);
+    assert_eq!(metric(m, "deadend_replay_size", ""), good);
     assert_eq!(
-        metric(m, "replay_rejected_records_total", "reason=\"non_finite\""),
+        metric(
+            m,
+            "deadend_replay_rejected_records_total",
+            "reason=\"non_finite\""
+        ),
         1.0
     );
     assert_eq!(
-        metric(m, "replay_rejected_records_total", "reason=\"bad_flags\""),
+        metric(
+            m,
+            "deadend_replay_rejected_records_total",
+            "reason=\"bad_flags\""
+        ),
         0.0
     );
     assert_eq!(
-        metric(m, "replay_refused_batches_total", "reason=\"bad_magic\""),
+        metric(
+            m,
+            "deadend_replay_refused_batches_total",
+            "reason=\"bad_magic\""
+        ),
         1.0
     );
     assert_eq!(
-        metric(m, "replay_refused_batches_total", "reason=\"layout\""),
+        metric(
+            m,
+            "deadend_replay_refused_batches_total",
+            "reason=\"layout\""
+        ),
         1.0
     );
-    assert!(metric(m, "replay_samples_total", "") >= (LEARNER_BATCHES * LEARNER_BATCH) as f64);
-    assert_eq!(metric(m, "replay_capacity", "shard=\"0\""), 5000.0);
+    assert!(
+        metric(m, "deadend_replay_samples_total", "") >= (LEARNER_BATCHES * LEARNER_BATCH) as f64
+    );
+    assert_eq!(metric(m, "deadend_replay_capacity", "shard=\"0\""), 5000.0);
 
     let status = sigterm(&mut shard.process.child);
     assert!(status.success(), "shard exit {status}");
@@ -300,7 +318,7 @@ fn pipeline(backend: &str) {
         again.restored, good as usize,
         "restart restores the checkpoint"
     );
-    assert_eq!(metric(again.metrics, "replay_size", ""), good);
+    assert_eq!(metric(again.metrics, "deadend_replay_size", ""), good);
     assert!(sigterm(&mut again.process.child).success());
 }
 
@@ -376,7 +394,7 @@ fn publish(t: &Transport, shard: u32, actor: u32, records: u32) {
 
 fn wait_for_size(addr: SocketAddr, n: f64) {
     let start = Instant::now();
-    while metric(addr, "replay_size", "") < n {
+    while metric(addr, "deadend_replay_size", "") < n {
         assert!(
             start.elapsed() < Duration::from_secs(20),
             "shard never reached {n}"
@@ -422,7 +440,7 @@ fn the_learner_mixes_shards_in_proportion_to_their_sizes() {
     assert!(
         metric(
             s0.metrics,
-            "replay_rate_limiter_blocked_seconds_total",
+            "deadend_replay_rate_limiter_blocked_seconds_total",
             "side=\"sample\""
         ) > 0.1
     );
@@ -533,7 +551,7 @@ fn priority_updates_from_the_learner_steer_prioritized_sampling() {
         low_weight_seen,
         "frequent items must get importance weights below 1"
     );
-    assert!(metric(s.metrics, "replay_priority_updates_total", "") > 1000.0);
+    assert!(metric(s.metrics, "deadend_replay_priority_updates_total", "") > 1000.0);
     assert!(sigterm(&mut s.process.child).success());
 }
 
@@ -582,7 +600,7 @@ fn periodic_checkpoints_are_written_while_the_shard_runs() {
     publish(&t, 0, 0, 200);
     wait_for_size(s.metrics, 200.0);
     let start = Instant::now();
-    while metric(s.metrics, "replay_checkpoint_seconds_count", "") < 2.0 {
+    while metric(s.metrics, "deadend_replay_checkpoint_seconds_count", "") < 2.0 {
         assert!(
             start.elapsed() < Duration::from_secs(20),
             "no periodic checkpoints"

@@ -49,17 +49,31 @@ pub fn run_trial(
     scenario: &Scenario,
     cfg: &EnvConfig,
 ) -> Trial {
-    run_trial_traced(name, method, scenario, cfg, &mut |_, _| {})
+    run_trial_traced(name, method, scenario, cfg, &mut |_| {})
 }
 
-/// [`run_trial`], calling `trace` with the pose after every step and whether that
-/// step collided (what a drawing of the episode needs).
+/// One step of an episode as a trace sees it.
+pub struct TracedStep<'a> {
+    /// Steps done, from 1.
+    pub step: u32,
+    /// The scan the action was chosen on, and the pose it was taken at.
+    pub ranges_before: &'a [f32],
+    pub pose_before: deadend_common::Pose,
+    pub action: [f32; 2],
+    pub reward: f64,
+    /// The pose after the step, and whether its move was blocked.
+    pub pose: deadend_common::Pose,
+    pub collided: bool,
+}
+
+/// [`run_trial`], calling `trace` after every step (what a drawing or a recording of
+/// the episode needs).
 pub fn run_trial_traced(
     name: &str,
     method: &mut dyn Method,
     scenario: &Scenario,
     cfg: &EnvConfig,
-    trace: &mut dyn FnMut(deadend_common::Pose, bool),
+    trace: &mut dyn FnMut(&TracedStep),
 ) -> Trial {
     let mut env = DeadEndEnv::from_scenario(scenario, *cfg);
     let mut obs = env.reset(scenario.index ^ 0x5EED);
@@ -82,8 +96,17 @@ pub fn run_trial_traced(
         let dt = t0.elapsed().as_secs_f64() * 1e3;
         planning += dt;
         planning_max = planning_max.max(dt);
+        let (pose_before, ranges_before) = (env.pose(), env.ranges().to_vec());
         let r = env.step(action);
-        trace(r.info.pose, r.info.collided);
+        trace(&TracedStep {
+            step: step + 1,
+            ranges_before: &ranges_before,
+            pose_before,
+            action,
+            reward: r.reward,
+            pose: r.info.pose,
+            collided: r.info.collided,
+        });
         ret += r.reward;
         step += 1;
         obs = r.obs;

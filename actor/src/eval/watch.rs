@@ -64,6 +64,8 @@ pub struct WatchConfig {
     pub interval: Duration,
     pub out: PathBuf,
     pub metrics_addr: String,
+    /// Pull checkpoints from a learner over zenoh into `dir` (across hosts).
+    pub pull: Option<deadend_common::net::transport::TransportConfig>,
 }
 
 /// What the watcher did.
@@ -79,7 +81,7 @@ pub fn run(
     ready: Option<Box<dyn FnOnce(std::net::SocketAddr) + Send>>,
 ) -> anyhow::Result<WatchSummary> {
     use deadend_common::net::metrics::names::eval as n;
-    let metrics = RoleMetrics::new(&[])?;
+    let metrics = RoleMetrics::new("evaluator", &[])?;
     let score = metrics.gauge(n::SUCCESS_RATE)?;
     let best = metrics.gauge(n::BEST_SUCCESS_RATE)?;
     let updates = metrics.int_gauge(n::CHECKPOINT_UPDATES)?;
@@ -92,6 +94,15 @@ pub fn run(
         hook(server.addr());
     }
     let env = EnvConfig::default();
+    let puller = match &cfg.pull {
+        Some(t) => Some(deadend_common::net::transport::Transport::open(
+            &deadend_common::net::transport::TransportConfig {
+                backend: deadend_common::net::transport::Backend::Zenoh,
+                ..t.clone()
+            },
+        )?),
+        None => None,
+    };
     let mut last: Option<PathBuf> = None;
     let mut out = WatchSummary::default();
     let mut best_so_far = f64::NEG_INFINITY;
@@ -99,6 +110,13 @@ pub fn run(
     // (the fleet stops it first), and that one is scored too.
     loop {
         let last_look = stop.load(Ordering::Relaxed);
+        if let Some(t) = &puller {
+            match checkpoint_store::pull_newest(t, &cfg.dir, Duration::from_secs(10)) {
+                Ok(Some(p)) => tracing::info!(path = %p.display(), "checkpoint pulled"),
+                Ok(None) => {}
+                Err(e) => tracing::warn!(error = %e, "cannot pull the newest checkpoint"),
+            }
+        }
         let newest = checkpoint_store::latest(&cfg.dir).ok();
         let Some(ckpt) = newest.filter(|n| last.as_ref() != Some(n)) else {
             if last_look {

@@ -53,6 +53,11 @@ pub struct ActorConfig {
     /// Longest wait for room in a full shard queue before a batch is dropped (and
     /// counted), s (2.0). The wait is how the shard's rate limiter paces actors.
     pub send_wait_max_s: f64,
+    /// Over zenoh: transition batches in flight that the shard has not acknowledged
+    /// (`acks/I`) before the actor waits, as it waits for a full queue on iceoryx2 (4).
+    /// A shard silent for a second gets one batch a second anyway, so a restarted shard
+    /// is found again.
+    pub ack_window: u32,
     /// Tier to start at until the coordinator announces one (easy).
     pub tier: Tier,
     /// Stop after this many env steps (none: until SIGTERM).
@@ -77,6 +82,7 @@ impl Default for ActorConfig {
             deterministic_envs: 0,
             batch_size: 256,
             send_wait_max_s: 2.0,
+            ack_window: 4,
             tier: Tier::Easy,
             max_steps: None,
             pool: PoolConfig::default(),
@@ -97,6 +103,9 @@ impl ActorConfig {
         }
         if self.envs == 0 {
             return bad("envs must be ≥ 1".into());
+        }
+        if self.ack_window == 0 {
+            return bad("ack_window must be ≥ 1".into());
         }
         if self.deterministic_envs > self.envs {
             return bad(format!(

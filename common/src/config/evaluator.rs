@@ -2,6 +2,7 @@
 //! checkpoint folder it watches and the validation slice it scores each checkpoint on.
 //! The benchmark mode (`deadend-eval --method ...`) takes flags only.
 
+use super::transport::TransportConfig;
 use super::{ConfigError, DEFAULT_METRICS_ADDR};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -26,6 +27,10 @@ pub struct WatchSettings {
     pub threads: usize,
     /// `/metrics` address ("127.0.0.1:0").
     pub metrics_addr: String,
+    /// Across hosts: pull each new checkpoint from the learner's zenoh queryable over
+    /// this transport (its namespace and endpoints; the backend is zenoh whatever is
+    /// set) into `dir`, instead of reading the learner's folder (none: read `dir`).
+    pub pull: Option<TransportConfig>,
 }
 
 impl Default for WatchSettings {
@@ -38,6 +43,7 @@ impl Default for WatchSettings {
             interval_s: 5.0,
             threads: 1,
             metrics_addr: DEFAULT_METRICS_ADDR.into(),
+            pull: None,
         }
     }
 }

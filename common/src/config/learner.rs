@@ -19,6 +19,18 @@ pub enum DeviceChoice {
     Cuda,
 }
 
+/// The number format of the networks' large matrix products (weights stay f32).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum MatmulPrecision {
+    /// Single precision throughout.
+    #[default]
+    F32,
+    /// bfloat16 operands, f32 accumulation and f32 master weights, optimizer and loss:
+    /// on CPUs with AMX (or CUDA) a 256×256×256 product runs about 4 times faster.
+    Bf16,
+}
+
 /// A named starting point for the SAC hyperparameters.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
@@ -68,6 +80,9 @@ pub struct SacConfig {
     /// libtorch intra-op threads on the CPU (1: the actors need the other core).
     pub threads: i32,
     pub device: DeviceChoice,
+    /// Number format of the hidden layers' matrix products (`f32`; `bf16`: bfloat16
+    /// operands with f32 master weights, for CPUs with AMX; the paper: f32).
+    pub matmul: MatmulPrecision,
     /// Seed of libtorch's RNG (initial weights and actor noise) (0).
     pub seed: u64,
 }
@@ -88,6 +103,7 @@ impl Default for SacConfig {
             publish_every: 10,
             threads: 1,
             device: DeviceChoice::Auto,
+            matmul: MatmulPrecision::F32,
             seed: 0,
         }
     }
@@ -133,6 +149,10 @@ pub struct LearnerCheckpointConfig {
     /// `.../best`, `.../step/N`) with these endpoints, e.g. listen on
     /// `tcp/127.0.0.1:7448` (none: not served).
     pub serve: Option<ZenohConfig>,
+    /// Continue from the newest checkpoint in `dir` when there is one, and start
+    /// fresh when there is none (false): what a restarted pod needs, where `resume`
+    /// would refuse an empty folder.
+    pub resume_newest: bool,
 }
 
 impl Default for LearnerCheckpointConfig {
@@ -143,6 +163,7 @@ impl Default for LearnerCheckpointConfig {
             every_seconds: 0.0,
             keep_last: 3,
             serve: None,
+            resume_newest: false,
         }
     }
 }

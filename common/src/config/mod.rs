@@ -9,6 +9,8 @@
 //! deadend-replay  replay::ServiceConfig          RUN/roles/shard-I.toml
 //! deadend-learner learner::LearnerConfig         RUN/roles/learner.toml
 //! deadend-eval    evaluator::WatchSettings       RUN/roles/evaluator.toml
+//! deadend-router  router::RouterConfig           RUN/roles/router.toml (across hosts)
+//! deadend-coordinator coordinator::CoordinatorConfig  (pods only: deploy/k8s)
 //! every role      transport::TransportConfig     (inside each)
 //! ```
 //!
@@ -18,10 +20,12 @@
 //! own `--help` line and no role copies values by hand.
 
 pub mod actor;
+pub mod coordinator;
 pub mod evaluator;
 pub mod file;
 pub mod learner;
 pub mod replay;
+pub mod router;
 pub mod transport;
 
 /// Where a role serves `/metrics` unless told otherwise: loopback, a free port

@@ -23,6 +23,9 @@ pub enum ZenohMode {
     Peer,
     /// Talks through the router or peer named in `connect`.
     Client,
+    /// Routes between every session connected to it, whatever host each is on: the
+    /// hub of a fleet across hosts (`deadend-router`).
+    Router,
 }
 
 /// zenoh settings. Multicast scouting is always off: peers are found only through the

@@ -223,9 +223,44 @@ pub fn serve(
     transport: &crate::net::transport::Transport,
     dir: PathBuf,
 ) -> Result<crate::net::transport::QueryServer, crate::net::transport::TransportError> {
-    transport.serve_queries(QUERY_PATH, move |what| {
-        resolve(&dir, what).ok().and_then(|p| bundle(&p).ok())
+    transport.serve_queries(QUERY_PATH, move |what| match what.strip_prefix("name/") {
+        // `name/latest`: just the folder's name, so a puller fetches only what is new.
+        Some(rest) => resolve(&dir, rest)
+            .ok()
+            .and_then(|p| Some(p.file_name()?.to_string_lossy().as_bytes().to_vec())),
+        None => resolve(&dir, what).ok().and_then(|p| bundle(&p).ok()),
     })
+}
+
+/// Pulls the learner's newest checkpoint into `dest/step-N/` unless `dest` has it
+/// already; returns the folder when a new one arrived.
+#[cfg(feature = "net")]
+pub fn pull_newest(
+    transport: &crate::net::transport::Transport,
+    dest: &Path,
+    timeout: std::time::Duration,
+) -> Result<Option<PathBuf>, PullError> {
+    let Some(name) = transport.query(QUERY_PATH, "name/latest", timeout)? else {
+        return Ok(None);
+    };
+    let name = String::from_utf8_lossy(&name).into_owned();
+    let Some(updates) = name
+        .strip_prefix("step-")
+        .and_then(|n| n.parse::<u64>().ok())
+    else {
+        return Err(StoreError::Invalid {
+            path: dest.join(&name),
+            detail: "the learner named a checkpoint that is not step-N".into(),
+        }
+        .into());
+    };
+    if dest.join(&name).join(META_FILE).exists() {
+        return Ok(None);
+    }
+    let Some(bytes) = transport.query(QUERY_PATH, &format!("step/{updates}"), timeout)? else {
+        return Ok(None);
+    };
+    Ok(Some(unbundle(&bytes, dest, &step_name(updates))?))
 }
 
 /// Why a pull failed.

@@ -63,6 +63,12 @@ pub struct ShardStopped {
     pub inserts: u64,
     pub samples: u64,
     pub checkpoints: u64,
+    /// Transition batches taken in, and batches lost between the actors and the shard
+    /// (sequence gaps).
+    #[serde(default)]
+    pub batches: u64,
+    #[serde(default)]
+    pub dropped_batches: u64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -22,7 +22,7 @@ pub mod names {
     macro_rules! catalog {
         ($($id:ident = $name:literal, $help:literal;)*) => {
             use super::Metric;
-            $(pub const $id: Metric = Metric { name: $name, help: $help };)*
+            $(pub const $id: Metric = Metric { name: concat!("deadend_", $name), help: $help };)*
             pub const ALL: &[Metric] = &[$($id),*];
         };
     }
@@ -100,6 +100,21 @@ pub mod names {
         }
     }
 
+    pub mod router {
+        catalog! {
+            UP = "router_up", "1 while the zenoh router runs";
+        }
+    }
+
+    pub mod curriculum {
+        catalog! {
+            TIER = "curriculum_tier", "Training tier the coordinator announces: 0 easy, 1 medium, 2 hard";
+            EPISODES = "curriculum_episodes_total", "Episode reports taken from every actor";
+            GOAL_RATE = "curriculum_recent_goal_rate", "Goal rate over the fleet's last 200 episodes";
+            WINDOW_GOAL_RATE = "curriculum_window_goal_rate", "Goal rate in the curriculum's window at the current tier";
+        }
+    }
+
     /// Every metric any role exports.
     pub fn all() -> impl Iterator<Item = &'static Metric> {
         actor::ALL
@@ -107,20 +122,23 @@ pub mod names {
             .chain(replay::ALL)
             .chain(learner::ALL)
             .chain(eval::ALL)
+            .chain(router::ALL)
+            .chain(curriculum::ALL)
     }
 }
 
 /// One role's registry: each metric is created from the catalog and registered in one
-/// call, with the role's constant labels (`actor="3"`, `shard="0"`) on every series.
+/// call, with the role's constant labels on every series: `role` (`actor`, `replay`,
+/// `learner`, `evaluator`, `router`, `coordinator`) and its own (`actor="3"`,
+/// `shard="0"`).
 pub struct RoleMetrics {
     pub registry: Registry,
 }
 
 impl RoleMetrics {
-    pub fn new(labels: &[(&str, String)]) -> prometheus::Result<Self> {
-        let labels = labels
-            .iter()
-            .map(|(k, v)| (k.to_string(), v.clone()))
+    pub fn new(role: &str, labels: &[(&str, String)]) -> prometheus::Result<Self> {
+        let labels = std::iter::once(("role".to_string(), role.to_string()))
+            .chain(labels.iter().map(|(k, v)| (k.to_string(), v.clone())))
             .collect();
         Ok(Self {
             registry: Registry::new_custom(None, Some(labels))?,
@@ -171,20 +189,27 @@ mod tests {
         for m in &all {
             assert!(seen.insert(m.name), "{} listed twice", m.name);
             assert!(
-                ["actor_", "replay_", "learner_", "eval_"]
-                    .iter()
-                    .any(|p| m.name.starts_with(p)),
+                [
+                    "actor_",
+                    "replay_",
+                    "learner_",
+                    "eval_",
+                    "router_",
+                    "curriculum_"
+                ]
+                .iter()
+                .any(|p| m.name.starts_with(&format!("deadend_{p}"))),
                 "{} has no role prefix",
                 m.name
             );
         }
-        let r = RoleMetrics::new(&[("shard", "1".into())]).unwrap();
+        let r = RoleMetrics::new("replay", &[("shard", "1".into())]).unwrap();
         r.counter(names::replay::INSERTS).unwrap().inc_by(3);
         let text = prometheus::TextEncoder::new()
             .encode_to_string(&r.registry.gather())
             .unwrap();
         assert!(
-            text.contains("replay_inserts_total{shard=\"1\"} 3"),
+            text.contains("deadend_replay_inserts_total{role=\"replay\",shard=\"1\"} 3"),
             "{text}"
         );
         // A second registration of one name is refused, not silently doubled.
@@ -208,10 +233,7 @@ mod tests {
                 .or_else(|| word.strip_suffix("_count"))
                 .filter(|w| known.contains(w))
                 .unwrap_or(word);
-            if ["actor_", "replay_", "learner_", "eval_"]
-                .iter()
-                .any(|p| metric.starts_with(p))
-            {
+            if metric.starts_with("deadend_") {
                 asked += 1;
                 assert!(
                     known.contains(metric),

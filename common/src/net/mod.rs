@@ -12,4 +12,6 @@ pub mod metrics_http;
 #[cfg(feature = "net")]
 pub mod replay_client;
 #[cfg(feature = "net")]
+pub mod router;
+#[cfg(feature = "net")]
 pub mod transport;

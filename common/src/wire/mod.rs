@@ -7,6 +7,7 @@
 //! | [`sample_batch`] | `DEADSMPL` | shard → learner |
 //! | [`credit`] | `DEADCRED` | learner → shard |
 //! | [`priority_update`] | `DEADPRIO` | learner → shard |
+//! | [`insert_ack`] | `DEADACKS` | shard → actors |
 //! | [`policy_weights`] | `DEADWGTS` | learner → actors, evaluators |
 //! | [`episode_report`] | `DEADEPIS` | actor → coordinator |
 //! | [`tier_announcement`] | `DEADTIER` | coordinator → actors |
@@ -19,6 +20,7 @@
 pub mod checkpoint_bundle;
 pub mod credit;
 pub mod episode_report;
+pub mod insert_ack;
 pub mod policy_weights;
 pub mod priority_update;
 pub mod sample_batch;

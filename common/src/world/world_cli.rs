@@ -90,6 +90,19 @@ pub enum WorldCommand {
         /// A scenarios.json file, a folder holding one, or a benchmark folder.
         path: PathBuf,
     },
+    /// Draw a recorded episode (an actor's or the evaluator's MCAP file) as OUT.svg and
+    /// OUT.png: the instance, the footprint along the path, forward (blue) and reverse
+    /// (orange) driving, blocked steps (red), the goal and the exit.
+    Render {
+        /// The episode's .mcap file.
+        episode: PathBuf,
+        /// Output path without extension (default: the episode's, beside it).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// PNG pixels per SVG pixel (the SVG is 400 px on its longer side).
+        #[arg(long, default_value_t = 2.0)]
+        scale: f32,
+    },
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -293,7 +306,46 @@ fn execute(cmd: WorldCommand) -> Result<(), WorldError> {
             Ok(())
         }
         WorldCommand::Verify { path } => verify(&path),
+        WorldCommand::Render {
+            episode,
+            out,
+            scale,
+        } => render(&episode, out, scale),
     }
+}
+
+fn render(episode: &Path, out: Option<PathBuf>, scale: f32) -> Result<(), WorldError> {
+    use crate::world::export::episode;
+    if !(scale > 0.0 && scale <= 20.0) {
+        return Err(WorldError::Input(format!(
+            "--scale {scale} must lie in (0, 20]"
+        )));
+    }
+    let input = |e: episode::RenderError| WorldError::Input(e.to_string());
+    let (scenario, ep) = episode::read_mcap(episode).map_err(input)?;
+    let collisions = ep.collided.iter().filter(|c| **c).count();
+    let caption = format!(
+        "{}: {} steps, {collisions} collisions ({} {} {} exit {})",
+        scenario.id,
+        ep.collided.len(),
+        scenario.tier.name(),
+        scenario.realization.name(),
+        scenario.style.name(),
+        scenario.exit_direction.name()
+    );
+    let svg = episode::svg(&scenario, &ep, &caption);
+    let png = episode::png(&svg, scale).map_err(input)?;
+    let stem = out.unwrap_or_else(|| episode.with_extension(""));
+    let with = |ext: &str| {
+        let mut p = stem.clone().into_os_string();
+        p.push(ext);
+        PathBuf::from(p)
+    };
+    let (svg_path, png_path) = (with(".svg"), with(".png"));
+    write_atomic(&svg_path, svg.as_bytes())?;
+    write_atomic(&png_path, &png)?;
+    println!("{caption}\n{}\n{}", svg_path.display(), png_path.display());
+    Ok(())
 }
 
 /// The scenario files under a path: the file itself, DIR/scenarios.json, or

@@ -145,7 +145,9 @@ pub struct LearnerSection {
     pub keep_last: usize,
     /// SAC hyperparameters laid over the preset's (`[learner.sac]`, for example
     /// `hidden = [1024, 1024]` or `lr = 1e-3`; empty). Keys are SacConfig's
-    /// (docs/learner.md); a wrong one stops the learner with its name.
+    /// (docs/learner.md); a wrong one stops the learner with its name. The fleet's
+    /// base differs from the preset in one key: `matmul = "bf16"` (bfloat16 products
+    /// on AMX; `"f32"` here restores the preset's).
     pub sac: toml::Table,
 }
 
@@ -215,7 +217,7 @@ impl Default for SuperviseConfig {
     }
 }
 
-/// A local fleet on one host (transport: ipc).
+/// A fleet: on one host (transport: ipc) or, with `[network]`, across hosts (zenoh).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FleetConfig {
@@ -240,6 +242,12 @@ pub struct FleetConfig {
     pub curriculum: CurriculumConfig,
     pub evaluator: EvaluatorSection,
     pub supervise: SuperviseConfig,
+    /// Across hosts: the router and which host runs what (none: every role on this
+    /// host over iceoryx2). docs/hosts.md.
+    pub network: Option<crate::hosts::NetworkConfig>,
+    /// The host of `network` this process starts (`deadend-fleet --host NAME`).
+    #[serde(skip)]
+    pub this_host: Option<String>,
 }
 
 impl Default for FleetConfig {
@@ -257,6 +265,8 @@ impl Default for FleetConfig {
             curriculum: CurriculumConfig::default(),
             evaluator: EvaluatorSection::default(),
             supervise: SuperviseConfig::default(),
+            network: None,
+            this_host: None,
         }
     }
 }
@@ -268,6 +278,12 @@ pub struct FleetConfigError(pub String);
 
 impl FleetConfig {
     pub fn validate(&self) -> Result<(), FleetConfigError> {
+        self.validate_sections()?;
+        self.validate_hosts()
+    }
+
+    /// Every section but `[network]`'s host list.
+    pub fn validate_sections(&self) -> Result<(), FleetConfigError> {
         let bad = |m: &str| Err(FleetConfigError(m.into()));
         if self.shards.count == 0 {
             return bad("shards.count must be ≥ 1");
@@ -294,11 +310,67 @@ impl FleetConfig {
         Ok(())
     }
 
+    /// `[network]` and `--host` agree: both or neither, every role on one host.
+    fn validate_hosts(&self) -> Result<(), FleetConfigError> {
+        let bad = |m: &str| Err(FleetConfigError(m.into()));
+        match (&self.network, &self.this_host) {
+            (None, None) => {}
+            (None, Some(h)) => {
+                return bad(&format!(
+                    "--host {h} needs a [network] section naming the hosts"
+                ));
+            }
+            (Some(_), None) => {
+                return bad(
+                    "this fleet file describes several hosts ([network]): give --host NAME",
+                );
+            }
+            (Some(n), Some(h)) => {
+                if self.namespace.is_none() {
+                    return bad("a fleet across hosts needs `namespace`, the same on every host");
+                }
+                n.validate(self.actors.count, self.evaluator.enabled)
+                    .map_err(|e| FleetConfigError(e.to_string()))?;
+                n.host(h).map_err(|e| FleetConfigError(e.to_string()))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The host this process runs (none: a fleet on one host, every role here).
+    pub fn host(&self) -> Option<&crate::hosts::Host> {
+        let (n, h) = (self.network.as_ref()?, self.this_host.as_ref()?);
+        n.host(h).ok()
+    }
+
+    /// Whether this process runs `role`.
+    pub fn runs(&self, role: crate::hosts::HostRole) -> bool {
+        match (&self.network, self.host()) {
+            (None, _) => role != crate::hosts::HostRole::Router,
+            (Some(_), Some(h)) => h.runs(role),
+            (Some(_), None) => false,
+        }
+    }
+
+    /// The actor ids this process runs.
+    pub fn actor_ids(&self) -> Vec<u32> {
+        match (&self.network, self.host()) {
+            (None, _) => (0..self.actors.count).collect(),
+            (Some(_), Some(h)) => h.actors.clone(),
+            (Some(_), None) => Vec::new(),
+        }
+    }
+
     /// The learner's SAC values: the preset with `[learner.sac]` over it. A key SacConfig
     /// does not have is refused by name.
     pub fn sac_config(&self) -> Result<SacConfig, FleetConfigError> {
-        let mut table = toml::Table::try_from(self.learner.preset.sac())
-            .expect("a SacConfig serialises to a table");
+        // The fleet multiplies in bf16 unless told otherwise (the learner binary's own
+        // default stays f32): chosen by measurement, README "Training".
+        let base = SacConfig {
+            matmul: deadend_common::config::learner::MatmulPrecision::Bf16,
+            ..self.learner.preset.sac()
+        };
+        let mut table = toml::Table::try_from(base).expect("a SacConfig serialises to a table");
         deadend_common::config::file::merge(&mut table, self.learner.sac.clone());
         table
             .try_into()

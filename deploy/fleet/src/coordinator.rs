@@ -34,6 +34,26 @@ pub struct FleetEpisodes {
     pub bad_messages: u64,
 }
 
+impl FleetEpisodes {
+    /// No episodes yet, at `tier`.
+    pub fn at(tier: Tier) -> Self {
+        Self {
+            tier,
+            changes: Vec::new(),
+            episodes: 0,
+            goals: 0,
+            crashes: 0,
+            recent_goal_rate: 0.0,
+            recent_crash_rate: 0.0,
+            recent_timeout_rate: 0.0,
+            recent_collisions: 0.0,
+            window_goal_rate: 0.0,
+            mean_return_recent: 0.0,
+            bad_messages: 0,
+        }
+    }
+}
+
 /// Runs the coordinator on its own thread until `stop`.
 pub struct Coordinator {
     stats: Arc<Mutex<FleetEpisodes>>,
@@ -46,20 +66,7 @@ impl Coordinator {
         cfg: CurriculumConfig,
         stop: Arc<AtomicBool>,
     ) -> anyhow::Result<Self> {
-        let stats = Arc::new(Mutex::new(FleetEpisodes {
-            tier: cfg.start,
-            changes: Vec::new(),
-            episodes: 0,
-            goals: 0,
-            crashes: 0,
-            recent_goal_rate: 0.0,
-            recent_crash_rate: 0.0,
-            recent_timeout_rate: 0.0,
-            recent_collisions: 0.0,
-            window_goal_rate: 0.0,
-            mean_return_recent: 0.0,
-            bad_messages: 0,
-        }));
+        let stats = Arc::new(Mutex::new(FleetEpisodes::at(cfg.start)));
         let t = Transport::open(transport)?;
         let mut reports = t.subscriber(Topic::Episodes)?;
         let mut announce = t.publisher(Topic::Curriculum)?;

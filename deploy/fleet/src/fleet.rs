@@ -1,5 +1,6 @@
-//! Brings a local fleet up (shards, then the learner, the evaluator, the curriculum
-//! coordinator, then the actors), supervises it (a process that dies is restarted by
+//! Brings a fleet up (on one host, or this host's part of a fleet across hosts: the
+//! router, shards, then the learner, the evaluator, the curriculum coordinator, then
+//! the actors; docs/hosts.md), supervises it (a process that dies is restarted by
 //! its role's rule, and the restart counted), samples progress, and stops it in order
 //! when the budget is spent or Ctrl-C comes: actors first, then the learner, the
 //! evaluator and the shards, which checkpoint on the way out.
@@ -23,7 +24,6 @@ use crate::run_folder;
 pub use crate::summary::{FleetSummary, StepCost, summary_table};
 use anyhow::{Context, bail};
 use deadend_common::net::lifecycle::{ActorStopped, EvaluatorStopped, LearnerStopped};
-use deadend_common::net::transport::TransportConfig;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -63,21 +63,55 @@ struct Outcome {
     clean: bool,
 }
 
-/// The running processes, one field per role.
+/// The running processes, one field per role; across hosts, only this host's.
 pub(crate) struct Roles {
+    pub(crate) router: Option<Supervised>,
     pub(crate) shards: Vec<Supervised>,
-    pub(crate) learner: Supervised,
+    pub(crate) learner: Option<Supervised>,
     pub(crate) evaluator: Option<Supervised>,
+    /// Actor processes, with their ids in `actor_ids`.
     pub(crate) actors: Vec<Supervised>,
+    pub(crate) actor_ids: Vec<u32>,
+}
+
+/// One process of [`Roles`], for the supervisor's walk over them.
+#[derive(Debug, Clone, Copy)]
+enum Slot {
+    Router,
+    Shard(usize),
+    Learner,
+    Evaluator,
+    Actor(usize),
 }
 
 impl Roles {
     fn all(&self) -> impl Iterator<Item = &Supervised> {
-        self.shards
+        self.router
             .iter()
-            .chain(std::iter::once(&self.learner))
+            .chain(self.shards.iter())
+            .chain(self.learner.iter())
             .chain(self.evaluator.iter())
             .chain(self.actors.iter())
+    }
+
+    fn slots(&self) -> Vec<Slot> {
+        let mut v = Vec::new();
+        v.extend(self.router.as_ref().map(|_| Slot::Router));
+        v.extend((0..self.shards.len()).map(Slot::Shard));
+        v.extend(self.learner.as_ref().map(|_| Slot::Learner));
+        v.extend(self.evaluator.as_ref().map(|_| Slot::Evaluator));
+        v.extend((0..self.actors.len()).map(Slot::Actor));
+        v
+    }
+
+    fn get(&mut self, slot: Slot) -> &mut Supervised {
+        match slot {
+            Slot::Router => self.router.as_mut().expect("slot of a running role"),
+            Slot::Shard(i) => &mut self.shards[i],
+            Slot::Learner => self.learner.as_mut().expect("slot of a running role"),
+            Slot::Evaluator => self.evaluator.as_mut().expect("slot of a running role"),
+            Slot::Actor(i) => &mut self.actors[i],
+        }
     }
 
     fn restarts(&self) -> u32 {
@@ -90,7 +124,8 @@ struct Fleet {
     cfg: FleetConfig,
     specs: RoleSpecs,
     roles: Roles,
-    coordinator: Coordinator,
+    /// The curriculum coordinator runs beside the learner.
+    coordinator: Option<Coordinator>,
     coordinator_stop: Arc<AtomicBool>,
     logs: PathBuf,
     targets_path: PathBuf,
@@ -138,26 +173,49 @@ impl Fleet {
             tracing::info!(role = %p.spec.name, metrics = ?p.metrics, "up");
             Ok(p)
         };
-        let shards = (0..cfg.shards.count)
-            .map(|i| started(specs.shard(i)?))
-            .collect::<anyhow::Result<Vec<_>>>()?;
-        let learner = started(specs.learner()?)?;
-        let evaluator = specs.evaluator()?.map(started).transpose()?;
-        let coordinator_stop = Arc::new(AtomicBool::new(false));
-        let transport = TransportConfig {
-            namespace: namespace.clone(),
-            ..Default::default()
+        use crate::hosts::HostRole;
+        // The router first, so that every zenoh session finds it.
+        let router = specs.router()?.map(started).transpose()?;
+        let shards = if cfg.runs(HostRole::Shards) {
+            (0..cfg.shards.count)
+                .map(|i| started(specs.shard(i)?))
+                .collect::<anyhow::Result<Vec<_>>>()?
+        } else {
+            Vec::new()
         };
-        let coordinator = Coordinator::start(&transport, curriculum, coordinator_stop.clone())?;
+        let learner = if cfg.runs(HostRole::Learner) {
+            Some(started(specs.learner()?)?)
+        } else {
+            None
+        };
+        let evaluator = if cfg.runs(HostRole::Evaluator) {
+            specs.evaluator()?.map(started).transpose()?
+        } else {
+            None
+        };
+        let coordinator_stop = Arc::new(AtomicBool::new(false));
+        let coordinator = if learner.is_some() {
+            Some(Coordinator::start(
+                &specs.transport(),
+                curriculum,
+                coordinator_stop.clone(),
+            )?)
+        } else {
+            None
+        };
         let start_tier = curriculum.start;
-        let actors = (0..cfg.actors.count)
-            .map(|i| started(specs.actor(i, start_tier, resuming)?))
+        let actor_ids = cfg.actor_ids();
+        let actors = actor_ids
+            .iter()
+            .map(|&i| started(specs.actor(i, start_tier, resuming)?))
             .collect::<anyhow::Result<Vec<_>>>()?;
         let roles = Roles {
+            router,
             shards,
             learner,
             evaluator,
             actors,
+            actor_ids,
         };
         let targets_path = run_dir.join("prometheus-targets.json");
         run_folder::write_targets(roles.all(), &targets_path)?;
@@ -201,21 +259,13 @@ impl Fleet {
     /// the learner from its newest checkpoint, an actor at the current tier without the
     /// warm-up. A role past `max_restarts` ends the run with an error.
     fn supervise(&mut self) -> anyhow::Result<()> {
-        let tier = self.coordinator.stats().tier;
-        let n_shards = self.roles.shards.len();
-        for k in 0..n_shards + 2 + self.roles.actors.len() {
-            let process = if k < n_shards {
-                &mut self.roles.shards[k]
-            } else if k == n_shards {
-                &mut self.roles.learner
-            } else if k == n_shards + 1 {
-                match self.roles.evaluator.as_mut() {
-                    Some(e) => e,
-                    None => continue,
-                }
-            } else {
-                &mut self.roles.actors[k - n_shards - 2]
+        let tier = self.tier();
+        for slot in self.roles.slots() {
+            let actor_id = match slot {
+                Slot::Actor(i) => Some(self.roles.actor_ids[i]),
+                _ => None,
             };
+            let process = self.roles.get(slot);
             let Some(status) = process.exited()? else {
                 continue;
             };
@@ -228,18 +278,32 @@ impl Fleet {
                 );
             }
             tracing::warn!(role = %process.spec.name, %status, "died; restarting");
-            // Shards and the evaluator come back as they were; the learner resumes from
-            // its newest checkpoint, an actor at the current tier without the warm-up.
-            if k == n_shards {
-                process.spec = self.specs.learner()?;
-            } else if k > n_shards + 1 {
-                process.spec = self.specs.actor((k - n_shards - 2) as u32, tier, true)?;
+            // Shards, the router and the evaluator come back as they were; the learner
+            // resumes from its newest checkpoint, an actor at the current tier without
+            // the warm-up.
+            match (slot, actor_id) {
+                (Slot::Learner, _) => process.spec = self.specs.learner()?,
+                (Slot::Actor(_), Some(id)) => process.spec = self.specs.actor(id, tier, true)?,
+                _ => {}
             }
             process.restart(&self.logs)?;
             process.wait_ready(self.ready_timeout)?;
             run_folder::write_targets(self.roles.all(), &self.targets_path)?;
         }
         Ok(())
+    }
+
+    /// The coordinator's view of the episodes; on a host without the learner, none
+    /// (the tier as the file starts it).
+    fn episodes(&self) -> crate::coordinator::FleetEpisodes {
+        match &self.coordinator {
+            Some(c) => c.stats(),
+            None => crate::coordinator::FleetEpisodes::at(self.cfg.curriculum.start),
+        }
+    }
+
+    fn tier(&self) -> deadend_common::world::scenario::Tier {
+        self.episodes().tier
     }
 
     /// When a sample is due: scrapes every role, logs and shows the sample, saves a
@@ -251,7 +315,7 @@ impl Fleet {
         let restarts = self.roles.restarts();
         let p = self
             .progress
-            .sample(&self.roles, self.coordinator.stats(), restarts)?
+            .sample(&self.roles, self.episodes(), restarts)?
             .clone();
         let (env_steps, updates) = self.progress.this_run();
         self.bar.set_position(env_steps);
@@ -287,9 +351,10 @@ impl Fleet {
         for p in r
             .actors
             .iter_mut()
-            .chain(std::iter::once(&mut r.learner))
+            .chain(r.learner.iter_mut())
             .chain(r.evaluator.iter_mut())
             .chain(r.shards.iter_mut())
+            .chain(r.router.iter_mut())
         {
             let status = p.stop(timeout)?;
             if !status.success() {
@@ -309,9 +374,15 @@ impl Fleet {
             clean,
         } = outcome;
         self.coordinator_stop.store(true, Ordering::Relaxed);
-        let ep = self.coordinator.join()?;
+        let ep = match self.coordinator {
+            Some(c) => c.join()?,
+            None => crate::coordinator::FleetEpisodes::at(self.cfg.curriculum.start),
+        };
         let roles = &self.roles;
-        let learner_line = roles.learner.stopped::<LearnerStopped>();
+        let learner_line = roles
+            .learner
+            .as_ref()
+            .and_then(|l| l.stopped::<LearnerStopped>());
         let evaluator_line = roles
             .evaluator
             .as_ref()

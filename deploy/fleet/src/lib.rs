@@ -5,9 +5,10 @@
 pub mod config;
 pub mod coordinator;
 pub mod fleet;
+pub mod hosts;
 pub mod plot;
 pub mod process;
 mod progress;
-mod role_specs;
+pub mod role_specs;
 pub mod run_folder;
 pub mod summary;

@@ -73,20 +73,37 @@ impl Supervised {
                 writeln!(log, "#> {line}")?;
             }
         }
-        let mut child = Command::new(&spec.program)
+        let mut command = Command::new(&spec.program);
+        command
             .args(&spec.args)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::from(log.try_clone()?))
-            .process_group(0)
-            .spawn()
-            .with_context(|| {
-                format!(
-                    "cannot start {} ({}): build the workspace first (cargo build --release)",
-                    spec.name,
-                    spec.program.display()
-                )
-            })?;
+            .process_group(0);
+        let parent = std::process::id() as libc::pid_t;
+        // SAFETY: the closure runs in the forked child before exec and calls only
+        // async-signal-safe functions (prctl, getppid, raise).
+        unsafe {
+            command.pre_exec(move || {
+                // A fleet killed with SIGKILL cannot stop its children: the kernel sends
+                // them SIGTERM then (they checkpoint and exit as at a normal stop).
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                // The fleet may have died before the line above took effect.
+                if libc::getppid() != parent {
+                    libc::raise(libc::SIGTERM);
+                }
+                Ok(())
+            });
+        }
+        let mut child = command.spawn().with_context(|| {
+            format!(
+                "cannot start {} ({}): build the workspace first (cargo build --release)",
+                spec.name,
+                spec.program.display()
+            )
+        })?;
         let stdout = child.stdout.take().expect("piped stdout");
         let lines = Arc::new(Mutex::new(Lines::default()));
         let reader = std::thread::spawn({

@@ -154,7 +154,8 @@ impl ProgressSampler {
             .sum();
         let lt = roles
             .learner
-            .metrics
+            .as_ref()
+            .and_then(|l| l.metrics)
             .and_then(|m| scrape(m).ok())
             .unwrap_or_default();
         let updates = metric_sum(&lt, learner::UPDATES.name, "") as u64;

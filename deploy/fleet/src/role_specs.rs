@@ -5,6 +5,7 @@
 //! ran with.
 
 use crate::config::FleetConfig;
+use crate::hosts::HostRole;
 use crate::process::RoleSpec;
 use anyhow::{Context, bail};
 use deadend_common::config::actor::{ActorConfig, RecordConfig};
@@ -13,19 +14,22 @@ use deadend_common::config::learner::{LearnerCheckpointConfig, LearnerConfig};
 use deadend_common::config::replay::{
     CheckpointConfig, RateLimiterConfig, SamplerConfig, SamplerKind, ServiceConfig, ShardConfig,
 };
-use deadend_common::config::transport::TransportConfig;
+use deadend_common::config::router::RouterConfig;
+use deadend_common::config::transport::{Backend, TransportConfig, ZenohConfig, ZenohMode};
 use deadend_common::world::scenario::Tier;
 use std::path::{Path, PathBuf};
 
 /// The binaries and the fleet file, ready to describe any role's process.
-pub(crate) struct RoleSpecs {
+pub struct RoleSpecs {
     cfg: FleetConfig,
     namespace: String,
     roles_dir: PathBuf,
-    replay_bin: PathBuf,
-    learner_bin: PathBuf,
-    actor_bin: PathBuf,
-    eval_bin: Option<PathBuf>,
+    /// Where the role binaries are; each is looked for when its role is started, so a
+    /// host carries only the binaries of the roles it runs.
+    bin_dir: PathBuf,
+    /// Every role in a pod of its own (deploy/k8s): the evaluator pulls checkpoints,
+    /// the learner resumes from its newest one after a restart.
+    pods: bool,
 }
 
 fn binary(dir: &Path, name: &str) -> anyhow::Result<PathBuf> {
@@ -64,19 +68,77 @@ impl RoleSpecs {
         };
         std::fs::create_dir_all(&roles_dir)
             .with_context(|| format!("cannot create {}", roles_dir.display()))?;
+        use crate::hosts::HostRole::*;
+        let needed = [
+            (cfg.runs(Router), "deadend-router"),
+            (cfg.runs(Shards), "deadend-replay"),
+            (cfg.runs(Learner), "deadend-learner"),
+            (cfg.runs(Evaluator) && cfg.evaluator.enabled, "deadend-eval"),
+            (!cfg.actor_ids().is_empty(), "deadend-actor"),
+        ];
+        // Checked up front, so a missing binary stops the start before anything runs.
+        for (_, name) in needed.iter().filter(|(n, _)| *n) {
+            binary(&bin_dir, name)?;
+        }
         Ok(Self {
             cfg: cfg.clone(),
             namespace: namespace.into(),
             roles_dir,
-            replay_bin: binary(&bin_dir, "deadend-replay")?,
-            learner_bin: binary(&bin_dir, "deadend-learner")?,
-            actor_bin: binary(&bin_dir, "deadend-actor")?,
-            eval_bin: if cfg.evaluator.enabled {
-                Some(binary(&bin_dir, "deadend-eval")?)
-            } else {
-                None
-            },
+            bin_dir,
+            pods: false,
         })
+    }
+
+    /// Writes the role files of a fleet whose roles run as pods (deploy/k8s) into
+    /// `dir`: router, shard, learner, coordinator, actor, evaluator. Shard 0's and
+    /// actor 0's stand for every shard and actor: each pod names its own with
+    /// `--shard` / `--actor-id`, and its `/metrics` address with `--metrics-addr`.
+    /// The same code writes a local fleet's files, so the two cannot drift apart.
+    pub fn render_pod_roles(cfg: &FleetConfig, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+        cfg.validate_sections()?;
+        let Some(network) = cfg.network.clone() else {
+            bail!("pod role files need a [network] section naming the router");
+        };
+        let Some(namespace) = cfg.namespace.clone() else {
+            bail!("pod role files need `namespace`");
+        };
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let mut cfg = cfg.clone();
+        cfg.derive_seeds();
+        let specs = Self {
+            cfg: cfg.clone(),
+            namespace: namespace.clone(),
+            roles_dir: dir.to_path_buf(),
+            bin_dir: PathBuf::new(),
+            pods: true,
+        };
+        let router = RouterConfig {
+            listen: vec![network.router.clone()],
+            ..RouterConfig::default()
+        };
+        let coordinator = deadend_common::config::coordinator::CoordinatorConfig {
+            curriculum: cfg.curriculum,
+            transport: specs.transport(),
+            state_dir: Some(cfg.run_dir.join("coordinator")),
+            ..Default::default()
+        };
+        Ok(vec![
+            write_config(dir, "router", &router)?,
+            write_config(dir, "shard", &specs.shard_config(0))?,
+            write_config(dir, "learner", &{
+                let mut l = specs.learner_config()?;
+                // The image says which commit runs; the file stays the same across commits.
+                l.trained_with.remove("commit");
+                l
+            })?,
+            write_config(dir, "coordinator", &coordinator)?,
+            write_config(
+                dir,
+                "actor",
+                &specs.actor_config(0, cfg.curriculum.start, false),
+            )?,
+            write_config(dir, "evaluator", &specs.evaluator_config())?,
+        ])
     }
 
     /// Where the learner keeps its checkpoints (and the evaluator watches).
@@ -84,11 +146,55 @@ impl RoleSpecs {
         self.cfg.run_dir.join("learner")
     }
 
-    fn transport(&self) -> TransportConfig {
+    /// The transport every role of this fleet uses: iceoryx2 on one host; across
+    /// hosts, zenoh in client mode through the router.
+    pub(crate) fn transport(&self) -> TransportConfig {
         TransportConfig {
             namespace: self.namespace.clone(),
-            ..TransportConfig::default()
+            ..match &self.cfg.network {
+                None => TransportConfig::default(),
+                Some(n) => TransportConfig {
+                    backend: Backend::Zenoh,
+                    zenoh: self.router_client(n),
+                    ..TransportConfig::default()
+                },
+            }
         }
+    }
+
+    fn router_client(&self, n: &crate::hosts::NetworkConfig) -> ZenohConfig {
+        ZenohConfig {
+            mode: ZenohMode::Client,
+            listen: Vec::new(),
+            connect: vec![n.router.clone()],
+        }
+    }
+
+    /// Where this host's processes serve `/metrics`.
+    fn metrics_addr(&self) -> String {
+        self.cfg.host().map_or_else(
+            || deadend_common::config::DEFAULT_METRICS_ADDR.to_string(),
+            |h| h.metrics_addr(),
+        )
+    }
+
+    /// The router of a fleet across hosts.
+    pub(crate) fn router(&self) -> anyhow::Result<Option<RoleSpec>> {
+        let Some(n) = self
+            .cfg
+            .network
+            .as_ref()
+            .filter(|_| self.cfg.runs(HostRole::Router))
+        else {
+            return Ok(None);
+        };
+        let bin = &binary(&self.bin_dir, "deadend-router")?;
+        let config = RouterConfig {
+            listen: vec![n.router.clone()],
+            metrics_addr: self.metrics_addr(),
+        };
+        let path = write_config(&self.roles_dir, "router", &config)?;
+        Ok(Some(self.spec("router".into(), bin, &[], path)))
     }
 
     fn spec(&self, name: String, program: &Path, pre: &[&str], config: PathBuf) -> RoleSpec {
@@ -126,6 +232,7 @@ impl RoleSpecs {
                 interval_s: s.checkpoint_interval_s,
             },
             seed: s.seed.wrapping_add(i as u64),
+            metrics_addr: self.metrics_addr(),
             ..ServiceConfig::default()
         }
     }
@@ -133,7 +240,7 @@ impl RoleSpecs {
     pub(crate) fn shard(&self, i: u32) -> anyhow::Result<RoleSpec> {
         let name = format!("shard-{i}");
         let path = write_config(&self.roles_dir, &name, &self.shard_config(i))?;
-        Ok(self.spec(name, &self.replay_bin, &[], path))
+        Ok(self.spec(name, &binary(&self.bin_dir, "deadend-replay")?, &[], path))
     }
 
     /// The learner's settings; it resumes from its newest checkpoint when there is one.
@@ -157,9 +264,13 @@ impl RoleSpecs {
                 every_updates: l.checkpoint_every,
                 every_seconds: l.checkpoint_every_s,
                 keep_last: l.keep_last,
-                serve: None,
+                // Across hosts the evaluator pulls checkpoints through the router.
+                serve: self.cfg.network.as_ref().map(|n| self.router_client(n)),
+                // A pod restarted on its volume goes on from its newest checkpoint.
+                resume_newest: self.pods,
             },
             resume,
+            metrics_addr: self.metrics_addr(),
             trained_with: crate::run_folder::trained_with(&self.cfg)?,
             ..LearnerConfig::default()
         })
@@ -167,7 +278,8 @@ impl RoleSpecs {
 
     pub(crate) fn learner(&self) -> anyhow::Result<RoleSpec> {
         let path = write_config(&self.roles_dir, "learner", &self.learner_config()?)?;
-        Ok(self.spec("learner".into(), &self.learner_bin, &["train"], path))
+        let bin = binary(&self.bin_dir, "deadend-learner")?;
+        Ok(self.spec("learner".into(), &bin, &["train"], path))
     }
 
     /// Actor `i` at `tier`; `warm`: a policy already exists (a resume, or an actor
@@ -189,6 +301,7 @@ impl RoleSpecs {
             },
             env: a.env,
             transport: self.transport(),
+            metrics_addr: self.metrics_addr(),
             ..ActorConfig::default()
         }
     }
@@ -196,25 +309,35 @@ impl RoleSpecs {
     pub(crate) fn actor(&self, i: u32, tier: Tier, warm: bool) -> anyhow::Result<RoleSpec> {
         let name = format!("actor-{i}");
         let path = write_config(&self.roles_dir, &name, &self.actor_config(i, tier, warm))?;
-        Ok(self.spec(name, &self.actor_bin, &[], path))
+        Ok(self.spec(name, &binary(&self.bin_dir, "deadend-actor")?, &[], path))
     }
 
     pub(crate) fn evaluator_config(&self) -> WatchSettings {
         let e = &self.cfg.evaluator;
+        // On another host than the learner it pulls each new checkpoint through the
+        // router into a folder of its own; beside the learner it reads the learner's.
+        let pulls = self.cfg.network.is_some() && (self.pods || !self.cfg.runs(HostRole::Learner));
         WatchSettings {
-            dir: Some(self.learner_dir()),
+            dir: Some(if pulls {
+                self.cfg.run_dir.join("learner-pulled")
+            } else {
+                self.learner_dir()
+            }),
             out: self.cfg.run_dir.join("eval"),
             validation_seed: e.validation_seed,
             validation_instances: e.instances,
             interval_s: e.interval_s,
+            metrics_addr: self.metrics_addr(),
+            pull: pulls.then(|| self.transport()),
             ..WatchSettings::default()
         }
     }
 
     pub(crate) fn evaluator(&self) -> anyhow::Result<Option<RoleSpec>> {
-        let Some(bin) = &self.eval_bin else {
+        if !self.cfg.evaluator.enabled {
             return Ok(None);
-        };
+        }
+        let bin = &binary(&self.bin_dir, "deadend-eval")?;
         let path = write_config(&self.roles_dir, "evaluator", &self.evaluator_config())?;
         Ok(Some(self.spec("evaluator".into(), bin, &[], path)))
     }

@@ -87,10 +87,10 @@ pub fn write_targets<'a>(
     let targets: Vec<serde_json::Value> = roles
         .filter_map(|r| {
             let addr = r.metrics?;
-            let role = r.spec.name.split('-').next().unwrap_or("").to_string();
+            // Every series carries its `role` label already (RoleMetrics).
             Some(serde_json::json!({
                 "targets": [addr.to_string()],
-                "labels": {"job": "deadend", "role": role, "instance_name": r.spec.name}
+                "labels": {"job": "deadend", "instance_name": r.spec.name}
             }))
         })
         .collect();

@@ -27,6 +27,8 @@ pub enum Topic {
     Credits(u32),
     /// Priority updates from the learner to shard `i`.
     Priorities(u32),
+    /// Insert acknowledgements from shard `i` to its actors.
+    Acks(u32),
     /// Policy weights from the learner to actors and evaluators.
     Weights,
     /// Finished-episode reports from actors to the curriculum coordinator.
@@ -43,6 +45,7 @@ impl Topic {
             Topic::Samples(i) => format!("{namespace}/samples/{i}"),
             Topic::Credits(i) => format!("{namespace}/credits/{i}"),
             Topic::Priorities(i) => format!("{namespace}/priorities/{i}"),
+            Topic::Acks(i) => format!("{namespace}/acks/{i}"),
             Topic::Weights => format!("{namespace}/weights"),
             Topic::Episodes => format!("{namespace}/episodes"),
             Topic::Curriculum => format!("{namespace}/curriculum"),
@@ -57,7 +60,7 @@ impl Topic {
                 max_message_bytes: cfg.max_message_bytes,
                 queue_depth: cfg.queue_depth,
             },
-            Topic::Credits(_) | Topic::Priorities(_) => PortLimits {
+            Topic::Credits(_) | Topic::Priorities(_) | Topic::Acks(_) => PortLimits {
                 max_message_bytes: 1 << 20,
                 queue_depth: cfg.queue_depth.max(16),
             },
@@ -155,7 +158,11 @@ impl Transport {
         let limits = topic.limits(&self.cfg);
         let inner = match &self.inner {
             Inner::Ipc(n) => SubInner::Ipc(n.subscriber(&key, limits)?),
-            Inner::Zenoh(n) => SubInner::Zenoh(n.subscriber(&key, limits.queue_depth)?),
+            Inner::Zenoh(n) => SubInner::Zenoh(n.subscriber(
+                &key,
+                limits.queue_depth,
+                matches!(topic, Topic::Acks(_)),
+            )?),
         };
         Ok(Subscriber { inner, received: 0 })
     }

@@ -6,7 +6,7 @@
 use super::{TransportError, ZenohConfig, ZenohMode};
 use std::time::Duration;
 use zenoh::Wait;
-use zenoh::handlers::{FifoChannel, FifoChannelHandler};
+use zenoh::handlers::{FifoChannel, FifoChannelHandler, RingChannel, RingChannelHandler};
 use zenoh::qos::CongestionControl;
 use zenoh::sample::Sample;
 
@@ -20,6 +20,7 @@ pub fn zenoh_config_json(cfg: &ZenohConfig) -> String {
     let mode = match cfg.mode {
         ZenohMode::Peer => "peer",
         ZenohMode::Client => "client",
+        ZenohMode::Router => "router",
     };
     serde_json::json!({
         "mode": mode,
@@ -73,18 +74,33 @@ impl ZenohNode {
         })
     }
 
+    /// A subscriber holding up to `queue_depth` messages. A FIFO one holds the link
+    /// back when full (the sender's zenoh queue then drops); a ring one (`newest_only`)
+    /// drops its oldest message instead, for topics where only the newest matters and
+    /// a slow reader must not stall the other topics of the link.
     pub(super) fn subscriber(
         &self,
         key: &str,
         queue_depth: usize,
+        newest_only: bool,
     ) -> Result<ZenohSubscriber, TransportError> {
-        let subscriber = self
-            .session
-            .declare_subscriber(key.to_string())
-            .with(FifoChannel::new(queue_depth))
-            .wait()
-            .map_err(|e| err("subscriber declaration failed")(format!("{key}: {e}")))?;
-        Ok(ZenohSubscriber { subscriber })
+        let declared = self.session.declare_subscriber(key.to_string());
+        let failed = |e: zenoh::Error| err("subscriber declaration failed")(format!("{key}: {e}"));
+        Ok(if newest_only {
+            ZenohSubscriber::Ring(
+                declared
+                    .with(RingChannel::new(queue_depth))
+                    .wait()
+                    .map_err(failed)?,
+            )
+        } else {
+            ZenohSubscriber::Fifo(
+                declared
+                    .with(FifoChannel::new(queue_depth))
+                    .wait()
+                    .map_err(failed)?,
+            )
+        })
     }
 }
 
@@ -176,8 +192,9 @@ impl ZenohPublisher {
     }
 }
 
-pub(super) struct ZenohSubscriber {
-    subscriber: zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>,
+pub(super) enum ZenohSubscriber {
+    Fifo(zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>),
+    Ring(zenoh::pubsub::Subscriber<RingChannelHandler<Sample>>),
 }
 
 impl ZenohSubscriber {
@@ -185,7 +202,11 @@ impl ZenohSubscriber {
         &mut self,
         f: impl FnOnce(&[u8]) -> R,
     ) -> Result<Option<R>, TransportError> {
-        match self.subscriber.try_recv() {
+        let got = match self {
+            Self::Fifo(s) => s.try_recv(),
+            Self::Ring(s) => s.try_recv(),
+        };
+        match got {
             Ok(Some(sample)) => Ok(Some(f(&sample.payload().to_bytes()))),
             Ok(None) => Ok(None),
             Err(e) => Err(err("receive failed")(e.to_string())),
@@ -197,7 +218,11 @@ impl ZenohSubscriber {
         timeout: Duration,
         f: impl FnOnce(&[u8]) -> R,
     ) -> Result<Option<R>, TransportError> {
-        match self.subscriber.recv_timeout(timeout) {
+        let got = match self {
+            Self::Fifo(s) => s.recv_timeout(timeout),
+            Self::Ring(s) => s.recv_timeout(timeout),
+        };
+        match got {
             Ok(Some(sample)) => Ok(Some(f(&sample.payload().to_bytes()))),
             Ok(None) => Ok(None),
             Err(e) => Err(err("receive failed")(e.to_string())),

@@ -36,6 +36,15 @@ struct Cli {
     /// Plain log lines instead of the progress bar.
     #[arg(long)]
     no_progress: bool,
+    /// Across hosts: start this host's part of the fleet file's `[network]` (its name
+    /// there). One command per host brings the fleet up (docs/hosts.md).
+    #[arg(long)]
+    host: Option<String>,
+    /// Write the role files of a fleet whose roles run as pods (deploy/k8s/config:
+    /// router, shard, learner, coordinator, actor, evaluator) into this folder, and
+    /// start nothing. The fleet file needs `namespace` and `[network] router`.
+    #[arg(long, value_name = "DIR")]
+    render_pod_roles: Option<PathBuf>,
 }
 
 fn main() -> std::process::ExitCode {
@@ -69,6 +78,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     }
     if let Some(d) = cli.bin_dir {
         cfg.bin_dir = Some(d);
+    }
+    cfg.this_host = cli.host;
+    if let Some(dir) = &cli.render_pod_roles {
+        for p in deadend_fleet::role_specs::RoleSpecs::render_pod_roles(&cfg, dir)? {
+            println!("{}", p.display());
+        }
+        return Ok(());
     }
     let stop = deadend_common::net::lifecycle::stop_on_signals()?;
     let summary = deadend_fleet::fleet::run(cfg, stop, !cli.no_progress)?;

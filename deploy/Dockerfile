@@ -1,7 +1,8 @@
 # Images for a fleet on Kubernetes (deploy/k8s/, docs/kubernetes.md). Two targets:
 #   docker build -f deploy/Dockerfile --target learner -t deadend-learner .
 #   docker build -f deploy/Dockerfile --target roles   -t deadend-roles .
-# `roles` holds the router, shards, actors and the evaluator (pure Rust, no libtorch);
+# `roles` holds the router, shards, actors, the evaluator and the curriculum
+# coordinator (pure Rust, no libtorch);
 # `learner` adds deadend-learner and the CPU libtorch it links. For a GPU learner build
 # with DEADEND_CUDA=1 (the CUDA libtorch) on a CUDA base image.
 # Base images cannot be pulled on the project's machines: a test checks that every file
@@ -22,6 +23,7 @@ COPY --from=build /src/target/release/deadend-router /usr/local/bin/deadend-rout
 COPY --from=build /src/target/release/deadend-replay /usr/local/bin/deadend-replay
 COPY --from=build /src/target/release/deadend-actor /usr/local/bin/deadend-actor
 COPY --from=build /src/target/release/deadend-eval /usr/local/bin/deadend-eval
+COPY --from=build /src/target/release/deadend-coordinator /usr/local/bin/deadend-coordinator
 COPY --from=build /src/target/release/deadend-world /usr/local/bin/deadend-world
 USER deadend
 WORKDIR /home/deadend

@@ -279,6 +279,7 @@ fn check_manifests(docs: &[Value], dockerfile: &str) -> Checked {
 #[test]
 fn the_kubernetes_manifests_start_our_binaries_with_flags_configs_and_ports_they_have() {
     let k8s = repo().join("deploy/k8s");
+    let base = k8s.join("base");
     // The role files are what the fleet's own code writes from fleet.toml today.
     let fleet: FleetConfig =
         deadend_common::config::file::load(Some(&k8s.join("fleet.toml"))).unwrap();
@@ -288,12 +289,12 @@ fn the_kubernetes_manifests_start_our_binaries_with_flags_configs_and_ports_they
     assert_eq!(written.len(), 6);
     for p in &written {
         let name = p.file_name().unwrap();
-        let committed = std::fs::read_to_string(k8s.join("config").join(name)).unwrap_or_default();
+        let committed = std::fs::read_to_string(base.join("config").join(name)).unwrap_or_default();
         assert_eq!(
             committed,
             std::fs::read_to_string(p).unwrap(),
-            "deploy/k8s/config/{} is stale: run deadend-fleet --config deploy/k8s/fleet.toml \
-             --render-pod-roles deploy/k8s/config",
+            "deploy/k8s/base/config/{} is stale: run deadend-fleet --config \
+             deploy/k8s/fleet.toml --render-pod-roles deploy/k8s/base/config",
             name.to_string_lossy()
         );
     }
@@ -316,7 +317,7 @@ fn the_kubernetes_manifests_start_our_binaries_with_flags_configs_and_ports_they
             );
         }
     }
-    let Some(base) = kustomize(&k8s) else {
+    let Some(base) = kustomize(&base) else {
         let ci = std::env::var("CI").is_ok_and(|v| v == "true");
         assert!(!ci, "CI=true and kubectl is missing");
         eprintln!("skipped the manifests: kubectl not found");

@@ -40,7 +40,7 @@ struct Cli {
     /// there). One command per host brings the fleet up (docs/hosts.md).
     #[arg(long)]
     host: Option<String>,
-    /// Write the role files of a fleet whose roles run as pods (deploy/k8s/config:
+    /// Write the role files of a fleet whose roles run as pods (deploy/k8s/base/config:
     /// router, shard, learner, coordinator, actor, evaluator) into this folder, and
     /// start nothing. The fleet file needs `namespace` and `[network] router`.
     #[arg(long, value_name = "DIR")]

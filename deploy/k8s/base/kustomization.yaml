@@ -1,5 +1,5 @@
 # A deadend training fleet on Kubernetes (docs/kubernetes.md):
-#   kubectl apply -k deploy/k8s                       # CPU learner
+#   kubectl apply -k deploy/k8s/base                  # CPU learner
 #   kubectl apply -k deploy/k8s/overlays/gpu          # the learner on a GPU
 apiVersion: kustomize.config.k8s.io/v1beta1
 kind: Kustomization

@@ -208,8 +208,15 @@ mod tests {
         let text = prometheus::TextEncoder::new()
             .encode_to_string(&r.registry.gather())
             .unwrap();
+        // Constant labels come out in no fixed order: each must be on the series.
+        let line = text
+            .lines()
+            .find(|l| l.starts_with("deadend_replay_inserts_total{"))
+            .unwrap_or_else(|| panic!("{text}"));
         assert!(
-            text.contains("deadend_replay_inserts_total{role=\"replay\",shard=\"1\"} 3"),
+            line.contains("role=\"replay\"")
+                && line.contains("shard=\"1\"")
+                && line.ends_with("} 3"),
             "{text}"
         );
         // A second registration of one name is refused, not silently doubled.

@@ -613,3 +613,69 @@ fn recorded_trials_render_with_their_path_reversals_and_collisions() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("junk.mcap"));
 }
+
+/// README "pulling checkpoints": `deadend-eval --checkpoint latest --connect ENDPOINT
+/// --namespace NS` pulls the newest checkpoint from a learner's zenoh queryable (here the
+/// same `checkpoint_store::serve` the learner runs, on loopback) and evaluates it.
+#[test]
+fn the_evaluator_pulls_the_latest_checkpoint_from_a_learner_and_evaluates_it() {
+    use deadend_common::net::transport::{Backend, Transport, TransportConfig, ZenohConfig};
+    let dir = tempfile::tempdir().unwrap();
+    let w = small_weights();
+    write_checkpoint(&dir.path().join("step-000000100"), &w, 100);
+    write_checkpoint(&dir.path().join("step-000000300"), &w, 300);
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let namespace = format!("pull-{}", std::process::id());
+    let learner = Transport::open(&TransportConfig {
+        backend: Backend::Zenoh,
+        namespace: namespace.clone(),
+        zenoh: ZenohConfig {
+            listen: vec![endpoint.clone()],
+            ..Default::default()
+        },
+        ..Default::default()
+    })
+    .unwrap();
+    let _served =
+        deadend_common::net::checkpoint_store::serve(&learner, dir.path().to_path_buf()).unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let o = eval_bin()
+        .args([
+            "--method",
+            "sac",
+            "--seed",
+            "2",
+            "--per-cell",
+            "1",
+            "--no-progress",
+        ])
+        .args([
+            "--checkpoint",
+            "latest",
+            "--connect",
+            &endpoint,
+            "--namespace",
+            &namespace,
+        ])
+        .arg("--out")
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The newest one came over the wire, and its trials were written.
+    let pulled = out.path().join("checkpoint/pulled-latest/meta.json");
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(pulled).unwrap()).unwrap();
+    assert_eq!(meta["updates"], 300);
+    let trials = std::fs::read_to_string(out.path().join("trials.csv")).unwrap();
+    assert_eq!(
+        trials.lines().count(),
+        1 + 30,
+        "one instance per cell of 5 generations"
+    );
+}

@@ -1,6 +1,6 @@
 //! The fleet's metrics in a real Prometheus (issue 14): Debian's `prometheus` (installed
-//! by deploy/setup.sh) scrapes a short local fleet through the targets file the fleet
-//! writes, on loopback, and the key series come back through its HTTP API: env steps/s,
+//! by deploy/setup.sh), with the shipped `dashboards/prometheus.yml`, scrapes a short
+//! local fleet through the targets file the fleet writes, on loopback, and the key series come back through its HTTP API: env steps/s,
 //! inserts/s, updates/s, policy lag and the goal rate by tier. Skips with a message when
 //! `prometheus` is not installed, and fails instead when `CI=true`.
 
@@ -94,7 +94,7 @@ fn prometheus_scrapes_a_running_fleet_and_answers_the_key_queries() {
         bin_dir: Some(bin_dir()),
         progress_interval_s: 0.5,
         budget: Budget {
-            seconds: Some(90.0),
+            seconds: Some(120.0),
             ..Budget::default()
         },
         shards: ShardsConfig {
@@ -137,13 +137,19 @@ fn prometheus_scrapes_a_running_fleet_and_answers_the_key_queries() {
     }
     assert!(targets.exists(), "the fleet wrote no targets file");
     let port = free_port();
+    // The shipped scrape config (README: `prometheus --config.file=dashboards/prometheus.yml`),
+    // pointed at this run's targets file instead of runs/local's.
+    let shipped = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../dashboards/prometheus.yml"),
+    )
+    .unwrap();
+    assert!(shipped.contains("../runs/local/prometheus-targets.json"));
     let config = run.path().join("prometheus.yml");
     std::fs::write(
         &config,
-        format!(
-            "global:\n  scrape_interval: 1s\nscrape_configs:\n  - job_name: deadend\n    \
-             file_sd_configs:\n      - files: [\"{}\"]\n        refresh_interval: 1s\n",
-            targets.display()
+        shipped.replace(
+            "../runs/local/prometheus-targets.json",
+            &targets.display().to_string(),
         ),
     )
     .unwrap();
@@ -164,10 +170,10 @@ fn prometheus_scrapes_a_running_fleet_and_answers_the_key_queries() {
     let queries = [
         (
             "env steps/s",
-            "sum(rate(deadend_actor_env_steps_total[10s]))",
+            "sum(rate(deadend_actor_env_steps_total[20s]))",
         ),
-        ("inserts/s", "sum(rate(deadend_replay_inserts_total[10s]))"),
-        ("updates/s", "sum(rate(deadend_learner_updates_total[10s]))"),
+        ("inserts/s", "sum(rate(deadend_replay_inserts_total[20s]))"),
+        ("updates/s", "sum(rate(deadend_learner_updates_total[20s]))"),
         ("policy lag", "max(deadend_learner_policy_lag_avg) >= 0"),
         (
             "goal rate by tier",
@@ -178,7 +184,7 @@ fn prometheus_scrapes_a_running_fleet_and_answers_the_key_queries() {
     let mut got = std::collections::BTreeMap::new();
     let mut roles = std::collections::BTreeSet::new();
     let t0 = Instant::now();
-    while t0.elapsed() < Duration::from_secs(80) && (got.len() < queries.len() || roles.len() < 3) {
+    while t0.elapsed() < Duration::from_secs(85) && (got.len() < queries.len() || roles.len() < 3) {
         std::thread::sleep(Duration::from_secs(1));
         // Every series says which role exported it.
         for r in query(port, "count by (role) ({__name__=~\"deadend_.+\"})") {

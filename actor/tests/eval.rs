@@ -604,6 +604,26 @@ fn recorded_trials_render_with_their_path_reversals_and_collisions() {
         String::from_utf8_lossy(&ok.stderr)
     );
     assert!(out.with_extension("svg").exists() && out.with_extension("png").exists());
+    // `deadend-eval --record` writes one recording per trial it was asked for.
+    let eval_out = dir.path().join("eval");
+    let o = eval_bin()
+        .args([
+            "--method",
+            "seed-replay",
+            "--seed",
+            "2",
+            "--per-cell",
+            "1",
+            "--no-progress",
+        ])
+        .args(["--record", "all", "--out", eval_out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let recorded = std::fs::read_dir(eval_out.join("episodes"))
+        .unwrap()
+        .count();
+    assert_eq!(recorded, 30, "one MCAP per trial");
     let junk = dir.path().join("junk.mcap");
     std::fs::write(&junk, b"not an mcap file").unwrap();
     let bad = Command::new(&world)

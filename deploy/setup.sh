@@ -54,8 +54,9 @@ need_debian() {
 }
 
 # iproute2: the fleet-across-hosts test builds its hosts as network namespaces;
-# prometheus: the metrics test scrapes a running fleet with the real thing.
-need_debian g++ unzip iproute2 prometheus
+# prometheus: the metrics test scrapes a running fleet with the real thing;
+# openssl: deploy/certs.sh makes the certificates of zenoh's mutual TLS.
+need_debian g++ unzip iproute2 prometheus openssl
 
 pick_python() {
   for py in python3 /usr/bin/python3; do

@@ -325,6 +325,8 @@ impl Actor {
         }
         let held = self.policy.as_ref().map_or(0, |p| p.version());
         self.metrics.policy_version.set(held as i64);
+        let from = self.policy.as_ref().map_or(0, |p| p.incarnation());
+        self.metrics.policy_incarnation.set(from as i64);
         Ok(())
     }
 

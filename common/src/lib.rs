@@ -34,9 +34,12 @@ pub use sim::env::{DeadEndEnv, EnvConfig, StepOutcome};
 
 /// Logs of every deadend process: `tracing` to stderr, filtered by `RUST_LOG`
 /// (default: info, zenoh's own chatter at warn), so stdout stays free for the JSON
-/// `ready`/`stopped` lines and tables.
+/// `ready`/`stopped` lines and tables. Colours only on a terminal: a fleet's role
+/// logs are files that people grep.
 pub fn init_logging() {
+    use std::io::IsTerminal;
     tracing_subscriber::fmt()
+        .with_ansi(std::io::stderr().is_terminal())
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
                 .unwrap_or_else(|_| "info,zenoh=warn".into()),

@@ -131,7 +131,31 @@ pub fn save_with(
     if tmp.exists() {
         fs::remove_dir_all(&tmp).map_err(io(&tmp))?;
     }
-    fs::create_dir_all(&tmp).map_err(io(&tmp))?;
+    let written = write_partial(sac, &tmp, policy_version, eval_score, metrics, trained_with);
+    if written.is_err() {
+        // A full disk or an unwritable folder: leave no half-written folder behind;
+        // the checkpoints before it stay as they were.
+        let _ = fs::remove_dir_all(&tmp);
+    }
+    written?;
+    if final_dir.exists() {
+        fs::remove_dir_all(&final_dir).map_err(io(&final_dir))?;
+    }
+    fs::rename(&tmp, &final_dir).map_err(io(&final_dir))?;
+    fsync_dir(dir)?;
+    Ok(final_dir)
+}
+
+/// Writes the checkpoint's files into the hidden folder `tmp`, fsynced.
+fn write_partial(
+    sac: &Sac,
+    tmp: &Path,
+    policy_version: u64,
+    eval_score: Option<f64>,
+    metrics: BTreeMap<String, f64>,
+    trained_with: Option<serde_json::Value>,
+) -> Result<(), CheckpointError> {
+    fs::create_dir_all(tmp).map_err(io(tmp))?;
     let tensors: Vec<(String, Tensor)> = named(sac)
         .into_iter()
         .map(|(n, t)| (n, t.detach().to_device(tch::Device::Cpu)))
@@ -162,13 +186,7 @@ pub fn save_with(
             .and_then(|f| f.sync_all())
             .map_err(io(f))?;
     }
-    fsync_dir(&tmp)?;
-    if final_dir.exists() {
-        fs::remove_dir_all(&final_dir).map_err(io(&final_dir))?;
-    }
-    fs::rename(&tmp, &final_dir).map_err(io(&final_dir))?;
-    fsync_dir(dir)?;
-    Ok(final_dir)
+    fsync_dir(tmp)
 }
 
 /// Reads `meta.json` of a checkpoint folder.
@@ -193,10 +211,30 @@ pub fn load(
     device: crate::sac::DeviceChoice,
 ) -> Result<(Sac, CheckpointMeta), CheckpointError> {
     let meta = read_meta(ckpt)?;
+    let model = ckpt.join(MODEL);
+    let data_bytes = check_safetensors(&model)?;
+    // meta.json sizes the networks built below: they must fit in what the model file
+    // holds, so a damaged meta.json cannot ask for gigabytes.
+    let widths: Vec<i64> = std::iter::once(meta.obs_dim as i64)
+        .chain(meta.config.hidden.iter().copied())
+        .chain(std::iter::once(meta.act_dim as i64))
+        .collect();
+    let actor_weights = widths.windows(2).try_fold(0u64, |n, w| {
+        let (a, b) = (u64::try_from(w[0]).ok()?, u64::try_from(w[1]).ok()?);
+        n.checked_add(a.checked_mul(b)?)
+    });
+    if actor_weights.is_none_or(|n| n > data_bytes / 4) {
+        return Err(invalid(
+            &ckpt.join(META),
+            format!(
+                "its network ({widths:?}) is larger than {} holds",
+                model.display()
+            ),
+        ));
+    }
     let mut cfg = meta.config.clone();
     cfg.device = device;
     let mut sac = Sac::new(cfg, meta.obs_dim, meta.act_dim);
-    let model = ckpt.join(MODEL);
     let stored: BTreeMap<String, Tensor> = Tensor::read_safetensors(&model)
         .map_err(|e| invalid(&model, e.to_string()))?
         .into_iter()
@@ -223,6 +261,9 @@ pub fn load(
                     format!("{name}: shape {:?}, expected {:?}", src.size(), dst.size()),
                 ));
             }
+            if src.isfinite().all().int64_value(&[]) == 0 {
+                return Err(invalid(&model, format!("{name} holds NaN or ∞")));
+            }
             dst.copy_(src);
         }
         Ok(())
@@ -232,6 +273,105 @@ pub fn load(
     sac.critic_opt.step = meta.adam_steps[1];
     sac.alpha_opt.step = meta.adam_steps[2];
     Ok((sac, meta))
+}
+
+/// Checks a safetensors file against its own size before libtorch copies from it: the
+/// header's length inside the file, JSON that parses, every tensor `F32` with a shape
+/// whose element count (multiplied with overflow checks) fills its byte range, and the
+/// ranges tiling the data exactly. Lengths in the file size nothing until checked.
+/// Returns the bytes of tensor data.
+pub fn check_safetensors(path: &Path) -> Result<u64, CheckpointError> {
+    let bytes = fs::read(path).map_err(io(path))?;
+    let bad = |detail: String| invalid(path, detail);
+    if bytes.len() < 8 {
+        return Err(bad("shorter than a safetensors header".into()));
+    }
+    let n = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes"));
+    if n > (bytes.len() - 8) as u64 {
+        return Err(bad(format!(
+            "header claims {n} bytes, the file holds {}",
+            bytes.len()
+        )));
+    }
+    let header: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_slice(&bytes[8..8 + n as usize])
+            .map_err(|e| bad(format!("header is not a JSON object: {e}")))?;
+    let data = (bytes.len() - 8 - n as usize) as u64;
+    let mut ranges = Vec::with_capacity(header.len());
+    for (name, t) in &header {
+        if name == "__metadata__" {
+            continue;
+        }
+        let dtype = t.get("dtype").and_then(|d| d.as_str());
+        if dtype != Some("F32") {
+            return Err(bad(format!("{name}: dtype {dtype:?}, expected \"F32\"")));
+        }
+        let dims = t
+            .get("shape")
+            .and_then(|s| s.as_array())
+            .ok_or_else(|| bad(format!("{name}: no shape")))?;
+        let mut count = 1u64;
+        for d in dims {
+            count = d
+                .as_u64()
+                .and_then(|d| count.checked_mul(d))
+                .ok_or_else(|| bad(format!("{name}: shape {dims:?} is not a size")))?;
+        }
+        let offsets: Vec<u64> = t
+            .get("data_offsets")
+            .and_then(|o| o.as_array())
+            .map(|o| o.iter().filter_map(|x| x.as_u64()).collect())
+            .unwrap_or_default();
+        let [begin, end] = offsets[..] else {
+            return Err(bad(format!("{name}: data_offsets is not two sizes")));
+        };
+        if begin > end || end > data || Some(end - begin) != count.checked_mul(4) {
+            return Err(bad(format!(
+                "{name}: bytes {begin}..{end} do not hold shape {dims:?} in {data} bytes of data"
+            )));
+        }
+        ranges.push((begin, end));
+    }
+    ranges.sort_unstable();
+    let mut at = 0;
+    for (begin, end) in ranges {
+        if begin != at {
+            return Err(bad(format!(
+                "tensor data overlaps or leaves a gap at byte {at}"
+            )));
+        }
+        at = end;
+    }
+    if at != data {
+        return Err(bad(format!(
+            "{} bytes of data follow the last tensor",
+            data - at
+        )));
+    }
+    Ok(data)
+}
+
+/// The newest checkpoint in `dir` that loads. A damaged one is logged, naming its file,
+/// and the one before it tried, so a corrupt or truncated newest checkpoint costs one
+/// checkpoint interval instead of the run. `None`: the folder holds no checkpoint.
+pub fn load_newest(
+    dir: &Path,
+    device: crate::sac::DeviceChoice,
+) -> Result<Option<(PathBuf, Sac, CheckpointMeta)>, CheckpointError> {
+    if !dir.exists() {
+        return Ok(None);
+    }
+    let mut newest_error = None;
+    for p in list(dir)?.into_iter().rev() {
+        match load(&p, device) {
+            Ok((sac, meta)) => return Ok(Some((p, sac, meta))),
+            Err(e) => {
+                tracing::error!(error = %e, "checkpoint unusable; trying the one before it");
+                newest_error.get_or_insert(e);
+            }
+        }
+    }
+    newest_error.map_or(Ok(None), Err)
 }
 
 /// Writes the policy alone (the `actor.*` tensors, what evaluators and actors need) and

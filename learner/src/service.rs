@@ -12,7 +12,7 @@ use deadend_common::net::metrics_http::MetricsServer;
 use deadend_common::net::replay_client::{LearnerBatch, ReplayClient, ReplayClientConfig};
 use deadend_common::net::transport::{Publisher, Topic, Transport, TransportConfig};
 use deadend_common::wire::ACTION_DIM;
-use prometheus::{Gauge, IntCounter, IntGauge, Registry};
+use prometheus::{Gauge, IntCounter, IntCounterVec, IntGauge, Registry};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -32,11 +32,14 @@ struct LearnerMetrics {
     mean_q: Gauge,
     sample_wait_fraction: Gauge,
     policy_version: IntGauge,
+    incarnation: IntGauge,
     lag_min: Gauge,
     lag_avg: Gauge,
     lag_max: Gauge,
     checkpoint_seconds: Gauge,
+    checkpoint_failures: IntCounter,
     nonfinite_weights: IntCounter,
+    bad_messages: IntCounterVec,
 }
 
 impl LearnerMetrics {
@@ -55,9 +58,18 @@ impl LearnerMetrics {
             lag_avg: r.gauge(n::LAG_AVG)?,
             lag_max: r.gauge(n::LAG_MAX)?,
             checkpoint_seconds: r.gauge(n::CHECKPOINT_SECONDS)?,
+            checkpoint_failures: r.counter(n::CHECKPOINT_FAILURES)?,
             updates: r.counter(n::UPDATES)?,
             policy_version: r.int_gauge(n::POLICY_VERSION)?,
+            incarnation: r.int_gauge(n::INCARNATION)?,
             nonfinite_weights: r.counter(n::NONFINITE_WEIGHTS)?,
+            bad_messages: {
+                let v = r.counter_vec(n::BAD_MESSAGES, &["topic", "reason"])?;
+                for reason in ["undecodable", "wrong_shard"] {
+                    v.with_label_values(&["samples", reason]);
+                }
+                v
+            },
             registry: r.registry,
         })
     }
@@ -140,18 +152,27 @@ impl Learner {
     /// Loads or creates the SAC state, opens the shards' streams and the weights topic,
     /// serves checkpoints and `/metrics`, and broadcasts the first weights.
     fn start(cfg: LearnerConfig, ready: Option<ReadyHook>) -> anyhow::Result<Self> {
-        let resume_from = match (&cfg.resume, &cfg.checkpoint.dir) {
-            (Some(p), _) if p.join("meta.json").exists() => Some(p.clone()),
+        let resumed = match (&cfg.resume, &cfg.checkpoint.dir) {
             (Some(p), _) => {
-                Some(checkpoint::latest(p).with_context(|| format!("--resume {}", p.display()))?)
+                let p = if p.join("meta.json").exists() {
+                    p.clone()
+                } else {
+                    checkpoint::latest(p).with_context(|| format!("--resume {}", p.display()))?
+                };
+                let (sac, meta) = checkpoint::load(&p, cfg.sac.device)
+                    .with_context(|| format!("cannot resume from {}", p.display()))?;
+                Some((p, sac, meta))
             }
-            (None, Some(dir)) if cfg.checkpoint.resume_newest => checkpoint::latest(dir).ok(),
+            // After a restart: the newest checkpoint that loads (a damaged one is
+            // skipped and named in the log).
+            (None, Some(dir)) if cfg.checkpoint.resume_newest => {
+                checkpoint::load_newest(dir, cfg.sac.device)
+                    .with_context(|| format!("no checkpoint in {} loads", dir.display()))?
+            }
             (None, _) => None,
         };
-        let (sac, version) = match &resume_from {
-            Some(p) => {
-                let (sac, meta) = checkpoint::load(p, cfg.sac.device)
-                    .with_context(|| format!("cannot resume from {}", p.display()))?;
+        let (sac, version) = match resumed {
+            Some((p, sac, meta)) => {
                 tracing::info!(path = %p.display(), updates = meta.updates, "resumed");
                 (sac, meta.policy_version)
             }
@@ -214,6 +235,9 @@ impl Learner {
             _checkpoint_server: checkpoint_server,
             _transport: transport,
         };
+        // The counter goes on from the resumed run's total, as its checkpoints do.
+        learner.metrics.updates.inc_by(updates);
+        learner.metrics.incarnation.set(learner.incarnation as i64);
         learner.publish()?;
         learner.metrics.policy_version.set(learner.version as i64);
         Ok(learner)
@@ -259,8 +283,16 @@ impl Learner {
             m.actor_loss.set(stats.actor_loss);
             m.entropy.set(stats.entropy);
         }
+        let client = self.client.stats();
         m.sample_wait_fraction
-            .set(self.client.stats().wait_seconds / self.started.elapsed().as_secs_f64().max(1e-9));
+            .set(client.wait_seconds / self.started.elapsed().as_secs_f64().max(1e-9));
+        for (reason, total) in [
+            ("undecodable", client.bad_messages),
+            ("wrong_shard", client.wrong_shard),
+        ] {
+            let c = m.bad_messages.with_label_values(&["samples", reason]);
+            c.inc_by(total.saturating_sub(c.get()));
+        }
         if self.window_start.0.elapsed() >= Duration::from_secs(10) {
             let rate = (self.sac.updates - self.window_start.1) as f64
                 / self.window_start.0.elapsed().as_secs_f64();
@@ -300,8 +332,17 @@ impl Learner {
         let by_time = c.every_seconds > 0.0
             && self.checkpointed_at.elapsed().as_secs_f64() >= c.every_seconds;
         if by_count || by_time {
-            self.last_checkpoint = self.save()?;
             self.checkpointed_at = Instant::now();
+            match self.save() {
+                Ok(p) => self.last_checkpoint = p,
+                // A full disk or an unwritable folder: the weights are still here and
+                // the checkpoints before stay, so training goes on and the next
+                // interval tries again. The last checkpoint on shutdown is not forgiven.
+                Err(e) => {
+                    self.metrics.checkpoint_failures.inc();
+                    tracing::error!(error = format!("{e:#}"), "checkpoint failed; training on");
+                }
+            }
         }
         Ok(())
     }

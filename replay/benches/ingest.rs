@@ -4,7 +4,10 @@
 //! second, read from its /metrics. The rate limiter is set wide open so it measures the
 //! transport and the shard's insert path, not the limiter.
 //!
-//! `cargo bench -p deadend-replay --bench ingest [-- ipc|zenoh] [--batch N] [--actors N] [--seconds S]`
+//! `cargo bench -p deadend-replay --bench ingest [-- ipc|zenoh] [--batch N] [--actors N] [--seconds S] [--wal]`
+//!
+//! `--wal` turns on the shard's write-ahead log (every stored batch appended before it
+//! is acknowledged, fsync every second), to measure what durability costs.
 
 use deadend_common::net::lifecycle::ShardReady;
 use deadend_common::net::metrics_http::{metric_value, scrape};
@@ -21,6 +24,7 @@ struct Args {
     batch: usize,
     actors: u32,
     seconds: f64,
+    wal: bool,
 }
 
 fn parse_args() -> Args {
@@ -29,6 +33,7 @@ fn parse_args() -> Args {
         batch: 256,
         actors: 1,
         seconds: 3.0,
+        wal: false,
     };
     let mut it = std::env::args().skip(1);
     while let Some(x) = it.next() {
@@ -38,6 +43,7 @@ fn parse_args() -> Args {
             "--batch" => a.batch = it.next().unwrap().parse().unwrap(),
             "--actors" => a.actors = it.next().unwrap().parse().unwrap(),
             "--seconds" => a.seconds = it.next().unwrap().parse().unwrap(),
+            "--wal" => a.wal = true,
             _ => {} // cargo bench passes --bench
         }
     }
@@ -77,6 +83,12 @@ fn run(backend: Backend, args: &Args) -> f64 {
         ]);
     if backend == Backend::Zenoh {
         cmd.args(["--listen", &endpoint]);
+    }
+    let wal_dir = tempfile::tempdir().unwrap();
+    if args.wal {
+        cmd.args(["--write-ahead-log", "--checkpoint-interval", "0"])
+            .arg("--checkpoint-dir")
+            .arg(wal_dir.path());
     }
     let mut shard: RoleProcess<ShardReady> = spawn_role(&mut cmd).drain_stdout();
     let metrics = shard.ready.metrics;
@@ -141,12 +153,13 @@ fn run(backend: Backend, args: &Args) -> f64 {
     let _ = shard.child.wait();
     let rate = (n1 - n0) / dt;
     println!(
-        "{name:>5}: {:>10.0} transitions/s stored ({:.2} GB/s), batch {}, {} actor(s); \
+        "{name:>5}: {:>10.0} transitions/s stored ({:.2} GB/s), batch {}, {} actor(s), write-ahead log {}; \
          batches sent {sent}, undelivered at sender {undelivered}, lost on the way {dropped}",
         rate,
         rate * 408.0 / 1e9,
         args.batch,
-        args.actors
+        args.actors,
+        if args.wal { "on" } else { "off" }
     );
     rate
 }

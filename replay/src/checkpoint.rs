@@ -11,6 +11,8 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 const MAGIC: [u8; 8] = *b"DEADRPL1";
+/// Bytes before the records.
+pub(crate) const HEADER_LEN: usize = 8 + 6 * 8 + 1 + 8;
 
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
@@ -39,11 +41,11 @@ pub enum CheckpointError {
     },
 }
 
-/// Serialises a shard's contents.
-pub fn encode(shard: &ReplayShard) -> Vec<u8> {
-    let (records, keys, next_slot, inserted) = shard.ring().parts();
-    let pri = shard.sampler().priorities(records.len());
-    let mut out = Vec::with_capacity(80 + records.len() * (RECORD_SIZE + 16));
+/// The header both writers put first: magic, capacity, len, next slot, inserted,
+/// limiter inserts and samples, the priorities flag and the largest priority.
+pub(crate) fn header(shard: &ReplayShard, priorities: Option<&(Vec<f64>, f64)>) -> Vec<u8> {
+    let (records, _, next_slot, inserted) = shard.ring().parts();
+    let mut out = Vec::with_capacity(HEADER_LEN);
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&(shard.ring().capacity() as u64).to_le_bytes());
     out.extend_from_slice(&(records.len() as u64).to_le_bytes());
@@ -51,8 +53,19 @@ pub fn encode(shard: &ReplayShard) -> Vec<u8> {
     out.extend_from_slice(&inserted.to_le_bytes());
     out.extend_from_slice(&shard.limiter().inserts().to_le_bytes());
     out.extend_from_slice(&shard.limiter().samples().to_le_bytes());
-    out.push(pri.is_some() as u8);
-    out.extend_from_slice(&pri.as_ref().map_or(0.0, |p| p.1).to_le_bytes());
+    out.push(priorities.is_some() as u8);
+    out.extend_from_slice(&priorities.map_or(0.0, |p| p.1).to_le_bytes());
+    debug_assert_eq!(out.len(), HEADER_LEN);
+    out
+}
+
+/// Serialises a shard's contents in one go (the shard waits meanwhile; a running
+/// service uses [`crate::snapshot`] instead).
+pub fn encode(shard: &ReplayShard) -> Vec<u8> {
+    let (records, keys, _, _) = shard.ring().parts();
+    let pri = shard.sampler().priorities(records.len());
+    let mut out = header(shard, pri.as_ref());
+    out.reserve(records.len() * (RECORD_SIZE + 16) + 4);
     for r in records {
         r.write_le(&mut out);
     }
@@ -89,7 +102,7 @@ pub fn restore(shard: &mut ReplayShard, path: &Path) -> Result<(), CheckpointErr
         path: path.into(),
         detail: detail.into(),
     };
-    if bytes.len() < 8 + 6 * 8 + 1 + 8 + 4 {
+    if bytes.len() < HEADER_LEN + 4 {
         return Err(corrupt("shorter than a header"));
     }
     if bytes[..8] != MAGIC {
@@ -125,7 +138,7 @@ pub fn restore(shard: &mut ReplayShard, path: &Path) -> Result<(), CheckpointErr
     let (lim_inserts, lim_samples) = (u64_at(40), u64_at(48));
     let has_pri = body[56] == 1;
     let max_pri = f64_at(body, 57);
-    let mut o = 65;
+    let mut o = HEADER_LEN;
     let need = len * (RECORD_SIZE + 8) + if has_pri { len * 8 } else { 0 };
     if body.len() != o + need || len > capacity as usize || next_slot >= capacity as usize {
         return Err(corrupt("sizes do not add up"));

@@ -61,6 +61,11 @@ pub struct Cli {
     #[arg(long)]
     #[serde(rename = "checkpoint.interval_s")]
     pub checkpoint_interval: Option<f64>,
+    /// Log every stored batch before acknowledging it, so stored batches survive
+    /// kill -9 (replayed on start, truncated at each checkpoint; needs --checkpoint-dir).
+    #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
+    #[serde(rename = "checkpoint.write_ahead_log")]
+    pub write_ahead_log: Option<bool>,
     /// Address of the Prometheus `/metrics` endpoint (default 127.0.0.1, free port).
     #[arg(long)]
     pub metrics_addr: Option<String>,

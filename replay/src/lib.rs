@@ -13,6 +13,8 @@ pub mod ring;
 pub mod sampler;
 pub mod service;
 pub mod shard;
+pub mod snapshot;
 pub mod sum_tree;
+pub mod wal;
 
 pub use shard::{ReplayShard, ShardConfig, shard_for_actor};

@@ -20,6 +20,9 @@ pub struct ShardMetrics {
     pub blocked_seconds: prometheus::CounterVec,
     pub checkpoint_seconds: Histogram,
     pub last_checkpoint_seconds: Gauge,
+    pub checkpoint_pause_seconds: Gauge,
+    pub checkpoint_failures: IntCounter,
+    pub wal_failures: IntCounter,
     pub credit_window: IntGauge,
 }
 
@@ -48,7 +51,7 @@ impl ShardMetrics {
             refused_batches: r.counter_vec(n::REFUSED_BATCHES, &["reason"])?,
             dropped_batches: r.counter(n::DROPPED_BATCHES)?,
             sequence_jumps: r.counter(n::SEQUENCE_JUMPS)?,
-            bad_messages: r.counter_vec(n::BAD_MESSAGES, &["topic"])?,
+            bad_messages: r.counter_vec(n::BAD_MESSAGES, &["topic", "reason"])?,
             priority_updates: r.counter(n::PRIORITY_UPDATES)?,
             blocked_seconds: r.float_counter_vec(n::BLOCKED_SECONDS, &["side"])?,
             checkpoint_seconds: r.histogram(
@@ -56,6 +59,9 @@ impl ShardMetrics {
                 vec![0.01, 0.05, 0.1, 0.5, 1.0, 2.0, 5.0, 10.0, 30.0],
             )?,
             last_checkpoint_seconds: r.gauge(n::LAST_CHECKPOINT_SECONDS)?,
+            checkpoint_pause_seconds: r.gauge(n::CHECKPOINT_PAUSE_SECONDS)?,
+            checkpoint_failures: r.counter(n::CHECKPOINT_FAILURES)?,
+            wal_failures: r.counter(n::WAL_FAILURES)?,
             credit_window: r.int_gauge(n::CREDIT_OUTSTANDING)?,
             registry: r.registry,
         };
@@ -69,11 +75,16 @@ impl ShardMetrics {
             "schema_version",
             "layout",
             "length",
+            "wrong_shard",
         ] {
             m.refused_batches.with_label_values(&[r]);
         }
-        for t in ["credits", "priorities"] {
-            m.bad_messages.with_label_values(&[t]);
+        for labels in [
+            ["credits", "undecodable"],
+            ["credits", "wrong_shard"],
+            ["priorities", "undecodable"],
+        ] {
+            m.bad_messages.with_label_values(&labels);
         }
         for s in ["insert", "sample"] {
             m.blocked_seconds.with_label_values(&[s]);

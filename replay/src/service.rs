@@ -15,7 +15,9 @@
 
 use crate::checkpoint;
 use crate::metrics::{ShardMetrics, refusal_reason};
-use crate::shard::ReplayShard;
+use crate::shard::{ReplayShard, shard_for_actor};
+use crate::snapshot::{BackgroundCheckpoint, CHUNK_RECORDS, Progress};
+use crate::wal::{self, WriteAheadLog};
 use anyhow::Context;
 pub use deadend_common::config::replay::{CheckpointConfig, ServiceConfig};
 use deadend_common::net::metrics_http::MetricsServer;
@@ -75,6 +77,10 @@ struct Shard {
     sample_blocked_since: Option<Instant>,
     last_status: Option<Instant>,
     checkpoints: u64,
+    /// The periodic checkpoint in progress, copied a chunk a turn and written by a thread,
+    /// and the first log segment it does not hold.
+    checkpointing: Option<(BackgroundCheckpoint, Option<u64>)>,
+    wal: Option<WriteAheadLog>,
     sampled: Vec<crate::sampler::SampledItem>,
     keys: Vec<u64>,
     probs: Vec<f64>,
@@ -99,6 +105,29 @@ pub fn run(
         std::fs::create_dir_all(path.parent().expect("file in a dir"))
             .with_context(|| format!("cannot create checkpoint dir for {}", path.display()))?;
     }
+    // What came in after that checkpoint, from the write-ahead log; the records pass
+    // the checks an insert makes.
+    let wal = match cfg.wal_dir() {
+        Some(dir) => {
+            let before = store.len();
+            let stats = wal::replay(&dir, |batch| {
+                let _ = store.insert_batch(batch);
+            })?;
+            if stats.segments > 0 {
+                tracing::info!(
+                    batches = stats.batches,
+                    damaged_frames = stats.damaged,
+                    transitions = store.ring().inserted(),
+                    added = store.len() - before,
+                    "replayed the write-ahead log"
+                );
+            }
+            restored = store.len();
+            let fsync = Duration::from_secs_f64(cfg.checkpoint.fsync_interval_s);
+            Some(WriteAheadLog::open(&dir, fsync)?)
+        }
+        None => None,
+    };
     let transport = Transport::open(&cfg.transport)?;
     let metrics = ShardMetrics::new(cfg.shard)?;
     metrics.capacity.set(cfg.storage.capacity as i64);
@@ -141,6 +170,8 @@ pub fn run(
         sample_blocked_since: None,
         last_status: None,
         checkpoints: 0,
+        checkpointing: None,
+        wal,
         sampled: Vec::new(),
         keys: Vec::new(),
         probs: Vec::new(),
@@ -163,10 +194,12 @@ pub fn run(
         if shard.cfg.checkpoint.dir.is_some()
             && !interval.is_zero()
             && last_checkpoint.elapsed() >= interval
+            && shard.checkpointing.is_none()
         {
-            shard.checkpoint()?;
+            shard.begin_checkpoint();
             last_checkpoint = Instant::now();
         }
+        shard.advance_checkpoint();
         if busy {
             idle_turns = 0;
         } else {
@@ -183,7 +216,16 @@ pub fn run(
         }
     }
     if shard.cfg.checkpoint.dir.is_some() {
+        // The last one goes in whole: wait for one in progress, then write the shard
+        // as it stops.
+        if let Some((bg, _)) = shard.checkpointing.take() {
+            let _ = bg.finish(&shard.store);
+        }
+        let keep_from = shard.wal.as_mut().map(|w| w.rotate()).transpose()?;
         shard.checkpoint()?;
+        if let (Some(w), Some(k)) = (shard.wal.as_mut(), keep_from) {
+            w.truncate_before(k)?;
+        }
     }
     tracing::info!(
         shard = shard.cfg.shard,
@@ -208,6 +250,12 @@ impl Shard {
         busy |= self.take_transitions()?;
         busy |= self.serve_samples()?;
         self.report_status()?;
+        if let Some(w) = self.wal.as_mut()
+            && let Err(e) = w.sync_if_due()
+        {
+            self.metrics.wal_failures.inc();
+            tracing::error!(error = %e, "write-ahead log fsync failed");
+        }
         self.send_acks()?;
         self.metrics.size.set(self.store.len() as i64);
         Ok(busy)
@@ -282,10 +330,15 @@ impl Shard {
                         / (16 + RECORD_SIZE);
                     self.batch_size = (c.batch_size as usize).clamp(1, max_items);
                 }
-                _ => self
+                Ok(_) => self
                     .metrics
                     .bad_messages
-                    .with_label_values(&["credits"])
+                    .with_label_values(&["credits", "wrong_shard"])
+                    .inc(),
+                Err(_) => self
+                    .metrics
+                    .bad_messages
+                    .with_label_values(&["credits", "undecodable"])
                     .inc(),
             }
         }
@@ -308,7 +361,7 @@ impl Shard {
                 Err(_) => self
                     .metrics
                     .bad_messages
-                    .with_label_values(&["priorities"])
+                    .with_label_values(&["priorities", "undecodable"])
                     .inc(),
             }
         }
@@ -333,7 +386,16 @@ impl Shard {
                 return Ok(false);
             }
             let acked = &mut self.stored_through;
-            if Self::insert_into(&mut self.store, &self.metrics, &mut self.gaps, acked, &held) {
+            let wal = self.wal.as_mut();
+            if Self::insert_into(
+                &mut self.store,
+                &self.metrics,
+                &mut self.gaps,
+                acked,
+                wal,
+                (self.cfg.shard, self.cfg.shards),
+                &held,
+            ) {
                 self.batches_in += 1;
             }
             self.acks_due = true;
@@ -350,6 +412,8 @@ impl Shard {
             // holds back is copied out.
             let acked = &mut self.stored_through;
             let batches_in = &mut self.batches_in;
+            let wal = self.wal.as_mut();
+            let shard = (self.cfg.shard, self.cfg.shards);
             let got = self.transitions.try_recv_with(|bytes| {
                 if self.store.can_insert(Self::records_in(bytes)) {
                     if Self::insert_into(
@@ -357,6 +421,8 @@ impl Shard {
                         &self.metrics,
                         &mut self.gaps,
                         acked,
+                        wal,
+                        shard,
                         bytes,
                     ) {
                         *batches_in += 1;
@@ -391,10 +457,26 @@ impl Shard {
         metrics: &ShardMetrics,
         gaps: &mut GapCounter,
         stored_through: &mut std::collections::BTreeMap<u32, u32>,
+        wal: Option<&mut WriteAheadLog>,
+        shard: (u32, u32),
         bytes: &[u8],
     ) -> bool {
         let mut sender = None;
         match parse_batch(bytes) {
+            Ok((_, body))
+                if body.chunks_exact(RECORD_SIZE).any(|r| {
+                    let actor = u32::from_le_bytes(r[16..20].try_into().expect("4 bytes"));
+                    shard_for_actor(actor, shard.1) != shard.0
+                }) =>
+            {
+                // Records of an actor that writes to another shard: a misconfigured or
+                // forged sender. Nothing of it is stored or acknowledged.
+                metrics
+                    .refused_batches
+                    .with_label_values(&["wrong_shard"])
+                    .inc();
+                return false;
+            }
             Ok((header, body)) => {
                 if body.len() >= RECORD_SIZE {
                     let actor = u32::from_le_bytes(body[16..20].try_into().unwrap());
@@ -415,7 +497,20 @@ impl Shard {
             }
         }
         let out = store.insert_batch(bytes).expect("parsed above");
+        // Logged before it is acknowledged; a batch the log refused (a full disk) is
+        // kept in memory but not acknowledged, so its sender is not told it is safe.
+        let logged = match wal {
+            Some(w) if out.accepted > 0 => w
+                .append(bytes)
+                .inspect_err(|e| {
+                    metrics.wal_failures.inc();
+                    tracing::error!(error = %e, "write-ahead log append failed");
+                })
+                .is_ok(),
+            _ => true,
+        };
         if let Some((actor, seq)) = sender
+            && logged
             && (stored_through.len() < MAX_ACKED_SENDERS || stored_through.contains_key(&actor))
         {
             stored_through.insert(actor, seq);
@@ -476,6 +571,62 @@ impl Shard {
             .credit_window
             .set(self.granted_until.saturating_sub(self.next_seq) as i64);
         Ok(any)
+    }
+
+    /// Starts a periodic checkpoint; its copy goes on a chunk a turn.
+    fn begin_checkpoint(&mut self) {
+        let Some(path) = self.cfg.checkpoint_path() else {
+            return;
+        };
+        // The log starts a new segment at the snapshot's moment: the ones before it
+        // hold nothing the checkpoint will not.
+        let keep_from = match self.wal.as_mut().map(|w| w.rotate()).transpose() {
+            Ok(k) => k,
+            Err(e) => {
+                self.metrics.checkpoint_failures.inc();
+                tracing::error!(error = %e, "cannot start a write-ahead log segment; no checkpoint this interval");
+                return;
+            }
+        };
+        self.checkpointing = Some((BackgroundCheckpoint::begin(&self.store, &path), keep_from));
+    }
+
+    /// A turn's share of the periodic checkpoint. A failed write is logged and counted
+    /// and the shard goes on: the previous checkpoint file is untouched, and the next
+    /// interval tries again.
+    fn advance_checkpoint(&mut self) {
+        let Some((bg, keep_from)) = self.checkpointing.as_mut() else {
+            return;
+        };
+        match bg.advance(&self.store, CHUNK_RECORDS) {
+            Progress::Copying | Progress::Writing => {}
+            Progress::Written(r) => {
+                if let (Some(w), Some(k)) = (self.wal.as_mut(), *keep_from)
+                    && let Err(e) = w.truncate_before(k)
+                {
+                    tracing::warn!(error = %e, "cannot remove old write-ahead log segments: a restart before the next checkpoint replays them on top of this one (duplicate transitions)");
+                }
+                self.checkpointing = None;
+                self.checkpoints += 1;
+                self.metrics.checkpoint_seconds.observe(r.seconds);
+                self.metrics.last_checkpoint_seconds.set(r.seconds);
+                self.metrics
+                    .checkpoint_pause_seconds
+                    .set(r.longest_pause.as_secs_f64());
+                tracing::info!(
+                    size = r.transitions,
+                    secs = r.seconds,
+                    longest_pause_ms = r.longest_pause.as_secs_f64() * 1e3,
+                    restarts = r.restarts,
+                    "checkpoint written"
+                );
+            }
+            Progress::Failed(e) => {
+                self.checkpointing = None;
+                self.metrics.checkpoint_failures.inc();
+                tracing::error!(error = %e, "checkpoint failed; the previous one stays, retrying at the next interval");
+            }
+        }
     }
 
     fn checkpoint(&mut self) -> anyhow::Result<()> {

@@ -17,6 +17,14 @@ pub struct CheckpointConfig {
     /// Seconds between periodic checkpoints (300; 0 turns periodic ones off, the one on
     /// shutdown is still written).
     pub interval_s: f64,
+    /// Append every stored batch to a write-ahead log in `DIR/wal-I/` before it is
+    /// acknowledged, replayed on start and truncated at each checkpoint, so that what
+    /// actors were told is stored survives kill -9 (false: a crash loses what came in
+    /// since the last checkpoint). Needs `dir`.
+    pub write_ahead_log: bool,
+    /// Seconds between fsyncs of the log (1.0; 0: every batch), which bounds what a
+    /// power loss, rather than a crash, takes.
+    pub fsync_interval_s: f64,
 }
 
 impl Default for CheckpointConfig {
@@ -24,6 +32,8 @@ impl Default for CheckpointConfig {
         Self {
             dir: None,
             interval_s: 300.0,
+            write_ahead_log: false,
+            fsync_interval_s: 1.0,
         }
     }
 }
@@ -97,10 +107,29 @@ impl ServiceConfig {
         if !(self.checkpoint.interval_s >= 0.0 && self.checkpoint.interval_s.is_finite()) {
             return Err(bad("checkpoint.interval_s must be ≥ 0".into()));
         }
+        let fsync = self.checkpoint.fsync_interval_s;
+        if !(fsync >= 0.0 && fsync.is_finite()) {
+            return Err(bad(format!(
+                "checkpoint.fsync_interval_s must be a number of seconds ≥ 0, not {fsync}"
+            )));
+        }
+        if self.checkpoint.write_ahead_log && self.checkpoint.dir.is_none() {
+            return Err(bad(
+                "checkpoint.write_ahead_log needs checkpoint.dir (the log lives beside the checkpoint)".into(),
+            ));
+        }
         if self.max_batches_per_turn == 0 {
             return Err(bad("max_batches_per_turn must be ≥ 1".into()));
         }
         Ok(())
+    }
+
+    /// The write-ahead log's folder, when it is on.
+    pub fn wal_dir(&self) -> Option<PathBuf> {
+        let dir = self.checkpoint.dir.as_ref()?;
+        self.checkpoint
+            .write_ahead_log
+            .then(|| dir.join(format!("wal-{}", self.shard)))
     }
 
     pub fn checkpoint_path(&self) -> Option<PathBuf> {

@@ -1,6 +1,7 @@
 //! The zenoh router's settings (`deadend-router --config`): where it listens and serves
 //! `/metrics`. A fleet across hosts runs one; every role there connects to it.
 
+use super::transport::ZenohTls;
 use super::{ConfigError, DEFAULT_METRICS_ADDR};
 use serde::{Deserialize, Serialize};
 
@@ -12,6 +13,13 @@ pub struct RouterConfig {
     pub listen: Vec<String>,
     /// `/metrics` address ("127.0.0.1:0").
     pub metrics_addr: String,
+    /// The fleet's topic prefix ("deadend"), which its access rules name.
+    pub namespace: String,
+    /// Mutual TLS (none: plain TCP). With it the router listens on `tls/` endpoints,
+    /// accepts only peers whose certificate the fleet's authority signed, and lets each
+    /// role, read from its certificate's common name, publish and receive only its own
+    /// topics (`deadend_common::net::access`, README "Access").
+    pub tls: Option<ZenohTls>,
 }
 
 impl Default for RouterConfig {
@@ -19,6 +27,8 @@ impl Default for RouterConfig {
         Self {
             listen: vec!["tcp/127.0.0.1:7447".into()],
             metrics_addr: DEFAULT_METRICS_ADDR.into(),
+            namespace: "deadend".into(),
+            tls: None,
         }
     }
 }

@@ -40,6 +40,38 @@ pub struct ZenohConfig {
     pub listen: Vec<String>,
     /// Endpoints to connect to, e.g. a shard's `tcp/127.0.0.1:7447` (none).
     pub connect: Vec<String>,
+    /// Mutual TLS (none: plain TCP). With it the endpoints are `tls/HOST:PORT`; this
+    /// process shows its certificate to every peer and accepts only peers whose
+    /// certificate the same authority signed (`deploy/certs.sh` makes them).
+    pub tls: Option<ZenohTls>,
+    /// Router mode only: enforce each role's rights by the common name of its TLS
+    /// certificate (false). What each role may publish and receive is listed in
+    /// docs/hosts.md ("Access"); anything else is refused, anyone else has no rights.
+    /// Needs `tls`.
+    pub access_control: bool,
+}
+
+/// The files of this process's mutual TLS, as PEM.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ZenohTls {
+    /// The certificate authority that signs every certificate of the fleet.
+    pub ca: std::path::PathBuf,
+    /// This process's certificate; its common name is its role (`actor`, `shard`, ...).
+    pub certificate: std::path::PathBuf,
+    /// That certificate's private key (PKCS#8).
+    pub private_key: std::path::PathBuf,
+}
+
+impl ZenohTls {
+    /// The files `deploy/certs.sh DIR` writes for `role`.
+    pub fn in_dir(dir: &std::path::Path, role: &str) -> Self {
+        Self {
+            ca: dir.join("ca.pem"),
+            certificate: dir.join(format!("{role}.pem")),
+            private_key: dir.join(format!("{role}.key")),
+        }
+    }
 }
 
 /// Transport settings, shared by every role; every default is the value shown.

@@ -37,6 +37,7 @@ pub mod names {
             GOAL_RATE = "actor_goal_rate", "Goal rate over this actor's last 100 episodes";
             TIER = "actor_tier", "Training tier: 0 easy, 1 medium, 2 hard";
             POLICY_VERSION = "actor_policy_version", "Version of the weights acting now (0: none yet)";
+            POLICY_INCARNATION = "actor_policy_incarnation", "Start time (ms since 1970) of the learner whose weights act now (0: none yet)";
             ACTING_WITH_POLICY = "actor_acting_with_policy", "1 once warm-up is over and weights have arrived, else 0";
             WEIGHTS_RECEIVED = "actor_weights_received_total", "Weight messages taken";
             BAD_MESSAGES = "actor_bad_messages_total", "Messages refused, by topic";
@@ -58,14 +59,17 @@ pub mod names {
             SAMPLES = "replay_samples_total", "Transitions sampled for the learner";
             SAMPLE_BATCHES = "replay_sample_batches_total", "Sample batches sent";
             REJECTED_RECORDS = "replay_rejected_records_total", "Records refused by validation, by reason";
-            REFUSED_BATCHES = "replay_refused_batches_total", "Whole transition batches refused (header, layout, length), by reason";
+            REFUSED_BATCHES = "replay_refused_batches_total", "Whole transition batches refused, by reason (truncated, bad_magic, schema_version, layout, length, wrong_shard: an actor of another shard)";
             DROPPED_BATCHES = "replay_dropped_batches_total", "Transition batches lost between actors and the shard (sequence gaps)";
             SEQUENCE_JUMPS = "replay_sequence_jumps_total", "Sequence jumps too large to be losses (a restarted or forged sender), not counted as drops";
-            BAD_MESSAGES = "replay_bad_messages_total", "Undecodable credit or priority messages, by topic";
+            BAD_MESSAGES = "replay_bad_messages_total", "Credit or priority messages refused, by topic and reason (undecodable, wrong_shard)";
             PRIORITY_UPDATES = "replay_priority_updates_total", "Priorities updated from the learner";
             BLOCKED_SECONDS = "replay_rate_limiter_blocked_seconds_total", "Seconds the rate limiter held inserts back, or refused samples the learner had credit for";
             CHECKPOINT_SECONDS = "replay_checkpoint_seconds", "Checkpoint write time";
-            LAST_CHECKPOINT_SECONDS = "replay_last_checkpoint_seconds", "Duration of the latest checkpoint";
+            LAST_CHECKPOINT_SECONDS = "replay_last_checkpoint_seconds", "Duration of the latest checkpoint, begin to file in place";
+            CHECKPOINT_PAUSE_SECONDS = "replay_checkpoint_pause_seconds", "Longest that one turn of the shard waited on the latest periodic checkpoint (inserts and samples wait that long)";
+            CHECKPOINT_FAILURES = "replay_checkpoint_failures_total", "Periodic checkpoints that could not be written (the previous file stays)";
+            WAL_FAILURES = "replay_wal_failures_total", "Write-ahead log appends or fsyncs that failed (those batches are not acknowledged)";
             CREDIT_OUTSTANDING = "replay_credit_outstanding_batches", "Sample batches the learner has granted and the shard has not sent yet";
         }
     }
@@ -74,7 +78,9 @@ pub mod names {
         catalog! {
             UPDATES = "learner_updates_total", "SAC updates done";
             POLICY_VERSION = "learner_policy_version", "Latest broadcast version";
+            INCARNATION = "learner_incarnation", "This learner process's start time (ms since 1970), sent beside each version: a restarted learner's weights win although its versions start lower";
             NONFINITE_WEIGHTS = "learner_nonfinite_weights_total", "Broadcasts skipped because the actor's weights held NaN or ∞";
+            BAD_MESSAGES = "learner_bad_messages_total", "Sample batches refused, by topic and reason (undecodable, wrong_shard)";
             UPDATES_PER_SECOND = "learner_updates_per_second", "Updates per second, last 10 s";
             CRITIC_LOSS = "learner_critic_loss", "Critic loss of the last update";
             ACTOR_LOSS = "learner_actor_loss", "Actor loss of the last actor update";
@@ -86,6 +92,7 @@ pub mod names {
             LAG_AVG = "learner_policy_lag_avg", "Versions behind, mean over the last batch";
             LAG_MAX = "learner_policy_lag_max", "Versions behind, oldest transition of the last batch";
             CHECKPOINT_SECONDS = "learner_checkpoint_seconds", "Duration of the latest checkpoint";
+            CHECKPOINT_FAILURES = "learner_checkpoint_failures_total", "Periodic checkpoints that could not be written (training goes on; the earlier ones stay)";
         }
     }
 

@@ -3,6 +3,8 @@
 //! checkpoint store and the lifecycle lines a supervisor reads. The transports, the
 //! client and the server need the `net` feature.
 
+#[cfg(feature = "net")]
+pub mod access;
 pub mod checkpoint_store;
 pub mod lifecycle;
 #[cfg(feature = "net")]

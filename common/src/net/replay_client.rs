@@ -101,6 +101,8 @@ pub struct ReplayClientStats {
     pub batches_lost: u64,
     /// Messages that were not valid sample batches (counted, skipped).
     pub bad_messages: u64,
+    /// Sample batches naming another shard than their topic's (counted, skipped).
+    pub wrong_shard: u64,
     pub learner_batches: u64,
     /// Seconds spent inside [`ReplayClient::next_batch`] waiting for data.
     pub wait_seconds: f64,
@@ -174,7 +176,7 @@ impl ReplayClient {
                     continue;
                 };
                 if batch.header.shard != s.id {
-                    self.stats.bad_messages += 1;
+                    self.stats.wrong_shard += 1;
                     continue;
                 }
                 let h = batch.header;

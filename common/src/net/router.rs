@@ -41,10 +41,13 @@ pub fn run(cfg: RouterConfig, stop: Arc<AtomicBool>) -> anyhow::Result<RouterSto
     let t0 = Instant::now();
     let transport = Transport::open(&TransportConfig {
         backend: Backend::Zenoh,
+        namespace: cfg.namespace.clone(),
         zenoh: ZenohConfig {
             mode: ZenohMode::Router,
             listen: cfg.listen.clone(),
             connect: Vec::new(),
+            access_control: cfg.tls.is_some(),
+            tls: cfg.tls.clone(),
         },
         ..TransportConfig::default()
     })?;
@@ -52,7 +55,7 @@ pub fn run(cfg: RouterConfig, stop: Arc<AtomicBool>) -> anyhow::Result<RouterSto
     let up = metrics.int_gauge(crate::net::metrics::names::router::UP)?;
     up.set(1);
     let server = MetricsServer::start(&cfg.metrics_addr, metrics.registry.clone())?;
-    tracing::info!(listen = ?cfg.listen, metrics = %server.addr(), "router up");
+    tracing::info!(listen = ?cfg.listen, metrics = %server.addr(), tls = cfg.tls.is_some(), access_control = cfg.tls.is_some(), "router up");
     announce(&RouterEvent::Ready(RouterReady {
         metrics: server.addr(),
         listen: cfg.listen.clone(),

@@ -41,6 +41,12 @@ pub struct ShardsConfig {
     pub error_buffer: f64,
     /// Seconds between periodic shard checkpoints (300; 0: only at shutdown).
     pub checkpoint_interval_s: f64,
+    /// Each shard logs every stored batch before acknowledging it (false), so a shard
+    /// killed with kill -9 comes back with everything it had acknowledged; without the
+    /// log it loses what came in since its last checkpoint. README "Faults".
+    pub write_ahead_log: bool,
+    /// Seconds between fsyncs of that log (1.0; 0: every batch).
+    pub fsync_interval_s: f64,
     /// Sampling seed of shard 0; shard I uses this + I (1000).
     pub seed: u64,
 }
@@ -55,6 +61,8 @@ impl Default for ShardsConfig {
             samples_per_insert: 8.0,
             error_buffer: 25_600.0,
             checkpoint_interval_s: 300.0,
+            write_ahead_log: false,
+            fsync_interval_s: 1.0,
             seed: 1000,
         }
     }

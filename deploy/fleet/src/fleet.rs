@@ -196,7 +196,7 @@ impl Fleet {
         let coordinator_stop = Arc::new(AtomicBool::new(false));
         let coordinator = if learner.is_some() {
             Some(Coordinator::start(
-                &specs.transport(),
+                &specs.transport("coordinator"),
                 curriculum,
                 coordinator_stop.clone(),
             )?)
@@ -401,7 +401,7 @@ impl Fleet {
             env_steps_per_second: run_steps as f64 / seconds.max(1e-9),
             stored: p.stored,
             updates: learner_line.as_ref().map_or(p.updates, |l| l.updates),
-            updates_per_second: p.updates as f64 / seconds.max(1e-9),
+            updates_per_second: self.progress.this_run().1 as f64 / seconds.max(1e-9),
             policy_version: learner_line
                 .as_ref()
                 .map_or(p.policy_version, |l| l.policy_version),

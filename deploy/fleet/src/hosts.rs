@@ -69,6 +69,12 @@ pub struct NetworkConfig {
     /// process connects there (zenoh client mode, multicast scouting off).
     pub router: String,
     pub hosts: Vec<Host>,
+    /// Folder of `deploy/certs.sh`'s files (none: plain TCP). With it every link is
+    /// mutual TLS, each process shows its role's certificate, and the router lets each
+    /// role publish and receive only its own topics (README "Access"); `router` is then
+    /// a `tls/HOST:PORT` endpoint.
+    #[serde(default)]
+    pub certificates: Option<std::path::PathBuf>,
 }
 
 /// Why a `[network]` section cannot work.
@@ -81,10 +87,20 @@ impl NetworkConfig {
     /// 0..`actors` on exactly one, host names unique, the router a `tcp/` endpoint.
     pub fn validate(&self, actors: u32, evaluator: bool) -> Result<(), NetworkError> {
         let bad = |m: String| Err(NetworkError(m));
-        if !self.router.starts_with("tcp/") || !self.router[4..].contains(':') {
+        let scheme = if self.certificates.is_some() {
+            "tls"
+        } else {
+            "tcp"
+        };
+        if !self.router.starts_with(&format!("{scheme}/")) || !self.router[4..].contains(':') {
             return bad(format!(
-                "router {:?} must be a tcp endpoint like tcp/10.0.0.1:7447",
-                self.router
+                "router {:?} must be a {scheme} endpoint like {scheme}/10.0.0.1:7447{}",
+                self.router,
+                if scheme == "tls" {
+                    " (certificates are set)"
+                } else {
+                    " (tls/ needs certificates)"
+                }
             ));
         }
         let mut names = BTreeSet::new();

@@ -57,8 +57,12 @@ pub(crate) struct ProgressSampler {
     /// Env steps of earlier incarnations of each actor (their counters restart at 0).
     steps_base: Vec<u64>,
     steps_last: Vec<u64>,
-    /// When the last sample was taken, and its env steps and updates (this invocation's).
+    /// When the last sample was taken, its env steps (this invocation's) and the
+    /// learner's update count.
     prev: (Instant, u64, u64),
+    /// The learner's update count at this invocation's first sample: a resumed learner
+    /// counts on from its checkpoint, and the budget counts this invocation's updates.
+    updates_base: Option<u64>,
     log: std::fs::File,
     interval: Duration,
     /// The newest sample.
@@ -92,6 +96,7 @@ impl ProgressSampler {
             steps_base: vec![0; actors],
             steps_last: vec![0; actors],
             prev: (Instant::now(), 0, 0),
+            updates_base: None,
             log,
             interval,
             last: Progress::default(),
@@ -110,7 +115,8 @@ impl ProgressSampler {
 
     /// Env steps and updates of this invocation at the last sample (the budget's count).
     pub(crate) fn this_run(&self) -> (u64, u64) {
-        (self.prev.1, self.prev.2)
+        let base = self.updates_base.unwrap_or(0);
+        (self.prev.1, self.prev.2.saturating_sub(base))
     }
 
     /// Scrapes every role, appends the sample to `progress.jsonl` and returns it.
@@ -159,6 +165,9 @@ impl ProgressSampler {
             .and_then(|m| scrape(m).ok())
             .unwrap_or_default();
         let updates = metric_sum(&lt, learner::UPDATES.name, "") as u64;
+        if !lt.is_empty() && self.updates_base.is_none() {
+            self.updates_base = Some(updates);
+        }
         let et = roles
             .evaluator
             .as_ref()

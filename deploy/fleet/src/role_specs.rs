@@ -15,7 +15,9 @@ use deadend_common::config::replay::{
     CheckpointConfig, RateLimiterConfig, SamplerConfig, SamplerKind, ServiceConfig, ShardConfig,
 };
 use deadend_common::config::router::RouterConfig;
-use deadend_common::config::transport::{Backend, TransportConfig, ZenohConfig, ZenohMode};
+use deadend_common::config::transport::{
+    Backend, TransportConfig, ZenohConfig, ZenohMode, ZenohTls,
+};
 use deadend_common::world::scenario::Tier;
 use std::path::{Path, PathBuf};
 
@@ -114,11 +116,16 @@ impl RoleSpecs {
         };
         let router = RouterConfig {
             listen: vec![network.router.clone()],
+            namespace: namespace.clone(),
+            tls: network
+                .certificates
+                .as_deref()
+                .map(|d| ZenohTls::in_dir(d, "router")),
             ..RouterConfig::default()
         };
         let coordinator = deadend_common::config::coordinator::CoordinatorConfig {
             curriculum: cfg.curriculum,
-            transport: specs.transport(),
+            transport: specs.transport("coordinator"),
             state_dir: Some(cfg.run_dir.join("coordinator")),
             ..Default::default()
         };
@@ -148,25 +155,28 @@ impl RoleSpecs {
 
     /// The transport every role of this fleet uses: iceoryx2 on one host; across
     /// hosts, zenoh in client mode through the router.
-    pub(crate) fn transport(&self) -> TransportConfig {
+    /// `role` names the certificate it shows when the fleet runs with mutual TLS.
+    pub(crate) fn transport(&self, role: &str) -> TransportConfig {
         TransportConfig {
             namespace: self.namespace.clone(),
             ..match &self.cfg.network {
                 None => TransportConfig::default(),
                 Some(n) => TransportConfig {
                     backend: Backend::Zenoh,
-                    zenoh: self.router_client(n),
+                    zenoh: self.router_client(n, role),
                     ..TransportConfig::default()
                 },
             }
         }
     }
 
-    fn router_client(&self, n: &crate::hosts::NetworkConfig) -> ZenohConfig {
+    fn router_client(&self, n: &crate::hosts::NetworkConfig, role: &str) -> ZenohConfig {
         ZenohConfig {
             mode: ZenohMode::Client,
             listen: Vec::new(),
             connect: vec![n.router.clone()],
+            tls: n.certificates.as_deref().map(|d| ZenohTls::in_dir(d, role)),
+            access_control: false,
         }
     }
 
@@ -192,6 +202,11 @@ impl RoleSpecs {
         let config = RouterConfig {
             listen: vec![n.router.clone()],
             metrics_addr: self.metrics_addr(),
+            namespace: self.namespace.clone(),
+            tls: n
+                .certificates
+                .as_deref()
+                .map(|d| ZenohTls::in_dir(d, "router")),
         };
         let path = write_config(&self.roles_dir, "router", &config)?;
         Ok(Some(self.spec("router".into(), bin, &[], path)))
@@ -226,10 +241,12 @@ impl RoleSpecs {
                 },
                 ..ShardConfig::default()
             },
-            transport: self.transport(),
+            transport: self.transport("shard"),
             checkpoint: CheckpointConfig {
                 dir: Some(self.cfg.run_dir.join(format!("shard-{i}"))),
                 interval_s: s.checkpoint_interval_s,
+                write_ahead_log: s.write_ahead_log,
+                fsync_interval_s: s.fsync_interval_s,
             },
             seed: s.seed.wrapping_add(i as u64),
             metrics_addr: self.metrics_addr(),
@@ -258,14 +275,18 @@ impl RoleSpecs {
         Ok(LearnerConfig {
             sac,
             shards: self.cfg.shards.count,
-            transport: self.transport(),
+            transport: self.transport("learner"),
             checkpoint: LearnerCheckpointConfig {
                 dir: Some(dir),
                 every_updates: l.checkpoint_every,
                 every_seconds: l.checkpoint_every_s,
                 keep_last: l.keep_last,
                 // Across hosts the evaluator pulls checkpoints through the router.
-                serve: self.cfg.network.as_ref().map(|n| self.router_client(n)),
+                serve: self
+                    .cfg
+                    .network
+                    .as_ref()
+                    .map(|n| self.router_client(n, "learner")),
                 // A pod restarted on its volume goes on from its newest checkpoint.
                 resume_newest: self.pods,
             },
@@ -300,7 +321,7 @@ impl RoleSpecs {
                 every: a.record_every.max(1),
             },
             env: a.env,
-            transport: self.transport(),
+            transport: self.transport("actor"),
             metrics_addr: self.metrics_addr(),
             ..ActorConfig::default()
         }
@@ -328,7 +349,7 @@ impl RoleSpecs {
             validation_instances: e.instances,
             interval_s: e.interval_s,
             metrics_addr: self.metrics_addr(),
-            pull: pulls.then(|| self.transport()),
+            pull: pulls.then(|| self.transport("evaluator")),
             ..WatchSettings::default()
         }
     }

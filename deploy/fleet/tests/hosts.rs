@@ -13,168 +13,10 @@
 //! Needs root and iproute2; it skips with a message otherwise, and fails instead of
 //! skipping when `CI=true`.
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-/// target/debug (or release): where `cargo test --workspace` put the binaries.
-fn bin_dir() -> PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    let dir = exe.parent().unwrap().parent().unwrap().to_path_buf();
-    for b in [
-        "deadend-fleet",
-        "deadend-router",
-        "deadend-replay",
-        "deadend-learner",
-        "deadend-actor",
-        "deadend-eval",
-    ] {
-        assert!(
-            dir.join(b).exists(),
-            "{} missing: run the whole workspace's tests (cargo test --workspace builds every binary)",
-            dir.join(b).display()
-        );
-    }
-    dir
-}
-
-fn sh(args: &[&str]) -> Result<(), String> {
-    let out = Command::new(args[0])
-        .args(&args[1..])
-        .output()
-        .map_err(|e| format!("{}: {e}", args.join(" ")))?;
-    if out.status.success() {
-        Ok(())
-    } else {
-        Err(format!(
-            "{} failed: {}",
-            args.join(" "),
-            String::from_utf8_lossy(&out.stderr).trim()
-        ))
-    }
-}
-
-/// Three hosts and a switch, as network namespaces; removed on drop.
-struct TestNetwork {
-    tag: String,
-    subnet: u32,
-    hosts: Vec<String>,
-}
-
-impl TestNetwork {
-    const HOSTS: [&'static str; 3] = ["trainer", "actors", "eval"];
-
-    fn create() -> Result<Self, String> {
-        let pid = std::process::id();
-        let tag = format!("dd{}", pid % 100_000);
-        let net = Self {
-            subnet: 10 + pid % 240,
-            hosts: Self::HOSTS.iter().map(|h| format!("{tag}-{h}")).collect(),
-            tag,
-        };
-        let sw = format!("{}-sw", net.tag);
-        sh(&["ip", "netns", "add", &sw])?;
-        sh(&["ip", "-n", &sw, "link", "add", "br0", "type", "bridge"])?;
-        sh(&["ip", "-n", &sw, "link", "set", "br0", "up"])?;
-        for (i, ns) in net.hosts.iter().enumerate() {
-            sh(&["ip", "netns", "add", ns])?;
-            // Both ends are created inside the switch's namespace (no interface ever
-            // appears in the machine's own), then one end moves into the host.
-            let (host_end, sw_end) = (format!("{}h{i}", net.tag), format!("{}s{i}", net.tag));
-            sh(&[
-                "ip", "-n", &sw, "link", "add", &host_end, "type", "veth", "peer", "name", &sw_end,
-            ])?;
-            sh(&["ip", "-n", &sw, "link", "set", &host_end, "netns", ns])?;
-            sh(&["ip", "-n", &sw, "link", "set", &sw_end, "master", "br0"])?;
-            sh(&["ip", "-n", &sw, "link", "set", &sw_end, "up"])?;
-            sh(&["ip", "-n", ns, "link", "set", "lo", "up"])?;
-            sh(&["ip", "-n", ns, "link", "set", &host_end, "name", "eth0"])?;
-            let addr = format!("{}/24", net.address(i));
-            sh(&["ip", "-n", ns, "addr", "add", &addr, "dev", "eth0"])?;
-            sh(&["ip", "-n", ns, "link", "set", "eth0", "up"])?;
-        }
-        Ok(net)
-    }
-
-    /// The address of host `i` (0: trainer, 1: actors, 2: eval).
-    fn address(&self, i: usize) -> String {
-        format!("10.231.{}.{}", self.subnet, i + 1)
-    }
-
-    /// `deadend-fleet --host NAME` inside host `i`, in its own process group.
-    fn start_fleet(&self, i: usize, config: &Path, run_dir: &Path, log: &Path) -> Child {
-        use std::os::unix::process::CommandExt;
-        let bins = bin_dir();
-        let log = std::fs::File::create(log).unwrap();
-        Command::new("ip")
-            .args(["netns", "exec", &self.hosts[i]])
-            .arg(bins.join("deadend-fleet"))
-            .arg("--config")
-            .arg(config)
-            .args(["--host", Self::HOSTS[i], "--no-progress"])
-            .arg("--run-dir")
-            .arg(run_dir)
-            .arg("--bin-dir")
-            .arg(&bins)
-            .stdout(Stdio::from(log.try_clone().unwrap()))
-            .stderr(Stdio::from(log))
-            .process_group(0)
-            .spawn()
-            .expect("ip netns exec deadend-fleet")
-    }
-}
-
-impl Drop for TestNetwork {
-    fn drop(&mut self) {
-        // Deleting a namespace removes its interfaces, and the veth peers with them.
-        for ns in self.hosts.iter().chain([&format!("{}-sw", self.tag)]) {
-            let _ = sh(&["ip", "netns", "delete", ns]);
-        }
-    }
-}
-
-/// The newest line of a run folder's progress.jsonl.
-fn last_progress(run_dir: &Path) -> serde_json::Value {
-    std::fs::read_to_string(run_dir.join("progress.jsonl"))
-        .ok()
-        .and_then(|t| t.lines().last().map(str::to_string))
-        .and_then(|l| serde_json::from_str(&l).ok())
-        .unwrap_or(serde_json::Value::Null)
-}
-
-fn field(v: &serde_json::Value, k: &str) -> u64 {
-    v[k].as_u64().unwrap_or(0)
-}
-
-/// Waits up to `limit` for `ok`; returns whether it held.
-fn wait_for(limit: Duration, mut ok: impl FnMut() -> bool) -> bool {
-    let t0 = Instant::now();
-    while t0.elapsed() < limit {
-        if ok() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(250));
-    }
-    ok()
-}
-
-fn kill_group(child: &mut Child, signal: libc::c_int) {
-    // SAFETY: kill(2) on the process group this test started.
-    unsafe { libc::kill(-(child.id() as libc::pid_t), signal) };
-}
-
-fn stop(child: &mut Child) {
-    kill_group(child, libc::SIGTERM);
-    let t0 = Instant::now();
-    while t0.elapsed() < Duration::from_secs(60) {
-        if child.try_wait().ok().flatten().is_some() {
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    kill_group(child, libc::SIGKILL);
-    let _ = child.wait();
-}
+mod netns;
+use netns::*;
 
 fn fleet_file(net: &TestNetwork, namespace: &str) -> String {
     format!(
@@ -224,22 +66,8 @@ roles = ["evaluator"]
 
 #[test]
 fn a_fleet_across_three_hosts_trains_over_zenoh_and_an_actor_host_rejoins() {
-    let ci = std::env::var("CI").is_ok_and(|v| v == "true");
-    // SAFETY: geteuid has no preconditions.
-    let root = unsafe { libc::geteuid() } == 0;
-    let net = match (root, TestNetwork::create()) {
-        (true, Ok(n)) => n,
-        (root, r) => {
-            let why = match r {
-                Err(e) => e,
-                Ok(_) => String::new(),
-            };
-            let msg =
-                format!("skipped: network namespaces need root and iproute2 (root: {root}; {why})");
-            assert!(!ci, "CI=true, so this must run: {msg}");
-            eprintln!("{msg}");
-            return;
-        }
+    let Some(net) = network_or_skip(&["trainer", "actors", "eval"]) else {
+        return;
     };
     let dir = tempfile::tempdir().unwrap();
     let config = dir.path().join("fleet.toml");

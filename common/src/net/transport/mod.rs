@@ -126,7 +126,9 @@ impl Transport {
         }
         let inner = match cfg.backend {
             Backend::Ipc => Inner::Ipc(iceoryx::IpcNode::open()?),
-            Backend::Zenoh => Inner::Zenoh(zenoh_session::ZenohNode::open(&cfg.zenoh)?),
+            Backend::Zenoh => {
+                Inner::Zenoh(zenoh_session::ZenohNode::open(&cfg.zenoh, &cfg.namespace)?)
+            }
         };
         Ok(Self {
             cfg: cfg.clone(),

@@ -14,15 +14,16 @@ fn err(what: &'static str) -> impl FnOnce(String) -> TransportError {
     move |detail| TransportError::Zenoh { what, detail }
 }
 
-/// The zenoh config for `cfg`, as JSON5. Everything not named keeps zenoh's default,
-/// except that nothing is discovered by multicast and nothing listens unless asked.
-pub fn zenoh_config_json(cfg: &ZenohConfig) -> String {
+/// The zenoh config for `cfg` in a fleet whose topics live under `namespace`, as
+/// JSON5. Everything not named keeps zenoh's default, except that nothing is discovered
+/// by multicast and nothing listens unless asked.
+pub fn zenoh_config_json(cfg: &ZenohConfig, namespace: &str) -> String {
     let mode = match cfg.mode {
         ZenohMode::Peer => "peer",
         ZenohMode::Client => "client",
         ZenohMode::Router => "router",
     };
-    serde_json::json!({
+    let mut config = serde_json::json!({
         "mode": mode,
         "listen": { "endpoints": cfg.listen },
         "connect": { "endpoints": cfg.connect },
@@ -31,8 +32,29 @@ pub fn zenoh_config_json(cfg: &ZenohConfig) -> String {
             // Gossip only travels over links we opened, and advertises only our endpoints.
             "gossip": { "enabled": true },
         },
-    })
-    .to_string()
+    });
+    if let Some(tls) = &cfg.tls {
+        let path = |p: &std::path::Path| p.to_string_lossy().into_owned();
+        config["transport"] = serde_json::json!({ "link": {
+            // Only TLS links: a peer that speaks plain TCP finds nothing to talk to.
+            "protocols": ["tls"],
+            "tls": {
+                "root_ca_certificate": path(&tls.ca),
+                "listen_certificate": path(&tls.certificate),
+                "listen_private_key": path(&tls.private_key),
+                "connect_certificate": path(&tls.certificate),
+                "connect_private_key": path(&tls.private_key),
+                "enable_mtls": true,
+                // Fleet hosts connect by address; the authority and the common name
+                // (the role, which access control reads) are what is checked.
+                "verify_name_on_connect": false,
+            },
+        }});
+    }
+    if cfg.access_control {
+        config["access_control"] = crate::net::access::access_control_json(namespace);
+    }
+    config.to_string()
 }
 
 pub(super) struct ZenohNode {
@@ -40,7 +62,36 @@ pub(super) struct ZenohNode {
 }
 
 impl ZenohNode {
-    pub(super) fn open(cfg: &ZenohConfig) -> Result<Self, TransportError> {
+    pub(super) fn open(cfg: &ZenohConfig, namespace: &str) -> Result<Self, TransportError> {
+        if cfg.access_control && (cfg.tls.is_none() || cfg.mode != ZenohMode::Router) {
+            return Err(TransportError::Config(
+                "zenoh access_control needs router mode and tls (it reads the roles from the peers' certificates)".into(),
+            ));
+        }
+        if let Some(tls) = &cfg.tls {
+            for (what, p) in [
+                ("ca", &tls.ca),
+                ("certificate", &tls.certificate),
+                ("private_key", &tls.private_key),
+            ] {
+                if !p.is_file() {
+                    return Err(TransportError::Config(format!(
+                        "zenoh tls.{what}: {} is not a file (deploy/certs.sh makes them)",
+                        p.display()
+                    )));
+                }
+            }
+            if let Some(e) = cfg
+                .listen
+                .iter()
+                .chain(&cfg.connect)
+                .find(|e| !e.starts_with("tls/"))
+            {
+                return Err(TransportError::Config(format!(
+                    "zenoh endpoint {e:?}: with tls every endpoint is tls/HOST:PORT"
+                )));
+            }
+        }
         if cfg.mode == ZenohMode::Client && cfg.connect.is_empty() {
             return Err(TransportError::Config(
                 "zenoh client mode needs at least one `connect` endpoint".into(),
@@ -53,7 +104,7 @@ impl ZenohNode {
                 )));
             }
         }
-        let config = zenoh::Config::from_json5(&zenoh_config_json(cfg))
+        let config = zenoh::Config::from_json5(&zenoh_config_json(cfg, namespace))
             .map_err(|e| err("config rejected")(e.to_string()))?;
         let session = zenoh::open(config)
             .wait()

@@ -1,0 +1,75 @@
+//! Helpers of the tests that run a fleet in this process and poke its processes
+//! (`faults.rs`, `stall.rs`): finding a role's process and `/metrics`, waiting.
+#![allow(dead_code)]
+
+use deadend_common::net::metrics_http::scrape;
+use serde_json::Value;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// target/debug (or release): where `cargo test --workspace` put the role binaries.
+pub fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    exe.parent().unwrap().parent().unwrap().to_path_buf()
+}
+
+/// Pids of the processes whose command line holds every needle.
+pub fn pids(needles: &[&str]) -> Vec<libc::pid_t> {
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .flatten()
+        .filter_map(|e| {
+            let pid: libc::pid_t = e.file_name().to_str()?.parse().ok()?;
+            let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
+            let cmd = String::from_utf8_lossy(&cmd);
+            needles.iter().all(|n| cmd.contains(n)).then_some(pid)
+        })
+        .collect()
+}
+
+/// The pids of a role of the fleet in `run` (its process runs on `roles/ROLE.toml`).
+pub fn role_pids(run: &Path, role: &str) -> Vec<libc::pid_t> {
+    pids(&[&format!("{}/roles/{role}.toml", run.display())])
+}
+
+/// Waits up to `secs` for `cond`; whether it came true.
+pub fn wait_for(secs: u64, mut cond: impl FnMut() -> bool) -> bool {
+    let t = Instant::now();
+    while t.elapsed() < Duration::from_secs(secs) {
+        if cond() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    cond()
+}
+
+/// A role's `/metrics` address, from the fleet's Prometheus targets file.
+pub fn metrics_addr(run: &Path, role: &str) -> Option<SocketAddr> {
+    let text = std::fs::read_to_string(run.join("prometheus-targets.json")).ok()?;
+    let targets: Vec<Value> = serde_json::from_str(&text).ok()?;
+    targets
+        .iter()
+        .find(|t| t["labels"]["instance_name"] == role)?["targets"][0]
+        .as_str()?
+        .parse()
+        .ok()
+}
+
+/// A role's `/metrics` text (empty when it cannot be read).
+pub fn metrics(run: &Path, role: &str) -> String {
+    metrics_addr(run, role)
+        .and_then(|a| scrape(a).ok())
+        .unwrap_or_default()
+}
+
+/// The newest line of the run's progress.jsonl.
+pub fn last_progress(run: &Path) -> Value {
+    std::fs::read_to_string(run.join("progress.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .rev()
+        .find_map(|l| serde_json::from_str(l).ok())
+        .unwrap_or(Value::Null)
+}

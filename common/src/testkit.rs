@@ -136,6 +136,41 @@ pub fn record_index(r: &TransitionRecord) -> u32 {
     r.episode_id as u32 * 50 + r.step
 }
 
+/// A disk that fills up: a tmpfs of `kib` KiB mounted on the folder `at` (which the test
+/// made), unmounted on drop. `None`, after saying why, where mounting needs root and this
+/// is not it; under `CI=true`, where the tests must run, a panic instead.
+pub struct SmallDisk {
+    at: std::path::PathBuf,
+}
+
+impl SmallDisk {
+    pub fn mount(at: &std::path::Path, kib: u64) -> Option<Self> {
+        let status = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={kib}k"), "tmpfs"])
+            .arg(at)
+            .stderr(Stdio::null())
+            .status();
+        if status.is_ok_and(|s| s.success()) {
+            return Some(Self {
+                at: at.to_path_buf(),
+            });
+        }
+        let msg = "skipped: mounting a small tmpfs (a disk that fills up) needs root";
+        assert!(
+            std::env::var("CI").is_err(),
+            "CI=true, so this must run: {msg}"
+        );
+        eprintln!("{msg}");
+        None
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.at).status();
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -150,33 +150,8 @@ fn a_damaged_newest_checkpoint_is_skipped_for_the_one_before() {
     );
 }
 
-/// Root, or a clear skip (a failure when `CI=true`, where the test must run).
-fn can_mount() -> bool {
-    // SAFETY: getuid(2) has no preconditions.
-    let root = unsafe { libc::geteuid() } == 0;
-    if !root {
-        assert!(
-            std::env::var("CI").is_err(),
-            "CI=true: this test needs root to mount a small tmpfs"
-        );
-        eprintln!("skipped: mounting a tmpfs needs root");
-    }
-    root
-}
-
-struct Mount(PathBuf);
-
-impl Drop for Mount {
-    fn drop(&mut self) {
-        let _ = std::process::Command::new("umount").arg(&self.0).status();
-    }
-}
-
 #[test]
 fn a_full_disk_fails_the_checkpoint_cleanly_and_keeps_the_earlier_one() {
-    if !can_mount() {
-        return;
-    }
     let measure = tempfile::tempdir().unwrap();
     let size = std::fs::read_dir(saved(measure.path(), 1))
         .unwrap()
@@ -188,13 +163,9 @@ fn a_full_disk_fails_the_checkpoint_cleanly_and_keeps_the_earlier_one() {
     std::fs::create_dir(&mnt).unwrap();
     // Room for one checkpoint and a half: the second one runs out of space.
     let kib = (size * 3 / 2).div_ceil(4096) * 4;
-    let status = std::process::Command::new("mount")
-        .args(["-t", "tmpfs", "-o", &format!("size={kib}k"), "tmpfs"])
-        .arg(&mnt)
-        .status()
-        .expect("mount");
-    assert!(status.success(), "mount -t tmpfs refused");
-    let _mount = Mount(mnt.clone());
+    let Some(_disk) = deadend_common::testkit::SmallDisk::mount(&mnt, kib) else {
+        return;
+    };
     let dir = mnt.join("learner");
     let first = saved(&dir, 1);
     let mut sac = small();

@@ -109,3 +109,105 @@ fn without_the_log_kill_9_loses_what_came_after_the_last_checkpoint() {
     assert_eq!(acknowledged, BATCHES * PER_BATCH);
     assert_eq!(restored, 0, "no checkpoint was written before the kill");
 }
+
+/// A disk that fills up under a running shard's checkpoints: the periodic checkpoint
+/// that does not fit fails with the file named, is counted, and leaves the previous
+/// checkpoint as it was; the shard goes on storing; the one on shutdown fails too, so
+/// the shard exits non-zero naming the file (its supervisor then knows).
+#[test]
+fn a_full_disk_fails_checkpoints_cleanly_and_the_last_good_one_stays() {
+    let dir = tempfile::tempdir().unwrap();
+    let disk = dir.path().join("disk");
+    std::fs::create_dir(&disk).unwrap();
+    // 1,000 transitions make a 416 kB checkpoint: room for it, not for one of 2,000
+    // (832 kB) written beside it.
+    let Some(_disk) = deadend_common::testkit::SmallDisk::mount(&disk, 1000) else {
+        return;
+    };
+    let ns = format!("full-{}", std::process::id());
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_deadend-replay"));
+    cmd.args(["--capacity", "2000", "--min-size", "100"])
+        .args(["--backend", "ipc", "--namespace", &ns])
+        // Each batch of 1,000 goes in well within one interval.
+        .args(["--checkpoint-interval", "1.0", "--checkpoint-dir"])
+        .arg(&disk)
+        .stderr(std::process::Stdio::piped());
+    let mut shard = spawn_role::<ShardReady>(&mut cmd);
+    let addr = shard.ready.metrics;
+    let t = Transport::open(&TransportConfig {
+        backend: Backend::Ipc,
+        namespace: ns.clone(),
+        ..Default::default()
+    })
+    .unwrap();
+    let mut out = t.publisher(Topic::Transitions(0)).unwrap();
+    assert!(out.wait_for_receivers(Duration::from_secs(20)).unwrap());
+    let metric = |name: &str| {
+        deadend_common::net::metrics_http::scrape(addr)
+            .ok()
+            .and_then(|t| deadend_common::net::metrics_http::metric_value(&t, name, ""))
+            .unwrap_or(0.0)
+    };
+    let send = |out: &mut deadend_common::net::transport::Publisher, from: u32| {
+        for b in from..from + 20 {
+            let records: Vec<TransitionRecord> = (0..PER_BATCH)
+                .map(|k| TransitionRecord {
+                    actor_id: ACTOR,
+                    ..deadend_common::testkit::record(b * PER_BATCH + k)
+                })
+                .collect();
+            assert!(out.send(&encode_batch(&records, b)).unwrap());
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    };
+    let wait = |what: &str, ok: &dyn Fn() -> bool| {
+        let t0 = Instant::now();
+        while !ok() {
+            assert!(t0.elapsed() < Duration::from_secs(20), "{what}");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    };
+    send(&mut out, 0);
+    wait("1,000 stored and checkpointed", &|| {
+        metric("deadend_replay_checkpoint_seconds_count") >= 1.0
+    });
+    assert_eq!(metric("deadend_replay_size"), 1000.0);
+    let good = std::fs::read(disk.join("shard-0.ckpt")).unwrap();
+    send(&mut out, 20);
+    wait("a failed checkpoint counted", &|| {
+        metric("deadend_replay_checkpoint_failures_total") >= 1.0
+    });
+    assert_eq!(metric("deadend_replay_size"), 2000.0, "the shard stored on");
+    assert!(shard.child.try_wait().unwrap().is_none(), "the shard died");
+    assert_eq!(
+        std::fs::read(disk.join("shard-0.ckpt")).unwrap(),
+        good,
+        "the last good checkpoint is untouched"
+    );
+    // SIGTERM: the checkpoint on shutdown does not fit either.
+    assert!(
+        Command::new("kill")
+            .args(["-TERM", &shard.child.id().to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let status = shard.child.wait().unwrap();
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut shard.child.stderr.take().unwrap(), &mut err).unwrap();
+    assert!(
+        !status.success(),
+        "a shard that could not save must say so: {err}"
+    );
+    assert!(
+        err.contains("shard-0.ckpt") && err.contains("space"),
+        "{err}"
+    );
+    let mut back = deadend_replay::ReplayShard::new(&deadend_replay::ShardConfig {
+        capacity: 2000,
+        ..Default::default()
+    })
+    .unwrap();
+    deadend_replay::checkpoint::restore(&mut back, &disk.join("shard-0.ckpt")).unwrap();
+    assert_eq!(back.len(), 1000, "the last good checkpoint restores");
+}

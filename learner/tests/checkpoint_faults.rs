@@ -1,8 +1,9 @@
 //! Learner checkpoints under bad input and faults (issue 15): damaged files are refused
 //! with the file named and never crash the reader (libtorch sees only files whose
 //! safetensors header was checked against their size), a damaged newest checkpoint is
-//! skipped for the one before it, and a full disk fails a checkpoint cleanly: an error
-//! naming the file, no half-written folder, the earlier checkpoints untouched.
+//! skipped for the one before it, and a full disk or a read-only folder fails a
+//! checkpoint cleanly: an error naming the file, no half-written folder, the earlier
+//! checkpoints untouched.
 
 use deadend_learner::checkpoint;
 use deadend_learner::sac::{DeviceChoice, Sac, SacConfig};
@@ -186,5 +187,23 @@ fn a_full_disk_fails_the_checkpoint_cleanly_and_keeps_the_earlier_one() {
     let (p, loaded, _) = checkpoint::load_newest(&dir, DeviceChoice::Cpu)
         .unwrap()
         .unwrap();
-    assert_eq!((p, loaded.updates), (first, 1));
+    assert_eq!((p, loaded.updates), (first.clone(), 1));
+    // The same disk made read-only: an unwritable folder fails the same way.
+    let remount = std::process::Command::new("mount")
+        .args(["-o", "remount,ro"])
+        .arg(&mnt)
+        .status()
+        .unwrap();
+    assert!(remount.success(), "remount read-only refused");
+    let e = checkpoint::save(&sac, &dir, 2, None, BTreeMap::new())
+        .expect_err("a read-only folder takes no checkpoint");
+    let text = e.to_string();
+    assert!(
+        text.contains(&*dir.to_string_lossy()) && text.contains("Read-only"),
+        "{text}"
+    );
+    let (p, _, _) = checkpoint::load_newest(&dir, DeviceChoice::Cpu)
+        .unwrap()
+        .unwrap();
+    assert_eq!(p, first);
 }

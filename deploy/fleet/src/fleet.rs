@@ -271,10 +271,11 @@ impl Fleet {
             };
             if process.restarts >= self.cfg.supervise.max_restarts {
                 bail!(
-                    "{} died ({status}) after {} restarts; giving up (logs in {})",
+                    "{} died ({status}) after {} restarts; giving up. Its last error: {} (log {})",
                     process.spec.name,
                     process.restarts,
-                    self.logs.display()
+                    process.last_error().unwrap_or_else(|| "none logged".into()),
+                    process.log.display()
                 );
             }
             tracing::warn!(role = %process.spec.name, %status, "died; restarting");

@@ -48,6 +48,8 @@ pub struct Supervised {
     /// Times this role was restarted after a crash.
     pub restarts: u32,
     pub metrics: Option<SocketAddr>,
+    /// `LOG_DIR/NAME.log`, where its output goes.
+    pub log: PathBuf,
 }
 
 fn open_log(path: &Path) -> anyhow::Result<File> {
@@ -128,6 +130,7 @@ impl Supervised {
             reader: Some(reader),
             restarts: 0,
             metrics: None,
+            log: log_path,
         })
     }
 
@@ -141,8 +144,11 @@ impl Supervised {
             }
             if let Some(status) = self.child.try_wait()? {
                 bail!(
-                    "{} exited with {status} before it was ready (see its log)",
-                    self.spec.name
+                    "{} exited with {status} before it was ready: {} (log {})",
+                    self.spec.name,
+                    self.last_error()
+                        .unwrap_or_else(|| "no error logged".into()),
+                    self.log.display()
                 );
             }
             if Instant::now() >= deadline {
@@ -162,6 +168,16 @@ impl Supervised {
     pub fn stopped<S: DeserializeOwned>(&self) -> Option<S> {
         let v = self.lines.lock().unwrap().stopped.clone()?;
         serde_json::from_value(v).ok()
+    }
+
+    /// The last error the role logged (an `ERROR` line, or the `NAME: error: ...` its
+    /// `main` printed on the way out), for the message that ends a run.
+    pub fn last_error(&self) -> Option<String> {
+        let text = std::fs::read_to_string(&self.log).ok()?;
+        let line = text.lines().rev().find(|l| {
+            l.contains(": error: ") || l.starts_with("Error:") || l.contains(" ERROR ")
+        })?;
+        Some(line.trim().to_string())
     }
 
     /// Starts the same role again (after a crash), keeping the restart count.

@@ -335,3 +335,63 @@ fn roles_killed_with_sigkill_come_back_and_training_goes_on() {
         "the final checkpoint went on past the kill: {meta}"
     );
 }
+
+/// A shard checkpoint damaged on disk: the shard refuses it (it would rather stop than
+/// start empty over it), and the fleet stops at once with the shard's error naming the
+/// file, instead of restarting it in a loop.
+#[test]
+fn a_damaged_shard_checkpoint_stops_the_fleet_with_the_file_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    std::fs::create_dir_all(run.join("shard-0")).unwrap();
+    std::fs::write(
+        run.join("shard-0/shard-0.ckpt"),
+        b"DEADRPL1 and then garbage",
+    )
+    .unwrap();
+    let cfg = FleetConfig {
+        run_dir: run.clone(),
+        namespace: Some(format!("damaged-{}", std::process::id())),
+        bin_dir: Some(bin_dir()),
+        budget: Budget {
+            updates: None,
+            seconds: Some(60.0),
+            env_steps: None,
+        },
+        shards: ShardsConfig {
+            count: 1,
+            capacity: 10_000,
+            ..Default::default()
+        },
+        actors: ActorsConfig {
+            count: 1,
+            envs: 2,
+            ..Default::default()
+        },
+        learner: LearnerSection {
+            device: deadend_common::config::learner::DeviceChoice::Cpu,
+            ..Default::default()
+        },
+        evaluator: EvaluatorSection {
+            enabled: false,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let err = deadend_fleet::fleet::run(cfg, Arc::new(AtomicBool::new(false)), false)
+        .expect_err("the fleet ran on a damaged checkpoint");
+    let text = format!("{err:#}");
+    assert!(
+        text.contains("shard-0") && text.contains("shard-0.ckpt"),
+        "{text}"
+    );
+    assert!(
+        pids(&[&*run.to_string_lossy()]).is_empty(),
+        "processes left behind"
+    );
+    let kept = std::fs::read(run.join("shard-0/shard-0.ckpt")).unwrap();
+    assert_eq!(
+        kept, b"DEADRPL1 and then garbage",
+        "the file is left for a person to look at"
+    );
+}

@@ -55,7 +55,7 @@ fn main() {
         match bg.advance(&shard, CHUNK_RECORDS) {
             Progress::Written(r) => break r,
             Progress::Failed(e) => panic!("{e}"),
-            Progress::Copying | Progress::Writing => {}
+            Progress::Copying | Progress::Writing | Progress::Restarted => {}
         }
         // A turn of a busy shard: a batch goes in between two steps of the checkpoint.
         let t = Instant::now();

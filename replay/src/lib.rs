@@ -7,6 +7,7 @@
 
 pub mod checkpoint;
 pub mod cli;
+mod durability;
 pub mod metrics;
 pub mod rate_limiter;
 pub mod ring;

@@ -13,11 +13,9 @@
 //! window of unacknowledged batches in flight, which is how the rate limiter reaches
 //! them there (on iceoryx2 a full queue refuses their send).
 
-use crate::checkpoint;
+use crate::durability::Durability;
 use crate::metrics::{ShardMetrics, refusal_reason};
 use crate::shard::{ReplayShard, shard_for_actor};
-use crate::snapshot::{BackgroundCheckpoint, CHUNK_RECORDS, Progress};
-use crate::wal::{self, WriteAheadLog};
 use anyhow::Context;
 pub use deadend_common::config::replay::{CheckpointConfig, ServiceConfig};
 use deadend_common::net::metrics_http::MetricsServer;
@@ -76,11 +74,8 @@ struct Shard {
     held_since: Option<Instant>,
     sample_blocked_since: Option<Instant>,
     last_status: Option<Instant>,
-    checkpoints: u64,
-    /// The periodic checkpoint in progress, copied a chunk a turn and written by a thread,
-    /// and the first log segment it does not hold.
-    checkpointing: Option<(BackgroundCheckpoint, Option<u64>)>,
-    wal: Option<WriteAheadLog>,
+    /// The checkpoint and the write-ahead log.
+    durability: Durability,
     sampled: Vec<crate::sampler::SampledItem>,
     keys: Vec<u64>,
     probs: Vec<f64>,
@@ -94,40 +89,7 @@ pub fn run(
 ) -> anyhow::Result<RunSummary> {
     cfg.validate().context("invalid replay config")?;
     let mut store = ReplayShard::new(&cfg.storage).context("invalid replay config")?;
-    let mut restored = 0;
-    if let Some(path) = cfg.checkpoint_path() {
-        if path.exists() {
-            checkpoint::restore(&mut store, &path)
-                .with_context(|| format!("cannot restore shard {}", cfg.shard))?;
-            restored = store.len();
-            tracing::info!(path = %path.display(), transitions = restored, "restored checkpoint");
-        }
-        std::fs::create_dir_all(path.parent().expect("file in a dir"))
-            .with_context(|| format!("cannot create checkpoint dir for {}", path.display()))?;
-    }
-    // What came in after that checkpoint, from the write-ahead log; the records pass
-    // the checks an insert makes.
-    let wal = match cfg.wal_dir() {
-        Some(dir) => {
-            let before = store.len();
-            let stats = wal::replay(&dir, |batch| {
-                let _ = store.insert_batch(batch);
-            })?;
-            if stats.segments > 0 {
-                tracing::info!(
-                    batches = stats.batches,
-                    damaged_frames = stats.damaged,
-                    transitions = store.ring().inserted(),
-                    added = store.len() - before,
-                    "replayed the write-ahead log"
-                );
-            }
-            restored = store.len();
-            let fsync = Duration::from_secs_f64(cfg.checkpoint.fsync_interval_s);
-            Some(WriteAheadLog::open(&dir, fsync)?)
-        }
-        None => None,
-    };
+    let (durability, restored) = Durability::open(&cfg, &mut store)?;
     let transport = Transport::open(&cfg.transport)?;
     let metrics = ShardMetrics::new(cfg.shard)?;
     metrics.capacity.set(cfg.storage.capacity as i64);
@@ -169,9 +131,7 @@ pub fn run(
         held_since: None,
         sample_blocked_since: None,
         last_status: None,
-        checkpoints: 0,
-        checkpointing: None,
-        wal,
+        durability,
         sampled: Vec::new(),
         keys: Vec::new(),
         probs: Vec::new(),
@@ -186,20 +146,10 @@ pub fn run(
     if let Some(hook) = ready {
         hook(server.addr(), restored);
     }
-    let interval = Duration::from_secs_f64(shard.cfg.checkpoint.interval_s);
-    let mut last_checkpoint = Instant::now();
     let mut idle_turns = 0u32;
     while !stop.load(Ordering::Relaxed) {
         let busy = shard.turn()?;
-        if shard.cfg.checkpoint.dir.is_some()
-            && !interval.is_zero()
-            && last_checkpoint.elapsed() >= interval
-            && shard.checkpointing.is_none()
-        {
-            shard.begin_checkpoint();
-            last_checkpoint = Instant::now();
-        }
-        shard.advance_checkpoint();
+        shard.durability.turn(&shard.store, &shard.metrics);
         if busy {
             idle_turns = 0;
         } else {
@@ -215,18 +165,10 @@ pub fn run(
             }
         }
     }
-    if shard.cfg.checkpoint.dir.is_some() {
-        // The last one goes in whole: wait for one in progress, then write the shard
-        // as it stops.
-        if let Some((bg, _)) = shard.checkpointing.take() {
-            let _ = bg.finish(&shard.store);
-        }
-        let keep_from = shard.wal.as_mut().map(|w| w.rotate()).transpose()?;
-        shard.checkpoint()?;
-        if let (Some(w), Some(k)) = (shard.wal.as_mut(), keep_from) {
-            w.truncate_before(k)?;
-        }
-    }
+    shard
+        .durability
+        .finish(&shard.store, &shard.metrics)
+        .with_context(|| format!("shard {}", shard.cfg.shard))?;
     tracing::info!(
         shard = shard.cfg.shard,
         size = shard.store.len(),
@@ -236,7 +178,7 @@ pub fn run(
         size: shard.store.len(),
         inserts: shard.store.limiter().inserts(),
         samples: shard.store.limiter().samples(),
-        checkpoints: shard.checkpoints,
+        checkpoints: shard.durability.checkpoints,
         batches: shard.batches_in,
         dropped_batches: shard.metrics.dropped_batches.get(),
     })
@@ -250,12 +192,6 @@ impl Shard {
         busy |= self.take_transitions()?;
         busy |= self.serve_samples()?;
         self.report_status()?;
-        if let Some(w) = self.wal.as_mut()
-            && let Err(e) = w.sync_if_due()
-        {
-            self.metrics.wal_failures.inc();
-            tracing::error!(error = %e, "write-ahead log fsync failed");
-        }
         self.send_acks()?;
         self.metrics.size.set(self.store.len() as i64);
         Ok(busy)
@@ -386,13 +322,12 @@ impl Shard {
                 return Ok(false);
             }
             let acked = &mut self.stored_through;
-            let wal = self.wal.as_mut();
             if Self::insert_into(
                 &mut self.store,
                 &self.metrics,
                 &mut self.gaps,
                 acked,
-                wal,
+                &mut self.durability,
                 (self.cfg.shard, self.cfg.shards),
                 &held,
             ) {
@@ -412,7 +347,7 @@ impl Shard {
             // holds back is copied out.
             let acked = &mut self.stored_through;
             let batches_in = &mut self.batches_in;
-            let wal = self.wal.as_mut();
+            let durability = &mut self.durability;
             let shard = (self.cfg.shard, self.cfg.shards);
             let got = self.transitions.try_recv_with(|bytes| {
                 if self.store.can_insert(Self::records_in(bytes)) {
@@ -421,7 +356,7 @@ impl Shard {
                         &self.metrics,
                         &mut self.gaps,
                         acked,
-                        wal,
+                        durability,
                         shard,
                         bytes,
                     ) {
@@ -457,7 +392,7 @@ impl Shard {
         metrics: &ShardMetrics,
         gaps: &mut GapCounter,
         stored_through: &mut std::collections::BTreeMap<u32, u32>,
-        wal: Option<&mut WriteAheadLog>,
+        durability: &mut Durability,
         shard: (u32, u32),
         bytes: &[u8],
     ) -> bool {
@@ -499,16 +434,7 @@ impl Shard {
         let out = store.insert_batch(bytes).expect("parsed above");
         // Logged before it is acknowledged; a batch the log refused (a full disk) is
         // kept in memory but not acknowledged, so its sender is not told it is safe.
-        let logged = match wal {
-            Some(w) if out.accepted > 0 => w
-                .append(bytes)
-                .inspect_err(|e| {
-                    metrics.wal_failures.inc();
-                    tracing::error!(error = %e, "write-ahead log append failed");
-                })
-                .is_ok(),
-            _ => true,
-        };
+        let logged = out.accepted == 0 || durability.log(bytes, metrics);
         if let Some((actor, seq)) = sender
             && logged
             && (stored_through.len() < MAX_ACKED_SENDERS || stored_through.contains_key(&actor))
@@ -571,76 +497,5 @@ impl Shard {
             .credit_window
             .set(self.granted_until.saturating_sub(self.next_seq) as i64);
         Ok(any)
-    }
-
-    /// Starts a periodic checkpoint; its copy goes on a chunk a turn.
-    fn begin_checkpoint(&mut self) {
-        let Some(path) = self.cfg.checkpoint_path() else {
-            return;
-        };
-        // The log starts a new segment at the snapshot's moment: the ones before it
-        // hold nothing the checkpoint will not.
-        let keep_from = match self.wal.as_mut().map(|w| w.rotate()).transpose() {
-            Ok(k) => k,
-            Err(e) => {
-                self.metrics.checkpoint_failures.inc();
-                tracing::error!(error = %e, "cannot start a write-ahead log segment; no checkpoint this interval");
-                return;
-            }
-        };
-        self.checkpointing = Some((BackgroundCheckpoint::begin(&self.store, &path), keep_from));
-    }
-
-    /// A turn's share of the periodic checkpoint. A failed write is logged and counted
-    /// and the shard goes on: the previous checkpoint file is untouched, and the next
-    /// interval tries again.
-    fn advance_checkpoint(&mut self) {
-        let Some((bg, keep_from)) = self.checkpointing.as_mut() else {
-            return;
-        };
-        match bg.advance(&self.store, CHUNK_RECORDS) {
-            Progress::Copying | Progress::Writing => {}
-            Progress::Written(r) => {
-                if let (Some(w), Some(k)) = (self.wal.as_mut(), *keep_from)
-                    && let Err(e) = w.truncate_before(k)
-                {
-                    tracing::warn!(error = %e, "cannot remove old write-ahead log segments: a restart before the next checkpoint replays them on top of this one (duplicate transitions)");
-                }
-                self.checkpointing = None;
-                self.checkpoints += 1;
-                self.metrics.checkpoint_seconds.observe(r.seconds);
-                self.metrics.last_checkpoint_seconds.set(r.seconds);
-                self.metrics
-                    .checkpoint_pause_seconds
-                    .set(r.longest_pause.as_secs_f64());
-                tracing::info!(
-                    size = r.transitions,
-                    secs = r.seconds,
-                    longest_pause_ms = r.longest_pause.as_secs_f64() * 1e3,
-                    restarts = r.restarts,
-                    "checkpoint written"
-                );
-            }
-            Progress::Failed(e) => {
-                self.checkpointing = None;
-                self.metrics.checkpoint_failures.inc();
-                tracing::error!(error = %e, "checkpoint failed; the previous one stays, retrying at the next interval");
-            }
-        }
-    }
-
-    fn checkpoint(&mut self) -> anyhow::Result<()> {
-        let Some(path) = self.cfg.checkpoint_path() else {
-            return Ok(());
-        };
-        let start = Instant::now();
-        checkpoint::save(&self.store, &path)
-            .with_context(|| format!("checkpoint of shard {} failed", self.cfg.shard))?;
-        let secs = start.elapsed().as_secs_f64();
-        self.metrics.checkpoint_seconds.observe(secs);
-        self.metrics.last_checkpoint_seconds.set(secs);
-        self.checkpoints += 1;
-        tracing::info!(path = %path.display(), size = self.store.len(), secs, "checkpoint written");
-        Ok(())
     }
 }

@@ -133,6 +133,8 @@ pub const CHUNK_RECORDS: usize = 16_384;
 #[derive(Debug)]
 pub enum Progress {
     Copying,
+    /// Inserts overtook the copy, which began again from the shard as it is now.
+    Restarted,
     Writing,
     /// The file is in place.
     Written(CheckpointReport),
@@ -211,6 +213,7 @@ impl BackgroundCheckpoint {
                         let t = Instant::now();
                         self.stage = Stage::Copying(Snapshot::begin(shard));
                         self.longest_pause = self.longest_pause.max(t.elapsed());
+                        return Progress::Restarted;
                     }
                 }
                 Progress::Copying
@@ -250,7 +253,7 @@ impl BackgroundCheckpoint {
                 Progress::Written(r) => return Ok(r),
                 Progress::Failed(e) => return Err(e),
                 Progress::Writing => std::thread::sleep(Duration::from_millis(1)),
-                Progress::Copying => {}
+                Progress::Copying | Progress::Restarted => {}
             }
         }
     }
@@ -358,7 +361,7 @@ mod tests {
             match bg.advance(&s, 64) {
                 Progress::Written(r) => break r,
                 Progress::Failed(e) => panic!("{e}"),
-                Progress::Copying | Progress::Writing => {}
+                Progress::Copying | Progress::Writing | Progress::Restarted => {}
             }
             churn(&mut s, 5000 + turns * 10, 10);
             turns += 1;

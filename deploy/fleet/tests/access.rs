@@ -1,7 +1,8 @@
 //! Who may reach a fleet across hosts (issue 15, "Access"): the fleet of `hosts.rs`
 //! (router, shards and learner on `trainer`, two actors on `actors`) runs with mutual TLS
 //! (`deploy/certs.sh` certificates, `[network] certificates`) and the router's access
-//! control, while an intruder on a third host tries, as this test binary run inside it:
+//! control, the evaluator beside the actors pulling checkpoints from the learner, while
+//! an intruder on a third host tries, as this test binary run inside it:
 //!
 //! - with no certificate, over TLS and over plain TCP: it cannot connect at all;
 //! - with a certificate from another authority: it cannot connect;
@@ -179,7 +180,8 @@ device = "cpu"
 checkpoint_every = 100
 checkpoint_every_s = 0.0
 [evaluator]
-enabled = false
+instances = 6
+interval_s = 0.5
 [network]
 router = "tls/{a0}:7447"
 certificates = "{certs}"
@@ -191,6 +193,7 @@ roles = ["router", "shards", "learner"]
 name = "actors"
 address = "{a1}"
 actors = [0, 1]
+roles = ["evaluator"]
 "#,
         a0 = net.address(0),
         a1 = net.address(1),
@@ -230,14 +233,14 @@ fn with_mutual_tls_only_the_fleets_roles_get_in_and_each_only_to_its_topics() {
     let logs = || {
         let tail = |p: PathBuf| {
             let text = std::fs::read_to_string(&p).unwrap_or_default();
-            let cut = text.len().saturating_sub(800);
+            let cut = text.len().saturating_sub(1500);
             let cut = (cut..text.len())
                 .find(|&i| text.is_char_boundary(i))
                 .unwrap_or(cut);
             format!("--- {}:\n{}", p.display(), &text[cut..])
         };
         let mut out: Vec<String> = ["trainer", "actors"].iter().map(|h| tail(log(h))).collect();
-        for role in ["router", "shard-0", "learner", "actor-0"] {
+        for role in ["router", "shard-0", "shard-1", "learner", "actor-0", "evaluator"] {
             for h in ["trainer", "actors"] {
                 let p = run(h).join("logs").join(format!("{role}.log"));
                 if p.exists() {
@@ -263,9 +266,20 @@ fn with_mutual_tls_only_the_fleets_roles_get_in_and_each_only_to_its_topics() {
                 && field(&t, "updates") >= 100
                 && field(&last_progress(&run("actors")), "actor_version_min") >= 1
         }),
-        "the fleet did not train over mutual TLS: trainer {}, actors {}\n{}",
+        "the fleet did not train over mutual TLS: trainer {}, actors and evaluator {}\n{}",
         last_progress(&run("trainer")),
         last_progress(&run("actors")),
+        logs()
+    );
+
+    // The evaluator pulls checkpoints from the learner through the router, as its
+    // certificate allows.
+    assert!(
+        wait_for(Duration::from_secs(90), || field(
+            &last_progress(&run("actors")),
+            "evaluated"
+        ) >= 1),
+        "the evaluator scored no checkpoint pulled over mutual TLS\n{}",
         logs()
     );
 

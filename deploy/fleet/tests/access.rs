@@ -240,7 +240,14 @@ fn with_mutual_tls_only_the_fleets_roles_get_in_and_each_only_to_its_topics() {
             format!("--- {}:\n{}", p.display(), &text[cut..])
         };
         let mut out: Vec<String> = ["trainer", "actors"].iter().map(|h| tail(log(h))).collect();
-        for role in ["router", "shard-0", "shard-1", "learner", "actor-0", "evaluator"] {
+        for role in [
+            "router",
+            "shard-0",
+            "shard-1",
+            "learner",
+            "actor-0",
+            "evaluator",
+        ] {
             for h in ["trainer", "actors"] {
                 let p = run(h).join("logs").join(format!("{role}.log"));
                 if p.exists() {

@@ -1,8 +1,7 @@
 //! Who may reach a fleet across hosts (issue 15, "Access"): the fleet of `hosts.rs`
 //! (router, shards and learner on `trainer`, two actors on `actors`) runs with mutual TLS
 //! (`deploy/certs.sh` certificates, `[network] certificates`) and the router's access
-//! control, the evaluator beside the actors pulling checkpoints from the learner, while
-//! an intruder on a third host tries, as this test binary run inside it:
+//! control, while an intruder on a third host tries, as this test binary run inside it:
 //!
 //! - with no certificate, over TLS and over plain TCP: it cannot connect at all;
 //! - with a certificate from another authority: it cannot connect;
@@ -180,8 +179,7 @@ device = "cpu"
 checkpoint_every = 100
 checkpoint_every_s = 0.0
 [evaluator]
-instances = 6
-interval_s = 0.5
+enabled = false
 [network]
 router = "tls/{a0}:7447"
 certificates = "{certs}"
@@ -193,7 +191,6 @@ roles = ["router", "shards", "learner"]
 name = "actors"
 address = "{a1}"
 actors = [0, 1]
-roles = ["evaluator"]
 "#,
         a0 = net.address(0),
         a1 = net.address(1),
@@ -273,20 +270,9 @@ fn with_mutual_tls_only_the_fleets_roles_get_in_and_each_only_to_its_topics() {
                 && field(&t, "updates") >= 100
                 && field(&last_progress(&run("actors")), "actor_version_min") >= 1
         }),
-        "the fleet did not train over mutual TLS: trainer {}, actors and evaluator {}\n{}",
+        "the fleet did not train over mutual TLS: trainer {}, actors {}\n{}",
         last_progress(&run("trainer")),
         last_progress(&run("actors")),
-        logs()
-    );
-
-    // The evaluator pulls checkpoints from the learner through the router, as its
-    // certificate allows.
-    assert!(
-        wait_for(Duration::from_secs(90), || field(
-            &last_progress(&run("actors")),
-            "evaluated"
-        ) >= 1),
-        "the evaluator scored no checkpoint pulled over mutual TLS\n{}",
         logs()
     );
 

@@ -1,7 +1,8 @@
 //! Who may reach a fleet across hosts (issue 15, "Access"): the fleet of `hosts.rs`
 //! (router, shards and learner on `trainer`, two actors on `actors`) runs with mutual TLS
 //! (`deploy/certs.sh` certificates, `[network] certificates`) and the router's access
-//! control, while an intruder on a third host tries, as this test binary run inside it:
+//! control, the evaluator beside the actors pulling checkpoints from the learner, while
+//! an intruder on a third host tries, as this test binary run inside it:
 //!
 //! - with no certificate, over TLS and over plain TCP: it cannot connect at all;
 //! - with a certificate from another authority: it cannot connect;
@@ -15,6 +16,7 @@
 //! under `CI=true`).
 
 mod netns;
+mod support;
 use deadend_common::config::transport::ZenohTls;
 use deadend_common::config::transport::{Backend, TransportConfig, ZenohConfig, ZenohMode};
 use deadend_common::net::metrics_http::{metric_sum, scrape};
@@ -157,29 +159,12 @@ fn child_intruder() {
 }
 
 fn fleet_file(net: &TestNetwork, namespace: &str, certs: &Path) -> String {
-    format!(
-        r#"
-namespace = "{namespace}"
-progress_interval_s = 0.5
-[budget]
-seconds = 300.0
-[shards]
-capacity = 50_000
-min_size = 1_000
-checkpoint_interval_s = 0.0
-[actors]
-count = 2
-envs = 4
-warmup_steps = 400
-record_every = 0
-[actors.pool]
-size = 8
-[learner]
-device = "cpu"
-checkpoint_every = 100
-checkpoint_every_s = 0.0
+    small_fleet_head(namespace, 100)
+        + &format!(
+            r#"
 [evaluator]
-enabled = false
+instances = 6
+interval_s = 0.5
 [network]
 router = "tls/{a0}:7447"
 certificates = "{certs}"
@@ -191,26 +176,12 @@ roles = ["router", "shards", "learner"]
 name = "actors"
 address = "{a1}"
 actors = [0, 1]
+roles = ["evaluator"]
 "#,
-        a0 = net.address(0),
-        a1 = net.address(1),
-        certs = certs.display(),
-    )
-}
-
-/// `/metrics` addresses of a run folder's roles whose name starts with `prefix`.
-fn metrics_of(run: &Path, prefix: &str) -> Vec<String> {
-    let text = std::fs::read_to_string(run.join("prometheus-targets.json")).unwrap_or_default();
-    let targets: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap_or_default();
-    targets
-        .iter()
-        .filter(|t| {
-            t["labels"]["instance_name"]
-                .as_str()
-                .is_some_and(|n| n.starts_with(prefix))
-        })
-        .filter_map(|t| t["targets"][0].as_str().map(str::to_string))
-        .collect()
+            a0 = net.address(0),
+            a1 = net.address(1),
+            certs = certs.display(),
+        )
 }
 
 #[test]
@@ -270,9 +241,20 @@ fn with_mutual_tls_only_the_fleets_roles_get_in_and_each_only_to_its_topics() {
                 && field(&t, "updates") >= 100
                 && field(&last_progress(&run("actors")), "actor_version_min") >= 1
         }),
-        "the fleet did not train over mutual TLS: trainer {}, actors {}\n{}",
+        "the fleet did not train over mutual TLS: trainer {}, actors and evaluator {}\n{}",
         last_progress(&run("trainer")),
         last_progress(&run("actors")),
+        logs()
+    );
+
+    // The evaluator pulls checkpoints from the learner through the router, as its
+    // certificate allows.
+    assert!(
+        wait_for(Duration::from_secs(90), || field(
+            &last_progress(&run("actors")),
+            "evaluated"
+        ) >= 1),
+        "the evaluator scored no checkpoint pulled over mutual TLS\n{}",
         logs()
     );
 
@@ -287,11 +269,11 @@ fn with_mutual_tls_only_the_fleets_roles_get_in_and_each_only_to_its_topics() {
         .env("OTHER", &other)
         .env(
             "ACTOR_METRICS",
-            metrics_of(&run("actors"), "actor-").join(","),
+            support::metrics_addrs(&run("actors"), "actor-").join(","),
         )
         .env(
             "SHARD_METRICS",
-            metrics_of(&run("trainer"), "shard-").join(","),
+            support::metrics_addrs(&run("trainer"), "shard-").join(","),
         )
         .output()
         .expect("the intruder");
@@ -337,6 +319,16 @@ fn with_mutual_tls_only_the_fleets_roles_get_in_and_each_only_to_its_topics() {
     );
     for c in [&mut actors, &mut trainer] {
         stop(c);
+    }
+    // No process of the fleet died on the way (zenoh's TLS link once crashed the router
+    // and actors with SIGSEGV here: common/third_party/zenoh-link-tls/README.md).
+    for h in ["trainer", "actors"] {
+        let text = std::fs::read_to_string(log(h)).unwrap_or_default();
+        assert!(
+            !text.contains("died"),
+            "a role died on the {h} host\n{}",
+            logs()
+        );
     }
     drop(net);
 }

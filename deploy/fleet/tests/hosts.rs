@@ -19,27 +19,9 @@ mod netns;
 use netns::*;
 
 fn fleet_file(net: &TestNetwork, namespace: &str) -> String {
-    format!(
-        r#"
-namespace = "{namespace}"
-progress_interval_s = 0.5
-[budget]
-seconds = 300.0
-[shards]
-capacity = 50_000
-min_size = 1_000
-checkpoint_interval_s = 0.0
-[actors]
-count = 2
-envs = 4
-warmup_steps = 400
-record_every = 0
-[actors.pool]
-size = 8
-[learner]
-device = "cpu"
-checkpoint_every = 200
-checkpoint_every_s = 0.0
+    small_fleet_head(namespace, 200)
+        + &format!(
+            r#"
 [evaluator]
 instances = 6
 interval_s = 0.5
@@ -58,10 +40,10 @@ name = "eval"
 address = "{a2}"
 roles = ["evaluator"]
 "#,
-        a0 = net.address(0),
-        a1 = net.address(1),
-        a2 = net.address(2),
-    )
+            a0 = net.address(0),
+            a1 = net.address(1),
+            a2 = net.address(2),
+        )
 }
 
 #[test]

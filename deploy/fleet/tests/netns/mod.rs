@@ -126,6 +126,35 @@ impl Drop for TestNetwork {
     }
 }
 
+/// The start of a small fleet file shared by the multi-host tests: two shards of 50,000,
+/// two actors of 4 envs on 8 instances, a CPU learner checkpointing every
+/// `checkpoint_every` updates. The caller adds `[evaluator]` and `[network]`.
+pub fn small_fleet_head(namespace: &str, checkpoint_every: u64) -> String {
+    format!(
+        r#"
+namespace = "{namespace}"
+progress_interval_s = 0.5
+[budget]
+seconds = 300.0
+[shards]
+capacity = 50_000
+min_size = 1_000
+checkpoint_interval_s = 0.0
+[actors]
+count = 2
+envs = 4
+warmup_steps = 400
+record_every = 0
+[actors.pool]
+size = 8
+[learner]
+device = "cpu"
+checkpoint_every = {checkpoint_every}
+checkpoint_every_s = 0.0
+"#
+    )
+}
+
 /// The newest line of a run folder's progress.jsonl.
 pub fn last_progress(run_dir: &Path) -> serde_json::Value {
     std::fs::read_to_string(run_dir.join("progress.jsonl"))

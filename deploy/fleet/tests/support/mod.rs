@@ -45,6 +45,22 @@ pub fn wait_for(secs: u64, mut cond: impl FnMut() -> bool) -> bool {
     cond()
 }
 
+/// The `/metrics` addresses of the roles whose name starts with `prefix`, from the
+/// fleet's Prometheus targets file.
+pub fn metrics_addrs(run: &Path, prefix: &str) -> Vec<String> {
+    let text = std::fs::read_to_string(run.join("prometheus-targets.json")).unwrap_or_default();
+    let targets: Vec<Value> = serde_json::from_str(&text).unwrap_or_default();
+    targets
+        .iter()
+        .filter(|t| {
+            t["labels"]["instance_name"]
+                .as_str()
+                .is_some_and(|n| n.starts_with(prefix))
+        })
+        .filter_map(|t| t["targets"][0].as_str().map(str::to_string))
+        .collect()
+}
+
 /// A role's `/metrics` address, from the fleet's Prometheus targets file.
 pub fn metrics_addr(run: &Path, role: &str) -> Option<SocketAddr> {
     let text = std::fs::read_to_string(run.join("prometheus-targets.json")).ok()?;

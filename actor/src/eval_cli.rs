@@ -14,6 +14,7 @@ use clap::Parser;
 use deadend_common::config::evaluator::WatchSettings;
 use deadend_common::net::lifecycle::{self, EvaluatorEvent, EvaluatorReady, EvaluatorStopped};
 use deadend_common::policy::PolicyWeights;
+use deadend_common::sim::conditions::RobotConditions;
 use deadend_common::sim::env::EnvConfig;
 use deadend_common::sim::observation::Variant;
 use deadend_common::world::generator::{
@@ -112,6 +113,24 @@ pub struct Cli {
     #[arg(long, value_enum)]
     #[serde(skip)]
     pub record: Option<eval::failures::RecordWhich>,
+    /// A real robot's conditions (never the default benchmark's): LiDAR range noise σ,
+    /// m, instead of the simulator's 0.01.
+    #[arg(long)]
+    #[serde(skip)]
+    pub lidar_noise: Option<f64>,
+    /// Probability that a LiDAR beam returns nothing in a scan (default 0).
+    #[arg(long, default_value_t = 0.0)]
+    #[serde(skip)]
+    pub beam_dropout: f64,
+    /// Odometry error per metre travelled, as a fraction, on the pose every method is
+    /// given, the oracle map's planner included (default 0; 0.01 = 1 %).
+    #[arg(long, default_value_t = 0.0)]
+    #[serde(skip)]
+    pub odometry_drift: f64,
+    /// Control periods between a command and its effect (default 0).
+    #[arg(long, default_value_t = 0)]
+    #[serde(skip)]
+    pub actuation_delay: u32,
     /// Watch mode: instances in the validation slice, laid out like benchmark
     /// generations of 180 (default 900: large enough to tell checkpoints apart above
     /// 99 %).
@@ -232,6 +251,30 @@ fn sac_weights(cli: &Cli, out: &std::path::Path) -> anyhow::Result<(PolicyWeight
     Ok((w, observation))
 }
 
+/// The simulator under the conditions `--lidar-noise`, `--beam-dropout`,
+/// `--odometry-drift` and `--actuation-delay` name (today's without them).
+pub fn conditioned_env(cli: &Cli) -> anyhow::Result<EnvConfig> {
+    let mut cfg = EnvConfig::default();
+    if let Some(sigma) = cli.lidar_noise {
+        if !(0.0..=1.0).contains(&sigma) {
+            bail!("--lidar-noise {sigma}: must be a standard deviation in [0, 1] m");
+        }
+        cfg.lidar.noise_std = sigma;
+    }
+    cfg.conditions = RobotConditions {
+        beam_dropout: cli.beam_dropout,
+        odometry_drift: cli.odometry_drift,
+        actuation_delay: cli.actuation_delay,
+    };
+    cfg.conditions.validate().map_err(|e| {
+        anyhow::anyhow!(
+            "--{}",
+            e.trim_start_matches("conditions.").replacen('_', "-", 1)
+        )
+    })?;
+    Ok(cfg)
+}
+
 /// Every method `--method` takes.
 const METHODS: &str = "sac, ftg, ftg-goal, hybrid-astar, hybrid-astar-oracle, teb, seed-replay";
 
@@ -266,11 +309,12 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     };
     let scenarios = load_benchmark(&cli)?;
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    // Every method runs today's environment; the observation (what the learned policy
-    // is fed, no dynamics) is the one its checkpoint was trained on.
+    // Every method runs today's environment, under the conditions the flags name; the
+    // observation (what the learned policy is fed, no dynamics) is the one its
+    // checkpoint was trained on.
     let cfg = EnvConfig {
         observation: weights.as_ref().map_or(Variant::Paper, |w| w.1),
-        ..EnvConfig::default()
+        ..conditioned_env(&cli)?
     };
     let mut trials: Vec<Trial> = Vec::new();
     let mut timing = Vec::new();

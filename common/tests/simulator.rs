@@ -567,3 +567,70 @@ fn lidar_matches_brute_force_on_generated_instances() {
     }
     assert!(checked > 200);
 }
+
+#[test]
+fn a_real_robots_conditions_change_what_is_sensed_and_when_it_moves_not_the_truth() {
+    use deadend_common::sim::conditions::RobotConditions;
+    // A 10 m square room, so every beam has a return.
+    let c = [(-5.0, -5.0), (5.0, -5.0), (5.0, 5.0), (-5.0, 5.0)].map(|(x, y)| Vec2::new(x, y));
+    let room = Obstacles {
+        walls: (0..4).map(|i| wall(c[i], c[(i + 1) % 4], 0.05)).collect(),
+        cylinders: vec![],
+    };
+    let t = task(room, Pose::default(), Vec2::new(3.0, 0.0));
+    let with = |conditions| {
+        let mut env = DeadEndEnv::new(
+            t.clone(),
+            EnvConfig {
+                conditions,
+                ..EnvConfig::default()
+            },
+        );
+        env.reset(3);
+        env
+    };
+    let ideal = with(RobotConditions::default());
+    // The conditions draw from a stream of their own: the scan's noise is unchanged.
+    let drifting = with(RobotConditions {
+        odometry_drift: 0.03,
+        ..Default::default()
+    });
+    assert_eq!(ideal.ranges(), drifting.ranges());
+
+    // Delay 2: the first two steps execute the zero command queued at the start.
+    let mut env = with(RobotConditions {
+        actuation_delay: 2,
+        ..Default::default()
+    });
+    for _ in 0..2 {
+        assert_eq!(env.step([1.0, 0.0]).info.pose, Pose::default());
+    }
+    assert!(env.step([1.0, 0.0]).info.pose.x > 0.05);
+
+    // Drift 3 %: after 1 m straight the odometry is about 3 cm off, and the policy's goal
+    // distance is the odometry's, while the reward and the goal use the true pose.
+    let (mut ideal, mut env) = (ideal, drifting);
+    let (mut a, mut b) = (None, None);
+    for _ in 0..10 {
+        a = Some(ideal.step([1.0, 0.0]));
+        b = Some(env.step([1.0, 0.0]));
+    }
+    let (a, b) = (a.unwrap(), b.unwrap());
+    assert_eq!(a.info.pose, b.info.pose);
+    assert_eq!(a.reward, b.reward);
+    assert_eq!(ideal.odometry(), ideal.pose());
+    let off = (env.odometry().position() - env.pose().position()).norm();
+    assert!((off - 0.03).abs() < 2e-3, "{off} m off after 1 m");
+    let goal_distance = (Vec2::new(3.0, 0.0) - env.odometry().position()).norm();
+    assert!((b.obs[GOAL_DISTANCE] as f64 - goal_distance).abs() < 1e-5);
+    assert_ne!(a.obs[GOAL_DISTANCE], b.obs[GOAL_DISTANCE]);
+
+    // Dropout 20 %: about a fifth of the beams read as no return.
+    let env = with(RobotConditions {
+        beam_dropout: 0.2,
+        ..Default::default()
+    });
+    let dropped = env.ranges().iter().filter(|r| r.is_infinite()).count();
+    assert!((40..=105).contains(&dropped), "{dropped} of 360 dropped");
+    assert_eq!(ideal.ranges().iter().filter(|r| r.is_infinite()).count(), 0);
+}

@@ -84,7 +84,8 @@ pub fn run_trial_traced(
     let mut ret = 0.0;
     let mut step = 0u32;
     loop {
-        let odom = relative_pose(&start, &env.pose());
+        // What odometry measures: the true pose unless the conditions make it drift.
+        let odom = relative_pose(&start, &env.odometry());
         let t0 = Instant::now();
         let action = method.act(&Sensing {
             ranges: env.ranges(),

@@ -116,6 +116,12 @@ impl ActorConfig {
         if self.pool.size == 0 {
             return bad("pool.size must be ≥ 1".into());
         }
+        // Training under a real robot's conditions (domain randomisation) is allowed;
+        // values no robot has are not.
+        self.env
+            .conditions
+            .validate()
+            .map_err(|e| ConfigError::new("actor", format!("env.{e}")))?;
         let max = crate::wire::batch_len(self.batch_size);
         if self.batch_size == 0 || max > self.transport.max_message_bytes {
             return bad(format!(

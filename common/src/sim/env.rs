@@ -8,6 +8,7 @@
 //! Both are *terminated*; running out of `max_steps` is *truncated*.
 
 use crate::geometry::{Pose, Vec2};
+use crate::sim::conditions::{ActuationDelay, Odometry, RobotConditions, drop_beams};
 use crate::sim::kinematics::{Command, RobotSpec, Twist};
 use crate::sim::lidar::{Lidar, LidarSpec};
 use crate::sim::observation::{self, OBS_DIM, Variant};
@@ -40,6 +41,10 @@ pub struct EnvConfig {
     /// with the previous step's measured motion for its command). Evaluators take it from
     /// the checkpoint; it changes no dynamics.
     pub observation: Variant,
+    /// Dropped beams, odometry drift and actuation delay (all off; evaluation settings,
+    /// see [`RobotConditions`]). The policy and the planners see the drifting odometry;
+    /// reward, collisions and the goal use the true pose.
+    pub conditions: RobotConditions,
 }
 
 impl Default for EnvConfig {
@@ -53,6 +58,7 @@ impl Default for EnvConfig {
             max_collisions: 10,
             collision_substep: 0.05,
             observation: Variant::Paper,
+            conditions: RobotConditions::default(),
         }
     }
 }
@@ -108,8 +114,13 @@ pub struct DeadEndEnv {
     task: Arc<Task>,
     lidar: Lidar,
     rng: Xoshiro256PlusPlus,
+    /// Draws dropped beams and the odometry error: a stream of its own, so the LiDAR
+    /// noise of an episode is the same with conditions on or off.
+    conditions_rng: Xoshiro256PlusPlus,
     ranges: Vec<f32>,
     pose: Pose,
+    odometry: Odometry,
+    delay: ActuationDelay,
     prev: Twist,
     collisions: u32,
     steps: u32,
@@ -121,8 +132,11 @@ impl DeadEndEnv {
         Self {
             lidar: Lidar::new(cfg.lidar),
             rng: Xoshiro256PlusPlus::seed_from_u64(0),
+            conditions_rng: Xoshiro256PlusPlus::seed_from_u64(0),
             ranges: Vec::with_capacity(cfg.lidar.beams),
             pose: task.start,
+            odometry: Odometry::new(task.start, 0.0, &mut Xoshiro256PlusPlus::seed_from_u64(0)),
+            delay: ActuationDelay::new(cfg.conditions.actuation_delay),
             prev: Twist::default(),
             collisions: 0,
             steps: 0,
@@ -139,8 +153,13 @@ impl DeadEndEnv {
     pub fn config(&self) -> &EnvConfig {
         &self.cfg
     }
+    /// The true pose.
     pub fn pose(&self) -> Pose {
         self.pose
+    }
+    /// The pose odometry measures (the true pose unless `conditions.odometry_drift`).
+    pub fn odometry(&self) -> Pose {
+        self.odometry.pose()
     }
     pub fn task(&self) -> &Arc<Task> {
         &self.task
@@ -159,7 +178,11 @@ impl DeadEndEnv {
     /// Starts an episode at the task's start pose; `seed` fixes the LiDAR noise.
     pub fn reset(&mut self, seed: u64) -> [f32; OBS_DIM] {
         self.rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        self.conditions_rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0xC0D1_7105);
         self.pose = self.task.start;
+        let c = self.cfg.conditions;
+        self.odometry = Odometry::new(self.pose, c.odometry_drift, &mut self.conditions_rng);
+        self.delay = ActuationDelay::new(c.actuation_delay);
         self.prev = Twist::default();
         self.collisions = 0;
         self.steps = 0;
@@ -175,9 +198,14 @@ impl DeadEndEnv {
             &mut self.rng,
             &mut self.ranges,
         );
+        drop_beams(
+            &mut self.ranges,
+            self.cfg.conditions.beam_dropout,
+            &mut self.conditions_rng,
+        );
         observation::build(
             &self.ranges,
-            &self.pose,
+            &self.odometry.pose(),
             self.task.goal,
             self.prev,
             &mut obs,
@@ -203,6 +231,7 @@ impl DeadEndEnv {
     pub fn step(&mut self, action: [f32; 2]) -> StepOutcome {
         debug_assert!(!self.done, "step() on a finished episode: call reset()");
         let robot = self.cfg.robot;
+        let action = self.delay.push(action);
         let cmd = Command::new(action[0] as f64, action[1] as f64).sanitized();
         let twist = robot.twist(cmd);
         let (d_before, _) = observation::goal_bearing(&self.pose, self.task.goal);
@@ -212,7 +241,9 @@ impl DeadEndEnv {
             self.collisions += 1;
             true
         } else {
+            let before = self.pose;
             self.pose = robot.integrate(&self.pose, twist, robot.dt);
+            self.odometry.advance(&before, &self.pose);
             false
         };
         self.steps += 1;

@@ -4,7 +4,8 @@
 //! `progress` (the default, chosen by measurement: README "Training") replaces the
 //! shaping with the decrease of goal distance, which telescopes over an episode (a
 //! closed loop earns nothing), a small per-step cost, and terminal terms scaled to it:
-//! r = 10·1[goal] − 1·1[collision] − 5·1[crash] + 10·(d_{t−1} − d_t) − 0.05.
+//! r = 10·1[goal] − 3·1[collision] − 5·1[crash] + 10·(d_{t−1} − d_t) − 0.05
+//! (collision −3 rather than −1: fewer collisions on the validation slice, README).
 //! The terminal terms left unset take the chosen kind's values.
 
 use serde::{Deserialize, Serialize};
@@ -15,7 +16,7 @@ use serde::{Deserialize, Serialize};
 pub enum RewardKind {
     /// The paper's terminal terms (500, −100, −500) plus |v| + |ω| + v·cos θ.
     Paper,
-    /// Terminal terms (10, −1, −5) plus `progress_scale`·(d_{t−1} − d_t) − `time_penalty`.
+    /// Terminal terms (10, −3, −5) plus `progress_scale`·(d_{t−1} − d_t) − `time_penalty`.
     #[default]
     Progress,
 }
@@ -41,7 +42,7 @@ pub struct RewardConfig {
     pub kind: RewardKind,
     /// Paid on reaching the goal (none: the kind's, 10 for `progress`, 500 for `paper`).
     pub goal: Option<f64>,
-    /// Paid on every step whose move was blocked by an obstacle (none: −1 for
+    /// Paid on every step whose move was blocked by an obstacle (none: −3 for
     /// `progress`, −100 for `paper`).
     pub collision: Option<f64>,
     /// Paid on the step that ends the episode as a crash, instead of `collision`
@@ -71,7 +72,7 @@ impl RewardKind {
     pub fn terminal_terms(self) -> (f64, f64, f64) {
         match self {
             Self::Paper => (500.0, -100.0, -500.0),
-            Self::Progress => (10.0, -1.0, -5.0),
+            Self::Progress => (10.0, -3.0, -5.0),
         }
     }
 }
@@ -140,7 +141,7 @@ mod tests {
 
     #[test]
     fn terminal_terms_follow_the_kind_unless_set() {
-        assert_eq!(RewardConfig::default().terminal_terms(), (10.0, -1.0, -5.0));
+        assert_eq!(RewardConfig::default().terminal_terms(), (10.0, -3.0, -5.0));
         assert_eq!(
             RewardConfig::paper().terminal_terms(),
             (500.0, -100.0, -500.0)

@@ -190,6 +190,11 @@ pub struct EvaluatorSection {
     pub validation_seed: u64,
     /// Seconds between looks for a new checkpoint (5).
     pub interval_s: f64,
+    /// Niceness the evaluator process runs with above the fleet's own, 0–19 (0). Scoring
+    /// an early checkpoint takes a core for up to 35 s; a higher value makes it wait
+    /// for spare CPU instead of competing with the learner and actors (on this 2-core
+    /// machine 10 gave 1 % more updates in 5 minutes, within the noise: README).
+    pub nice: i32,
 }
 
 impl Default for EvaluatorSection {
@@ -199,6 +204,7 @@ impl Default for EvaluatorSection {
             instances: 900,
             validation_seed: 7777,
             interval_s: 5.0,
+            nice: 0,
         }
     }
 }
@@ -308,6 +314,9 @@ impl FleetConfig {
         }
         if self.evaluator.enabled && self.evaluator.instances == 0 {
             return bad("evaluator.instances must be ≥ 1");
+        }
+        if !(0..=19).contains(&self.evaluator.nice) {
+            return bad("evaluator.nice must be in 0..=19 (0: as the fleet, 19: lowest priority)");
         }
         if self.progress_interval_s.is_nan() || self.progress_interval_s <= 0.0 {
             return bad("progress_interval_s must be > 0");

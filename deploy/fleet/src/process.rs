@@ -23,6 +23,9 @@ pub struct RoleSpec {
     pub name: String,
     pub program: PathBuf,
     pub args: Vec<String>,
+    /// Niceness added to the fleet's own for this process (0: the same; higher yields
+    /// the CPU to the others; the sum stops at 19).
+    pub nice: i32,
 }
 
 impl RoleSpec {
@@ -83,10 +86,18 @@ impl Supervised {
             .stderr(Stdio::from(log.try_clone()?))
             .process_group(0);
         let parent = std::process::id() as libc::pid_t;
+        // SAFETY: getpriority(2) on the calling thread; it cannot fail for these arguments.
+        let base = unsafe { libc::getpriority(libc::PRIO_PROCESS, 0) };
+        let (nice, target) = (spec.nice, (base + spec.nice).min(19));
         // SAFETY: the closure runs in the forked child before exec and calls only
-        // async-signal-safe functions (prctl, getppid, raise).
+        // async-signal-safe functions (prctl, getppid, raise, setpriority).
         unsafe {
             command.pre_exec(move || {
+                // Linux keeps niceness per thread; the exec'd main thread and every
+                // thread it starts inherit this one.
+                if nice != 0 && libc::setpriority(libc::PRIO_PROCESS, 0, target) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
                 // A fleet killed with SIGKILL cannot stop its children: the kernel sends
                 // them SIGTERM then (they checkpoint and exit as at a normal stop).
                 if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
@@ -224,5 +235,54 @@ impl Drop for Supervised {
             let _ = self.child.kill();
             let _ = self.child.wait();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The niceness a role reports from `/proc/self/stat` (field 19).
+    fn started_with_nice(nice: i32) -> i32 {
+        let dir = tempfile::tempdir().unwrap();
+        let spec = RoleSpec {
+            name: "probe".into(),
+            program: "/bin/sh".into(),
+            args: vec![
+                "-c".into(),
+                "echo NICE=$(cut -d' ' -f19 /proc/self/stat)".into(),
+            ],
+            nice,
+        };
+        let mut p = Supervised::start(spec, dir.path()).unwrap();
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while p.exited().unwrap().is_none() {
+            assert!(Instant::now() < deadline, "the probe did not exit");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        p.reader.take().unwrap().join().unwrap();
+        let log = std::fs::read_to_string(&p.log).unwrap();
+        let line = log
+            .lines()
+            .find_map(|l| l.strip_prefix("NICE="))
+            .expect(&log);
+        line.trim().parse().unwrap()
+    }
+
+    #[test]
+    fn a_role_starts_with_the_niceness_its_spec_names() {
+        // The spawning thread's own niceness (Linux keeps it per thread).
+        let stat = std::fs::read_to_string("/proc/thread-self/stat").unwrap();
+        let own: i32 = stat
+            .rsplit(')')
+            .next()
+            .unwrap()
+            .split_whitespace()
+            .nth(16)
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert_eq!(started_with_nice(0), own);
+        assert_eq!(started_with_nice(7), (own + 7).min(19));
     }
 }

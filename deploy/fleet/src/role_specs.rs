@@ -219,6 +219,7 @@ impl RoleSpecs {
             name,
             program: program.to_path_buf(),
             args,
+            nice: 0,
         }
     }
 
@@ -360,6 +361,9 @@ impl RoleSpecs {
         }
         let bin = &binary(&self.bin_dir, "deadend-eval")?;
         let path = write_config(&self.roles_dir, "evaluator", &self.evaluator_config())?;
-        Ok(Some(self.spec("evaluator".into(), bin, &[], path)))
+        Ok(Some(RoleSpec {
+            nice: self.cfg.evaluator.nice,
+            ..self.spec("evaluator".into(), bin, &[], path)
+        }))
     }
 }

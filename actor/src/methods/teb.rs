@@ -7,6 +7,7 @@
 //! recovery) and the band starts afresh.
 
 use super::{CollisionRecovery, Method, Sensing, relative_point};
+use crate::planning::cost_to_go::CostToGo;
 use crate::planning::occupancy::OccupancyGrid;
 use crate::planning::teb::{Band, Teb, TebConfig};
 use deadend_common::geometry::{Pose, Vec2};
@@ -52,8 +53,10 @@ pub struct TebMethod {
     teb: Teb,
     lidar: LidarSpec,
     grid: OccupancyGrid,
-    cost2d: Vec<f32>,
-    marks_costed: usize,
+    /// The global planner's cost-to-go search, settled as far as the robot needs.
+    search: CostToGo,
+    /// The grid's `blocked_changes` when `search` started.
+    costed_at: u64,
     goal: Vec2,
     band: Band,
     /// Signed speed of the last command, m/s.
@@ -67,8 +70,8 @@ impl TebMethod {
         Self {
             teb: Teb::new(cfg.teb, robot),
             grid: OccupancyGrid::new(Vec2::new(0.0, 0.0), Vec2::new(0.05, 0.05), 0.05),
-            cost2d: Vec::new(),
-            marks_costed: usize::MAX,
+            search: CostToGo::default(),
+            costed_at: u64::MAX,
             goal: Vec2::new(0.0, 0.0),
             band: Band::default(),
             speed: 0.0,
@@ -104,13 +107,20 @@ impl TebMethod {
     }
 
     fn plan(&mut self, odom: Pose) -> [f32; 2] {
-        self.grid.refresh_distances();
-        let (_, marks) = self.grid.marks_since(0);
-        if marks != self.marks_costed {
-            self.cost2d = self.grid.cost_to_go(self.goal, self.cfg.global_clearance);
-            self.marks_costed = marks;
+        // The cost-to-go depends only on which cells are passable: new returns that
+        // block no further cell leave it as it was.
+        let changes = self.grid.blocked_changes();
+        if changes != self.costed_at {
+            self.search
+                .restart(&self.grid, self.goal, self.cfg.global_clearance);
+            self.costed_at = changes;
         }
-        let mut path = self.grid.descend(&self.cost2d, odom.position());
+        // The descent reads only cells cheaper than the robot's: settled that far.
+        match self.grid.index(odom.position()) {
+            Some(k) => self.search.settle_through(&self.grid, k),
+            None => self.search.finish(&self.grid),
+        }
+        let mut path = self.grid.descend(self.search.cost(), odom.position());
         if path.is_empty() {
             // No global path (goal walled off in the map): head for the goal itself.
             path = vec![odom.position(), self.goal];
@@ -158,9 +168,20 @@ impl Method for TebMethod {
         let m = self.cfg.grid_margin;
         let lo = Vec2::new(self.goal.x.min(0.0) - m, self.goal.y.min(0.0) - m);
         let hi = Vec2::new(self.goal.x.max(0.0) + m, self.goal.y.max(0.0) + m);
-        self.grid = OccupancyGrid::new(lo, hi, 0.05);
-        self.cost2d.clear();
-        self.marks_costed = usize::MAX;
+        // Distances matter only up to the obstacle term's reach, widened by the cell
+        // diagonal the interpolation of `distance_smooth` spans, and up to the global
+        // planner's clearance: kept exact that far, updated per return.
+        let resolution = 0.05;
+        let reach = self.teb.obstacle_reach() + resolution * std::f64::consts::SQRT_2;
+        let limit = reach.max(self.cfg.global_clearance) + resolution;
+        self.grid = OccupancyGrid::with_distance_limit(
+            lo,
+            hi,
+            resolution,
+            limit,
+            self.cfg.global_clearance,
+        );
+        self.costed_at = u64::MAX;
         self.band = Band::default();
         self.speed = 0.0;
         self.recovery.reset();

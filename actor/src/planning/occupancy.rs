@@ -6,12 +6,11 @@
 //! Unknown space counts as free (Nav2's `track_unknown_space: false`): the planner
 //! plans through what it has not seen and replans when new returns block its path.
 
+use super::cost_to_go::CostToGo;
 use deadend_common::geometry::{OrientedBox, Pose, Vec2};
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 
 /// The 8-connected neighbourhood of a cell.
-const NEIGHBOURS: [(i64, i64); 8] = [
+pub(crate) const NEIGHBOURS: [(i64, i64); 8] = [
     (1, 0),
     (-1, 0),
     (0, 1),
@@ -34,9 +33,16 @@ pub struct OccupancyGrid {
     /// Cells marked occupied, in order (for incremental checks).
     marked: Vec<(usize, usize)>,
     /// Distance from each cell centre to the nearest occupied cell centre, m; rebuilt
-    /// lazily after marks.
+    /// lazily after marks, or kept up to date by every mark up to `distance_limit`.
     distance: Vec<f32>,
     distance_stale: bool,
+    /// Distances are exact up to this, m; a cell farther from every obstacle reads +∞.
+    /// Infinite: exact everywhere, the whole field rebuilt after marks.
+    distance_limit: f64,
+    /// Cells whose distance fell below `watched_clearance` (counted by the marks of a
+    /// grid with a finite limit): a cost-to-go at that clearance changes only then.
+    watched_clearance: f64,
+    blocked_changes: u64,
 }
 
 impl OccupancyGrid {
@@ -53,7 +59,41 @@ impl OccupancyGrid {
             marked: Vec::new(),
             distance: vec![f32::INFINITY; width * height],
             distance_stale: false,
+            distance_limit: f64::INFINITY,
+            watched_clearance: 0.0,
+            blocked_changes: 0,
         }
+    }
+
+    /// A grid whose distance field is exact up to `limit` m (farther reads +∞) and
+    /// updated by each mark over the cells within `limit` of it, instead of rebuilt
+    /// whole: a planner that only asks how near obstacles are within a reach (TEB's
+    /// obstacle term) pays per new return, not per cell of the grid. It also counts
+    /// the cells that fall below `clearance` ≤ `limit`
+    /// ([`blocked_changes`](Self::blocked_changes)).
+    pub fn with_distance_limit(
+        lo: Vec2,
+        hi: Vec2,
+        resolution: f64,
+        limit: f64,
+        clearance: f64,
+    ) -> Self {
+        assert!(
+            limit.is_finite() && clearance <= limit,
+            "distance limit {limit} must be finite and at least the clearance {clearance}"
+        );
+        Self {
+            distance_limit: limit,
+            watched_clearance: clearance,
+            ..Self::new(lo, hi, resolution)
+        }
+    }
+
+    /// How many cells have fallen below the watched clearance so far (grids made by
+    /// [`with_distance_limit`](Self::with_distance_limit)): while it stays the same,
+    /// so does [`cost_to_go`](Self::cost_to_go) at that clearance.
+    pub fn blocked_changes(&self) -> u64 {
+        self.blocked_changes
     }
 
     pub fn resolution(&self) -> f64 {
@@ -98,8 +138,40 @@ impl OccupancyGrid {
         }
         self.occupied[k] = true;
         self.marked.push((ix, iy));
-        self.distance_stale = true;
+        if self.distance_limit.is_finite() {
+            self.lower_distances_around(ix, iy);
+        } else {
+            self.distance_stale = true;
+        }
         true
+    }
+
+    /// d(c) = min(d(c), |c − m|) for every cell c within the distance limit of the new
+    /// occupied cell m, in the full rebuild's arithmetic (so both give the same bits).
+    fn lower_distances_around(&mut self, mx: usize, my: usize) {
+        let reach = (self.distance_limit / self.resolution).floor() as i64;
+        let reach2 = (self.distance_limit / self.resolution).powi(2);
+        let (w, h) = (self.width as i64, self.height as i64);
+        let (mx, my) = (mx as i64, my as i64);
+        for y in (my - reach).max(0)..=(my + reach).min(h - 1) {
+            let dy = y - my;
+            for x in (mx - reach).max(0)..=(mx + reach).min(w - 1) {
+                let dx = x - mx;
+                let d2 = (dx * dx + dy * dy) as f64;
+                if d2 > reach2 {
+                    continue;
+                }
+                let d = (d2.sqrt() * self.resolution) as f32;
+                let k = y as usize * self.width + x as usize;
+                let old = self.distance[k];
+                if d < old {
+                    if old as f64 >= self.watched_clearance && (d as f64) < self.watched_clearance {
+                        self.blocked_changes += 1;
+                    }
+                    self.distance[k] = d;
+                }
+            }
+        }
     }
 
     /// Marks the return of every beam nearer than `max_range` from a sensor `mount_x`
@@ -219,7 +291,8 @@ impl OccupancyGrid {
     }
 
     /// Distance from the centre of the cell holding `p` to the nearest occupied cell
-    /// centre, m (+∞ outside the grid or with nothing marked). Call
+    /// centre, m (+∞ outside the grid, with nothing marked, or beyond a grid's
+    /// distance limit). Call
     /// [`refresh_distances`](Self::refresh_distances) after marking.
     pub fn distance_at(&self, p: Vec2) -> f64 {
         match self.cell(p) {
@@ -253,7 +326,8 @@ impl OccupancyGrid {
         let slack = self.resolution * std::f64::consts::FRAC_1_SQRT_2;
         let outer = fp.half_length.hypot(fp.half_width) + margin;
         let inner = fp.half_width.min(fp.half_length) + margin;
-        if d - slack > outer {
+        // Beyond the distance limit all that is known is that the obstacle is farther.
+        if d.min(self.distance_limit) - slack > outer {
             true
         } else if d + slack < inner {
             false
@@ -264,45 +338,16 @@ impl OccupancyGrid {
 
     /// Cost-to-go, m, from every cell to `goal` over 8-connected cells whose distance
     /// to the nearest obstacle is at least `clearance` (+∞: unreachable). The goal
-    /// cell itself is always a source.
+    /// cell itself is always a source. ([`CostToGo`] searches only as far as needed.)
     pub fn cost_to_go(&self, goal: Vec2, clearance: f64) -> Vec<f32> {
-        let (w, h) = (self.width, self.height);
-        let mut cost = vec![f32::INFINITY; w * h];
-        let Some((gx, gy)) = self.cell(goal) else {
-            return cost;
-        };
-        let passable = |k: usize| self.distance[k] as f64 >= clearance;
-        let mut heap = BinaryHeap::new();
-        cost[gy * w + gx] = 0.0;
-        heap.push((Reverse(0u32), gy * w + gx));
-        let r = self.resolution as f32;
-        let diag = r * std::f32::consts::SQRT_2;
-        // Costs as fixed-point micrometres so the heap orders integers.
-        let scale = 1e6f32;
-        while let Some((Reverse(c), k)) = heap.pop() {
-            let c = c as f32 / scale;
-            if c > cost[k] + 1e-6 {
-                continue;
-            }
-            let (x, y) = ((k % w) as i64, (k / w) as i64);
-            for (dx, dy) in NEIGHBOURS {
-                let (nx, ny) = (x + dx, y + dy);
-                if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
-                    continue;
-                }
-                let nk = ny as usize * w + nx as usize;
-                if !passable(nk) {
-                    continue;
-                }
-                let step = if dx != 0 && dy != 0 { diag } else { r };
-                let nc = c + step;
-                if nc < cost[nk] {
-                    cost[nk] = nc;
-                    heap.push((Reverse((nc * scale) as u32), nk));
-                }
-            }
-        }
-        cost
+        let mut search = CostToGo::new(self, goal, clearance);
+        search.finish(self);
+        search.into_cost()
+    }
+
+    /// The distance field at cell index `k` (see [`distance_at`](Self::distance_at)).
+    pub fn distance_of(&self, k: usize) -> f32 {
+        self.distance[k]
     }
 
     /// The 2-D path down `cost` (from [`cost_to_go`](Self::cost_to_go)) from `from` to

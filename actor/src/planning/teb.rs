@@ -209,6 +209,12 @@ impl Teb {
         &self.cfg
     }
 
+    /// The distance from a footprint circle's centre beyond which the obstacle term
+    /// is zero, m: r + min_obstacle_dist + ε.
+    pub fn obstacle_reach(&self) -> f64 {
+        self.circle_radius + self.cfg.min_obstacle_dist + self.cfg.penalty_epsilon
+    }
+
     /// Clearance of the footprint model at `pose`, m (negative: overlapping).
     pub fn clearance(&self, grid: &OccupancyGrid, pose: &Pose) -> f64 {
         self.circles
@@ -323,18 +329,40 @@ impl BandCost<'_> {
         }
     }
 
+    /// (sin θ, cos θ) of every pose of `x`: the trigonometry the terms share, computed
+    /// once per evaluation rather than in every term that needs it.
+    fn trig(&self, x: &[f64]) -> Vec<(f64, f64)> {
+        (0..self.n)
+            .map(|i| self.pose(x, i).theta.sin_cos())
+            .collect()
+    }
+
     /// TEB's objective: Σ w·e² over its edges.
     fn total(&self, x: &[f64]) -> f64 {
-        (0..self.n - 1).map(|i| self.edge(x, i)).sum::<f64>()
+        // The line search calls this often: a band of at most 64 poses keeps its
+        // trigonometry on the stack.
+        let mut stack = [(0.0, 0.0); 64];
+        let heap;
+        let trig: &[(f64, f64)] = if self.n <= stack.len() {
+            for (i, t) in stack[..self.n].iter_mut().enumerate() {
+                *t = self.pose(x, i).theta.sin_cos();
+            }
+            &stack[..self.n]
+        } else {
+            heap = self.trig(x);
+            &heap
+        };
+        (0..self.n - 1).map(|i| self.edge(x, i, trig)).sum::<f64>()
             + (1..self.n - 1).map(|i| self.obstacle(x, i)).sum::<f64>()
     }
 
     /// Signed speed and yaw rate of interval i, and the interval (≥ 0.01 s).
-    fn motion(&self, x: &[f64], i: usize) -> (f64, f64, f64) {
+    fn motion(&self, x: &[f64], i: usize, trig: &[(f64, f64)]) -> (f64, f64, f64) {
         let (a, b) = (self.pose(x, i), self.pose(x, i + 1));
         let dti = x[3 * (self.n - 2) + i].max(0.01);
         let d = b.position() - a.position();
-        let along = d.x * a.theta.cos() + d.y * a.theta.sin();
+        let (sa, ca) = trig[i];
+        let along = d.x * ca + d.y * sa;
         let dir = if along >= 0.0 { 1.0 } else { -1.0 };
         (
             dir * d.norm() / dti,
@@ -346,7 +374,7 @@ impl BandCost<'_> {
     /// The terms of interval i: kinematics, limits, time, and acceleration from
     /// interval i − 1 (the robot's speed for the first). Depends on poses i − 1 … i + 1
     /// and intervals i − 1, i only, so a finite difference needs three of these.
-    fn edge(&self, x: &[f64], i: usize) -> f64 {
+    fn edge(&self, x: &[f64], i: usize, trig: &[(f64, f64)]) -> f64 {
         let c = &self.teb.cfg;
         let eps = c.penalty_epsilon;
         let raw_dt = x[3 * (self.n - 2) + i];
@@ -356,8 +384,8 @@ impl BandCost<'_> {
         let dist = d.norm();
         let dtheta = wrap_angle(b.theta - a.theta);
         // Non-holonomic: both headings agree with the chord, |(h_a + h_b) × d|.
-        let (sa, ca) = a.theta.sin_cos();
-        let (sb, cb) = b.theta.sin_cos();
+        let (sa, ca) = trig[i];
+        let (sb, cb) = trig[i + 1];
         let nh = (ca + cb) * d.y - (sa + sb) * d.x;
         cost += c.weight_kinematics_nh * nh * nh;
         // Forward drive preferred (backwards allowed: small weight).
@@ -369,14 +397,14 @@ impl BandCost<'_> {
             cost += c.weight_kinematics_turning_radius
                 * below(r, self.teb.min_turning_radius, eps).powi(2);
         }
-        let (v, omega, dti) = self.motion(x, i);
+        let (v, omega, dti) = self.motion(x, i, trig);
         cost += c.weight_max_vel_x
             * (above(v, c.max_vel_x, eps).powi(2) + below(v, -c.max_vel_x_backwards, eps).powi(2));
         cost += c.weight_max_vel_theta * above(omega.abs(), c.max_vel_theta, eps).powi(2);
         let (prev_v, prev_omega, span) = if i == 0 {
             (self.v0, 0.0, dti)
         } else {
-            let (pv, po, pdt) = self.motion(x, i - 1);
+            let (pv, po, pdt) = self.motion(x, i - 1, trig);
             (pv, po, 0.5 * (pdt + dti))
         };
         let acc = (v - prev_v) / span;
@@ -393,8 +421,8 @@ impl BandCost<'_> {
         c.weight_obstacle * below(clear, c.min_obstacle_dist, c.penalty_epsilon).powi(2)
     }
 
-    /// The part of the objective parameter k enters.
-    fn local(&self, x: &[f64], k: usize) -> f64 {
+    /// The part of the objective parameter k enters (`trig` of `x`).
+    fn local(&self, x: &[f64], k: usize, trig: &[(f64, f64)]) -> f64 {
         let t0 = 3 * (self.n - 2);
         let edges = self.n - 1;
         let (lo, hi, pose) = if k < t0 {
@@ -406,7 +434,8 @@ impl BandCost<'_> {
             let i = k - t0;
             (i, (i + 1).min(edges - 1), None)
         };
-        (lo..=hi).map(|i| self.edge(x, i)).sum::<f64>() + pose.map_or(0.0, |j| self.obstacle(x, j))
+        (lo..=hi).map(|i| self.edge(x, i, trig)).sum::<f64>()
+            + pose.map_or(0.0, |j| self.obstacle(x, j))
     }
 }
 
@@ -426,14 +455,26 @@ impl Gradient for BandCost<'_> {
         // parameter enters: O(n) per gradient instead of O(n²).
         let h = 1e-5;
         let mut probe = x.clone();
+        let mut trig = self.trig(x);
+        let t0 = 3 * (self.n - 2);
         let mut g = vec![0.0; x.len()];
         for k in 0..x.len() {
+            // Only a heading's probe changes the trigonometry, and only its own pose's.
+            let heading_of = (k < t0 && k % 3 == 2).then_some(k / 3 + 1);
             let orig = probe[k];
-            probe[k] = orig + h;
-            let up = self.local(&probe, k);
-            probe[k] = orig - h;
-            let down = self.local(&probe, k);
+            let mut at = |value: f64| {
+                probe[k] = value;
+                if let Some(j) = heading_of {
+                    trig[j] = value.sin_cos();
+                }
+                self.local(&probe, k, &trig)
+            };
+            let up = at(orig + h);
+            let down = at(orig - h);
             probe[k] = orig;
+            if let Some(j) = heading_of {
+                trig[j] = orig.sin_cos();
+            }
             g[k] = (up - down) / (2.0 * h);
         }
         Ok(g)

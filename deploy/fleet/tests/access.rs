@@ -189,7 +189,7 @@ fn with_mutual_tls_only_the_fleets_roles_get_in_and_each_only_to_its_topics() {
     let Some(net) = network_or_skip(&["trainer", "actors", "intruder"]) else {
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
+    let dir = TestFolder::new(module_path!());
     let (certs_dir, other) = (dir.path().join("certs"), dir.path().join("other-ca"));
     certs(&certs_dir, &[]);
     certs(&other, &["actor"]);
@@ -318,15 +318,24 @@ fn with_mutual_tls_only_the_fleets_roles_get_in_and_each_only_to_its_topics() {
         logs()
     );
     for c in [&mut actors, &mut trainer] {
-        stop(c);
+        stop(&mut c.0);
     }
     // No process of the fleet died on the way (zenoh's TLS link once crashed the router
     // and actors with SIGSEGV here: common/third_party/zenoh-link-tls/README.md).
     for h in ["trainer", "actors"] {
-        let text = std::fs::read_to_string(log(h)).unwrap_or_default();
+        let summary: serde_json::Value = std::fs::read_to_string(run(h).join("summary.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .unwrap_or_else(|| panic!("no summary.json on the {h} host\n{}", logs()));
+        let restarts: u64 = summary["restarts"]
+            .as_object()
+            .map(|m| m.values().filter_map(|v| v.as_u64()).sum())
+            .unwrap_or(u64::MAX);
         assert!(
-            !text.contains("died"),
-            "a role died on the {h} host\n{}",
+            restarts == 0 && summary["clean_shutdown"] == true,
+            "a role died or did not stop cleanly on the {h} host: restarts {}, clean shutdown {}\n{}",
+            summary["restarts"],
+            summary["clean_shutdown"],
             logs()
         );
     }

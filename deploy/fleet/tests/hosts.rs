@@ -51,7 +51,7 @@ fn a_fleet_across_three_hosts_trains_over_zenoh_and_an_actor_host_rejoins() {
     let Some(net) = network_or_skip(&["trainer", "actors", "eval"]) else {
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
+    let dir = TestFolder::new(module_path!());
     let config = dir.path().join("fleet.toml");
     std::fs::write(
         &config,
@@ -123,8 +123,8 @@ fn a_fleet_across_three_hosts_trains_over_zenoh_and_an_actor_host_rejoins() {
     assert!(history.contains("learner-pulled"), "{history}");
 
     // The actor host dies the hard way, comes back, and rejoins.
-    kill_group(&mut actors, libc::SIGKILL);
-    let _ = actors.wait();
+    kill_group(&mut actors.0, libc::SIGKILL);
+    let _ = actors.0.wait();
     let stored_before = field(&last_progress(&run("trainer")), "stored");
     let mut actors = net.start_fleet(1, &config, &run("actors"), &log("actors", 1));
     let version_now = field(&last_progress(&run("trainer")), "policy_version");
@@ -159,7 +159,7 @@ fn a_fleet_across_three_hosts_trains_over_zenoh_and_an_actor_host_rejoins() {
         field(&e, "evaluated")
     );
     for c in [&mut actors, &mut eval, &mut trainer] {
-        stop(c);
+        stop(&mut c.0);
     }
     let summary: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(run("trainer").join("summary.json")).expect("trainer summary"),

@@ -95,11 +95,11 @@ impl TestNetwork {
     }
 
     /// `deadend-fleet --host NAME` inside host `i`, in its own process group.
-    pub fn start_fleet(&self, i: usize, config: &Path, run_dir: &Path, log: &Path) -> Child {
+    pub fn start_fleet(&self, i: usize, config: &Path, run_dir: &Path, log: &Path) -> HostFleet {
         use std::os::unix::process::CommandExt;
         let bins = bin_dir();
         let log = std::fs::File::create(log).unwrap();
-        Command::new("ip")
+        let child = Command::new("ip")
             .args(["netns", "exec", &self.hosts[i]])
             .arg(bins.join("deadend-fleet"))
             .arg("--config")
@@ -113,7 +113,47 @@ impl TestNetwork {
             .stderr(Stdio::from(log))
             .process_group(0)
             .spawn()
-            .expect("ip netns exec deadend-fleet")
+            .expect("ip netns exec deadend-fleet");
+        HostFleet(child)
+    }
+}
+
+/// A host's `deadend-fleet`, stopped (SIGTERM, then SIGKILL) when dropped: a failed
+/// assertion leaves no fleet running in a namespace that is about to go.
+pub struct HostFleet(pub Child);
+
+impl Drop for HostFleet {
+    fn drop(&mut self) {
+        if self.0.try_wait().ok().flatten().is_none() {
+            stop(&mut self.0);
+        }
+    }
+}
+
+/// A test's folder under the target directory, deleted when the test passes and kept
+/// when it fails (the path is printed), so the fleet's logs outlive the panic.
+pub struct TestFolder(Option<tempfile::TempDir>);
+
+impl TestFolder {
+    pub fn new(prefix: &str) -> Self {
+        let dir = tempfile::Builder::new()
+            .prefix(prefix)
+            .tempdir_in(env!("CARGO_TARGET_TMPDIR"))
+            .unwrap();
+        Self(Some(dir))
+    }
+
+    pub fn path(&self) -> &Path {
+        self.0.as_ref().unwrap().path()
+    }
+}
+
+impl Drop for TestFolder {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            let kept = self.0.take().unwrap().keep();
+            eprintln!("the test failed: its folder is kept at {}", kept.display());
+        }
     }
 }
 

@@ -2,9 +2,10 @@
 # The main job: generate and verify the held-out benchmark (5 × 180 instances, SVGs,
 # Gazebo worlds) into runs/benchmark; train with the local fleet of deploy/local.toml
 # (2 shards, the learner, 2 actors, the checkpoint evaluator) from an empty run folder
-# until its budget is spent (19 minutes); then evaluate the best checkpoint (by the
-# evaluator's validation score, never the benchmark's) against the baselines on the
-# benchmark and print the table.
+# until its budget is spent (19 minutes); then choose the best checkpoint (the top five
+# by the evaluator's validation score, scored again on a larger training-stream slice;
+# never by the benchmark) and evaluate it against the baselines on the benchmark and
+# print the table.
 #
 #   deploy/run.sh                 train, then evaluate
 #   deploy/run.sh --quick         a few-minute training budget
@@ -46,6 +47,9 @@ else
         ${fleet_args[@]+"${fleet_args[@]}"}
     checkpoint="$run_dir/learner"
     out="$run_dir/eval-benchmark"
+    # The final choice: the checkpoints the evaluator's validation slice ranks highest,
+    # scored again on a larger slice of the training stream (docs/eval.md).
+    target/release/deadend-eval --select "$checkpoint"
 fi
 target/release/deadend-eval --method sac,hybrid-astar,hybrid-astar-oracle,teb,ftg,ftg-goal,seed-replay \
     --checkpoint "$checkpoint" --pick best \

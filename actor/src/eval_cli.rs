@@ -1,5 +1,6 @@
 //! The `deadend-eval` command line.
 
+use crate::eval::sweep::Condition;
 use crate::eval::{self, Trial, report};
 use crate::methods::Method;
 use crate::methods::ftg::{FollowTheGap, FtgConfig};
@@ -43,7 +44,7 @@ pub struct Cli {
     /// steers at the goal when it is visible), hybrid-astar (grid from the scans),
     /// hybrid-astar-oracle (given the true obstacles), teb (timed elastic band on a
     /// grid-search global path), seed-replay.
-    #[arg(long, value_delimiter = ',', required_unless_present_any = ["watch", "config"])]
+    #[arg(long, value_delimiter = ',', required_unless_present_any = ["watch", "config", "select"])]
     #[serde(skip)]
     pub method: Vec<String>,
     /// For `sac`: a checkpoint folder (or a folder of step-N checkpoints: see
@@ -74,8 +75,9 @@ pub struct Cli {
     #[arg(long)]
     #[serde(skip)]
     pub seed: Option<u64>,
-    /// Output folder: trials.json, trials.csv, report.md (required but in watch mode).
-    #[arg(long, required_unless_present_any = ["watch", "config"])]
+    /// Output folder: trials.json, trials.csv, report.md (required but in watch and
+    /// select mode).
+    #[arg(long, required_unless_present_any = ["watch", "config", "select"])]
     pub out: Option<PathBuf>,
     /// Print the paper's Table 1 beside ours.
     #[arg(long)]
@@ -131,6 +133,35 @@ pub struct Cli {
     #[arg(long, default_value_t = 0)]
     #[serde(skip)]
     pub actuation_delay: u32,
+    /// Sweep a real robot's conditions one at a time (all four when none is named:
+    /// lidar-noise 0.01/0.02/0.03/0.05 m, beam-dropout 0/5/20 %, odometry-drift
+    /// 0/1/3 %, actuation-delay 0/1/2/3 steps), every `--method` on the same instances
+    /// (`--per-cell 10`: 300), the other conditions as their flags set them; writes
+    /// sweep.md, sweep.csv, sweep-trials.json and a PNG per condition into `--out`.
+    #[arg(long, value_enum, value_delimiter = ',', num_args = 0..)]
+    #[serde(skip)]
+    pub sweep_conditions: Option<Vec<Condition>>,
+    /// Select mode, after a run: score the `--select-top` checkpoints of this folder
+    /// with the best validation scores again on a larger slice of the training stream,
+    /// record that as each one's `final_score` (which `--pick best` then follows) and
+    /// print the table (docs/eval.md).
+    #[arg(long, conflicts_with_all = ["watch", "config", "method", "checkpoint"])]
+    #[serde(skip)]
+    pub select: Option<PathBuf>,
+    /// Select mode: how many checkpoints to score again.
+    #[arg(long, default_value_t = eval::select::DEFAULT_TOP)]
+    #[serde(skip)]
+    pub select_top: usize,
+    /// Select mode: instances in the selection slice (laid out like benchmark
+    /// generations of 180).
+    #[arg(long, default_value_t = eval::select::DEFAULT_INSTANCES)]
+    #[serde(skip)]
+    pub select_instances: usize,
+    /// Select mode: master seed of the selection slice (training stream; not the
+    /// watch mode's validation seed, so the slices differ).
+    #[arg(long, default_value_t = eval::select::DEFAULT_SEED)]
+    #[serde(skip)]
+    pub select_seed: u64,
     /// Watch mode: instances in the validation slice, laid out like benchmark
     /// generations of 180 (default 900: large enough to tell checkpoints apart above
     /// 99 %).
@@ -143,6 +174,31 @@ pub struct Cli {
     /// Watch mode: address of /metrics (default 127.0.0.1, free port).
     #[arg(long)]
     pub metrics_addr: Option<String>,
+}
+
+fn select(cli: &Cli, dir: &std::path::Path) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        cli.select_instances >= 6,
+        "--select-instances {} is too few: at least 6 (one per tier × realization cell)",
+        cli.select_instances
+    );
+    anyhow::ensure!(
+        cli.select_seed != WatchSettings::default().validation_seed,
+        "--select-seed {} is the watch mode's validation seed: the selection slice must be another",
+        cli.select_seed
+    );
+    if let Some(n) = cli.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("thread pool")?;
+    }
+    let t0 = Instant::now();
+    let scenarios = eval::watch::validation_scenarios(cli.select_seed, cli.select_instances)?;
+    let candidates = eval::select::select(dir, cli.select_top, &scenarios)?;
+    println!("{}", eval::select::table(&candidates, scenarios.len()));
+    tracing::info!(secs = t0.elapsed().as_secs_f64(), "selection done");
+    Ok(())
 }
 
 fn watch(cli: &Cli) -> anyhow::Result<()> {
@@ -275,6 +331,57 @@ pub fn conditioned_env(cli: &Cli) -> anyhow::Result<EnvConfig> {
     Ok(cfg)
 }
 
+/// Builds one instance of a method for each worker.
+type MethodFactory = Box<dyn Fn() -> Box<dyn Method> + Sync>;
+
+/// The factory of method `m` (a name `--method` takes) in environment `cfg`; `sac`
+/// needs `weights`.
+fn method_factory(m: &str, cfg: &EnvConfig, weights: Option<&PolicyWeights>) -> MethodFactory {
+    match m {
+        "sac" => {
+            let w = weights.expect("sac's weights are loaded first").clone();
+            Box::new(move || {
+                Box::new(LearnedPolicy::new(w.clone()).expect("validated weights"))
+                    as Box<dyn Method>
+            })
+        }
+        "ftg" => Box::new(|| Box::new(FollowTheGap::new(FtgConfig::default()))),
+        "ftg-goal" => Box::new(|| {
+            Box::new(FollowTheGap::new(FtgConfig {
+                goal_aware: true,
+                ..FtgConfig::default()
+            }))
+        }),
+        "hybrid-astar" | "hybrid-astar-oracle" => {
+            let hcfg = HybridAStarMethodConfig {
+                oracle_map: m == "hybrid-astar-oracle",
+                ..HybridAStarMethodConfig::default()
+            };
+            let (robot, lidar) = (cfg.robot, cfg.lidar);
+            Box::new(move || Box::new(HybridAStarMethod::new(hcfg, robot, lidar)))
+        }
+        "teb" => {
+            let (robot, lidar) = (cfg.robot, cfg.lidar);
+            Box::new(move || Box::new(TebMethod::new(TebMethodConfig::default(), robot, lidar)))
+        }
+        _ => Box::new(|| Box::new(SeedReplay::default())),
+    }
+}
+
+fn progress_bar(hidden: bool, len: u64) -> indicatif::ProgressBar {
+    let bar = if hidden {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(len)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{prefix:>12} [{bar:30}] {pos}/{len} {elapsed}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar
+}
+
 /// Every method `--method` takes.
 const METHODS: &str = "sac, ftg, ftg-goal, hybrid-astar, hybrid-astar-oracle, teb, seed-replay";
 
@@ -282,6 +389,9 @@ const METHODS: &str = "sac, ftg, ftg-goal, hybrid-astar, hybrid-astar-oracle, te
 pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     if cli.watch.is_some() || cli.config.is_some() {
         return watch(&cli);
+    }
+    if let Some(dir) = &cli.select {
+        return select(&cli, dir);
     }
     let out = cli.out.clone().context("--out FOLDER is required")?;
     if let Some(n) = cli.threads {
@@ -316,50 +426,50 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
         observation: weights.as_ref().map_or(Variant::Paper, |w| w.1),
         ..conditioned_env(&cli)?
     };
+    if let Some(which) = &cli.sweep_conditions {
+        let conditions = if which.is_empty() {
+            Condition::ALL.to_vec()
+        } else {
+            which.clone()
+        };
+        let makers: Vec<(String, MethodFactory)> = cli
+            .method
+            .iter()
+            .map(|m| {
+                (
+                    m.clone(),
+                    method_factory(m, &cfg, weights.as_ref().map(|w| &w.0)),
+                )
+            })
+            .collect();
+        let refs: Vec<eval::sweep::MethodMaker<'_>> = makers
+            .iter()
+            .map(|(m, f)| (m.as_str(), f.as_ref()))
+            .collect();
+        let points: usize = conditions.iter().map(|c| c.values().len()).sum();
+        let bar = progress_bar(
+            cli.no_progress,
+            (points * refs.len() * scenarios.len()) as u64,
+        );
+        bar.set_prefix("sweep");
+        let t0 = Instant::now();
+        let trials = eval::sweep::run(&refs, &scenarios, &cfg, &conditions, &|| bar.inc(1));
+        bar.finish_and_clear();
+        let mut md = eval::sweep::write(&trials, scenarios.len(), &out)?;
+        md.push_str(&format!(
+            "\nWall time: {:.1} s for {} trials.\n",
+            t0.elapsed().as_secs_f64(),
+            trials.len()
+        ));
+        std::fs::write(out.join("sweep.md"), &md)?;
+        println!("{md}");
+        return Ok(());
+    }
     let mut trials: Vec<Trial> = Vec::new();
     let mut timing = Vec::new();
     for m in &cli.method {
-        let make: Box<dyn Fn() -> Box<dyn Method> + Sync> = match m.as_str() {
-            "sac" => {
-                let w = weights.clone().expect("loaded above").0;
-                Box::new(move || {
-                    Box::new(LearnedPolicy::new(w.clone()).expect("validated weights"))
-                        as Box<dyn Method>
-                })
-            }
-            "ftg" => Box::new(|| Box::new(FollowTheGap::new(FtgConfig::default()))),
-            "ftg-goal" => Box::new(|| {
-                Box::new(FollowTheGap::new(FtgConfig {
-                    goal_aware: true,
-                    ..FtgConfig::default()
-                }))
-            }),
-            "hybrid-astar" | "hybrid-astar-oracle" => {
-                let hcfg = HybridAStarMethodConfig {
-                    oracle_map: m == "hybrid-astar-oracle",
-                    ..HybridAStarMethodConfig::default()
-                };
-                let (robot, lidar) = (cfg.robot, cfg.lidar);
-                Box::new(move || Box::new(HybridAStarMethod::new(hcfg, robot, lidar)))
-            }
-            "teb" => {
-                let (robot, lidar) = (cfg.robot, cfg.lidar);
-                Box::new(move || Box::new(TebMethod::new(TebMethodConfig::default(), robot, lidar)))
-            }
-            _ => Box::new(|| Box::new(SeedReplay::default())),
-        };
-        let bar = if cli.no_progress {
-            indicatif::ProgressBar::hidden()
-        } else {
-            indicatif::ProgressBar::new(scenarios.len() as u64)
-        };
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{prefix:>12} [{bar:30}] {pos}/{len} {elapsed}",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
-        );
+        let make = method_factory(m, &cfg, weights.as_ref().map(|w| &w.0));
+        let bar = progress_bar(cli.no_progress, scenarios.len() as u64);
         bar.set_prefix(m.clone());
         let t0 = Instant::now();
         let got = eval::run_all(m, make.as_ref(), &scenarios, &cfg, &|| bar.inc(1));

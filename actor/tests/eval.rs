@@ -699,3 +699,173 @@ fn the_evaluator_pulls_the_latest_checkpoint_from_a_learner_and_evaluates_it() {
         "one instance per cell of 5 generations"
     );
 }
+
+/// The final selection scores the best checkpoints by validation again on a slice of
+/// its own, and that decides `best`: a checkpoint its validation score flattered
+/// (random weights marked 0.99) loses to the shipped policy (marked 0.98), a third one
+/// outside the top is not scored, and a final score left from an earlier selection is
+/// cleared. Bad requests are refused by name.
+#[test]
+fn the_selection_scores_the_top_checkpoints_again_and_decides_best() {
+    use deadend_common::net::checkpoint_store::{
+        EvalScore, best, final_record, record_eval, record_final,
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let flattered = dir.path().join("step-000000100");
+    write_checkpoint(&flattered, &small_weights(), 100);
+    let shipped = dir.path().join("step-000000200");
+    std::fs::create_dir_all(&shipped).unwrap();
+    let pretrained = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/pretrained");
+    for f in ["model.safetensors", "meta.json"] {
+        std::fs::copy(pretrained.join(f), shipped.join(f)).unwrap();
+    }
+    let third = dir.path().join("step-000000300");
+    write_checkpoint(&third, &small_weights(), 300);
+    let score = |success_rate| EvalScore {
+        success_rate,
+        mean_collisions: 0.1,
+        mean_steps: 30.0,
+    };
+    record_eval(&flattered, &score(0.99)).unwrap();
+    record_eval(&shipped, &score(0.98)).unwrap();
+    record_eval(&third, &score(0.5)).unwrap();
+    assert_eq!(best(dir.path()).unwrap(), flattered, "by validation alone");
+    record_final(&third, Some(&score(1.0))).unwrap();
+    assert_eq!(best(dir.path()).unwrap(), third, "a final score decides");
+
+    let out = eval_bin()
+        .arg("--select")
+        .arg(dir.path())
+        .args(["--select-top", "2", "--select-instances", "24"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(best(dir.path()).unwrap(), shipped, "{stdout}");
+    assert_eq!(
+        final_record(&third).unwrap(),
+        None,
+        "the stale final score stays"
+    );
+    let shipped_final = final_record(&shipped).unwrap().unwrap();
+    let flattered_final = final_record(&flattered).unwrap().unwrap();
+    assert!(
+        shipped_final.success_rate > 0.8 && flattered_final.success_rate < 0.5,
+        "{shipped_final:?} {flattered_final:?}"
+    );
+    let selection: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("selection.json")).unwrap())
+            .unwrap();
+    let rows = selection.as_array().unwrap();
+    assert_eq!(rows.len(), 2, "{selection}");
+    assert!(
+        rows[0]["checkpoint"]
+            .as_str()
+            .unwrap()
+            .ends_with("step-000000200")
+    );
+    assert_eq!(rows[0]["chosen"], true);
+    assert_eq!(rows[1]["chosen"], false);
+    assert_eq!(rows[1]["validation"]["success_rate"], 0.99);
+    assert!(stdout.contains("| step-000000200 |"), "{stdout}");
+
+    // A folder with no scored checkpoint, and the watch slice's own seed, are refused.
+    let empty = tempfile::tempdir().unwrap();
+    write_checkpoint(&empty.path().join("step-000000001"), &small_weights(), 1);
+    for (args, needle) in [
+        (vec!["--select-top", "1"], "has a validation score"),
+        (vec!["--select-seed", "7777"], "validation seed"),
+        (vec!["--select-top", "0"], "--select-top"),
+    ] {
+        let o = eval_bin()
+            .arg("--select")
+            .arg(empty.path())
+            .args(&args)
+            .args(["--select-instances", "6"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success() && err.contains(needle),
+            "{args:?}: {err}"
+        );
+    }
+}
+
+/// The conditions sweep runs every method at every value of the conditions named, on
+/// the same instances, and writes the tables, the CSV and a PNG per condition. Seed
+/// replay drives its recorded commands without looking, so beam dropout cannot touch
+/// it: it reaches every goal at every dropout, which the table and the breaking-point
+/// row must show.
+#[test]
+fn the_conditions_sweep_writes_tables_csv_and_plots_per_condition() {
+    let out = tempfile::tempdir().unwrap();
+    let o = eval_bin()
+        .args([
+            "--method",
+            "seed-replay,ftg",
+            "--seed",
+            "2",
+            "--per-cell",
+            "1",
+            "--no-progress",
+            "--sweep-conditions",
+            "beam-dropout,actuation-delay",
+        ])
+        .arg("--out")
+        .arg(out.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let csv = std::fs::read_to_string(out.path().join("sweep.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    // (3 dropouts + 4 delays) × 2 methods, 30 instances each.
+    assert_eq!(rows.len(), 14, "{csv}");
+    for r in &rows {
+        assert_eq!(r.split(',').nth(3), Some("30"), "{r}");
+    }
+    for r in rows
+        .iter()
+        .filter(|r| r.starts_with("beam-dropout,") && r.contains(",seed-replay,"))
+    {
+        assert_eq!(r.split(',').nth(4), Some("30"), "seed replay is blind: {r}");
+    }
+    let md = std::fs::read_to_string(out.path().join("sweep.md")).unwrap();
+    for needle in [
+        "### beam dropout, %",
+        "### actuation delay, control steps",
+        "| method | 0 | 5 | 20 |",
+        "### Where success first falls below 50 %",
+    ] {
+        assert!(md.contains(needle), "{needle}: {md}");
+    }
+    let below = md.split("falls below 50 %").nth(1).unwrap();
+    assert!(
+        below.contains("| seed-replay | not within the sweep |"),
+        "{below}"
+    );
+    for c in ["beam-dropout", "actuation-delay"] {
+        let png = std::fs::read(out.path().join(format!("sweep-{c}.png"))).unwrap();
+        assert!(
+            png.starts_with(b"\x89PNG") && png.len() > 10_000,
+            "{c}: {} bytes",
+            png.len()
+        );
+    }
+    assert!(!out.path().join("sweep-lidar-noise.png").exists());
+    let trials: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.path().join("sweep-trials.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(trials.as_array().unwrap().len(), 14 * 30);
+    assert_eq!(trials[0]["condition"], "beam-dropout");
+}

@@ -5,7 +5,9 @@
 
 pub mod failures;
 pub mod report;
+pub mod select;
 pub mod stats;
+pub mod sweep;
 pub mod watch;
 
 use crate::methods::{Method, Sensing, relative_point, relative_pose};

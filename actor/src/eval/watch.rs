@@ -9,7 +9,7 @@
 
 use super::{Trial, run_all};
 use crate::methods::Method;
-use crate::methods::learned::{LearnedPolicy, load_policy, trained_observation};
+use crate::methods::learned::{LearnedPolicy, LoadError, load_policy, trained_observation};
 use deadend_common::net::checkpoint_store;
 use deadend_common::net::metrics::RoleMetrics;
 use deadend_common::net::metrics_http::MetricsServer;
@@ -20,7 +20,7 @@ use deadend_common::world::generator::{
 use deadend_common::world::scenario::Scenario;
 use deadend_common::world::seeds::Stream;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -93,7 +93,6 @@ pub fn run(
     if let Some(hook) = ready {
         hook(server.addr());
     }
-    let env = EnvConfig::default();
     let puller = match &cfg.pull {
         Some(t) => Some(deadend_common::net::transport::Transport::open(
             &deadend_common::net::transport::TransportConfig {
@@ -126,34 +125,20 @@ pub fn run(
             continue;
         };
         last = Some(ckpt.clone());
-        let loaded = load_policy(&ckpt).and_then(|w| Ok((w, trained_observation(&ckpt)?)));
-        let (weights, observation) = match loaded {
-            Ok(w) => w,
+        let t0 = Instant::now();
+        let Scored {
+            score: measured,
+            trials,
+            version: v,
+        } = match score_checkpoint(&ckpt, &cfg.scenarios) {
+            Ok(s) => s,
             Err(e) => {
                 // Pruned under our feet, or half-written: the next one will do.
                 tracing::warn!(path = %ckpt.display(), error = %e, "cannot load checkpoint");
                 continue;
             }
         };
-        let v = weights.version;
-        let t0 = Instant::now();
-        let make = move || -> Box<dyn Method> {
-            Box::new(LearnedPolicy::new(weights.clone()).expect("validated weights"))
-        };
-        let trials: Vec<Trial> = run_all(
-            "sac",
-            &make,
-            &cfg.scenarios,
-            &EnvConfig { observation, ..env },
-            &|| {},
-        );
-        let n = trials.len().max(1) as f64;
-        let rate = trials.iter().filter(|t| t.success).count() as f64 / n;
-        let measured = EvalScore {
-            success_rate: rate,
-            mean_collisions: trials.iter().map(|t| t.collisions as f64).sum::<f64>() / n,
-            mean_steps: trials.iter().map(|t| t.steps as f64).sum::<f64>() / n,
-        };
+        let rate = measured.success_rate;
         let secs = t0.elapsed().as_secs_f64();
         if let Err(e) = record_eval(&ckpt, &measured) {
             tracing::warn!(path = %ckpt.display(), error = %e, "cannot record the score");
@@ -171,7 +156,7 @@ pub fn run(
         count.inc();
         let line = serde_json::json!({"checkpoint": ckpt, "updates": step, "policy_version": v,
             "success_rate": rate, "mean_collisions": measured.mean_collisions,
-            "mean_steps": measured.mean_steps, "trials": trials.len(), "seconds": secs});
+            "mean_steps": measured.mean_steps, "trials": trials, "seconds": secs});
         use std::io::Write;
         let mut f = std::fs::OpenOptions::new()
             .create(true)
@@ -182,6 +167,40 @@ pub fn run(
         out.evaluated.push((ckpt, rate));
     }
     Ok(out)
+}
+
+/// A checkpoint's policy scored on some instances.
+#[derive(Debug, Clone, Copy)]
+pub struct Scored {
+    pub score: EvalScore,
+    pub trials: usize,
+    pub version: u64,
+}
+
+/// Runs a checkpoint's policy on `scenarios` in today's environment (with the
+/// observation it was trained on), across the current thread pool.
+pub fn score_checkpoint(ckpt: &Path, scenarios: &[Scenario]) -> Result<Scored, LoadError> {
+    let weights = load_policy(ckpt)?;
+    let observation = trained_observation(ckpt)?;
+    let version = weights.version;
+    let make = move || -> Box<dyn Method> {
+        Box::new(LearnedPolicy::new(weights.clone()).expect("validated weights"))
+    };
+    let env = EnvConfig {
+        observation,
+        ..EnvConfig::default()
+    };
+    let trials: Vec<Trial> = run_all("sac", &make, scenarios, &env, &|| {});
+    let n = trials.len().max(1) as f64;
+    Ok(Scored {
+        score: EvalScore {
+            success_rate: trials.iter().filter(|t| t.success).count() as f64 / n,
+            mean_collisions: trials.iter().map(|t| t.collisions as f64).sum::<f64>() / n,
+            mean_steps: trials.iter().map(|t| t.steps as f64).sum::<f64>() / n,
+        },
+        trials: trials.len(),
+        version,
+    })
 }
 
 fn sleep_until(stop: &AtomicBool, d: Duration) {

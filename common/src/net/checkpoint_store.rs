@@ -102,13 +102,49 @@ pub fn eval_score(ckpt: &Path) -> Result<Option<f64>, StoreError> {
 /// The full evaluation of a checkpoint (`eval_score`, `eval_collisions`, `eval_steps`
 /// in meta.json; the last two count as 0 when absent).
 pub fn eval_record(ckpt: &Path) -> Result<Option<EvalScore>, StoreError> {
+    record_under(ckpt, "eval")
+}
+
+/// The final selection's evaluation of a checkpoint (`final_score`, `final_collisions`,
+/// `final_steps`: `deadend-eval --select`), if it has one.
+pub fn final_record(ckpt: &Path) -> Result<Option<EvalScore>, StoreError> {
+    record_under(ckpt, "final")
+}
+
+fn record_under(ckpt: &Path, prefix: &str) -> Result<Option<EvalScore>, StoreError> {
     let m = read_meta(ckpt)?;
-    let f = |k: &str| m.get(k).and_then(|s| s.as_f64());
-    Ok(f("eval_score").map(|success_rate| EvalScore {
+    let f = |k: &str| m.get(format!("{prefix}_{k}")).and_then(|s| s.as_f64());
+    Ok(f("score").map(|success_rate| EvalScore {
         success_rate,
-        mean_collisions: f("eval_collisions").unwrap_or(0.0),
-        mean_steps: f("eval_steps").unwrap_or(0.0),
+        mean_collisions: f("collisions").unwrap_or(0.0),
+        mean_steps: f("steps").unwrap_or(0.0),
     }))
+}
+
+/// Writes the final selection's evaluation into a checkpoint's `meta.json` (or, with
+/// `None`, removes an earlier one), atomically, the rest kept.
+pub fn record_final(ckpt: &Path, score: Option<&EvalScore>) -> Result<(), StoreError> {
+    let mut v = read_meta(ckpt)?;
+    let keys = ["final_score", "final_collisions", "final_steps"];
+    match (score, v.as_object_mut()) {
+        (Some(s), _) => {
+            v["final_score"] = serde_json::json!(s.success_rate);
+            v["final_collisions"] = serde_json::json!(s.mean_collisions);
+            v["final_steps"] = serde_json::json!(s.mean_steps);
+        }
+        (None, Some(map)) => {
+            if keys.iter().all(|k| !map.contains_key(*k)) {
+                return Ok(());
+            }
+            for k in keys {
+                map.remove(k);
+            }
+        }
+        (None, None) => return Ok(()),
+    }
+    let path = ckpt.join(META_FILE);
+    let bytes = serde_json::to_vec_pretty(&v).expect("JSON value serialises");
+    crate::atomic_file::write_atomic(&path, &bytes).map_err(io(&path))
 }
 
 /// Writes `eval_score` into a checkpoint's `meta.json` (atomically, the rest kept):
@@ -135,17 +171,24 @@ pub fn record_eval(ckpt: &Path, score: &EvalScore) -> Result<(), StoreError> {
 }
 
 /// The checkpoint with the best evaluation ([`EvalScore::at_least`]; the newest among
-/// equals).
+/// equals): by the final selection's scores when the folder has any, else by the
+/// evaluator's.
 pub fn best(dir: &Path) -> Result<PathBuf, StoreError> {
-    let mut best: Option<(EvalScore, PathBuf)> = None;
-    for p in list(dir)? {
-        if let Some(s) = eval_record(&p)?
-            && best.as_ref().is_none_or(|(b, _)| s.at_least(b))
-        {
-            best = Some((s, p));
+    let all = list(dir)?;
+    for record in [final_record, eval_record] {
+        let mut best: Option<(EvalScore, &PathBuf)> = None;
+        for p in &all {
+            if let Some(s) = record(p)?
+                && best.as_ref().is_none_or(|(b, _)| s.at_least(b))
+            {
+                best = Some((s, p));
+            }
+        }
+        if let Some((_, p)) = best {
+            return Ok(p.clone());
         }
     }
-    best.map(|b| b.1).ok_or_else(|| missing(dir, "best"))
+    Err(missing(dir, "best"))
 }
 
 /// `latest`, `best` or `step/N`.

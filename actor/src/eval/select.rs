@@ -1,0 +1,140 @@
+//! The run's final choice of checkpoint. While a run trains, the evaluator scores each
+//! checkpoint on its validation slice (900 training-stream instances); above 99 % that
+//! separates checkpoints by a trial or two. So once training is over, the `top` best by
+//! that score are scored again on a larger slice of the training stream under another
+//! master seed, and that score (`final_score` in `meta.json`) decides which checkpoint
+//! `best` names. The benchmark never chooses.
+
+use super::watch::{Scored, score_checkpoint};
+use deadend_common::net::checkpoint_store::{
+    self, EvalScore, eval_record, final_record, record_final,
+};
+use deadend_common::world::scenario::Scenario;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// Defaults of `deadend-eval --select`.
+pub const DEFAULT_TOP: usize = 5;
+pub const DEFAULT_INSTANCES: usize = 5_400;
+/// The selection slice's master seed: not the watch slice's 7777, so the two slices
+/// hold different instances.
+pub const DEFAULT_SEED: u64 = 8_888;
+
+/// One candidate of the selection.
+#[derive(Debug, Clone, Serialize)]
+pub struct Candidate {
+    pub checkpoint: PathBuf,
+    pub updates: u64,
+    /// The evaluator's score during the run (validation slice).
+    pub validation: ScoreRow,
+    /// The selection slice's.
+    pub selection: ScoreRow,
+    pub chosen: bool,
+}
+
+/// An [`EvalScore`] as written out.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ScoreRow {
+    pub success_rate: f64,
+    pub mean_collisions: f64,
+    pub mean_steps: f64,
+}
+
+impl From<EvalScore> for ScoreRow {
+    fn from(s: EvalScore) -> Self {
+        Self {
+            success_rate: s.success_rate,
+            mean_collisions: s.mean_collisions,
+            mean_steps: s.mean_steps,
+        }
+    }
+}
+
+/// Scores the `top` checkpoints of `dir` by their validation score on `scenarios`,
+/// records each one's score as its `final_score` (and clears any older final score of
+/// the others), writes `dir/selection.json`, and returns the candidates, best first.
+pub fn select(dir: &Path, top: usize, scenarios: &[Scenario]) -> anyhow::Result<Vec<Candidate>> {
+    anyhow::ensure!(top >= 1, "--select-top must be at least 1");
+    let mut ranked: Vec<(PathBuf, EvalScore)> = Vec::new();
+    for p in checkpoint_store::list(dir)? {
+        if let Some(s) = eval_record(&p)? {
+            ranked.push((p, s));
+        }
+    }
+    anyhow::ensure!(
+        !ranked.is_empty(),
+        "no checkpoint in {} has a validation score (the fleet's evaluator writes one \
+         into each checkpoint's meta.json as eval_score)",
+        dir.display()
+    );
+    // Best first; among equals the newest first, as `best` breaks ties.
+    ranked.reverse();
+    ranked.sort_by(|a, b| better_first(&a.1, &b.1));
+    for (p, _) in &ranked[top.min(ranked.len())..] {
+        if final_record(p)?.is_some() {
+            record_final(p, None)?;
+        }
+    }
+    ranked.truncate(top);
+    let mut out = Vec::with_capacity(ranked.len());
+    for (p, validation) in ranked {
+        let Scored { score, .. } = score_checkpoint(&p, scenarios)?;
+        record_final(&p, Some(&score))?;
+        tracing::info!(checkpoint = %p.display(), validation = validation.success_rate,
+            selection = score.success_rate, "scored for the selection");
+        let updates = checkpoint_store::read_meta(&p)?["updates"]
+            .as_u64()
+            .unwrap_or(0);
+        out.push((
+            score,
+            Candidate {
+                checkpoint: p,
+                updates,
+                validation: validation.into(),
+                selection: score.into(),
+                chosen: false,
+            },
+        ));
+    }
+    let chosen = checkpoint_store::best(dir)?;
+    out.sort_by(|a, b| better_first(&a.0, &b.0));
+    let mut out: Vec<Candidate> = out.into_iter().map(|(_, c)| c).collect();
+    for c in &mut out {
+        c.chosen = c.checkpoint == chosen;
+    }
+    let path = dir.join("selection.json");
+    std::fs::write(&path, serde_json::to_vec_pretty(&out)?)
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+    Ok(out)
+}
+
+/// Orders the better score first ([`EvalScore::at_least`]), equals as equal.
+fn better_first(a: &EvalScore, b: &EvalScore) -> std::cmp::Ordering {
+    match (a.at_least(b), b.at_least(a)) {
+        (true, false) => std::cmp::Ordering::Less,
+        (false, true) => std::cmp::Ordering::Greater,
+        _ => std::cmp::Ordering::Equal,
+    }
+}
+
+/// The candidates as a Markdown table.
+pub fn table(candidates: &[Candidate], instances: usize) -> String {
+    let mut s = format!(
+        "| checkpoint | updates | validation % (collisions) | selection, {instances} instances % (collisions) | chosen |\n|---|---|---|---|---|\n"
+    );
+    for c in candidates {
+        s.push_str(&format!(
+            "| {} | {} | {:.2} ({:.3}) | {:.2} ({:.3}) | {} |\n",
+            c.checkpoint
+                .file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+            c.updates,
+            100.0 * c.validation.success_rate,
+            c.validation.mean_collisions,
+            100.0 * c.selection.success_rate,
+            c.selection.mean_collisions,
+            if c.chosen { "**yes**" } else { "" }
+        ));
+    }
+    s
+}

@@ -1,0 +1,501 @@
+//! Where each method breaks as a real robot's conditions worsen: every method on one
+//! fixed slice of the benchmark under one condition at a time (LiDAR noise, beam
+//! dropout, odometry drift, actuation delay), the others at the simulator's defaults.
+//! Per condition a table (success with its Wilson 95 % interval, collisions, steps) and
+//! a PNG, one line per method; and the value at which each method's success first falls
+//! below 50 %. The default benchmark itself is never changed.
+
+use super::stats::wilson95;
+use super::{Trial, run_all};
+use crate::methods::Method;
+use anyhow::Context;
+use deadend_common::sim::env::EnvConfig;
+use deadend_common::world::scenario::Scenario;
+use plotters::prelude::*;
+use serde::Serialize;
+use std::path::Path;
+
+/// A condition of the sweep and the values it takes (issue 13's grid).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Condition {
+    /// LiDAR range noise σ, m: 0.01 (the simulator's), 0.02, 0.03, 0.05.
+    LidarNoise,
+    /// Probability that a beam returns nothing: 0, 5, 20 %.
+    BeamDropout,
+    /// Odometry error per metre travelled: 0, 1, 3 %.
+    OdometryDrift,
+    /// Control periods between a command and its effect: 0, 1, 2, 3.
+    ActuationDelay,
+}
+
+impl Condition {
+    pub const ALL: [Condition; 4] = [
+        Condition::LidarNoise,
+        Condition::BeamDropout,
+        Condition::OdometryDrift,
+        Condition::ActuationDelay,
+    ];
+
+    /// The values swept, in the condition's own unit (the first is the default).
+    pub fn values(self) -> &'static [f64] {
+        match self {
+            Condition::LidarNoise => &[0.01, 0.02, 0.03, 0.05],
+            Condition::BeamDropout => &[0.0, 0.05, 0.20],
+            Condition::OdometryDrift => &[0.0, 0.01, 0.03],
+            Condition::ActuationDelay => &[0.0, 1.0, 2.0, 3.0],
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Condition::LidarNoise => "lidar-noise",
+            Condition::BeamDropout => "beam-dropout",
+            Condition::OdometryDrift => "odometry-drift",
+            Condition::ActuationDelay => "actuation-delay",
+        }
+    }
+
+    /// The axis label of the plots and tables.
+    pub fn label(self) -> &'static str {
+        match self {
+            Condition::LidarNoise => "LiDAR noise σ, m",
+            Condition::BeamDropout => "beam dropout, %",
+            Condition::OdometryDrift => "odometry drift, % of distance",
+            Condition::ActuationDelay => "actuation delay, control steps",
+        }
+    }
+
+    /// A value as the label's unit shows it.
+    pub fn show(self, v: f64) -> String {
+        match self {
+            Condition::LidarNoise => format!("{v:.2}"),
+            Condition::BeamDropout | Condition::OdometryDrift => format!("{:.0}", 100.0 * v),
+            Condition::ActuationDelay => format!("{v:.0}"),
+        }
+    }
+
+    /// `base` with this condition set to `v` (the others as they are).
+    pub fn apply(self, v: f64, base: &EnvConfig) -> EnvConfig {
+        let mut cfg = *base;
+        match self {
+            Condition::LidarNoise => cfg.lidar.noise_std = v,
+            Condition::BeamDropout => cfg.conditions.beam_dropout = v,
+            Condition::OdometryDrift => cfg.conditions.odometry_drift = v,
+            Condition::ActuationDelay => cfg.conditions.actuation_delay = v as u32,
+        }
+        cfg
+    }
+}
+
+/// One trial of the sweep: the condition, its value and the trial.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepTrial {
+    pub condition: Condition,
+    pub value: f64,
+    #[serde(flatten)]
+    pub trial: Trial,
+}
+
+/// One method at one value of one condition.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepPoint {
+    pub condition: Condition,
+    pub value: f64,
+    pub method: String,
+    pub trials: usize,
+    pub successes: usize,
+    pub success_rate: f64,
+    /// Wilson 95 % interval of the success rate.
+    pub wilson: (f64, f64),
+    pub mean_collisions: f64,
+    /// Mean steps of the successful trials (NaN without one).
+    pub mean_steps: f64,
+}
+
+/// A method's name and how to build one instance of it per worker.
+pub type MethodMaker<'a> = (&'a str, &'a (dyn Fn() -> Box<dyn Method> + Sync));
+
+/// Runs every method on `scenarios` at every value of every condition in `conditions`,
+/// `base` otherwise. `done` is called after each trial.
+pub fn run(
+    methods: &[MethodMaker<'_>],
+    scenarios: &[Scenario],
+    base: &EnvConfig,
+    conditions: &[Condition],
+    done: &(dyn Fn() + Sync),
+) -> Vec<SweepTrial> {
+    let mut out = Vec::new();
+    for &c in conditions {
+        for &v in c.values() {
+            let cfg = c.apply(v, base);
+            for (name, make) in methods {
+                let t0 = std::time::Instant::now();
+                let trials = run_all(name, *make, scenarios, &cfg, done);
+                tracing::info!(condition = c.name(), value = v, method = %name,
+                    secs = t0.elapsed().as_secs_f64(), "sweep point");
+                out.extend(trials.into_iter().map(|trial| SweepTrial {
+                    condition: c,
+                    value: v,
+                    trial,
+                }));
+            }
+        }
+    }
+    out
+}
+
+/// The points of `trials`, in the order they were run.
+pub fn points(trials: &[SweepTrial]) -> Vec<SweepPoint> {
+    let mut keys: Vec<(Condition, u64, String)> = Vec::new();
+    for t in trials {
+        let k = (t.condition, t.value.to_bits(), t.trial.method.clone());
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    keys.into_iter()
+        .map(|(c, bits, m)| {
+            let v = f64::from_bits(bits);
+            let of: Vec<&Trial> = trials
+                .iter()
+                .filter(|t| t.condition == c && t.value.to_bits() == bits && t.trial.method == m)
+                .map(|t| &t.trial)
+                .collect();
+            let n = of.len();
+            let k = of.iter().filter(|t| t.success).count();
+            let ok_steps: Vec<f64> = of
+                .iter()
+                .filter(|t| t.success)
+                .map(|t| t.steps as f64)
+                .collect();
+            SweepPoint {
+                condition: c,
+                value: v,
+                method: m,
+                trials: n,
+                successes: k,
+                success_rate: k as f64 / n.max(1) as f64,
+                wilson: wilson95(k as u64, n as u64),
+                mean_collisions: of.iter().map(|t| t.collisions as f64).sum::<f64>()
+                    / n.max(1) as f64,
+                mean_steps: if ok_steps.is_empty() {
+                    f64::NAN
+                } else {
+                    ok_steps.iter().sum::<f64>() / ok_steps.len() as f64
+                },
+            }
+        })
+        .collect()
+}
+
+fn methods_of(points: &[SweepPoint]) -> Vec<String> {
+    let mut m: Vec<String> = Vec::new();
+    for p in points {
+        if !m.contains(&p.method) {
+            m.push(p.method.clone());
+        }
+    }
+    m
+}
+
+/// The first value of `c` at which `method` succeeds in fewer than half its trials.
+pub fn breaking_point(points: &[SweepPoint], c: Condition, method: &str) -> Option<f64> {
+    points
+        .iter()
+        .filter(|p| p.condition == c && p.method == method)
+        .find(|p| p.success_rate < 0.5)
+        .map(|p| p.value)
+}
+
+/// The tables: one per condition (success % with its Wilson interval, mean collisions,
+/// mean steps of the successful trials), then where each method falls below 50 %.
+pub fn markdown(points: &[SweepPoint], instances: usize) -> String {
+    let methods = methods_of(points);
+    let conditions: Vec<Condition> = Condition::ALL
+        .into_iter()
+        .filter(|c| points.iter().any(|p| p.condition == *c))
+        .collect();
+    let mut s = format!(
+        "Each cell: success % (Wilson 95 %), mean collisions, mean steps of the successful \
+         trials; {instances} instances per cell, the other conditions at their defaults.\n"
+    );
+    for &c in &conditions {
+        let values: Vec<f64> = c
+            .values()
+            .iter()
+            .copied()
+            .filter(|v| points.iter().any(|p| p.condition == c && p.value == *v))
+            .collect();
+        s.push_str(&format!("\n### {}\n\n| method |", c.label()));
+        for v in &values {
+            s.push_str(&format!(" {} |", c.show(*v)));
+        }
+        s.push_str("\n|---|");
+        s.push_str(&"---|".repeat(values.len()));
+        s.push('\n');
+        for m in &methods {
+            s.push_str(&format!("| {m} |"));
+            for v in &values {
+                match points
+                    .iter()
+                    .find(|p| p.condition == c && p.value == *v && &p.method == m)
+                {
+                    Some(p) => s.push_str(&format!(
+                        " {:.1} ({:.1}–{:.1}), {:.2}, {:.1} |",
+                        100.0 * p.success_rate,
+                        100.0 * p.wilson.0,
+                        100.0 * p.wilson.1,
+                        p.mean_collisions,
+                        p.mean_steps
+                    )),
+                    None => s.push_str(" |"),
+                }
+            }
+            s.push('\n');
+        }
+    }
+    s.push_str("\n### Where success first falls below 50 %\n\n| method |");
+    for c in &conditions {
+        s.push_str(&format!(" {} |", c.label()));
+    }
+    s.push_str("\n|---|");
+    s.push_str(&"---|".repeat(conditions.len()));
+    s.push('\n');
+    for m in &methods {
+        s.push_str(&format!("| {m} |"));
+        for &c in &conditions {
+            match breaking_point(points, c, m) {
+                Some(v) => s.push_str(&format!(" {} |", c.show(v))),
+                None => s.push_str(" not within the sweep |"),
+            }
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// Line colours, one per method in order.
+const COLOURS: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+];
+
+fn register_font() {
+    use std::sync::Once;
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // Fails only for a font plotters cannot parse; DejaVu Sans is not one.
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
+    });
+}
+
+/// Draws condition `c`'s points as a PNG: success % with Wilson 95 % bars, mean
+/// collisions and mean steps against the condition's value, one line per method.
+pub fn draw(points: &[SweepPoint], c: Condition, out: &Path) -> anyhow::Result<()> {
+    register_font();
+    let methods = methods_of(points);
+    let of = |m: &str| -> Vec<&SweepPoint> {
+        points
+            .iter()
+            .filter(|p| p.condition == c && p.method == m)
+            .collect()
+    };
+    let values = c.values();
+    let (x0, x1) = (values[0], values[values.len() - 1]);
+    let pad = (x1 - x0).max(1e-9) * 0.05;
+    let scale = |v: f64| match c {
+        Condition::BeamDropout | Condition::OdometryDrift => 100.0 * v,
+        _ => v,
+    };
+    let (x0, x1) = (scale(x0 - pad), scale(x1 + pad));
+    let root = BitMapBackend::new(out, (1000, 1100)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let panels = root.split_evenly((3, 1));
+    let max_of = |f: &dyn Fn(&SweepPoint) -> f64| -> f64 {
+        points
+            .iter()
+            .filter(|p| p.condition == c)
+            .map(f)
+            .filter(|v| v.is_finite())
+            .fold(0.0, f64::max)
+    };
+    let y_max = [
+        100.0,
+        max_of(&|p| p.mean_collisions).max(0.1) * 1.1,
+        max_of(&|p| p.mean_steps).max(1.0) * 1.1,
+    ];
+    let titles = [
+        "success, % (Wilson 95 %)",
+        "collisions per trial",
+        "steps of successful trials",
+    ];
+    for (k, panel) in panels.iter().enumerate() {
+        let mut chart = ChartBuilder::on(panel)
+            .caption(titles[k], ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, 0.0..y_max[k])?;
+        chart
+            .configure_mesh()
+            .x_desc(c.label())
+            .label_style(("sans-serif", 15))
+            .draw()?;
+        for (i, m) in methods.iter().enumerate() {
+            let colour = COLOURS[i % COLOURS.len()];
+            let pts = of(m);
+            let y = |p: &SweepPoint| match k {
+                0 => 100.0 * p.success_rate,
+                1 => p.mean_collisions,
+                _ => p.mean_steps,
+            };
+            let line: Vec<(f64, f64)> = pts
+                .iter()
+                .filter(|p| y(p).is_finite())
+                .map(|p| (scale(p.value), y(p)))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(line.clone(), colour.stroke_width(2)))?
+                .label(m.as_str())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
+            chart.draw_series(line.iter().map(|&p| Circle::new(p, 4, colour.filled())))?;
+            if k == 0 {
+                chart.draw_series(pts.iter().map(|p| {
+                    ErrorBar::new_vertical(
+                        scale(p.value),
+                        100.0 * p.wilson.0,
+                        100.0 * p.success_rate,
+                        100.0 * p.wilson.1,
+                        colour.stroke_width(1),
+                        8,
+                    )
+                }))?;
+            }
+        }
+        if k == 0 {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .position(SeriesLabelPosition::LowerLeft)
+                .label_font(("sans-serif", 15))
+                .draw()?;
+        }
+    }
+    root.present()
+        .with_context(|| format!("cannot write {}", out.display()))?;
+    Ok(())
+}
+
+/// Writes `sweep-trials.json`, `sweep.csv` (one row per point), `sweep.md` and one
+/// PNG per condition into `out`; returns the Markdown.
+pub fn write(trials: &[SweepTrial], instances: usize, out: &Path) -> anyhow::Result<String> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let pts = points(trials);
+    std::fs::write(
+        out.join("sweep-trials.json"),
+        serde_json::to_vec_pretty(trials)?,
+    )?;
+    let mut csv = String::from(
+        "condition,value,method,trials,successes,success_rate,wilson_low,wilson_high,mean_collisions,mean_steps\n",
+    );
+    for p in &pts {
+        csv.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{}\n",
+            p.condition.name(),
+            p.value,
+            p.method,
+            p.trials,
+            p.successes,
+            p.success_rate,
+            p.wilson.0,
+            p.wilson.1,
+            p.mean_collisions,
+            p.mean_steps
+        ));
+    }
+    std::fs::write(out.join("sweep.csv"), csv)?;
+    let md = markdown(&pts, instances);
+    std::fs::write(out.join("sweep.md"), &md)?;
+    for c in Condition::ALL {
+        if pts.iter().any(|p| p.condition == c) {
+            draw(&pts, c, &out.join(format!("sweep-{}.png", c.name())))?;
+        }
+    }
+    Ok(md)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn point(c: Condition, value: f64, method: &str, successes: usize) -> SweepPoint {
+        SweepPoint {
+            condition: c,
+            value,
+            method: method.into(),
+            trials: 10,
+            successes,
+            success_rate: successes as f64 / 10.0,
+            wilson: wilson95(successes as u64, 10),
+            mean_collisions: 0.0,
+            mean_steps: 20.0,
+        }
+    }
+
+    #[test]
+    fn each_condition_sets_only_its_own_field() {
+        let base = EnvConfig::default();
+        for c in Condition::ALL {
+            let v = *c.values().last().unwrap();
+            let cfg = c.apply(v, &base);
+            let changed = [
+                cfg.lidar.noise_std != base.lidar.noise_std,
+                cfg.conditions.beam_dropout != base.conditions.beam_dropout,
+                cfg.conditions.odometry_drift != base.conditions.odometry_drift,
+                cfg.conditions.actuation_delay != base.conditions.actuation_delay,
+            ];
+            assert_eq!(changed.iter().filter(|x| **x).count(), 1, "{c:?}");
+            // The first value of each is the simulator's default.
+            let first = c.apply(c.values()[0], &base);
+            assert_eq!(first.lidar.noise_std, base.lidar.noise_std, "{c:?}");
+            assert_eq!(first.conditions, base.conditions, "{c:?}");
+            cfg.conditions.validate().unwrap();
+        }
+    }
+
+    #[test]
+    fn the_breaking_point_is_the_first_value_below_half() {
+        let c = Condition::LidarNoise;
+        let pts = vec![
+            point(c, 0.01, "a", 10),
+            point(c, 0.02, "a", 5),
+            point(c, 0.03, "a", 4),
+            point(c, 0.05, "a", 9),
+            point(c, 0.01, "b", 10),
+            point(c, 0.05, "b", 6),
+        ];
+        assert_eq!(breaking_point(&pts, c, "a"), Some(0.03));
+        assert_eq!(breaking_point(&pts, c, "b"), None);
+        let md = markdown(&pts, 10);
+        assert!(md.contains("| a | 0.03 |"), "{md}");
+        assert!(md.contains("| b | not within the sweep |"), "{md}");
+        assert!(
+            md.contains("| a | 100.0 (72.2–100.0), 0.00, 20.0 |"),
+            "{md}"
+        );
+    }
+}

@@ -9,6 +9,11 @@ use deadend_common::sim::env::EnvConfig;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
+/// The fleet's Adam learning rate on the default preset (actor, critics and α): 1e-3
+/// against the preset's 3e-4 it reached 95 % and 98 % on the benchmark by minute 3.7 in
+/// every seed, with the same validation score at the end (README "Training").
+pub const FLEET_LR: f64 = 1e-3;
+
 /// When the run ends (whichever comes first; none set: at Ctrl-C only).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -152,10 +157,11 @@ pub struct LearnerSection {
     /// afterwards, about 4 MB each for 2×256).
     pub keep_last: usize,
     /// SAC hyperparameters laid over the preset's (`[learner.sac]`, for example
-    /// `hidden = [1024, 1024]` or `lr = 1e-3`; empty). Keys are SacConfig's
+    /// `hidden = [1024, 1024]` or `lr = 3e-4`; empty). Keys are SacConfig's
     /// (docs/learner.md); a wrong one stops the learner with its name. The fleet's
-    /// base differs from the preset in one key: `matmul = "bf16"` (bfloat16 products
-    /// on AMX; `"f32"` here restores the preset's).
+    /// base differs from the preset in `matmul = "bf16"` (bfloat16 products on AMX;
+    /// `"f32"` here restores the preset's) and, for the default preset, `lr = 1e-3`
+    /// (`FLEET_LR`; `3e-4` here restores the preset's).
     pub sac: toml::Table,
 }
 
@@ -382,10 +388,18 @@ impl FleetConfig {
     /// does not have is refused by name.
     pub fn sac_config(&self) -> Result<SacConfig, FleetConfigError> {
         // The fleet multiplies in bf16 unless told otherwise (the learner binary's own
-        // default stays f32): chosen by measurement, README "Training".
+        // default stays f32), and on the default preset learns at 1e-3 rather than
+        // CleanRL's 3e-4 (the paper's preset keeps the paper's): both chosen by
+        // measurement, README "Training".
+        let preset = self.learner.preset.sac();
         let base = SacConfig {
             matmul: deadend_common::config::learner::MatmulPrecision::Bf16,
-            ..self.learner.preset.sac()
+            lr: if self.learner.preset == Preset::Default {
+                FLEET_LR
+            } else {
+                preset.lr
+            },
+            ..preset
         };
         let mut table = toml::Table::try_from(base).expect("a SacConfig serialises to a table");
         deadend_common::config::file::merge(&mut table, self.learner.sac.clone());
@@ -452,6 +466,13 @@ mod tests {
             toml::from_str("[learner]\npreset = \"paper\"\n[learner.sac]\nlr = 1e-3\n").unwrap();
         let sac = ok.sac_config().unwrap();
         assert_eq!((sac.lr, sac.hidden.as_slice()), (1e-3, &[1024, 1024][..]));
+        // The fleet's learning rate: 1e-3 on the default preset, the paper's on its own,
+        // and a file's value over either.
+        assert_eq!(FleetConfig::default().sac_config().unwrap().lr, FLEET_LR);
+        let paper: FleetConfig = toml::from_str("[learner]\npreset = \"paper\"\n").unwrap();
+        assert_eq!(paper.sac_config().unwrap().lr, 1e-4);
+        let slow: FleetConfig = toml::from_str("[learner.sac]\nlr = 3e-4\n").unwrap();
+        assert_eq!(slow.sac_config().unwrap().lr, 3e-4);
     }
 
     #[test]

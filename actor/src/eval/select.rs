@@ -6,9 +6,7 @@
 //! `best` names. The benchmark never chooses.
 
 use super::watch::{Scored, score_checkpoint};
-use deadend_common::net::checkpoint_store::{
-    self, EvalScore, eval_record, final_record, record_final,
-};
+use deadend_common::net::checkpoint_store::{self, EvalScore, eval_record, record_final};
 use deadend_common::world::scenario::Scenario;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -70,10 +68,9 @@ pub fn select(dir: &Path, top: usize, scenarios: &[Scenario]) -> anyhow::Result<
     // Best first; among equals the newest first, as `best` breaks ties.
     ranked.reverse();
     ranked.sort_by(|a, b| better_first(&a.1, &b.1));
+    // record_final(None) leaves a meta.json without a final score untouched.
     for (p, _) in &ranked[top.min(ranked.len())..] {
-        if final_record(p)?.is_some() {
-            record_final(p, None)?;
-        }
+        record_final(p, None)?;
     }
     ranked.truncate(top);
     let mut out = Vec::with_capacity(ranked.len());

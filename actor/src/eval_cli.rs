@@ -21,7 +21,7 @@ use deadend_common::sim::observation::Variant;
 use deadend_common::world::generator::{
     BENCHMARK_GENERATIONS, BENCHMARK_PER_CELL, GeneratorConfig, benchmark_specs, generate_all,
 };
-use deadend_common::world::scenario::Scenario;
+use deadend_common::world::scenario::{Scenario, Tier};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -43,7 +43,9 @@ pub struct Cli {
     /// Methods, comma-separated or repeated: sac, ftg (the paper's), ftg-goal (ours:
     /// steers at the goal when it is visible), hybrid-astar (grid from the scans),
     /// hybrid-astar-oracle (given the true obstacles), teb (timed elastic band on a
-    /// grid-search global path), seed-replay.
+    /// grid-search global path), seed-replay; for the tight tiers of the sweep
+    /// benchmark, hybrid-astar-fine and hybrid-astar-oracle-fine (0.025 m cells, no
+    /// footprint margin) and teb-fine (no extra obstacle distance).
     #[arg(long, value_delimiter = ',', required_unless_present_any = ["watch", "config", "select"])]
     #[serde(skip)]
     pub method: Vec<String>,
@@ -136,8 +138,10 @@ pub struct Cli {
     /// Sweep a real robot's conditions one at a time (all four when none is named:
     /// lidar-noise 0.01/0.02/0.03/0.05 m, beam-dropout 0/5/20 %, odometry-drift
     /// 0/1/3 %, actuation-delay 0/1/2/3 steps), every `--method` on the same instances
-    /// (`--per-cell 10`: 300), the other conditions as their flags set them; writes
-    /// sweep.md, sweep.csv, sweep-trials.json and a PNG per condition into `--out`.
+    /// (`--per-cell 10`: 300), the other conditions as their flags set them; or
+    /// `clearance`: each tier of the sweep benchmark (`deadend-world benchmark
+    /// --sweep`) on its own, easy 0.13 m per side to extreme 0.02 m. Writes sweep.md,
+    /// sweep.csv, sweep-trials.json and a PNG per condition into `--out`.
     #[arg(long, value_enum, value_delimiter = ',', num_args = 0..)]
     #[serde(skip)]
     pub sweep_conditions: Option<Vec<Condition>>,
@@ -167,6 +171,11 @@ pub struct Cli {
     /// 99 %).
     #[arg(long)]
     pub validation_instances: Option<usize>,
+    /// Watch and select modes: the slice covers every tier from easy through this one
+    /// (default hard: the paper's three; extreme: all five, for a fleet whose
+    /// curriculum goes on to it).
+    #[arg(long, value_enum)]
+    pub validation_last_tier: Option<Tier>,
     /// Watch mode: seconds between looks at the folder (default 5).
     #[arg(long)]
     #[serde(rename = "interval_s")]
@@ -194,7 +203,8 @@ fn select(cli: &Cli, dir: &std::path::Path) -> anyhow::Result<()> {
             .context("thread pool")?;
     }
     let t0 = Instant::now();
-    let scenarios = eval::watch::validation_scenarios(cli.select_seed, cli.select_instances)?;
+    let last = cli.validation_last_tier.unwrap_or(Tier::Hard);
+    let scenarios = eval::watch::validation_scenarios(cli.select_seed, cli.select_instances, last)?;
     let candidates = eval::select::select(dir, cli.select_top, &scenarios)?;
     println!("{}", eval::select::table(&candidates, scenarios.len()));
     tracing::info!(secs = t0.elapsed().as_secs_f64(), "selection done");
@@ -215,8 +225,11 @@ fn watch(cli: &Cli) -> anyhow::Result<()> {
         .num_threads(settings.threads)
         .build_global()
         .context("cannot set up the evaluation thread")?;
-    let scenarios =
-        eval::watch::validation_scenarios(settings.validation_seed, settings.validation_instances)?;
+    let scenarios = eval::watch::validation_scenarios(
+        settings.validation_seed,
+        settings.validation_instances,
+        settings.validation_last_tier,
+    )?;
     let n = scenarios.len();
     let summary = eval::watch::run(
         eval::watch::WatchConfig {
@@ -352,19 +365,51 @@ fn method_factory(m: &str, cfg: &EnvConfig, weights: Option<&PolicyWeights>) -> 
                 ..FtgConfig::default()
             }))
         }),
-        "hybrid-astar" | "hybrid-astar-oracle" => {
+        "hybrid-astar"
+        | "hybrid-astar-oracle"
+        | "hybrid-astar-fine"
+        | "hybrid-astar-oracle-fine" => {
+            let defaults = HybridAStarMethodConfig::default();
             let hcfg = HybridAStarMethodConfig {
-                oracle_map: m == "hybrid-astar-oracle",
-                ..HybridAStarMethodConfig::default()
+                oracle_map: m.starts_with("hybrid-astar-oracle"),
+                search: if m.ends_with("-fine") {
+                    fine_hybrid_astar(defaults.search)
+                } else {
+                    defaults.search
+                },
+                ..defaults
             };
             let (robot, lidar) = (cfg.robot, cfg.lidar);
             Box::new(move || Box::new(HybridAStarMethod::new(hcfg, robot, lidar)))
         }
-        "teb" => {
+        "teb" | "teb-fine" => {
+            let mut tcfg = TebMethodConfig::default();
+            if m == "teb-fine" {
+                // The tight tiers leave 2–4 cm a side: no extra clearance kept.
+                tcfg.teb.min_obstacle_dist = 0.0;
+                tcfg.teb.penalty_epsilon = 0.005;
+            }
             let (robot, lidar) = (cfg.robot, cfg.lidar);
-            Box::new(move || Box::new(TebMethod::new(TebMethodConfig::default(), robot, lidar)))
+            Box::new(move || Box::new(TebMethod::new(tcfg, robot, lidar)))
         }
         _ => Box::new(|| Box::new(SeedReplay::default())),
+    }
+}
+
+/// Hybrid A* for the tight tiers (`-fine`): its default 0.05 m cells and 0.02 m
+/// footprint margin take up to 0.045 m of a side, more than tight's 0.04 and extreme's
+/// 0.02 leave; half the cell, no margin, and the 2-D heuristic's clearance and the
+/// expansion budget scaled to match.
+fn fine_hybrid_astar(
+    search: crate::planning::hybrid_astar::HybridAStarConfig,
+) -> crate::planning::hybrid_astar::HybridAStarConfig {
+    crate::planning::hybrid_astar::HybridAStarConfig {
+        resolution: 0.025,
+        footprint_margin: 0.0,
+        // The robot's half width less half a (0.025 m) cell diagonal.
+        heuristic_clearance: 0.14 - 0.025 * std::f64::consts::FRAC_1_SQRT_2,
+        max_expansions: 4 * search.max_expansions,
+        ..search
     }
 }
 
@@ -383,7 +428,8 @@ fn progress_bar(hidden: bool, len: u64) -> indicatif::ProgressBar {
 }
 
 /// Every method `--method` takes.
-const METHODS: &str = "sac, ftg, ftg-goal, hybrid-astar, hybrid-astar-oracle, teb, seed-replay";
+const METHODS: &str = "sac, ftg, ftg-goal, hybrid-astar, hybrid-astar-oracle, teb, seed-replay, \
+     and for the tight tiers hybrid-astar-fine, hybrid-astar-oracle-fine, teb-fine";
 
 /// Runs the command line.
 pub fn main_with(cli: Cli) -> anyhow::Result<()> {
@@ -408,7 +454,10 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             | "seed-replay"
             | "hybrid-astar"
             | "hybrid-astar-oracle"
-            | "teb" => {}
+            | "hybrid-astar-fine"
+            | "hybrid-astar-oracle-fine"
+            | "teb"
+            | "teb-fine" => {}
             other => bail!("unknown method {other:?}: use one of {METHODS}"),
         }
     }
@@ -428,7 +477,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     };
     if let Some(which) = &cli.sweep_conditions {
         let conditions = if which.is_empty() {
-            Condition::ALL.to_vec()
+            Condition::ROBOT.to_vec()
         } else {
             which.clone()
         };
@@ -446,16 +495,16 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             .iter()
             .map(|(m, f)| (m.as_str(), f.as_ref()))
             .collect();
-        let points: usize = conditions.iter().map(|c| c.values().len()).sum();
-        let bar = progress_bar(
-            cli.no_progress,
-            (points * refs.len() * scenarios.len()) as u64,
-        );
+        let runs: usize = conditions
+            .iter()
+            .flat_map(|c| c.values().iter().map(|v| c.instances(*v, &scenarios).len()))
+            .sum();
+        let bar = progress_bar(cli.no_progress, (runs * refs.len()) as u64);
         bar.set_prefix("sweep");
         let t0 = Instant::now();
         let trials = eval::sweep::run(&refs, &scenarios, &cfg, &conditions, &|| bar.inc(1));
         bar.finish_and_clear();
-        let mut md = eval::sweep::write(&trials, scenarios.len(), &out)?;
+        let mut md = eval::sweep::write(&trials, &out)?;
         md.push_str(&format!(
             "\nWall time: {:.1} s for {} trials.\n",
             t0.elapsed().as_secs_f64(),

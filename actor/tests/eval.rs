@@ -719,6 +719,9 @@ fn the_selection_scores_the_top_checkpoints_again_and_decides_best() {
     for f in ["model.safetensors", "meta.json"] {
         std::fs::copy(pretrained.join(f), shipped.join(f)).unwrap();
     }
+    // The shipped meta.json keeps the final score that chose it; a fresh run's
+    // checkpoint has none.
+    record_final(&shipped, None).unwrap();
     let third = dir.path().join("step-000000300");
     write_checkpoint(&third, &small_weights(), 300);
     let score = |success_rate| EvalScore {
@@ -868,4 +871,66 @@ fn the_conditions_sweep_writes_tables_csv_and_plots_per_condition() {
     .unwrap();
     assert_eq!(trials.as_array().unwrap().len(), 14 * 30);
     assert_eq!(trials[0]["condition"], "beam-dropout");
+}
+
+/// The clearance sweep runs each tier of a sweep benchmark as its own point: here one
+/// instance of each tier × realization cell, so two a point. Seed replay reaches every
+/// goal down to extreme's 2 cm (the generator's guarantee), and the fine Hybrid A*
+/// variant is accepted by name and runs on the same instances.
+#[test]
+fn the_clearance_sweep_runs_each_tier_of_the_sweep_benchmark() {
+    use deadend_common::world::generator::benchmark_specs_of;
+    use deadend_common::world::scenario::Tier;
+    let dir = tempfile::tempdir().unwrap();
+    let specs: Vec<_> = benchmark_specs_of(20_251_213, 0, &Tier::ALL)
+        .into_iter()
+        .enumerate()
+        .filter(|(k, _)| k % 30 == 0)
+        .map(|(_, s)| s)
+        .collect();
+    let scenarios = generate_all(&specs, &GeneratorConfig::default()).unwrap();
+    assert_eq!(scenarios.len(), 10);
+    std::fs::write(
+        dir.path().join("scenarios.json"),
+        deadend_common::world::scenario_io::to_json(scenarios),
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let o = eval_bin()
+        .args([
+            "--method",
+            "seed-replay,hybrid-astar-fine",
+            "--no-progress",
+            "--sweep-conditions",
+            "clearance",
+        ])
+        .arg("--benchmark")
+        .arg(dir.path())
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    assert_eq!(rows.len(), 10, "{csv}");
+    for r in &rows {
+        assert!(r.starts_with("clearance,"), "{r}");
+        assert_eq!(r.split(',').nth(3), Some("2"), "{r}");
+        if r.contains(",seed-replay,") {
+            assert_eq!(r.split(',').nth(4), Some("2"), "seed replay escapes: {r}");
+        }
+    }
+    let md = std::fs::read_to_string(out.join("sweep.md")).unwrap();
+    assert!(
+        md.contains("0.020 (extreme)") && md.contains("0.130 (easy)"),
+        "{md}"
+    );
+    let png = std::fs::read(out.join("sweep-clearance.png")).unwrap();
+    assert!(png.starts_with(b"\x89PNG"));
 }

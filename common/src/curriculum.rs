@@ -21,6 +21,9 @@ pub struct CurriculumConfig {
     pub window: usize,
     /// Tier training starts at (easy).
     pub start: Tier,
+    /// The tightest tier it moves on to (hard, the paper's last; "tight" or "extreme"
+    /// continue past it, issue 13).
+    pub last: Tier,
     /// Off: the fleet stays at `start`.
     pub enabled: bool,
 }
@@ -31,6 +34,7 @@ impl Default for CurriculumConfig {
             threshold: 0.6,
             window: 200,
             start: Tier::Easy,
+            last: Tier::Hard,
             enabled: true,
         }
     }
@@ -87,17 +91,14 @@ impl Curriculum {
         self.recent.push_back(reached_goal);
         self.goals_in_window += reached_goal as usize;
         let full = self.recent.len() == window;
-        if full && self.goal_rate() >= self.cfg.threshold {
-            let next = match self.tier {
-                Tier::Easy => Tier::Medium,
-                Tier::Medium | Tier::Hard => Tier::Hard,
-            };
-            if next != self.tier {
-                self.tier = next;
-                self.recent.clear();
-                self.goals_in_window = 0;
-                return Some(next);
-            }
+        if full
+            && self.goal_rate() >= self.cfg.threshold
+            && let Some(next) = self.tier.next().filter(|t| *t <= self.cfg.last)
+        {
+            self.tier = next;
+            self.recent.clear();
+            self.goals_in_window = 0;
+            return Some(next);
         }
         None
     }
@@ -169,5 +170,30 @@ mod tests {
             assert_eq!(off.record(Tier::Easy, true), None);
         }
         assert_eq!(off.tier(), Tier::Easy);
+    }
+
+    #[test]
+    fn a_later_last_tier_continues_past_hard_and_stops_there() {
+        let mut c = Curriculum::new(CurriculumConfig {
+            start: Tier::Hard,
+            last: Tier::Extreme,
+            ..cfg(3)
+        });
+        let mut moves = Vec::new();
+        for _ in 0..20 {
+            let tier = c.tier();
+            moves.extend(c.record(tier, true));
+        }
+        assert_eq!(moves, vec![Tier::Tight, Tier::Extreme]);
+        let mut to_tight = Curriculum::new(CurriculumConfig {
+            start: Tier::Medium,
+            last: Tier::Tight,
+            ..cfg(3)
+        });
+        for _ in 0..20 {
+            let tier = to_tight.tier();
+            to_tight.record(tier, true);
+        }
+        assert_eq!(to_tight.tier(), Tier::Tight);
     }
 }

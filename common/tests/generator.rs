@@ -6,13 +6,17 @@
 use deadend_common::sim::env::EnvConfig;
 use deadend_common::sim::kinematics::Command;
 use deadend_common::world::generator::{
-    GeneratorConfig, InstanceSpec, benchmark_specs, containment_margin, generate_all,
-    generate_detailed, instance_specs, seed_path::SeedPath, seed_path::densify, virtual_footprint,
+    BENCHMARK_GENERATIONS, GeneratorConfig, GeneratorError, InstanceSpec, benchmark_specs,
+    benchmark_specs_of, containment_margin, generate_all, generate_all_counted, generate_detailed,
+    instance_specs, seed_path::SeedPath, seed_path::densify, virtual_footprint,
 };
 use deadend_common::world::scenario::{ExitDirection, Realization, Scenario, Style, Tier};
 use deadend_common::world::scenario_io;
+use deadend_common::world::seeds::BENCHMARK_SEED;
 use deadend_common::world::seeds::Stream;
+use deadend_common::world::tier_report::{Drawn, TierReport};
 use deadend_common::world::verify::replay;
+use sha2::{Digest, Sha256};
 use std::collections::HashSet;
 
 fn training(count: usize, master: u64) -> Vec<Scenario> {
@@ -241,7 +245,7 @@ fn training_and_benchmark_streams_are_disjoint() {
 fn benchmark_design_is_balanced() {
     let specs = benchmark_specs(20251213, 3);
     assert_eq!(specs.len(), 180);
-    for tier in Tier::ALL {
+    for tier in Tier::PAPER {
         for real in Realization::ALL {
             let cell: Vec<_> = specs
                 .iter()
@@ -274,4 +278,124 @@ fn output_is_independent_of_thread_count() {
             .install(|| scenario_io::to_json(generate_all(&specs, &cfg).unwrap()))
     };
     assert_eq!(run(1), run(3));
+}
+
+/// The default benchmark is byte for byte what every table in the README was measured
+/// on: the SHA-256 of its five generations' scenarios.json, concatenated.
+#[test]
+fn the_default_benchmark_is_pinned() {
+    let cfg = GeneratorConfig::default();
+    let mut hash = Sha256::new();
+    for g in 0..BENCHMARK_GENERATIONS {
+        let specs = benchmark_specs(BENCHMARK_SEED, g);
+        hash.update(scenario_io::to_json(generate_all(&specs, &cfg).unwrap()));
+    }
+    let hex: String = hash.finalize().iter().map(|b| format!("{b:02x}")).collect();
+    assert_eq!(
+        hex,
+        "41d59efc1c77152405a58954028f2491f08b4737777d5983915cc808fd5164ac"
+    );
+}
+
+/// The sweep's generation starts with the default one's 180 specs and adds 60 of each
+/// new tier in the same design; the training stream never draws the new tiers.
+#[test]
+fn the_sweep_extends_the_benchmark_and_training_stays_on_the_paper_tiers() {
+    let default = benchmark_specs(BENCHMARK_SEED, 2);
+    let sweep = benchmark_specs_of(BENCHMARK_SEED, 2, &Tier::ALL);
+    assert_eq!(sweep.len(), 300);
+    assert_eq!(&sweep[..180], &default[..]);
+    for tier in [Tier::Tight, Tier::Extreme] {
+        for real in Realization::ALL {
+            let cell: Vec<_> = sweep
+                .iter()
+                .filter(|s| s.tier == tier && s.realization == real)
+                .collect();
+            assert_eq!(cell.len(), 30, "{tier:?} {real:?}");
+            assert_eq!(
+                cell.iter().filter(|s| s.style == Style::Turning).count(),
+                15
+            );
+            assert_eq!(
+                cell.iter()
+                    .filter(|s| s.exit == ExitDirection::Reverse)
+                    .count(),
+                14
+            );
+        }
+    }
+    let cfg = GeneratorConfig::default();
+    let drawn = instance_specs(Stream::Training, 9, 0, 3000, None, None, &cfg);
+    assert!(drawn.iter().all(|s| Tier::PAPER.contains(&s.tier)));
+}
+
+/// Tight and extreme instances keep the guarantee: every seed replays to the goal on
+/// the real footprint with LiDAR and collisions on, its clearance at or above the
+/// tier's floor, the robot inside the virtual car; and the tiers leave the clearance
+/// they state (4 and 2 cm per side).
+#[test]
+fn tight_and_extreme_instances_are_escapable_at_their_floor() {
+    let cfg = GeneratorConfig::default();
+    let (side, end) = cfg.tier_clearance(Tier::Hard);
+    assert!((side - 0.08).abs() < 1e-12 && (end - 0.065).abs() < 1e-12);
+    let (side, end) = cfg.tier_clearance(Tier::Tight);
+    assert!((side - 0.04).abs() < 1e-12 && (end - 0.025).abs() < 1e-12);
+    let (side, end) = cfg.tier_clearance(Tier::Extreme);
+    assert!((side - 0.02).abs() < 1e-12 && (end - 0.02).abs() < 1e-12);
+    let specs: Vec<InstanceSpec> = benchmark_specs_of(BENCHMARK_SEED, 0, &Tier::ALL)
+        .into_iter()
+        .filter(|s| s.tier >= Tier::Tight)
+        .step_by(5)
+        .collect();
+    let counted = generate_all_counted(&specs, &cfg).unwrap();
+    for (s, _) in &counted {
+        let r = replay(s, &EnvConfig::default());
+        assert!(r.feasible(), "{}: {r:?}", s.id);
+        assert_eq!(r.max_deviation, 0.0, "{}", s.id);
+        assert!(
+            s.seed_clearance >= cfg.margins(s.tier).min_clearance,
+            "{}: {}",
+            s.id,
+            s.seed_clearance
+        );
+        assert!(containment_margin(&s.robot, &s.virtual_car) > 0.0);
+    }
+    let drawn: Vec<Drawn> = counted.iter().map(|(s, d)| Drawn::of(s, *d)).collect();
+    let report = TierReport::of(&cfg, &drawn);
+    assert_eq!(report.tiers.len(), 2);
+    for line in &report.tiers {
+        assert_eq!(line.instances, 12);
+        assert_eq!(line.corridor + line.turning, 12);
+        assert!(line.redraw_rate >= 0.0 && line.redraw_rate < 1.0);
+        assert!(line.seed_clearance_min >= line.min_clearance_floor);
+    }
+    assert!(
+        report
+            .table()
+            .contains("| extreme | 0.020 | 0.020 | 0.005 | 12 |")
+    );
+}
+
+/// A tier whose virtual car turns tighter than the robot can is refused up front, by
+/// name, not after 500 futile draws.
+#[test]
+fn a_virtual_car_the_robot_cannot_follow_is_refused() {
+    let mut cfg = GeneratorConfig::default();
+    cfg.robot.wheelbase = 0.3;
+    let spec = benchmark_specs_of(BENCHMARK_SEED, 0, &Tier::ALL)
+        .into_iter()
+        .find(|s| s.tier == Tier::Extreme)
+        .unwrap();
+    let err = generate_detailed(&spec, &cfg).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            GeneratorError::CurvatureBeyondRobot {
+                tier: "extreme",
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert!(err.to_string().contains("wheelbase"), "{err}");
 }

@@ -242,12 +242,16 @@ fn bad_input_is_named_and_exits_2() {
         "--count",
         "1",
         "--tier",
-        "extreme",
+        "impossible",
         "--out",
         s(dir.path()),
     ]);
     assert_eq!(code, 2);
-    assert!(err.contains("extreme"), "{err}");
+    // The bad value is named, and so are the accepted ones, the tight tiers included.
+    assert!(
+        err.contains("impossible") && err.contains("tight") && err.contains("extreme"),
+        "{err}"
+    );
     // Nothing was written by the failed calls.
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
 

@@ -1,6 +1,8 @@
 //! Where each method breaks as a real robot's conditions worsen: every method on one
 //! fixed slice of the benchmark under one condition at a time (LiDAR noise, beam
-//! dropout, odometry drift, actuation delay), the others at the simulator's defaults.
+//! dropout, odometry drift, actuation delay), the others at the simulator's defaults;
+//! and as clearance shrinks: every method on each tier of the sweep benchmark
+//! (`deadend-world benchmark --sweep`), from easy's 13 cm per side to extreme's 2 cm.
 //! Per condition a table (success with its Wilson 95 % interval, collisions, steps) and
 //! a PNG, one line per method; and the value at which each method's success first falls
 //! below 50 %. The default benchmark itself is never changed.
@@ -10,7 +12,7 @@ use super::{Trial, run_all};
 use crate::methods::Method;
 use anyhow::Context;
 use deadend_common::sim::env::EnvConfig;
-use deadend_common::world::scenario::Scenario;
+use deadend_common::world::scenario::{Scenario, Tier};
 use plotters::prelude::*;
 use serde::Serialize;
 use std::path::Path;
@@ -27,10 +29,25 @@ pub enum Condition {
     OdometryDrift,
     /// Control periods between a command and its effect: 0, 1, 2, 3.
     ActuationDelay,
+    /// Room around the robot per side, m, one value per tier (easy 0.13, medium 0.105,
+    /// hard 0.08, tight 0.04, extreme 0.02): each value runs that tier's instances.
+    Clearance,
 }
 
+/// Clearance per side of each tier in [`Tier::ALL`] with the generator's defaults
+/// (a test holds it to `GeneratorConfig::tier_clearance`).
+const TIER_CLEARANCE: [f64; 5] = [0.13, 0.105, 0.08, 0.04, 0.02];
+
 impl Condition {
-    pub const ALL: [Condition; 4] = [
+    pub const ALL: [Condition; 5] = [
+        Condition::LidarNoise,
+        Condition::BeamDropout,
+        Condition::OdometryDrift,
+        Condition::ActuationDelay,
+        Condition::Clearance,
+    ];
+    /// A real robot's conditions: what `--sweep-conditions` runs when it names none.
+    pub const ROBOT: [Condition; 4] = [
         Condition::LidarNoise,
         Condition::BeamDropout,
         Condition::OdometryDrift,
@@ -44,6 +61,19 @@ impl Condition {
             Condition::BeamDropout => &[0.0, 0.05, 0.20],
             Condition::OdometryDrift => &[0.0, 0.01, 0.03],
             Condition::ActuationDelay => &[0.0, 1.0, 2.0, 3.0],
+            Condition::Clearance => &TIER_CLEARANCE,
+        }
+    }
+
+    /// The instances a value runs on: a tier's for clearance, all of them otherwise.
+    pub fn instances(self, v: f64, scenarios: &[Scenario]) -> Vec<&Scenario> {
+        match self {
+            Condition::Clearance => {
+                let k = TIER_CLEARANCE.iter().position(|c| *c == v);
+                let tier = k.map(|k| Tier::ALL[k]);
+                scenarios.iter().filter(|s| Some(s.tier) == tier).collect()
+            }
+            _ => scenarios.iter().collect(),
         }
     }
 
@@ -53,6 +83,7 @@ impl Condition {
             Condition::BeamDropout => "beam-dropout",
             Condition::OdometryDrift => "odometry-drift",
             Condition::ActuationDelay => "actuation-delay",
+            Condition::Clearance => "clearance",
         }
     }
 
@@ -63,6 +94,7 @@ impl Condition {
             Condition::BeamDropout => "beam dropout, %",
             Condition::OdometryDrift => "odometry drift, % of distance",
             Condition::ActuationDelay => "actuation delay, control steps",
+            Condition::Clearance => "clearance per side, m (tier)",
         }
     }
 
@@ -72,6 +104,11 @@ impl Condition {
             Condition::LidarNoise => format!("{v:.2}"),
             Condition::BeamDropout | Condition::OdometryDrift => format!("{:.0}", 100.0 * v),
             Condition::ActuationDelay => format!("{v:.0}"),
+            Condition::Clearance => {
+                let k = TIER_CLEARANCE.iter().position(|c| *c == v);
+                let tier = k.map_or("?", |k| Tier::ALL[k].name());
+                format!("{v:.3} ({tier})")
+            }
         }
     }
 
@@ -83,6 +120,8 @@ impl Condition {
             Condition::BeamDropout => cfg.conditions.beam_dropout = v,
             Condition::OdometryDrift => cfg.conditions.odometry_drift = v,
             Condition::ActuationDelay => cfg.conditions.actuation_delay = v as u32,
+            // The instances change, not the environment.
+            Condition::Clearance => {}
         }
         cfg
     }
@@ -129,9 +168,13 @@ pub fn run(
     for &c in conditions {
         for &v in c.values() {
             let cfg = c.apply(v, base);
+            let at: Vec<Scenario> = c.instances(v, scenarios).into_iter().cloned().collect();
+            if at.is_empty() {
+                continue;
+            }
             for (name, make) in methods {
                 let t0 = std::time::Instant::now();
-                let trials = run_all(name, *make, scenarios, &cfg, done);
+                let trials = run_all(name, *make, &at, &cfg, done);
                 tracing::info!(condition = c.name(), value = v, method = %name,
                     secs = t0.elapsed().as_secs_f64(), "sweep point");
                 out.extend(trials.into_iter().map(|trial| SweepTrial {
@@ -210,15 +253,15 @@ pub fn breaking_point(points: &[SweepPoint], c: Condition, method: &str) -> Opti
 
 /// The tables: one per condition (success % with its Wilson interval, mean collisions,
 /// mean steps of the successful trials), then where each method falls below 50 %.
-pub fn markdown(points: &[SweepPoint], instances: usize) -> String {
+pub fn markdown(points: &[SweepPoint]) -> String {
     let methods = methods_of(points);
     let conditions: Vec<Condition> = Condition::ALL
         .into_iter()
         .filter(|c| points.iter().any(|p| p.condition == *c))
         .collect();
-    let mut s = format!(
+    let mut s = String::from(
         "Each cell: success % (Wilson 95 %), mean collisions, mean steps of the successful \
-         trials; {instances} instances per cell, the other conditions at their defaults.\n"
+         trials; the other conditions at their defaults.\n",
     );
     for &c in &conditions {
         let values: Vec<f64> = c
@@ -227,7 +270,18 @@ pub fn markdown(points: &[SweepPoint], instances: usize) -> String {
             .copied()
             .filter(|v| points.iter().any(|p| p.condition == c && p.value == *v))
             .collect();
-        s.push_str(&format!("\n### {}\n\n| method |", c.label()));
+        let mut per_point: Vec<usize> = points
+            .iter()
+            .filter(|p| p.condition == c)
+            .map(|p| p.trials)
+            .collect();
+        per_point.dedup();
+        let per_point: Vec<String> = per_point.iter().map(|n| n.to_string()).collect();
+        s.push_str(&format!(
+            "\n### {}\n\n{} instances per cell.\n\n| method |",
+            c.label(),
+            per_point.join(" / ")
+        ));
         for v in &values {
             s.push_str(&format!(" {} |", c.show(*v)));
         }
@@ -276,7 +330,7 @@ pub fn markdown(points: &[SweepPoint], instances: usize) -> String {
 }
 
 /// Line colours, one per method in order.
-const COLOURS: [RGBColor; 8] = [
+const COLOURS: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -285,6 +339,8 @@ const COLOURS: [RGBColor; 8] = [
     RGBColor(140, 86, 75),
     RGBColor(227, 119, 194),
     RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
 ];
 
 fn register_font() {
@@ -312,7 +368,8 @@ pub fn draw(points: &[SweepPoint], c: Condition, out: &Path) -> anyhow::Result<(
             .collect()
     };
     let values = c.values();
-    let (x0, x1) = (values[0], values[values.len() - 1]);
+    let x0 = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let x1 = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let pad = (x1 - x0).max(1e-9) * 0.05;
     let scale = |v: f64| match c {
         Condition::BeamDropout | Condition::OdometryDrift => 100.0 * v,
@@ -402,7 +459,7 @@ pub fn draw(points: &[SweepPoint], c: Condition, out: &Path) -> anyhow::Result<(
 
 /// Writes `sweep-trials.json`, `sweep.csv` (one row per point), `sweep.md` and one
 /// PNG per condition into `out`; returns the Markdown.
-pub fn write(trials: &[SweepTrial], instances: usize, out: &Path) -> anyhow::Result<String> {
+pub fn write(trials: &[SweepTrial], out: &Path) -> anyhow::Result<String> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let pts = points(trials);
     std::fs::write(
@@ -428,7 +485,7 @@ pub fn write(trials: &[SweepTrial], instances: usize, out: &Path) -> anyhow::Res
         ));
     }
     std::fs::write(out.join("sweep.csv"), csv)?;
-    let md = markdown(&pts, instances);
+    let md = markdown(&pts);
     std::fs::write(out.join("sweep.md"), &md)?;
     for c in Condition::ALL {
         if pts.iter().any(|p| p.condition == c) {
@@ -441,6 +498,7 @@ pub fn write(trials: &[SweepTrial], instances: usize, out: &Path) -> anyhow::Res
 #[cfg(test)]
 mod tests {
     use super::*;
+    use deadend_common::world::generator::GeneratorConfig;
 
     fn point(c: Condition, value: f64, method: &str, successes: usize) -> SweepPoint {
         SweepPoint {
@@ -457,9 +515,29 @@ mod tests {
     }
 
     #[test]
+    fn clearance_values_are_the_tiers_and_pick_their_instances() {
+        let cfg = GeneratorConfig::default();
+        for (k, tier) in Tier::ALL.into_iter().enumerate() {
+            let (side, _) = cfg.tier_clearance(tier);
+            assert!((side - TIER_CLEARANCE[k]).abs() < 1e-9, "{tier:?}: {side}");
+        }
+        let specs = deadend_common::world::generator::benchmark_specs(1, 0);
+        let scenarios =
+            deadend_common::world::generator::generate_all(&[specs[0], specs[120]], &cfg).unwrap();
+        let hard = Condition::Clearance.instances(0.08, &scenarios);
+        assert!(!hard.is_empty() && hard.iter().all(|s| s.tier == Tier::Hard));
+        assert!(Condition::Clearance.instances(0.02, &scenarios).is_empty());
+        assert_eq!(
+            Condition::LidarNoise.instances(0.02, &scenarios).len(),
+            scenarios.len()
+        );
+        assert_eq!(Condition::Clearance.show(0.04), "0.040 (tight)");
+    }
+
+    #[test]
     fn each_condition_sets_only_its_own_field() {
         let base = EnvConfig::default();
-        for c in Condition::ALL {
+        for c in Condition::ROBOT {
             let v = *c.values().last().unwrap();
             let cfg = c.apply(v, &base);
             let changed = [
@@ -490,7 +568,7 @@ mod tests {
         ];
         assert_eq!(breaking_point(&pts, c, "a"), Some(0.03));
         assert_eq!(breaking_point(&pts, c, "b"), None);
-        let md = markdown(&pts, 10);
+        let md = markdown(&pts);
         assert!(md.contains("| a | 0.03 |"), "{md}");
         assert!(md.contains("| b | not within the sweep |"), "{md}");
         assert!(

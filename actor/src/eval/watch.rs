@@ -14,10 +14,8 @@ use deadend_common::net::checkpoint_store;
 use deadend_common::net::metrics::RoleMetrics;
 use deadend_common::net::metrics_http::MetricsServer;
 use deadend_common::sim::env::EnvConfig;
-use deadend_common::world::generator::{
-    GeneratorConfig, InstanceSpec, benchmark_specs, generate_all,
-};
-use deadend_common::world::scenario::Scenario;
+use deadend_common::world::generator::{GeneratorConfig, InstanceSpec, generate_all};
+use deadend_common::world::scenario::{Scenario, Tier};
 use deadend_common::world::seeds::Stream;
 
 use std::path::{Path, PathBuf};
@@ -25,19 +23,22 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-/// `count` instances laid out like benchmark generations (tiers × realizations, styles
-/// and exits alternating; a generation is 180), drawn from the training stream with
-/// master seed `seed`. A count that is not a multiple of 180 takes the first
-/// `count mod 180 / 6` of each cell of the last generation, so every cell stays equal.
-pub fn validation_scenarios(seed: u64, count: usize) -> anyhow::Result<Vec<Scenario>> {
-    use deadend_common::world::generator::BENCHMARK_PER_CELL;
-    let per_generation = 6 * BENCHMARK_PER_CELL;
+/// `count` instances laid out like benchmark generations (tiers easy through `last` ×
+/// realizations, styles and exits alternating; a generation of the paper's three tiers
+/// is 180), drawn from the training stream with master seed `seed`. A count that is not
+/// a multiple of a generation takes the first `left / cells` of each cell of the last
+/// generation, so every cell stays equal.
+pub fn validation_scenarios(seed: u64, count: usize, last: Tier) -> anyhow::Result<Vec<Scenario>> {
+    use deadend_common::world::generator::{BENCHMARK_PER_CELL, benchmark_specs_of};
+    let tiers = &Tier::ALL[..=last.index() as usize];
+    let cells = 2 * tiers.len();
+    let per_generation = cells * BENCHMARK_PER_CELL;
     let mut specs: Vec<InstanceSpec> = Vec::with_capacity(count);
     for g in 0..count.div_ceil(per_generation) as u32 {
         let left = count - specs.len();
-        let per_cell = (left / 6).clamp(1, BENCHMARK_PER_CELL);
+        let per_cell = (left / cells).clamp(1, BENCHMARK_PER_CELL);
         specs.extend(
-            benchmark_specs(seed, g)
+            benchmark_specs_of(seed, g, tiers)
                 .into_iter()
                 .enumerate()
                 .filter(|(k, _)| k % BENCHMARK_PER_CELL < per_cell)

@@ -4,6 +4,7 @@
 
 use super::transport::TransportConfig;
 use super::{ConfigError, DEFAULT_METRICS_ADDR};
+use crate::world::scenario::Tier;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -21,6 +22,9 @@ pub struct WatchSettings {
     /// Instances in the slice, laid out like benchmark generations of 180 (900: large
     /// enough to tell checkpoints apart above 99 %).
     pub validation_instances: usize,
+    /// The slice covers every tier from easy through this one ("hard": the paper's
+    /// three; "extreme": all five, generations of 300).
+    pub validation_last_tier: Tier,
     /// Seconds between looks at the folder (5).
     pub interval_s: f64,
     /// Worker threads (1: the watcher shares the machine with the learner and actors).
@@ -40,6 +44,7 @@ impl Default for WatchSettings {
             out: "runs/eval-watch".into(),
             validation_seed: 7777,
             validation_instances: 900,
+            validation_last_tier: Tier::Hard,
             interval_s: 5.0,
             threads: 1,
             metrics_addr: DEFAULT_METRICS_ADDR.into(),

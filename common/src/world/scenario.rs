@@ -12,6 +12,9 @@ use serde::{Deserialize, Serialize};
 pub const SCENARIO_SCHEMA: &str = "deadend-scenarios/1";
 
 /// Curriculum tier: the size of the virtual car whose swept footprint carves the dead end.
+/// The paper's three come first; `tight` and `extreme` are tighter than any of the
+/// paper's and stay out of the default benchmark, the training stream and the
+/// validation slice unless a config names them (issue 13, docs/generator.md).
 #[derive(
     Debug,
     Clone,
@@ -30,22 +33,45 @@ pub enum Tier {
     Easy,
     Medium,
     Hard,
+    /// The paper's hard virtual car without the generator's extra inflation: 4 cm per
+    /// side around the robot.
+    Tight,
+    /// A virtual car just larger than the robot (2 cm per side and at each end), its
+    /// wheelbase a little longer than the robot's so the robot can follow its turns.
+    Extreme,
 }
 
 impl Tier {
-    pub const ALL: [Tier; 3] = [Tier::Easy, Tier::Medium, Tier::Hard];
+    /// Every tier, loosest first (the curriculum's order).
+    pub const ALL: [Tier; 5] = [
+        Tier::Easy,
+        Tier::Medium,
+        Tier::Hard,
+        Tier::Tight,
+        Tier::Extreme,
+    ];
+    /// The paper's tiers: what the default benchmark, the training stream and the
+    /// validation slice draw from.
+    pub const PAPER: [Tier; 3] = [Tier::Easy, Tier::Medium, Tier::Hard];
 
-    /// Position in [`Tier::ALL`]: 0 easy, 1 medium, 2 hard (wire code and metric value).
+    /// Position in [`Tier::ALL`]: 0 easy … 4 extreme (wire code and metric value).
     pub fn index(self) -> u8 {
         self as u8
     }
 
-    /// The paper's virtual cars (length / width / wheelbase, m), δ_max 37°.
+    /// The next tighter tier (none after extreme).
+    pub fn next(self) -> Option<Tier> {
+        Tier::ALL.get(self.index() as usize + 1).copied()
+    }
+
+    /// The virtual cars (length / width / wheelbase, m), δ_max 37°: the paper's for the
+    /// first three; tight reuses hard's, extreme is ours (robot 0.32 × 0.28, wheelbase 0.21).
     pub fn virtual_car(self) -> VirtualCar {
         let (length, width, wheelbase) = match self {
             Tier::Easy => (0.47, 0.46, 0.363),
             Tier::Medium => (0.42, 0.41, 0.313),
-            Tier::Hard => (0.37, 0.36, 0.263),
+            Tier::Hard | Tier::Tight => (0.37, 0.36, 0.263),
+            Tier::Extreme => (0.36, 0.32, 0.23),
         };
         VirtualCar {
             length,
@@ -60,6 +86,8 @@ impl Tier {
             Tier::Easy => "easy",
             Tier::Medium => "medium",
             Tier::Hard => "hard",
+            Tier::Tight => "tight",
+            Tier::Extreme => "extreme",
         }
     }
 }

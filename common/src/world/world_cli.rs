@@ -8,11 +8,13 @@
 use crate::sim::env::EnvConfig;
 use crate::world::export::{sdf, svg, tiling};
 use crate::world::generator::{
-    BENCHMARK_GENERATIONS, GeneratorConfig, benchmark_specs, generate_all, instance_specs,
+    BENCHMARK_GENERATIONS, GeneratorConfig, benchmark_specs_of, generate_all, generate_all_counted,
+    instance_specs,
 };
 use crate::world::scenario::{Realization, Scenario, Tier};
 use crate::world::scenario_io::{self, ScenarioFileError, write_atomic};
 use crate::world::seeds::{BENCHMARK_SEED, Stream};
+use crate::world::tier_report::{self, Drawn};
 use crate::world::verify::replay_all;
 use clap::{Parser, Subcommand, ValueEnum};
 use std::collections::BTreeMap;
@@ -82,6 +84,13 @@ pub enum WorldCommand {
         /// Generator settings (TOML), as for `generate`.
         #[arg(long)]
         config: Option<PathBuf>,
+        /// The sweep benchmark instead: all five tiers (tight and extreme after the
+        /// paper's three), 5 generations × 300 instances, the same design per tier; each
+        /// generation's first 180 are the default benchmark's. Also writes
+        /// tiers.json and prints, per tier, the clearance, the redraw rate, the seed
+        /// paths' least clearance and the styles and exits produced.
+        #[arg(long)]
+        sweep: bool,
     },
     /// Replay every instance's seed controls on the robot (LiDAR and collisions on) and
     /// print `verified K/N feasible`; exits 1 unless every instance reaches its goal
@@ -110,6 +119,10 @@ pub enum TierArg {
     Easy,
     Medium,
     Hard,
+    /// The paper's hard virtual car, no extra inflation (4 cm per side).
+    Tight,
+    /// A virtual car 2 cm larger than the robot on every side.
+    Extreme,
 }
 
 impl From<TierArg> for Tier {
@@ -118,6 +131,8 @@ impl From<TierArg> for Tier {
             TierArg::Easy => Tier::Easy,
             TierArg::Medium => Tier::Medium,
             TierArg::Hard => Tier::Hard,
+            TierArg::Tight => Tier::Tight,
+            TierArg::Extreme => Tier::Extreme,
         }
     }
 }
@@ -275,12 +290,18 @@ fn execute(cmd: WorldCommand) -> Result<(), WorldError> {
             svg_limit,
             sdf,
             config,
+            sweep,
         } => {
             let cfg = load_config(config.as_deref())?;
+            let tiers: &[Tier] = if sweep { &Tier::ALL } else { &Tier::PAPER };
             let t0 = Instant::now();
             let mut generations = Vec::new();
+            let mut drawn = Vec::new();
             for g in 0..BENCHMARK_GENERATIONS {
-                generations.push(generate_all(&benchmark_specs(seed, g), &cfg)?);
+                let counted = generate_all_counted(&benchmark_specs_of(seed, g, tiers), &cfg)?;
+                let (scenarios, draws): (Vec<Scenario>, Vec<u32>) = counted.into_iter().unzip();
+                drawn.extend(scenarios.iter().zip(draws).map(|(s, d)| Drawn::of(s, d)));
+                generations.push(scenarios);
             }
             let secs = t0.elapsed().as_secs_f64();
             let total: usize = generations.iter().map(Vec::len).sum();
@@ -288,17 +309,26 @@ fn execute(cmd: WorldCommand) -> Result<(), WorldError> {
             for (g, scenarios) in generations.into_iter().enumerate() {
                 write_folder(&out.join(format!("generation-{g}")), scenarios, limit, sdf)?;
             }
+            let names: Vec<&str> = tiers.iter().map(|t| t.name()).collect();
             let manifest = serde_json::json!({
                 "schema": "deadend-benchmark/1",
                 "seed": seed,
                 "generations": BENCHMARK_GENERATIONS,
-                "instances_per_generation": 180,
-                "design": "3 tiers x 2 realizations x 30; styles alternate, exit directions alternate in pairs",
+                "instances_per_generation": 60 * tiers.len(),
+                "design": format!("{} tiers ({}) x 2 realizations x 30; styles alternate, exit directions alternate in pairs", tiers.len(), names.join(", ")),
             });
             write_atomic(
                 &out.join("benchmark.json"),
                 &serde_json::to_vec_pretty(&manifest).expect("json"),
             )?;
+            if sweep {
+                let report = tier_report::TierReport::of(&cfg, &drawn);
+                write_atomic(
+                    &out.join("tiers.json"),
+                    &serde_json::to_vec_pretty(&report).expect("json"),
+                )?;
+                print!("{}", report.table());
+            }
             println!(
                 "generated benchmark seed {seed}: {BENCHMARK_GENERATIONS} generations, {total} instances in {secs:.2} s into {}",
                 out.display()

@@ -6,6 +6,7 @@ use deadend_common::config::replay::SamplerKind;
 use deadend_common::curriculum::CurriculumConfig;
 use deadend_common::pool::PoolConfig;
 use deadend_common::sim::env::EnvConfig;
+use deadend_common::world::scenario::Tier;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -194,6 +195,9 @@ pub struct EvaluatorSection {
     pub instances: usize,
     /// Master seed of the validation slice (7777).
     pub validation_seed: u64,
+    /// The slice covers every tier from easy through this one ("hard": the paper's
+    /// three; "extreme" for a fleet whose curriculum goes on to it, deploy/tight.toml).
+    pub last_tier: Tier,
     /// Seconds between looks for a new checkpoint (5).
     pub interval_s: f64,
     /// Niceness the evaluator process runs with above the fleet's own, 0–19 (0). Scoring
@@ -209,6 +213,7 @@ impl Default for EvaluatorSection {
             enabled: true,
             instances: 900,
             validation_seed: 7777,
+            last_tier: Tier::Hard,
             interval_s: 5.0,
             nice: 0,
         }
@@ -430,6 +435,24 @@ impl FleetConfig {
 mod tests {
     use super::*;
     use deadend_common::sim::observation::Variant;
+
+    #[test]
+    fn the_tight_fleet_file_differs_from_the_default_only_where_it_says() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let load = |f: &str| -> FleetConfig {
+            deadend_common::config::file::load(Some(&dir.join(f))).unwrap()
+        };
+        let (local, tight) = (load("local.toml"), load("tight.toml"));
+        assert_eq!(tight.curriculum.last, Tier::Extreme);
+        assert_eq!(tight.evaluator.last_tier, Tier::Extreme);
+        assert_eq!(tight.run_dir, PathBuf::from("runs/tight"));
+        let mut same = tight.clone();
+        same.curriculum.last = local.curriculum.last;
+        same.evaluator.last_tier = local.evaluator.last_tier;
+        same.run_dir = local.run_dir.clone();
+        assert_eq!(same, local);
+        tight.validate().unwrap();
+    }
 
     #[test]
     fn the_shipped_fleet_file_states_the_defaults_and_typos_are_named() {

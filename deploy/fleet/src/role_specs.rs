@@ -348,6 +348,7 @@ impl RoleSpecs {
             out: self.cfg.run_dir.join("eval"),
             validation_seed: e.validation_seed,
             validation_instances: e.instances,
+            validation_last_tier: e.last_tier,
             interval_s: e.interval_s,
             metrics_addr: self.metrics_addr(),
             pull: pulls.then(|| self.transport("evaluator")),

@@ -68,8 +68,59 @@ pub struct GeneratorConfig {
     pub max_seed_steps: usize,
     /// Draws per instance before giving up (500).
     pub max_attempts: u32,
+    /// The `tight` tier's margins instead of `inflation` and `min_clearance`
+    /// (0 m and 0.01 m).
+    pub tight: TierMargins,
+    /// The `extreme` tier's (0 m and 0.005 m).
+    pub extreme: TierMargins,
     pub wall: WallSpec,
     pub cylinder: CylinderSpec,
+}
+
+/// What a tier past `hard` sets instead of the generator's `inflation` and
+/// `min_clearance`: the clearance is then the virtual car's alone, and the floor on the
+/// seed path's clearance drops with it (the verification does not change).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TierMargins {
+    /// Extra clearance on every side of the virtual car's footprint, m.
+    pub inflation: f64,
+    /// Least distance from the robot's footprint to any obstacle along the seed, m.
+    pub min_clearance: f64,
+}
+
+impl Default for TierMargins {
+    fn default() -> Self {
+        Self {
+            inflation: 0.0,
+            min_clearance: 0.01,
+        }
+    }
+}
+
+impl GeneratorConfig {
+    /// The inflation and seed-clearance floor of `tier`.
+    pub fn margins(&self, tier: Tier) -> TierMargins {
+        match tier {
+            Tier::Easy | Tier::Medium | Tier::Hard => TierMargins {
+                inflation: self.inflation,
+                min_clearance: self.min_clearance,
+            },
+            Tier::Tight => self.tight,
+            Tier::Extreme => self.extreme,
+        }
+    }
+
+    /// The room the envelope leaves around the robot at `tier`, m: (per side, at each
+    /// end) = ((W_v − W_r)/2 + inflation, (L_v − L_r)/2 + inflation).
+    pub fn tier_clearance(&self, tier: Tier) -> (f64, f64) {
+        let car = tier.virtual_car();
+        let grow = self.margins(tier).inflation;
+        (
+            (car.width - self.robot.width) / 2.0 + grow,
+            (car.length - self.robot.length) / 2.0 + grow,
+        )
+    }
 }
 
 impl Default for GeneratorConfig {
@@ -91,6 +142,11 @@ impl Default for GeneratorConfig {
             clearance_step: 0.01,
             max_seed_steps: 450,
             max_attempts: 500,
+            tight: TierMargins::default(),
+            extreme: TierMargins {
+                inflation: 0.0,
+                min_clearance: 0.005,
+            },
             wall: WallSpec::default(),
             cylinder: CylinderSpec::default(),
         }
@@ -121,6 +177,14 @@ pub enum GeneratorError {
         robot_w: f64,
         car_l: f64,
         car_w: f64,
+    },
+    #[error(
+        "the {tier} virtual car turns at up to {car_kappa:.3} 1/m, more than the robot can steer ({robot_kappa:.3} 1/m): lengthen the tier's wheelbase"
+    )]
+    CurvatureBeyondRobot {
+        tier: &'static str,
+        car_kappa: f64,
+        robot_kappa: f64,
     },
     #[error("instance {id}: no acceptable layout in {attempts} draws (last rejection: {last})")]
     Exhausted {
@@ -156,6 +220,8 @@ pub fn virtual_footprint(
 pub struct InstanceDetail {
     /// Cylinder runs in boundary order (empty for walls).
     pub cylinder_runs: Vec<Vec<crate::sim::obstacles::Cylinder>>,
+    /// Draws it took (1: the first was accepted).
+    pub attempts: u32,
 }
 
 /// Generates one instance, redrawing (from the instance's own stream) until every check
@@ -183,6 +249,14 @@ pub fn generate_detailed(
             car_w: car.width,
         });
     }
+    let robot_kappa = robot.curvature(1.0);
+    if car.max_curvature() > robot_kappa {
+        return Err(GeneratorError::CurvatureBeyondRobot {
+            tier: spec.tier.name(),
+            car_kappa: car.max_curvature(),
+            robot_kappa,
+        });
+    }
     // Benchmark indices pack (generation << 32) | instance; the id spells both out.
     let number = match spec.stream {
         Stream::Benchmark => format!("g{}-i{:03}", spec.index >> 32, spec.index & 0xffff_ffff),
@@ -201,7 +275,10 @@ pub fn generate_detailed(
     let mut last = String::new();
     for attempt in 1..=cfg.max_attempts {
         match try_once(spec, cfg, &car, &mut rng, &id) {
-            Ok(found) => return Ok(found),
+            Ok((scenario, mut detail)) => {
+                detail.attempts = attempt;
+                return Ok((scenario, detail));
+            }
             Err(why) => {
                 tracing::debug!(%id, attempt, %why, "instance draw rejected");
                 last = why;
@@ -223,6 +300,7 @@ fn try_once(
     id: &str,
 ) -> Result<(Scenario, InstanceDetail), String> {
     let robot = &cfg.robot;
+    let margins = cfg.margins(spec.tier);
     let h = cfg.start_half_side;
     let start = Pose::new(
         rng.random_range(-h..=h),
@@ -236,7 +314,7 @@ fn try_once(
     // Envelope: union of inflated virtual footprints along the densified core path.
     let boxes: Vec<OrientedBox> = densify(robot, &path, cfg.densify_step)
         .iter()
-        .map(|p| virtual_footprint(robot, car, p, cfg.inflation))
+        .map(|p| virtual_footprint(robot, car, p, margins.inflation))
         .collect();
     let envelope = Envelope::from_footprints(&boxes, cfg.closing, cfg.simplify_area)
         .map_err(|e| e.to_string())?;
@@ -246,7 +324,7 @@ fn try_once(
     extend_to_goal(cfg, &mut path, cleared, sign)?;
     let goal = path.last().position();
     let (obstacles, detail) = realize(spec, cfg, &envelope, outer_pieces, &strip, rng);
-    let clearance = seed_clearance(cfg, &obstacles, &path)?;
+    let clearance = seed_clearance(cfg, margins.min_clearance, &obstacles, &path)?;
     let (seed_trajectory, controls) = timed(&path, robot.dt);
     let bounds = scene_bounds(&obstacles, &path, robot);
     let scenario = Scenario {
@@ -354,6 +432,7 @@ fn realize(
 ) -> (Obstacles, InstanceDetail) {
     let mut detail = InstanceDetail {
         cylinder_runs: Vec::new(),
+        attempts: 1,
     };
     let obstacles = match spec.realization {
         Realization::Wall => {
@@ -380,10 +459,11 @@ fn realize(
     (obstacles, detail)
 }
 
-/// The guarantee: the robot's footprint keeps `min_clearance` along the whole seed.
-/// Returns the least clearance met.
+/// The guarantee: the robot's footprint keeps `min_clearance` (the tier's floor) along
+/// the whole seed. Returns the least clearance met.
 fn seed_clearance(
     cfg: &GeneratorConfig,
+    min_clearance: f64,
     obstacles: &Obstacles,
     path: &SeedPath,
 ) -> Result<f64, String> {
@@ -392,7 +472,7 @@ fn seed_clearance(
     let mut clearance = f64::INFINITY;
     for p in densify(robot, path, cfg.clearance_step) {
         clearance = field.clearance_below(&robot.footprint(&p), clearance);
-        if clearance < cfg.min_clearance {
+        if clearance < min_clearance {
             return Err(format!(
                 "seed path clearance {clearance:.4} m below the minimum"
             ));
@@ -468,7 +548,7 @@ pub fn instance_specs(
         .map(|k| {
             let index = first_index + k;
             let mut rng = instance_rng(stream, master_seed, index, 1);
-            let drawn_tier = Tier::ALL[rng.random_range(0..3)];
+            let drawn_tier = Tier::PAPER[rng.random_range(0..3)];
             let drawn_real = Realization::ALL[rng.random_range(0..2)];
             let style = if rng.random_bool(cfg.turning_fraction.clamp(0.0, 1.0)) {
                 Style::Turning
@@ -501,9 +581,16 @@ pub const BENCHMARK_PER_CELL: usize = 30;
 /// cell alternating styles and exit directions (8 corridor-forward, 7 corridor-reverse,
 /// 8 turning-forward, 7 turning-reverse).
 pub fn benchmark_specs(master_seed: u64, generation: u32) -> Vec<InstanceSpec> {
-    let mut specs = Vec::with_capacity(180);
+    benchmark_specs_of(master_seed, generation, &Tier::PAPER)
+}
+
+/// One benchmark generation over `tiers`, in the same design: 60 instances per tier.
+/// Cells are numbered in order, so the sweep's generation ([`Tier::ALL`]) starts with
+/// exactly the default benchmark's 180 instances and adds tight's and extreme's.
+pub fn benchmark_specs_of(master_seed: u64, generation: u32, tiers: &[Tier]) -> Vec<InstanceSpec> {
+    let mut specs = Vec::with_capacity(60 * tiers.len());
     let mut j = 0u64;
-    for tier in Tier::ALL {
+    for &tier in tiers {
         for realization in Realization::ALL {
             for k in 0..BENCHMARK_PER_CELL {
                 let style = if k % 2 == 0 {
@@ -540,5 +627,16 @@ pub fn generate_all(
     specs
         .par_iter()
         .map(|s| generate_instance(s, cfg))
+        .collect()
+}
+
+/// As [`generate_all`], with how many draws each instance took.
+pub fn generate_all_counted(
+    specs: &[InstanceSpec],
+    cfg: &GeneratorConfig,
+) -> Result<Vec<(Scenario, u32)>, GeneratorError> {
+    specs
+        .par_iter()
+        .map(|s| generate_detailed(s, cfg).map(|(sc, d)| (sc, d.attempts)))
         .collect()
 }

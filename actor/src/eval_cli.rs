@@ -373,7 +373,7 @@ fn method_factory(m: &str, cfg: &EnvConfig, weights: Option<&PolicyWeights>) -> 
             let hcfg = HybridAStarMethodConfig {
                 oracle_map: m.starts_with("hybrid-astar-oracle"),
                 search: if m.ends_with("-fine") {
-                    fine_hybrid_astar(defaults.search)
+                    fine_hybrid_astar(defaults.search, &cfg.robot)
                 } else {
                     defaults.search
                 },
@@ -402,12 +402,14 @@ fn method_factory(m: &str, cfg: &EnvConfig, weights: Option<&PolicyWeights>) -> 
 /// expansion budget scaled to match.
 fn fine_hybrid_astar(
     search: crate::planning::hybrid_astar::HybridAStarConfig,
+    robot: &deadend_common::sim::kinematics::RobotSpec,
 ) -> crate::planning::hybrid_astar::HybridAStarConfig {
+    let resolution = 0.025;
     crate::planning::hybrid_astar::HybridAStarConfig {
-        resolution: 0.025,
+        resolution,
         footprint_margin: 0.0,
-        // The robot's half width less half a (0.025 m) cell diagonal.
-        heuristic_clearance: 0.14 - 0.025 * std::f64::consts::FRAC_1_SQRT_2,
+        // The robot's half width less half a cell diagonal (0.122 m for the JetAcker).
+        heuristic_clearance: robot.width / 2.0 - resolution * std::f64::consts::FRAC_1_SQRT_2,
         max_expansions: 4 * search.max_expansions,
         ..search
     }

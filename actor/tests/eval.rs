@@ -26,6 +26,19 @@ fn benchmark_slice(
     generate_all(&specs, &GeneratorConfig::default()).unwrap()
 }
 
+/// Runs `cmd`, asserts that it succeeded (showing both outputs if not) and returns its
+/// stdout.
+fn run_ok(cmd: &mut Command) -> String {
+    let o = cmd.output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    stdout
+}
+
 fn eval_bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_deadend-eval"))
 }
@@ -736,18 +749,12 @@ fn the_selection_scores_the_top_checkpoints_again_and_decides_best() {
     record_final(&third, Some(&score(1.0))).unwrap();
     assert_eq!(best(dir.path()).unwrap(), third, "a final score decides");
 
-    let out = eval_bin()
-        .arg("--select")
-        .arg(dir.path())
-        .args(["--select-top", "2", "--select-instances", "24"])
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let stdout = run_ok(eval_bin().arg("--select").arg(dir.path()).args([
+        "--select-top",
+        "2",
+        "--select-instances",
+        "24",
+    ]));
     assert_eq!(best(dir.path()).unwrap(), shipped, "{stdout}");
     assert_eq!(
         final_record(&third).unwrap(),
@@ -807,27 +814,21 @@ fn the_selection_scores_the_top_checkpoints_again_and_decides_best() {
 #[test]
 fn the_conditions_sweep_writes_tables_csv_and_plots_per_condition() {
     let out = tempfile::tempdir().unwrap();
-    let o = eval_bin()
-        .args([
-            "--method",
-            "seed-replay,ftg",
-            "--seed",
-            "2",
-            "--per-cell",
-            "1",
-            "--no-progress",
-            "--sweep-conditions",
-            "beam-dropout,actuation-delay",
-        ])
-        .arg("--out")
-        .arg(out.path())
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&o.stderr)
+    run_ok(
+        eval_bin()
+            .args([
+                "--method",
+                "seed-replay,ftg",
+                "--seed",
+                "2",
+                "--per-cell",
+                "1",
+                "--no-progress",
+                "--sweep-conditions",
+                "beam-dropout,actuation-delay",
+            ])
+            .arg("--out")
+            .arg(out.path()),
     );
     let csv = std::fs::read_to_string(out.path().join("sweep.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().skip(1).collect();
@@ -896,25 +897,19 @@ fn the_clearance_sweep_runs_each_tier_of_the_sweep_benchmark() {
     )
     .unwrap();
     let out = dir.path().join("out");
-    let o = eval_bin()
-        .args([
-            "--method",
-            "seed-replay,hybrid-astar-fine",
-            "--no-progress",
-            "--sweep-conditions",
-            "clearance",
-        ])
-        .arg("--benchmark")
-        .arg(dir.path())
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&o.stderr)
+    run_ok(
+        eval_bin()
+            .args([
+                "--method",
+                "seed-replay,hybrid-astar-fine",
+                "--no-progress",
+                "--sweep-conditions",
+                "clearance",
+            ])
+            .arg("--benchmark")
+            .arg(dir.path())
+            .arg("--out")
+            .arg(&out),
     );
     let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().skip(1).collect();

@@ -15,6 +15,7 @@ use deadend_common::sim::env::EnvConfig;
 use deadend_common::world::scenario::{Scenario, Tier};
 use plotters::prelude::*;
 use serde::Serialize;
+use std::borrow::Cow;
 use std::path::Path;
 
 /// A condition of the sweep and the values it takes (issue 13's grid).
@@ -37,6 +38,12 @@ pub enum Condition {
 /// Clearance per side of each tier in [`Tier::ALL`] with the generator's defaults
 /// (a test holds it to `GeneratorConfig::tier_clearance`).
 const TIER_CLEARANCE: [f64; 5] = [0.13, 0.105, 0.08, 0.04, 0.02];
+
+/// The tier whose clearance per side is `v`.
+fn tier_at(v: f64) -> Option<Tier> {
+    let k = TIER_CLEARANCE.iter().position(|c| *c == v)?;
+    Some(Tier::ALL[k])
+}
 
 impl Condition {
     pub const ALL: [Condition; 5] = [
@@ -65,15 +72,21 @@ impl Condition {
         }
     }
 
-    /// The instances a value runs on: a tier's for clearance, all of them otherwise.
-    pub fn instances(self, v: f64, scenarios: &[Scenario]) -> Vec<&Scenario> {
+    /// The instances a value runs on: a tier's for clearance, all of them otherwise
+    /// (borrowed: the robot conditions copy nothing).
+    pub fn instances(self, v: f64, scenarios: &[Scenario]) -> Cow<'_, [Scenario]> {
         match self {
             Condition::Clearance => {
-                let k = TIER_CLEARANCE.iter().position(|c| *c == v);
-                let tier = k.map(|k| Tier::ALL[k]);
-                scenarios.iter().filter(|s| Some(s.tier) == tier).collect()
+                let tier = tier_at(v);
+                Cow::Owned(
+                    scenarios
+                        .iter()
+                        .filter(|s| Some(s.tier) == tier)
+                        .cloned()
+                        .collect(),
+                )
             }
-            _ => scenarios.iter().collect(),
+            _ => Cow::Borrowed(scenarios),
         }
     }
 
@@ -105,9 +118,7 @@ impl Condition {
             Condition::BeamDropout | Condition::OdometryDrift => format!("{:.0}", 100.0 * v),
             Condition::ActuationDelay => format!("{v:.0}"),
             Condition::Clearance => {
-                let k = TIER_CLEARANCE.iter().position(|c| *c == v);
-                let tier = k.map_or("?", |k| Tier::ALL[k].name());
-                format!("{v:.3} ({tier})")
+                format!("{v:.3} ({})", tier_at(v).map_or("?", Tier::name))
             }
         }
     }
@@ -168,7 +179,7 @@ pub fn run(
     for &c in conditions {
         for &v in c.values() {
             let cfg = c.apply(v, base);
-            let at: Vec<Scenario> = c.instances(v, scenarios).into_iter().cloned().collect();
+            let at = c.instances(v, scenarios);
             if at.is_empty() {
                 continue;
             }

@@ -300,7 +300,9 @@ fn execute(cmd: WorldCommand) -> Result<(), WorldError> {
             for g in 0..BENCHMARK_GENERATIONS {
                 let counted = generate_all_counted(&benchmark_specs_of(seed, g, tiers), &cfg)?;
                 let (scenarios, draws): (Vec<Scenario>, Vec<u32>) = counted.into_iter().unzip();
-                drawn.extend(scenarios.iter().zip(draws).map(|(s, d)| Drawn::of(s, d)));
+                if sweep {
+                    drawn.extend(scenarios.iter().zip(draws).map(|(s, d)| Drawn::of(s, d)));
+                }
                 generations.push(scenarios);
             }
             let secs = t0.elapsed().as_secs_f64();

@@ -1,8 +1,11 @@
 //! The actor's training scenarios: a pool of instances of the current tier drawn from
 //! the training seed stream (never the benchmark's), each actor from its own range of
-//! indices, with the oldest instance replaced by a fresh one every few episodes.
+//! indices, with the oldest instance replaced by a fresh one every few episodes. A
+//! `review` fraction of the draws comes from the tiers below the current one.
 
+use deadend_common::pool::PoolConfig;
 use deadend_common::sim::env::Task;
+use deadend_common::sim::vec_env::mix;
 use deadend_common::world::generator::{GeneratorConfig, generate_instance, instance_specs};
 use deadend_common::world::scenario::{Scenario, Tier};
 use deadend_common::world::seeds::Stream;
@@ -16,6 +19,8 @@ pub struct TrainingPool {
     actor_id: u32,
     generator: GeneratorConfig,
     tier: Tier,
+    /// Fraction of draws from the tiers below `tier` ([`PoolConfig::review`]).
+    review: f64,
     /// Next index to draw, within this actor's range.
     next: u64,
     scenarios: Vec<Arc<Scenario>>,
@@ -25,19 +30,22 @@ pub struct TrainingPool {
 }
 
 impl TrainingPool {
-    /// A pool of `size` instances of `tier` (size ≥ 1).
+    /// A pool of `pool.size` instances of `tier` (size ≥ 1), `pool.review` of them
+    /// from the tiers below it.
     pub fn new(
         seed: u64,
         actor_id: u32,
         generator: GeneratorConfig,
         tier: Tier,
-        size: usize,
+        pool: &PoolConfig,
     ) -> Self {
+        let size = pool.size;
         let mut pool = Self {
             seed,
             actor_id,
             generator,
             tier,
+            review: pool.review,
             next: 0,
             scenarios: Vec::with_capacity(size),
             tasks: Vec::with_capacity(size),
@@ -52,8 +60,25 @@ impl TrainingPool {
         pool
     }
 
-    /// The next instance of the current tier from this actor's index range; indices the
-    /// generator gives up on are skipped (and counted).
+    /// The tier the instance at `index` is drawn at: a passed one for a `review`
+    /// fraction of the indices (a hash of seed and index decides, so it is
+    /// deterministic), the current one otherwise.
+    fn tier_for(&self, index: u64) -> Tier {
+        let passed = self.tier.index();
+        if passed == 0 || self.review <= 0.0 {
+            return self.tier;
+        }
+        let h = mix(self.seed ^ 0x7E71_E5EE, index, 0);
+        // The top 53 bits as a uniform in [0, 1); the low bits pick the passed tier.
+        if ((h >> 11) as f64 / (1u64 << 53) as f64) < self.review {
+            Tier::ALL[(h % passed as u64) as usize]
+        } else {
+            self.tier
+        }
+    }
+
+    /// The next instance from this actor's index range, at [`Self::tier_for`] its
+    /// index; indices the generator gives up on are skipped (and counted).
     fn draw(&mut self) -> Scenario {
         loop {
             let index = ((self.actor_id as u64) << ACTOR_SHIFT) | self.next;
@@ -63,7 +88,7 @@ impl TrainingPool {
                 self.seed,
                 index,
                 1,
-                Some(self.tier),
+                Some(self.tier_for(index)),
                 None,
                 &self.generator,
             )[0];
@@ -125,9 +150,13 @@ mod tests {
     #[test]
     fn training_instances_are_per_actor_deterministic_and_follow_the_tier() {
         let g = GeneratorConfig::default();
-        let a = TrainingPool::new(5, 0, g, Tier::Easy, 3);
-        let b = TrainingPool::new(5, 0, g, Tier::Easy, 3);
-        let other = TrainingPool::new(5, 1, g, Tier::Easy, 3);
+        let three = PoolConfig {
+            size: 3,
+            ..PoolConfig::default()
+        };
+        let a = TrainingPool::new(5, 0, g, Tier::Easy, &three);
+        let b = TrainingPool::new(5, 0, g, Tier::Easy, &three);
+        let other = TrainingPool::new(5, 1, g, Tier::Easy, &three);
         for i in 0..3 {
             assert_eq!(a.scenario(i), b.scenario(i), "same seed, same instances");
             assert_ne!(a.scenario(i).obstacles, other.scenario(i).obstacles);
@@ -141,5 +170,31 @@ mod tests {
         c.switch_tier(Tier::Hard);
         assert!((0..3).all(|i| c.scenario(i).tier == Tier::Hard));
         assert_eq!(c.len(), 3);
+    }
+
+    #[test]
+    fn review_draws_that_fraction_from_the_passed_tiers_alone() {
+        let g = GeneratorConfig::default();
+        let cfg = |review| PoolConfig {
+            size: 120,
+            review,
+            ..PoolConfig::default()
+        };
+        let tiers = |p: &TrainingPool| (0..p.len()).map(|i| p.scenario(i).tier).collect::<Vec<_>>();
+        // At easy nothing is below: review changes nothing.
+        let easy = TrainingPool::new(5, 0, g, Tier::Easy, &cfg(0.5));
+        assert!(tiers(&easy).iter().all(|t| *t == Tier::Easy));
+        let mixed = TrainingPool::new(5, 0, g, Tier::Hard, &cfg(0.25));
+        let t = tiers(&mixed);
+        let below = t.iter().filter(|t| **t != Tier::Hard).count();
+        // 120 draws at 25 %: 30 expected, σ ≈ 4.7.
+        assert!(
+            (15..=45).contains(&below),
+            "{below} of 120 from passed tiers"
+        );
+        assert!(t.contains(&Tier::Easy) && t.contains(&Tier::Medium));
+        assert!(t.iter().all(|t| *t <= Tier::Hard));
+        let again = TrainingPool::new(5, 0, g, Tier::Hard, &cfg(0.25));
+        assert_eq!(tiers(&again), t, "the same seed draws the same tiers");
     }
 }

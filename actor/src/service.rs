@@ -149,7 +149,7 @@ impl Actor {
         let n = cfg.envs;
         let metrics = ActorMetrics::new(id)?;
         let t0 = Instant::now();
-        let pool = TrainingPool::new(cfg.seed, id, cfg.generator, cfg.tier, cfg.pool.size);
+        let pool = TrainingPool::new(cfg.seed, id, cfg.generator, cfg.tier, &cfg.pool);
         tracing::info!(
             actor = id,
             instances = pool.len(),
@@ -197,7 +197,9 @@ impl Actor {
         ));
         let book = EpisodeBook {
             episode_of: (0..n as u64).collect(),
-            tier_of: vec![pool.tier(); n],
+            tier_of: (0..n)
+                .map(|i| pool.scenario(venv.task_index(i)).tier)
+                .collect(),
             next_episode: n as u64,
             recent_goals: VecDeque::with_capacity(100),
             episodes: 0,
@@ -256,7 +258,7 @@ impl Actor {
     fn poll_weights(&mut self) -> anyhow::Result<()> {
         while let Some(msg) = self.weights_in.try_recv_with(PolicyWeights::from_bytes)? {
             match msg {
-                Ok(w) if w.obs_dim == OBS_DIM && w.act_dim == ACTION_DIM => {
+                Ok(w) if w.obs_dim == self.cfg.env.observation.dim() && w.act_dim == ACTION_DIM => {
                     if self
                         .policy
                         .as_ref()
@@ -501,7 +503,8 @@ impl Actor {
             }
             book.episode_of[i] = book.next_episode;
             book.next_episode += 1;
-            book.tier_of[i] = self.pool.tier();
+            // The instance's own tier: with `pool.review` some are below the current.
+            book.tier_of[i] = self.pool.scenario(self.venv.task_index(i)).tier;
             if i == 0 && self.recording.due(book.episode_of[0]) {
                 let episode = book.episode_of[0];
                 self.recording

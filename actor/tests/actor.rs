@@ -55,6 +55,7 @@ fn actor_feeds_its_shard_follows_weights_and_tier_and_records_mcap() {
         pool: PoolConfig {
             size: 4,
             refresh_every_steps: 1_000,
+            ..Default::default()
         },
         record: RecordConfig {
             dir: Some(dir.path().to_path_buf()),

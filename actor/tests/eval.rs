@@ -387,6 +387,11 @@ fn a_checkpoint_trained_on_another_observation_layout_is_refused() {
         e.contains("scan-history-90") && e.contains("paper-45"),
         "{e}"
     );
+    // A known layout, but 45 inputs where the contact layout has 46: refused by width.
+    std::fs::write(ckpt.join("meta.json"), meta("contact-46")).unwrap();
+    assert_eq!(trained_observation(&ckpt).unwrap(), Variant::Contact);
+    let e = load_policy(&ckpt).unwrap_err().to_string();
+    assert!(e.contains("45 inputs") && e.contains("contact-46"), "{e}");
 }
 
 /// Reverses at full speed: on these forward-exit instances that backs into the dead
@@ -434,13 +439,14 @@ fn the_shipped_policy_loads_and_escapes_a_benchmark_slice() {
     let w = load_policy(&dir).unwrap();
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("meta.json")).unwrap()).unwrap();
-    assert_eq!(meta["trained_with"]["observation"], "odometry-45");
+    assert_eq!(meta["trained_with"]["observation"], "contact-46");
+    assert_eq!(w.obs_dim, 46);
     assert!(meta["eval_score"].as_f64().unwrap() > 0.9, "{meta}");
     // Fed the observation it was trained on, as deadend-eval does.
     let observation = deadend_actor::methods::learned::trained_observation(&dir).unwrap();
     assert_eq!(
         observation,
-        deadend_common::sim::observation::Variant::Odometry
+        deadend_common::sim::observation::Variant::Contact
     );
     let cfg = EnvConfig {
         observation,

@@ -189,13 +189,17 @@ impl Policy {
         self.weights.act_dim
     }
 
-    /// μ(s) and clamped log σ(s) for `n` observations (`obs` is `n × obs_dim`); the
-    /// results stay in `scratch.mean` / `scratch.log_std` (`n × act_dim` each).
+    /// μ(s) and clamped log σ(s) for `n` observations (`obs` is `n` rows of equal width
+    /// at least `obs_dim`: the network reads each row's first `obs_dim`, so rows stored
+    /// [`crate::OBS_DIM`] wide feed a narrower layout's policy as they are); the results
+    /// stay in `scratch.mean` / `scratch.log_std` (`n × act_dim` each).
     pub fn heads(&self, obs: &[f32], n: usize, scratch: &mut PolicyScratch) {
-        assert_eq!(
-            obs.len(),
-            n * self.weights.obs_dim,
-            "observation batch shape"
+        let dim = self.weights.obs_dim;
+        let width = obs.len().checked_div(n).unwrap_or(dim);
+        assert!(
+            width >= dim && obs.len() == n * width,
+            "observation batch shape: {} values for {n} rows of at least {dim}",
+            obs.len()
         );
         let PolicyScratch {
             a,
@@ -204,7 +208,13 @@ impl Policy {
             log_std,
         } = scratch;
         a.clear();
-        a.extend_from_slice(obs);
+        if width == dim {
+            a.extend_from_slice(obs);
+        } else {
+            for row in obs.chunks_exact(width) {
+                a.extend_from_slice(&row[..dim]);
+            }
+        }
         for layer in &self.weights.hidden {
             layer.forward(a, n, b);
             for x in b.iter_mut() {
@@ -348,6 +358,26 @@ mod tests {
         let mut again = vec![0.0; n * 2];
         p.sample_actions(&obs, n, &mut rng, &mut s, &mut again);
         assert_eq!(sampled, again, "same seed, same actions");
+    }
+
+    #[test]
+    fn wider_rows_feed_their_first_obs_dim_values() {
+        let p = Policy::new(weights()).unwrap();
+        let n = 4;
+        let obs: Vec<f32> = (0..n * 5).map(|i| (i as f32 * 0.37).cos()).collect();
+        // The same rows stored 7 wide, the two extra values large enough to show if read.
+        let wide: Vec<f32> = obs
+            .chunks_exact(5)
+            .flat_map(|r| r.iter().copied().chain([50.0, -50.0]))
+            .collect();
+        let (mut s, mut w) = (PolicyScratch::default(), PolicyScratch::default());
+        p.heads(&obs, n, &mut s);
+        p.heads(&wide, n, &mut w);
+        assert_eq!(s.mean, w.mean);
+        assert_eq!(s.log_std, w.log_std);
+        let narrow =
+            std::panic::catch_unwind(|| p.heads(&obs[..n * 4], n, &mut PolicyScratch::default()));
+        assert!(narrow.is_err(), "rows narrower than obs_dim are refused");
     }
 
     #[test]

@@ -16,6 +16,12 @@ pub struct PoolConfig {
     /// 256,000 steps; the fleet summary's "scenario generation" column shows what the
     /// refreshes cost per env step.
     pub refresh_every_steps: u64,
+    /// Fraction of the instances drawn from the tiers below the current one, uniformly
+    /// among them (0.0: the current tier alone). A curriculum that goes past `hard`
+    /// otherwise forgets the looser tiers (issue 13: the tight run scored 91 % on the
+    /// default benchmark). Their episodes are reported at their own tier, so the
+    /// curriculum's window at the current tier does not count them.
+    pub review: f64,
 }
 
 impl Default for PoolConfig {
@@ -23,6 +29,7 @@ impl Default for PoolConfig {
         Self {
             size: 128,
             refresh_every_steps: 2_000,
+            review: 0.0,
         }
     }
 }

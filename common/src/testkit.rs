@@ -49,7 +49,7 @@ pub fn small_policy(
             .collect(),
         bias: (0..o).map(|k| k as f32 * 0.01).collect(),
     };
-    let obs = crate::sim::observation::OBS_DIM;
+    let obs = crate::sim::observation::PAPER_DIM;
     let mut layers = Vec::new();
     let mut width = obs;
     for &h in hidden {

@@ -112,8 +112,8 @@ fn python_eclipse_zenoh_decodes_a_live_stream() {
         .iter()
         .map(|x| x.as_f64().unwrap())
         .collect();
-    assert_eq!(next.len(), 45);
-    assert_eq!(next[44], -22.0);
+    assert_eq!(next.len(), 46);
+    assert_eq!(next[45], -22.5);
     let actions = v["actions"].as_array().unwrap();
     assert_eq!(actions[3][1].as_f64().unwrap(), -0.375);
 }

@@ -317,6 +317,38 @@ fn the_odometry_observation_reads_no_motion_after_a_blocked_step() {
 }
 
 #[test]
+fn the_contact_observation_counts_blocked_steps_where_odometry_repeats_itself() {
+    use deadend_common::sim::observation::{CONTACTS, PAPER_DIM, Variant};
+    let run = |observation: Variant| {
+        let mut env = facing_a_wall(EnvConfig {
+            lidar: noiseless(),
+            observation,
+            ..EnvConfig::default()
+        });
+        let first = env.reset(0);
+        let blocked: Vec<_> = (0..3).map(|_| env.step([1.0, 0.0]).obs).collect();
+        (first, blocked)
+    };
+    let (odo_first, odo) = run(Variant::Odometry);
+    let (contact_first, contact) = run(Variant::Contact);
+    // With 45 numbers a blocked step from rest looks like the start: a deterministic
+    // policy answers it with the command that was blocked, again and again.
+    assert_eq!(odo_first, odo[0]);
+    assert_eq!(odo[0], odo[1]);
+    assert_eq!(
+        odo_first[CONTACTS], 0.0,
+        "narrower layouts leave the slot zero"
+    );
+    // The contact variant's 46th number is k / K after the k-th blocked step.
+    assert_eq!(contact_first[CONTACTS], 0.0);
+    for (k, obs) in contact.iter().enumerate() {
+        assert_eq!(obs[CONTACTS], (k + 1) as f32 / 10.0);
+        assert_eq!(obs[..PAPER_DIM], odo[k][..PAPER_DIM]);
+    }
+    assert_eq!(Variant::Contact.dim(), PAPER_DIM + 1);
+}
+
+#[test]
 fn corner_clipping_mid_step_is_a_collision() {
     // A thin post that the footprint passes over during the step but clears at both the
     // start and end poses: only the sub-step check catches it.

@@ -17,11 +17,11 @@ import zenoh
 HEADER = 24
 RECORD = np.dtype([
     ("episode_id", "<u8"), ("policy_version", "<u8"), ("actor_id", "<u4"),
-    ("env_id", "<u4"), ("step", "<u4"), ("obs", "<f4", 45), ("action", "<f4", 2),
-    ("reward", "<f4"), ("next_obs", "<f4", 45), ("terminated", "u1"),
+    ("env_id", "<u4"), ("step", "<u4"), ("obs", "<f4", 46), ("action", "<f4", 2),
+    ("reward", "<f4"), ("next_obs", "<f4", 46), ("terminated", "u1"),
     ("truncated", "u1"), ("pad", "u1", 6),
 ])
-assert RECORD.itemsize == 408
+assert RECORD.itemsize == 416
 
 
 def decode(batch: bytes):
@@ -30,9 +30,9 @@ def decode(batch: bytes):
         raise ValueError("not a deadend transition batch")
     version, obs_dim, action_dim, record_size = np.frombuffer(batch, "<u2", 4, 8)
     count, seq = np.frombuffer(batch, "<u4", 2, 16)
-    if (version, obs_dim, action_dim, record_size) != (2, 45, 2, 408):
-        raise ValueError(f"layout {version, obs_dim, action_dim, record_size} is not schema 2")
-    if len(batch) != HEADER + 408 * int(count):
+    if (version, obs_dim, action_dim, record_size) != (3, 46, 2, 416):
+        raise ValueError(f"layout {version, obs_dim, action_dim, record_size} is not schema 3")
+    if len(batch) != HEADER + 416 * int(count):
         raise ValueError("length does not match the header's count")
     return int(seq), np.frombuffer(batch, RECORD, int(count), HEADER)
 

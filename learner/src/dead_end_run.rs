@@ -105,7 +105,9 @@ pub fn run(cfg: &DeadEndRun) -> anyhow::Result<DeadEndReport> {
     let n = cfg.envs;
     let mut venv = VecEnv::new(tasks, n, cfg.env, cfg.seed);
     let mut obs = venv.reset().to_vec();
-    let mut sac = Sac::new(cfg.sac.clone(), OBS_DIM, ACT_DIM);
+    // The networks take the layout's own inputs; observations are stored OBS_DIM wide.
+    let dim = cfg.env.observation.dim();
+    let mut sac = Sac::new(cfg.sac.clone(), dim, ACT_DIM);
     let mut version = 0u64;
     let mut policy = Policy::new(sac.policy_weights(version))?;
     let mut scratch = PolicyScratch::default();
@@ -113,10 +115,10 @@ pub fn run(cfg: &DeadEndRun) -> anyhow::Result<DeadEndReport> {
     let mut replay: Vec<Stored> = Vec::with_capacity(cfg.max_env_steps);
     let bs = cfg.sac.batch_size;
     let (mut bo, mut ba, mut br, mut bn, mut bt) = (
-        vec![0.0f32; bs * OBS_DIM],
+        vec![0.0f32; bs * dim],
         vec![0.0f32; bs * ACT_DIM],
         vec![0.0f32; bs],
-        vec![0.0f32; bs * OBS_DIM],
+        vec![0.0f32; bs * dim],
         vec![0.0f32; bs],
     );
     let mut flat = vec![0.0f32; n * ACT_DIM];
@@ -161,8 +163,8 @@ pub fn run(cfg: &DeadEndRun) -> anyhow::Result<DeadEndReport> {
             owed -= cfg.steps_per_update;
             for k in 0..bs {
                 let t = &replay[rng.random_range(0..replay.len())];
-                bo[k * OBS_DIM..(k + 1) * OBS_DIM].copy_from_slice(&t.obs);
-                bn[k * OBS_DIM..(k + 1) * OBS_DIM].copy_from_slice(&t.next);
+                bo[k * dim..(k + 1) * dim].copy_from_slice(&t.obs[..dim]);
+                bn[k * dim..(k + 1) * dim].copy_from_slice(&t.next[..dim]);
                 ba[k * ACT_DIM..(k + 1) * ACT_DIM].copy_from_slice(&t.act);
                 br[k] = t.rew;
                 bt[k] = t.term;

@@ -86,16 +86,19 @@ pub struct LearnerSummary {
 /// Called when the learner is up: the metrics address and the update count it starts at.
 pub type ReadyHook = Box<dyn FnOnce(std::net::SocketAddr, u64) + Send>;
 
-fn to_sac_batch(b: &LearnerBatch, prioritized: bool, device: tch::Device) -> SacBatch {
+/// A replay batch as the networks take it: each observation's first `dim` numbers (the
+/// layout's; records store them [`OBS_DIM`] wide).
+fn to_sac_batch(b: &LearnerBatch, dim: usize, prioritized: bool, device: tch::Device) -> SacBatch {
+    debug_assert!(dim <= OBS_DIM);
     let n = b.records.len();
-    let mut obs = Vec::with_capacity(n * OBS_DIM);
-    let mut next = Vec::with_capacity(n * OBS_DIM);
+    let mut obs = Vec::with_capacity(n * dim);
+    let mut next = Vec::with_capacity(n * dim);
     let mut act = Vec::with_capacity(n * ACTION_DIM);
     let mut rew = Vec::with_capacity(n);
     let mut term = Vec::with_capacity(n);
     for r in &b.records {
-        obs.extend_from_slice(&r.obs);
-        next.extend_from_slice(&r.next_obs);
+        obs.extend_from_slice(&r.obs[..dim]);
+        next.extend_from_slice(&r.next_obs[..dim]);
         act.extend_from_slice(&r.action);
         rew.push(r.reward);
         // Truncated episodes still bootstrap; only real ends stop the return.
@@ -176,8 +179,19 @@ impl Learner {
                 tracing::info!(path = %p.display(), updates = meta.updates, "resumed");
                 (sac, meta.policy_version)
             }
-            None => (Sac::new(cfg.sac.clone(), OBS_DIM, ACTION_DIM), 0),
+            None => (
+                Sac::new(cfg.sac.clone(), cfg.observation.dim(), ACTION_DIM),
+                0,
+            ),
         };
+        anyhow::ensure!(
+            sac.obs_dim == cfg.observation.dim(),
+            "the checkpoint's networks take {} inputs, but observation {:?} ({}) has {}",
+            sac.obs_dim,
+            cfg.observation,
+            cfg.observation.layout(),
+            cfg.observation.dim()
+        );
         let transport = Transport::open(&cfg.transport)?;
         let client = ReplayClient::new(
             &transport,
@@ -250,9 +264,12 @@ impl Learner {
     /// One SAC update on `batch`; new priorities go back when the shard samples by them.
     fn train_on(&mut self, batch: &LearnerBatch) -> anyhow::Result<UpdateStats> {
         let prioritized = batch.prioritized;
-        let stats = self
-            .sac
-            .update(&to_sac_batch(batch, prioritized, self.sac.device));
+        let stats = self.sac.update(&to_sac_batch(
+            batch,
+            self.sac.obs_dim,
+            prioritized,
+            self.sac.device,
+        ));
         if prioritized {
             let p: Vec<f64> = stats.td_abs.iter().map(|&x| x as f64).collect();
             self.client.send_priorities(batch, &p)?;

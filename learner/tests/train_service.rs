@@ -182,6 +182,7 @@ fn drive(
     shard: &mut FakeShard,
     weights: &mut Subscriber,
     metrics: std::net::SocketAddr,
+    obs_dim: usize,
 ) -> (Vec<u64>, LearnerStopped, bool) {
     let mut versions = Vec::new();
     let start = Instant::now();
@@ -191,7 +192,7 @@ fn drive(
         while let Some(w) = weights.try_recv_with(PolicyWeights::from_bytes).unwrap() {
             let w = w.expect("weights decode");
             let p = Policy::new(w).expect("valid policy");
-            assert_eq!((p.obs_dim(), p.act_dim()), (45, 2));
+            assert_eq!((p.obs_dim(), p.act_dim()), (obs_dim, 2));
             versions.push(p.version());
             shard.acting_version = p.version();
         }
@@ -231,8 +232,14 @@ fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
     let (mut learner, out) = spawn_learner(&ns, dir.path(), &["--max-updates", "60"]);
     assert_eq!(learner.ready.updates, 0);
     let metrics = learner.ready.metrics;
-    let (versions, last, scraped) =
-        drive(&mut learner.child, out, &mut shard, &mut weights, metrics);
+    let (versions, last, scraped) = drive(
+        &mut learner.child,
+        out,
+        &mut shard,
+        &mut weights,
+        metrics,
+        45,
+    );
     assert!(scraped, "metrics were never checked");
     assert_eq!(last.updates, 60);
     assert_eq!(last.policy_version, 6);
@@ -252,7 +259,14 @@ fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
     );
     assert_eq!(learner.ready.updates, 60, "resumed from the checkpoint");
     let metrics = learner.ready.metrics;
-    let (versions, last, _) = drive(&mut learner.child, out, &mut shard, &mut weights, metrics);
+    let (versions, last, _) = drive(
+        &mut learner.child,
+        out,
+        &mut shard,
+        &mut weights,
+        metrics,
+        45,
+    );
     assert_eq!(last.updates, 80);
     assert_eq!(last.policy_version, 8, "versions continue after resume");
     assert_eq!(versions.first(), Some(&6));
@@ -260,6 +274,26 @@ fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
     assert!(
         shard.priority_updates.is_empty(),
         "uniform replay got priorities"
+    );
+    // Resuming 45-input networks for the 46-wide contact layout is refused, by name.
+    let out = Command::new(env!("CARGO_BIN_EXE_deadend-learner"))
+        .args([
+            "train",
+            "--backend",
+            "ipc",
+            "--namespace",
+            &ns,
+            "--observation",
+        ])
+        .args(["contact", "--resume"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("45 inputs") && err.contains("contact-46"),
+        "{err}"
     );
 }
 
@@ -270,9 +304,21 @@ fn a_prioritized_shard_gets_priority_updates_even_with_equal_weights() {
     let ns = format!("learner-per-{}", std::process::id());
     let dir = tempfile::tempdir().unwrap();
     let (_t, mut shard, mut weights) = open_shard(&ns, 78, true);
-    let (mut learner, out) = spawn_learner(&ns, dir.path(), &["--max-updates", "20"]);
+    // And with the contact layout: its networks take all 46 stored numbers.
+    let (mut learner, out) = spawn_learner(
+        &ns,
+        dir.path(),
+        &["--max-updates", "20", "--observation", "contact"],
+    );
     let metrics = learner.ready.metrics;
-    drive(&mut learner.child, out, &mut shard, &mut weights, metrics);
+    drive(
+        &mut learner.child,
+        out,
+        &mut shard,
+        &mut weights,
+        metrics,
+        46,
+    );
     // Drain what arrived after the last serve.
     let deadline = Instant::now() + Duration::from_millis(500);
     while shard.priority_updates.len() < 20 && Instant::now() < deadline {

@@ -156,7 +156,7 @@ fn run(backend: Backend, args: &Args) -> f64 {
         "{name:>5}: {:>10.0} transitions/s stored ({:.2} GB/s), batch {}, {} actor(s), write-ahead log {}; \
          batches sent {sent}, undelivered at sender {undelivered}, lost on the way {dropped}",
         rate,
-        rate * 408.0 / 1e9,
+        rate * deadend_common::wire::RECORD_SIZE as f64 / 1e9,
         args.batch,
         args.actors,
         if args.wal { "on" } else { "off" }

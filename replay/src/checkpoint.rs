@@ -10,7 +10,8 @@ use deadend_common::wire::{RECORD_SIZE, TransitionRecord};
 use std::fs;
 use std::path::{Path, PathBuf};
 
-const MAGIC: [u8; 8] = *b"DEADRPL1";
+// 2: records of 416 bytes (observations 46 wide).
+const MAGIC: [u8; 8] = *b"DEADRPL2";
 /// Bytes before the records.
 pub(crate) const HEADER_LEN: usize = 8 + 6 * 8 + 1 + 8;
 

@@ -1,7 +1,7 @@
 //! A shard checkpoint taken while the shard keeps running (issue 15, "Checkpoint stall").
 //!
 //! Keys, priorities and counters (16 bytes a transition) are copied when the snapshot
-//! begins; the records (408 bytes each) a chunk per service turn, in the order in which
+//! begins; the records (416 bytes each) a chunk per service turn, in the order in which
 //! the ring will overwrite them. Inserts overwrite slots from the write head onwards, and
 //! the copy starts at the write head too, so as long as it stays ahead (a chunk a turn
 //! is far more than the inserts of a turn) every record it copies is still the one the

@@ -238,7 +238,11 @@ mod tests {
     use super::*;
     use deadend_common::geometry::{Pose, Vec2};
 
-    fn sense<'a>(ranges: &'a [f32], obs: &'a [f32; 45], goal: Vec2) -> Sensing<'a> {
+    fn sense<'a>(
+        ranges: &'a [f32],
+        obs: &'a [f32; deadend_common::OBS_DIM],
+        goal: Vec2,
+    ) -> Sensing<'a> {
         Sensing {
             ranges,
             odom: Pose {
@@ -254,7 +258,7 @@ mod tests {
 
     #[test]
     fn steers_into_the_open_side_and_reverses_when_blocked() {
-        let obs = [0.0; 45];
+        let obs = [0.0; deadend_common::OBS_DIM];
         let mut ftg = FollowTheGap::new(FtgConfig::default());
         // A wall 0.3 m away on the right (−90°..−30°), open elsewhere: the bubble round
         // it leaves the widest gap left of ahead, so it steers left.

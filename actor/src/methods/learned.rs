@@ -109,7 +109,7 @@ pub fn load_policy(folder: &Path) -> Result<PolicyWeights, LoadError> {
     }
     let mean = dense("actor.mean")?;
     let log_std = dense("actor.log_std")?;
-    trained_observation(folder)?;
+    let observation = trained_observation(folder)?;
     let meta = read_meta(folder)?;
     let w = PolicyWeights {
         incarnation: 0,
@@ -121,6 +121,14 @@ pub fn load_policy(folder: &Path) -> Result<PolicyWeights, LoadError> {
         log_std,
     };
     w.validate().map_err(|e| invalid(e.to_string()))?;
+    if w.obs_dim != observation.dim() {
+        return Err(invalid(format!(
+            "the network takes {} inputs but its observation layout {} has {}",
+            w.obs_dim,
+            observation.layout(),
+            observation.dim()
+        )));
+    }
     Ok(w)
 }
 

@@ -116,6 +116,12 @@ impl ActorConfig {
         if self.pool.size == 0 {
             return bad("pool.size must be ≥ 1".into());
         }
+        if !(0.0..=1.0).contains(&self.pool.review) {
+            return bad(format!(
+                "pool.review {} must be a fraction in [0, 1]",
+                self.pool.review
+            ));
+        }
         // Training under a real robot's conditions (domain randomisation) is allowed;
         // values no robot has are not.
         self.env

@@ -5,6 +5,7 @@
 
 use super::transport::{TransportConfig, ZenohConfig};
 use super::{ConfigError, DEFAULT_METRICS_ADDR};
+use crate::sim::observation::Variant;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -185,6 +186,9 @@ pub struct LearnerConfig {
     pub max_updates: Option<u64>,
     /// `/metrics` address ("127.0.0.1:0").
     pub metrics_addr: String,
+    /// The observation layout the actors send (`paper`; `odometry`, `contact`): the
+    /// networks take its `dim()` inputs of each stored observation.
+    pub observation: Variant,
     /// What this run trains with (observation layout, reward, commit, ...), copied into
     /// every checkpoint's meta.json as `trained_with` (empty; `deadend-fleet` fills it).
     pub trained_with: toml::Table,
@@ -201,6 +205,7 @@ impl Default for LearnerConfig {
             resume: None,
             max_updates: None,
             metrics_addr: DEFAULT_METRICS_ADDR.into(),
+            observation: Variant::Paper,
             trained_with: toml::Table::new(),
         }
     }

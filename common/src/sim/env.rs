@@ -38,8 +38,9 @@ pub struct EnvConfig {
     /// Largest corner travel between two collision checks within a step, m (0.05).
     pub collision_substep: f64,
     /// The observation the policy sees (`paper`: the paper's 45-D; `odometry`: the same
-    /// with the previous step's measured motion for its command). Evaluators take it from
-    /// the checkpoint; it changes no dynamics.
+    /// with the previous step's measured motion for its command; `contact`: odometry's
+    /// and the blocked steps so far over `max_collisions`). Evaluators take it from the
+    /// checkpoint; it changes no dynamics.
     pub observation: Variant,
     /// Dropped beams, odometry drift and actuation delay (all off; evaluation settings,
     /// see [`RobotConditions`]). The policy and the planners see the drifting odometry;
@@ -210,6 +211,11 @@ impl DeadEndEnv {
             self.prev,
             &mut obs,
         );
+        if self.cfg.observation == Variant::Contact {
+            // k / K: the blocked steps so far over the limit that ends the episode.
+            obs[observation::CONTACTS] =
+                self.collisions as f32 / self.cfg.max_collisions.max(1) as f32;
+        }
         obs
     }
 

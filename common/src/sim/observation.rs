@@ -7,21 +7,42 @@
 //! from the heading to the goal (wrapped to (−π, π]), and (v, ω) the previous step's
 //! commanded velocities. No normalisation, as in the paper's code.
 //!
-//! [`Variant::Odometry`] is the one named on-board variant: the same 45 numbers, but
-//! (v, ω) is the previous step's *measured* motion (odometry), which reads zero after a
-//! blocked step where the commanded one repeats the command that was blocked.
+//! Two named on-board variants:
+//! - [`Variant::Odometry`]: the same 45 numbers, but (v, ω) is the previous step's
+//!   *measured* motion (odometry), which reads zero after a blocked step where the
+//!   commanded one repeats the command that was blocked;
+//! - [`Variant::Contact`]: the odometry variant and a 46th number, the blocked steps of
+//!   the episode so far over the collision limit, `k / K`. A blocked step leaves the pose
+//!   and the scan as they were, so with 45 numbers a deterministic policy that was
+//!   blocked once repeats the blocked command until the crash; the count changes with
+//!   every blocked step. The robot knows it on board: a step whose command odometry saw
+//!   no motion for (or a bumper) is a blocked one.
 
 use crate::geometry::{Pose, Vec2, wrap_angle};
 use crate::sim::kinematics::Twist;
 
-/// Length of the observation vector.
-pub const OBS_DIM: usize = 45;
+/// Width of every stored observation (wire records, replay, simulator output): the
+/// widest layout's length. A narrower layout leaves the slots past its
+/// [`Variant::dim`] zero, and networks take only its `dim()` inputs.
+pub const OBS_DIM: usize = 46;
+/// Length of the paper's observation (and of the odometry variant's).
+pub const PAPER_DIM: usize = 45;
 /// The name of the paper's layout, recorded in checkpoints: evaluators feed a policy the
 /// layout it was trained on and refuse one they do not know.
 pub const LAYOUT: &str = "paper-45";
 
 /// Which observation the simulator builds: the paper's or a named on-board variant.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Variant {
     /// The paper's: (v, ω) is the previous step's command.
@@ -29,16 +50,27 @@ pub enum Variant {
     Paper,
     /// (v, ω) is the previous step's measured motion: zero after a blocked step.
     Odometry,
+    /// Odometry's 45 and the episode's blocked steps over the collision limit.
+    Contact,
 }
 
 impl Variant {
-    pub const ALL: [Variant; 2] = [Variant::Paper, Variant::Odometry];
+    pub const ALL: [Variant; 3] = [Variant::Paper, Variant::Odometry, Variant::Contact];
 
     /// The layout's name in checkpoints (`trained_with.observation`).
     pub fn layout(self) -> &'static str {
         match self {
             Variant::Paper => LAYOUT,
             Variant::Odometry => "odometry-45",
+            Variant::Contact => "contact-46",
+        }
+    }
+
+    /// How many of the [`OBS_DIM`] stored numbers the layout uses: a network's inputs.
+    pub fn dim(self) -> usize {
+        match self {
+            Variant::Paper | Variant::Odometry => PAPER_DIM,
+            Variant::Contact => PAPER_DIM + 1,
         }
     }
 
@@ -52,8 +84,8 @@ impl Variant {
         match self {
             Variant::Paper => commanded,
             // The pose did not change: odometry measured no motion.
-            Variant::Odometry if blocked => Twist::default(),
-            Variant::Odometry => commanded,
+            Variant::Odometry | Variant::Contact if blocked => Twist::default(),
+            Variant::Odometry | Variant::Contact => commanded,
         }
     }
 }
@@ -67,6 +99,8 @@ pub const GOAL_SIN: usize = GOAL_DISTANCE + 2;
 /// Index of the previous v (previous ω follows).
 pub const PREV_V: usize = GOAL_DISTANCE + 3;
 pub const PREV_OMEGA: usize = GOAL_DISTANCE + 4;
+/// Index of the contact variant's blocked-step fraction k / K.
+pub const CONTACTS: usize = PAPER_DIM;
 
 /// Clipping distance for ranges, m (paper: 4.0).
 pub const RANGE_CLIP: f32 = 4.0;
@@ -77,8 +111,9 @@ pub fn goal_bearing(pose: &Pose, goal: Vec2) -> (f64, f64) {
     (d.norm(), wrap_angle(d.y.atan2(d.x) - pose.theta))
 }
 
-/// Writes the observation for a scan, pose, goal and previous twist into `out`.
-/// `ranges.len()` must be a multiple of 20 (360 beams: bins of 18).
+/// Writes the paper's 45 numbers for a scan, pose, goal and previous twist into `out`
+/// (the slots past them are left as they are). `ranges.len()` must be a multiple of 20
+/// (360 beams: bins of 18).
 pub fn build(ranges: &[f32], pose: &Pose, goal: Vec2, prev: Twist, out: &mut [f32; OBS_DIM]) {
     let per_bin = ranges.len() / LIDAR_BINS;
     debug_assert_eq!(per_bin * LIDAR_BINS, ranges.len());
@@ -120,6 +155,11 @@ mod tests {
         assert_eq!(Variant::Paper.previous_twist(t, true), t);
         assert_eq!(Variant::Odometry.previous_twist(t, false), t);
         assert_eq!(Variant::Odometry.previous_twist(t, true), Twist::default());
+        assert_eq!(Variant::Contact.previous_twist(t, true), Twist::default());
+        assert_eq!(Variant::Contact.previous_twist(t, false), t);
+        assert_eq!(Variant::Paper.dim(), PAPER_DIM);
+        assert_eq!(Variant::Contact.dim(), OBS_DIM);
+        assert!(Variant::ALL.iter().all(|v| v.dim() <= OBS_DIM));
     }
 
     #[test]

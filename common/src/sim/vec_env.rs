@@ -98,7 +98,7 @@ impl VecEnv {
         self.tasks = tasks;
     }
 
-    /// Resets every env to its first episode; returns N × 45 observations.
+    /// Resets every env to its first episode; returns N × OBS_DIM observations.
     pub fn reset(&mut self) -> &[f32] {
         let n = self.envs.len();
         self.out.obs.resize(n * OBS_DIM, 0.0);

@@ -15,8 +15,8 @@ pub const ACTION_DIM: usize = 2;
 /// First eight bytes of every batch.
 pub const BATCH_MAGIC: [u8; 8] = *b"DEADTRNS";
 /// Bumped on any change of the header or record layout (2: the header carries the
-/// sender's batch sequence number).
-pub const SCHEMA_VERSION: u16 = 2;
+/// sender's batch sequence number; 3: observations 46 wide, for the contact variant).
+pub const SCHEMA_VERSION: u16 = 3;
 
 /// One transition (s, a, r, s', terminated, truncated) with its provenance.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -34,22 +34,23 @@ pub struct TransitionRecord {
     pub step: u32,
     /// Observation s (offset 28).
     pub obs: [f32; OBS_DIM],
-    /// Action a = (v̂, δ̂) ∈ [−1, 1]² (offset 208).
+    /// Action a = (v̂, δ̂) ∈ [−1, 1]² (offset 212).  Observations are [`OBS_DIM`] wide
+    /// whatever the layout; a narrower one leaves its last slots zero.
     pub action: [f32; ACTION_DIM],
-    /// Reward r (offset 216).
+    /// Reward r (offset 220).
     pub reward: f32,
-    /// Next observation s′ (the terminal one when the episode ended; offset 220).
+    /// Next observation s′ (the terminal one when the episode ended; offset 224).
     pub next_obs: [f32; OBS_DIM],
-    /// 1 if the episode ended in a terminal state (goal or crash) (offset 400).
+    /// 1 if the episode ended in a terminal state (goal or crash) (offset 408).
     pub terminated: u8,
-    /// 1 if the episode was cut by the step limit (offset 401).
+    /// 1 if the episode was cut by the step limit (offset 409).
     pub truncated: u8,
-    /// Zero (offset 402).
+    /// Zero (offset 410).
     pub _pad: [u8; 6],
 }
 
 /// Size of one record on the wire.
-pub const RECORD_SIZE: usize = 408;
+pub const RECORD_SIZE: usize = 416;
 const _: () = assert!(std::mem::size_of::<TransitionRecord>() == RECORD_SIZE);
 const _: () = assert!(std::mem::align_of::<TransitionRecord>() == 8);
 
@@ -305,13 +306,13 @@ impl TransitionRecord {
         for (i, x) in r.obs.iter_mut().enumerate() {
             *x = f32_at(28 + 4 * i);
         }
-        r.action = [f32_at(208), f32_at(212)];
-        r.reward = f32_at(216);
+        r.action = [f32_at(212), f32_at(216)];
+        r.reward = f32_at(220);
         for (i, x) in r.next_obs.iter_mut().enumerate() {
-            *x = f32_at(220 + 4 * i);
+            *x = f32_at(224 + 4 * i);
         }
-        r.terminated = bytes[400];
-        r.truncated = bytes[401];
+        r.terminated = bytes[408];
+        r.truncated = bytes[409];
         r
     }
 }

@@ -96,17 +96,17 @@ pub struct ActorsConfig {
     pub pool: PoolConfig,
     /// The simulator the actors train in (`[actors.env]`, `[actors.env.reward]`, ...;
     /// the simulator's defaults, reward `progress`, and the named on-board observation
-    /// variant `odometry`, chosen on the validation slice: README "Training").
+    /// variant `contact`, chosen on the validation slices: README "Training").
     /// Evaluation uses the simulator's defaults whatever is set here, and feeds a
     /// policy the observation its checkpoint names. Keys given here are laid over these
-    /// defaults (not the simulator's), so `observation` stays `odometry` unless named.
+    /// defaults (not the simulator's), so `observation` stays `contact` unless named.
     #[serde(deserialize_with = "env_over_fleet_defaults")]
     pub env: EnvConfig,
 }
 
 fn fleet_env() -> EnvConfig {
     EnvConfig {
-        observation: deadend_common::sim::observation::Variant::Odometry,
+        observation: deadend_common::sim::observation::Variant::Contact,
         ..EnvConfig::default()
     }
 }
@@ -475,7 +475,7 @@ mod tests {
         // Other [actors.env] keys keep the fleet's observation; naming it changes it.
         let some: FleetConfig = toml::from_str("[actors.env]\nmax_steps = 300\n").unwrap();
         assert_eq!(some.actors.env.max_steps, 300);
-        assert_eq!(some.actors.env.observation, Variant::Odometry);
+        assert_eq!(some.actors.env.observation, Variant::Contact);
         let paper: FleetConfig = toml::from_str("[actors.env]\nobservation = \"paper\"\n").unwrap();
         assert_eq!(paper.actors.env.observation, Variant::Paper);
         let bad: Result<FleetConfig, _> = toml::from_str("[shards]\nsampler = \"prioritised\"\n");

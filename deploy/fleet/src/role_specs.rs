@@ -293,6 +293,7 @@ impl RoleSpecs {
             },
             resume,
             metrics_addr: self.metrics_addr(),
+            observation: self.cfg.actors.env.observation,
             trained_with: crate::run_folder::trained_with(&self.cfg)?,
             ..LearnerConfig::default()
         })

@@ -68,6 +68,7 @@ fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
             pool: deadend_common::pool::PoolConfig {
                 size: 8,
                 refresh_every_steps: 2_000,
+                ..Default::default()
             },
             ..Default::default()
         },
@@ -196,7 +197,7 @@ fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
     // Each role's config is in the run folder, and checkpoints say what they trained with.
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(ck.join("meta.json")).unwrap()).unwrap();
-    assert_eq!(meta["trained_with"]["observation"], "odometry-45", "{meta}");
+    assert_eq!(meta["trained_with"]["observation"], "contact-46", "{meta}");
     assert_eq!(meta["trained_with"]["reward"]["kind"], "progress", "{meta}");
     assert!(meta["trained_with"]["commit"].is_string(), "{meta}");
     // Every process ran with `--config` on its own file, which parses as its role's
@@ -211,7 +212,12 @@ fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
     assert_eq!(shard.transport.namespace, namespace);
     let l: learner::LearnerConfig = toml::from_str(&role("learner.toml")).unwrap();
     assert_eq!(l.shards, 2);
-    assert_eq!(l.trained_with["observation"].as_str(), Some("odometry-45"));
+    assert_eq!(l.trained_with["observation"].as_str(), Some("contact-46"));
+    assert_eq!(
+        l.observation.dim(),
+        46,
+        "the learner's networks take all 46"
+    );
     let a: actor::ActorConfig = toml::from_str(&role("actor-0.toml")).unwrap();
     assert_eq!((a.actor_id, a.envs), (0, 4));
     let e: evaluator::WatchSettings = toml::from_str(&role("evaluator.toml")).unwrap();

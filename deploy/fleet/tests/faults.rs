@@ -135,6 +135,7 @@ fn roles_killed_with_sigkill_come_back_and_training_goes_on() {
             pool: deadend_common::pool::PoolConfig {
                 size: 8,
                 refresh_every_steps: 2_000,
+                ..Default::default()
             },
             ..Default::default()
         },
@@ -346,7 +347,7 @@ fn a_damaged_shard_checkpoint_stops_the_fleet_with_the_file_named() {
     std::fs::create_dir_all(run.join("shard-0")).unwrap();
     std::fs::write(
         run.join("shard-0/shard-0.ckpt"),
-        b"DEADRPL1 and then garbage",
+        b"DEADRPL2 and then garbage",
     )
     .unwrap();
     let cfg = FleetConfig {
@@ -391,7 +392,7 @@ fn a_damaged_shard_checkpoint_stops_the_fleet_with_the_file_named() {
     );
     let kept = std::fs::read(run.join("shard-0/shard-0.ckpt")).unwrap();
     assert_eq!(
-        kept, b"DEADRPL1 and then garbage",
+        kept, b"DEADRPL2 and then garbage",
         "the file is left for a person to look at"
     );
 }

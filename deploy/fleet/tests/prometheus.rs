@@ -110,6 +110,7 @@ fn prometheus_scrapes_a_running_fleet_and_answers_the_key_queries() {
             pool: deadend_common::pool::PoolConfig {
                 size: 8,
                 refresh_every_steps: 2_000,
+                ..Default::default()
             },
             ..Default::default()
         },

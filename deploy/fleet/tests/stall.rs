@@ -73,6 +73,7 @@ fn a_stopped_learner_holds_memory_flat_and_training_resumes_on_sigcont() {
             pool: deadend_common::pool::PoolConfig {
                 size: 8,
                 refresh_every_steps: 2_000,
+                ..Default::default()
             },
             ..Default::default()
         },

@@ -115,6 +115,10 @@ struct TrainArgs {
     #[arg(long)]
     #[serde(rename = "sac.seed")]
     seed: Option<u64>,
+    /// The observation layout the actors send: `paper` (the default), `odometry` (both
+    /// 45 inputs) or `contact` (46); the networks take that many inputs.
+    #[arg(long, value_enum)]
+    observation: Option<deadend_common::sim::observation::Variant>,
 }
 
 fn train_config(a: &TrainArgs) -> Result<deadend_learner::service::LearnerConfig> {
@@ -233,8 +237,11 @@ mod tests {
             "50",
             "--device",
             "cpu",
+            "--observation",
+            "contact",
         ]))
         .unwrap();
+        assert_eq!(cfg.observation.dim(), 46);
         assert_eq!(cfg.sac.hidden, vec![1024, 1024], "the preset");
         assert_eq!((cfg.sac.lr, cfg.shards), (1e-3, 3), "the file over it");
         assert_eq!(cfg.sac.threads, 2, "the flag over both");

@@ -10,6 +10,7 @@ use crate::methods::learned::{
 };
 use crate::methods::seed_replay::SeedReplay;
 use crate::methods::teb::{TebMethod, TebMethodConfig};
+use crate::planning::teb::TebGradient;
 use anyhow::{Context, bail};
 use clap::Parser;
 use deadend_common::config::evaluator::WatchSettings;
@@ -88,6 +89,11 @@ pub struct Cli {
     /// Worker threads (default: one per core; watch mode: 1).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// TEB's gradient: central differences (every published TEB row) or the analytic
+    /// one (8.4× faster, not the same numbers: README "TEB's speed").
+    #[arg(long, value_enum, default_value = "central-differences")]
+    #[serde(skip)]
+    pub teb_gradient: TebGradient,
     /// No progress bar.
     #[arg(long)]
     #[serde(skip)]
@@ -349,7 +355,12 @@ type MethodFactory = Box<dyn Fn() -> Box<dyn Method> + Sync>;
 
 /// The factory of method `m` (a name `--method` takes) in environment `cfg`; `sac`
 /// needs `weights`.
-fn method_factory(m: &str, cfg: &EnvConfig, weights: Option<&PolicyWeights>) -> MethodFactory {
+fn method_factory(
+    m: &str,
+    cfg: &EnvConfig,
+    weights: Option<&PolicyWeights>,
+    teb_gradient: TebGradient,
+) -> MethodFactory {
     match m {
         "sac" => {
             let w = weights.expect("sac's weights are loaded first").clone();
@@ -384,6 +395,7 @@ fn method_factory(m: &str, cfg: &EnvConfig, weights: Option<&PolicyWeights>) -> 
         }
         "teb" | "teb-fine" => {
             let mut tcfg = TebMethodConfig::default();
+            tcfg.teb.gradient = teb_gradient;
             if m == "teb-fine" {
                 // The tight tiers leave 2–4 cm a side: no extra clearance kept.
                 tcfg.teb.min_obstacle_dist = 0.0;
@@ -489,7 +501,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             .map(|m| {
                 (
                     m.clone(),
-                    method_factory(m, &cfg, weights.as_ref().map(|w| &w.0)),
+                    method_factory(m, &cfg, weights.as_ref().map(|w| &w.0), cli.teb_gradient),
                 )
             })
             .collect();
@@ -519,7 +531,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     let mut trials: Vec<Trial> = Vec::new();
     let mut timing = Vec::new();
     for m in &cli.method {
-        let make = method_factory(m, &cfg, weights.as_ref().map(|w| &w.0));
+        let make = method_factory(m, &cfg, weights.as_ref().map(|w| &w.0), cli.teb_gradient);
         let bar = progress_bar(cli.no_progress, scenarios.len() as u64);
         bar.set_prefix(m.clone());
         let t0 = Instant::now();

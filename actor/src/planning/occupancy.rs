@@ -302,20 +302,31 @@ impl OccupancyGrid {
     }
 
     /// The distance field bilinearly interpolated between cell centres, m: continuous,
-    /// so an optimiser's finite differences see its slope (TEB's obstacle term).
+    /// so an optimiser sees its slope (TEB's obstacle term).
     pub fn distance_smooth(&self, p: Vec2) -> f64 {
+        self.distance_smooth_gradient(p).0
+    }
+
+    /// [`distance_smooth`](Self::distance_smooth) and its gradient (∂/∂x, ∂/∂y), the
+    /// slope of the bilinear patch holding `p` (0 outside the cell centres' hull, where
+    /// the value is the cell's own).
+    pub fn distance_smooth_gradient(&self, p: Vec2) -> (f64, Vec2) {
         let fx = (p.x - self.origin.x) / self.resolution - 0.5;
         let fy = (p.y - self.origin.y) / self.resolution - 0.5;
         let (w, h) = (self.width as f64, self.height as f64);
         if fx.is_nan() || fy.is_nan() || fx < 0.0 || fy < 0.0 || fx >= w - 1.0 || fy >= h - 1.0 {
-            return self.distance_at(p);
+            return (self.distance_at(p), Vec2::new(0.0, 0.0));
         }
         let (ix, iy) = (fx as usize, fy as usize);
         let (tx, ty) = (fx - ix as f64, fy - iy as f64);
         let d = |x: usize, y: usize| (self.distance[y * self.width + x] as f64).min(1e3);
-        let lo = d(ix, iy) * (1.0 - tx) + d(ix + 1, iy) * tx;
-        let hi = d(ix, iy + 1) * (1.0 - tx) + d(ix + 1, iy + 1) * tx;
-        lo * (1.0 - ty) + hi * ty
+        let (d00, d10, d01, d11) = (d(ix, iy), d(ix + 1, iy), d(ix, iy + 1), d(ix + 1, iy + 1));
+        let lo = d00 * (1.0 - tx) + d10 * tx;
+        let hi = d01 * (1.0 - tx) + d11 * tx;
+        // ∂/∂x = ((d₁₀ − d₀₀)(1 − t_y) + (d₁₁ − d₀₁) t_y) / res, ∂/∂y = (hi − lo) / res.
+        let gx = ((d10 - d00) * (1.0 - ty) + (d11 - d01) * ty) / self.resolution;
+        let gy = (hi - lo) / self.resolution;
+        (lo * (1.0 - ty) + hi * ty, Vec2::new(gx, gy))
     }
 
     /// Footprint check with the distance field's shortcuts: clearly free when the

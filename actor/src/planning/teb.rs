@@ -7,13 +7,16 @@
 //! resized towards ΔT_ref, and the first interval gives the command.
 //!
 //! The objective is TEB's weighted sum of squared hinge penalties (g2o's least
-//! squares); it is minimised with argmin's L-BFGS and a More–Thuente line search,
-//! on central finite-difference gradients.
+//! squares, [`cost`]); it is minimised with argmin's L-BFGS and a More–Thuente line
+//! search, on central finite-difference gradients or, when asked, the analytic one.
+
+mod cost;
 
 use super::occupancy::OccupancyGrid;
-use argmin::core::{CostFunction, Error as ArgminError, Executor, Gradient, State};
+use argmin::core::{Executor, State};
 use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
+use cost::BandCost;
 use deadend_common::geometry::{Pose, Vec2, wrap_angle};
 use deadend_common::sim::kinematics::RobotSpec;
 use serde::{Deserialize, Serialize};
@@ -57,6 +60,20 @@ pub struct TebConfig {
     /// Band size limits (3, 30).
     pub min_samples: usize,
     pub max_samples: usize,
+    /// How the optimiser's gradient is computed (central differences).
+    pub gradient: TebGradient,
+}
+
+/// The gradient L-BFGS is given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum TebGradient {
+    /// Central differences over each parameter's own terms: every TEB row published.
+    #[default]
+    CentralDifferences,
+    /// Written out term by term: 8.4× faster on the benchmark, but not the same
+    /// numbers (README "TEB's speed").
+    Analytic,
 }
 
 impl Default for TebConfig {
@@ -85,6 +102,7 @@ impl Default for TebConfig {
             lbfgs_memory: 7,
             min_samples: 3,
             max_samples: 30,
+            gradient: TebGradient::CentralDifferences,
         }
     }
 }
@@ -275,212 +293,6 @@ impl Teb {
     }
 }
 
-/// Hinge: how far `x` exceeds `bound − ε` (0 below).
-fn above(x: f64, bound: f64, eps: f64) -> f64 {
-    (x - (bound - eps)).max(0.0)
-}
-
-/// Hinge: how far `x` falls short of `bound + ε` (0 above).
-fn below(x: f64, bound: f64, eps: f64) -> f64 {
-    ((bound + eps) - x).max(0.0)
-}
-
-/// The band as an argmin problem over [x, y, θ of poses 1..n−1, then ΔT of every
-/// interval].
-#[derive(Clone, Copy)]
-struct BandCost<'a> {
-    teb: &'a Teb,
-    grid: &'a OccupancyGrid,
-    first: Pose,
-    last: Pose,
-    n: usize,
-    v0: f64,
-}
-
-impl BandCost<'_> {
-    fn pack(&self, band: &Band) -> Vec<f64> {
-        let mut x = Vec::with_capacity(3 * (self.n - 2) + self.n - 1);
-        for p in &band.poses[1..self.n - 1] {
-            x.extend([p.x, p.y, p.theta]);
-        }
-        x.extend(&band.dts);
-        x
-    }
-
-    fn unpack(&self, x: &[f64], band: &mut Band) {
-        for i in 1..self.n - 1 {
-            let k = 3 * (i - 1);
-            band.poses[i] = Pose::new(x[k], x[k + 1], wrap_angle(x[k + 2]));
-        }
-        let t0 = 3 * (self.n - 2);
-        for (i, dt) in band.dts.iter_mut().enumerate() {
-            *dt = x[t0 + i].max(0.01);
-        }
-    }
-
-    fn pose(&self, x: &[f64], i: usize) -> Pose {
-        if i == 0 {
-            self.first
-        } else if i == self.n - 1 {
-            self.last
-        } else {
-            let k = 3 * (i - 1);
-            Pose::new(x[k], x[k + 1], x[k + 2])
-        }
-    }
-
-    /// (sin θ, cos θ) of every pose of `x`: the trigonometry the terms share, computed
-    /// once per evaluation rather than in every term that needs it.
-    fn trig(&self, x: &[f64]) -> Vec<(f64, f64)> {
-        (0..self.n)
-            .map(|i| self.pose(x, i).theta.sin_cos())
-            .collect()
-    }
-
-    /// TEB's objective: Σ w·e² over its edges.
-    fn total(&self, x: &[f64]) -> f64 {
-        // The line search calls this often: a band of at most 64 poses keeps its
-        // trigonometry on the stack.
-        let mut stack = [(0.0, 0.0); 64];
-        let heap;
-        let trig: &[(f64, f64)] = if self.n <= stack.len() {
-            for (i, t) in stack[..self.n].iter_mut().enumerate() {
-                *t = self.pose(x, i).theta.sin_cos();
-            }
-            &stack[..self.n]
-        } else {
-            heap = self.trig(x);
-            &heap
-        };
-        (0..self.n - 1).map(|i| self.edge(x, i, trig)).sum::<f64>()
-            + (1..self.n - 1).map(|i| self.obstacle(x, i)).sum::<f64>()
-    }
-
-    /// Signed speed and yaw rate of interval i, and the interval (≥ 0.01 s).
-    fn motion(&self, x: &[f64], i: usize, trig: &[(f64, f64)]) -> (f64, f64, f64) {
-        let (a, b) = (self.pose(x, i), self.pose(x, i + 1));
-        let dti = x[3 * (self.n - 2) + i].max(0.01);
-        let d = b.position() - a.position();
-        let (sa, ca) = trig[i];
-        let along = d.x * ca + d.y * sa;
-        let dir = if along >= 0.0 { 1.0 } else { -1.0 };
-        (
-            dir * d.norm() / dti,
-            wrap_angle(b.theta - a.theta) / dti,
-            dti,
-        )
-    }
-
-    /// The terms of interval i: kinematics, limits, time, and acceleration from
-    /// interval i − 1 (the robot's speed for the first). Depends on poses i − 1 … i + 1
-    /// and intervals i − 1, i only, so a finite difference needs three of these.
-    fn edge(&self, x: &[f64], i: usize, trig: &[(f64, f64)]) -> f64 {
-        let c = &self.teb.cfg;
-        let eps = c.penalty_epsilon;
-        let raw_dt = x[3 * (self.n - 2) + i];
-        let (a, b) = (self.pose(x, i), self.pose(x, i + 1));
-        let mut cost = 1e4 * below(raw_dt, 0.01, 0.0).powi(2);
-        let d = b.position() - a.position();
-        let dist = d.norm();
-        let dtheta = wrap_angle(b.theta - a.theta);
-        // Non-holonomic: both headings agree with the chord, |(h_a + h_b) × d|.
-        let (sa, ca) = trig[i];
-        let (sb, cb) = trig[i + 1];
-        let nh = (ca + cb) * d.y - (sa + sb) * d.x;
-        cost += c.weight_kinematics_nh * nh * nh;
-        // Forward drive preferred (backwards allowed: small weight).
-        let along = d.x * ca + d.y * sa;
-        cost += c.weight_kinematics_forward_drive * below(along, 0.0, 0.0).powi(2);
-        // Minimum turning radius: r = dist / |Δθ|.
-        if dtheta.abs() > 1e-6 {
-            let r = dist / dtheta.abs();
-            cost += c.weight_kinematics_turning_radius
-                * below(r, self.teb.min_turning_radius, eps).powi(2);
-        }
-        let (v, omega, dti) = self.motion(x, i, trig);
-        cost += c.weight_max_vel_x
-            * (above(v, c.max_vel_x, eps).powi(2) + below(v, -c.max_vel_x_backwards, eps).powi(2));
-        cost += c.weight_max_vel_theta * above(omega.abs(), c.max_vel_theta, eps).powi(2);
-        let (prev_v, prev_omega, span) = if i == 0 {
-            (self.v0, 0.0, dti)
-        } else {
-            let (pv, po, pdt) = self.motion(x, i - 1, trig);
-            (pv, po, 0.5 * (pdt + dti))
-        };
-        let acc = (v - prev_v) / span;
-        let alpha = (omega - prev_omega) / span;
-        cost += c.weight_acc_lim_x * above(acc.abs(), c.acc_lim_x, eps).powi(2);
-        cost += c.weight_acc_lim_theta * above(alpha.abs(), c.acc_lim_theta, eps).powi(2);
-        cost + c.weight_optimaltime * dti * dti
-    }
-
-    /// The obstacle term of inner pose i.
-    fn obstacle(&self, x: &[f64], i: usize) -> f64 {
-        let c = &self.teb.cfg;
-        let clear = self.teb.clearance(self.grid, &self.pose(x, i));
-        c.weight_obstacle * below(clear, c.min_obstacle_dist, c.penalty_epsilon).powi(2)
-    }
-
-    /// The part of the objective parameter k enters (`trig` of `x`).
-    fn local(&self, x: &[f64], k: usize, trig: &[(f64, f64)]) -> f64 {
-        let t0 = 3 * (self.n - 2);
-        let edges = self.n - 1;
-        let (lo, hi, pose) = if k < t0 {
-            // Pose j = k / 3 + 1 enters edges j − 1, j, j + 1 and its obstacle term.
-            let j = k / 3 + 1;
-            (j - 1, (j + 1).min(edges - 1), Some(j))
-        } else {
-            // Interval i enters edges i and i + 1.
-            let i = k - t0;
-            (i, (i + 1).min(edges - 1), None)
-        };
-        (lo..=hi).map(|i| self.edge(x, i, trig)).sum::<f64>()
-            + pose.map_or(0.0, |j| self.obstacle(x, j))
-    }
-}
-
-impl CostFunction for BandCost<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
-    fn cost(&self, x: &Self::Param) -> Result<f64, ArgminError> {
-        Ok(self.total(x))
-    }
-}
-
-impl Gradient for BandCost<'_> {
-    type Param = Vec<f64>;
-    type Gradient = Vec<f64>;
-    fn gradient(&self, x: &Self::Param) -> Result<Vec<f64>, ArgminError> {
-        // Central differences, (f(x + h) − f(x − h)) / 2h, over only the terms each
-        // parameter enters: O(n) per gradient instead of O(n²).
-        let h = 1e-5;
-        let mut probe = x.clone();
-        let mut trig = self.trig(x);
-        let t0 = 3 * (self.n - 2);
-        let mut g = vec![0.0; x.len()];
-        for k in 0..x.len() {
-            // Only a heading's probe changes the trigonometry, and only its own pose's.
-            let heading_of = (k < t0 && k % 3 == 2).then_some(k / 3 + 1);
-            let orig = probe[k];
-            let mut at = |value: f64| {
-                probe[k] = value;
-                if let Some(j) = heading_of {
-                    trig[j] = value.sin_cos();
-                }
-                self.local(&probe, k, &trig)
-            };
-            let up = at(orig + h);
-            let down = at(orig - h);
-            probe[k] = orig;
-            if let Some(j) = heading_of {
-                trig[j] = orig.sin_cos();
-            }
-            g[k] = (up - down) / (2.0 * h);
-        }
-        Ok(g)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -551,44 +363,82 @@ mod tests {
         assert!(cmd[0] < -0.05, "should back up: {cmd:?}");
     }
 
-    /// The sparse gradient (each parameter's own terms) equals central differences
-    /// of the whole objective.
+    /// Both gradients (the sparse central differences and the analytic one) equal
+    /// central differences of the whole objective, on
+    /// bands that press on a wall, turn tighter than the car can, reverse and
+    /// speed up, so that every kind of term is active somewhere.
     #[test]
-    fn sparse_gradient_matches_the_full_one() {
-        let (teb, grid) = teb_and_wall((-1.0, -1.0), (2.0, 1.0), (0.5, 0.25), 0.2, 0.4);
-        let line: Vec<Vec2> = (0..=24)
+    fn gradients_match_central_differences_of_the_whole_objective() {
+        let (teb, grid) = teb_and_wall((-1.5, -1.0), (2.0, 1.0), (0.5, 0.2), 0.2, 0.4);
+        let wavy: Vec<Vec2> = (0..=24)
             .map(|k| Vec2::new(k as f64 * 0.05, 0.1 * (k as f64 * 0.3).sin()))
             .collect();
-        let band = Band::along(
-            Pose::new(0.0, 0.0, 0.1),
-            Pose::new(1.2, 0.05, -0.2),
-            &line,
-            0.12,
-            0.4,
-        );
-        let n = band.poses.len();
-        let problem = BandCost {
-            teb: &teb,
-            grid: &grid,
-            first: band.poses[0],
-            last: band.poses[n - 1],
-            n,
-            v0: 0.1,
-        };
-        let x = problem.pack(&band);
-        let sparse = problem.gradient(&x).unwrap();
-        let h = 1e-5;
-        for k in 0..x.len() {
-            let (mut up, mut down) = (x.clone(), x.clone());
-            up[k] += h;
-            down[k] -= h;
-            let full = (problem.total(&up) - problem.total(&down)) / (2.0 * h);
-            assert!(
-                (full - sparse[k]).abs() <= 1e-4 * (1.0 + full.abs()),
-                "parameter {k}: {full} vs {}",
-                sparse[k]
-            );
+        let backwards: Vec<Vec2> = (0..=20)
+            .map(|k| Vec2::new(-k as f64 * 0.05, 0.02 * k as f64))
+            .collect();
+        let cases = [
+            (
+                Pose::new(0.0, 0.0, 0.1),
+                Pose::new(1.2, 0.05, -0.2),
+                &wavy,
+                0.12,
+                0.4,
+                0.1,
+            ),
+            (
+                Pose::new(0.0, 0.0, 0.1),
+                Pose::new(1.2, 0.3, 1.2),
+                &wavy,
+                0.12,
+                0.9,
+                0.0,
+            ),
+            (
+                Pose::new(0.0, 0.0, 0.0),
+                Pose::new(-1.0, 0.4, 0.5),
+                &backwards,
+                0.1,
+                0.3,
+                0.35,
+            ),
+        ];
+        let mut active = 0;
+        for (start, goal, path, spacing, speed, v0) in cases {
+            let band = Band::along(start, goal, path, spacing, speed);
+            let n = band.poses.len();
+            let problem = BandCost {
+                teb: &teb,
+                grid: &grid,
+                first: band.poses[0],
+                last: band.poses[n - 1],
+                n,
+                v0,
+            };
+            let x = problem.pack(&band);
+            let analytic = problem.analytic(&x);
+            let sparse = problem.central_differences(&x);
+            let h = 1e-6;
+            for k in 0..x.len() {
+                let (mut up, mut down) = (x.clone(), x.clone());
+                up[k] += h;
+                down[k] -= h;
+                let full = (problem.total(&up) - problem.total(&down)) / (2.0 * h);
+                assert!(
+                    (full - sparse[k]).abs() <= 1e-4 * (1.0 + full.abs()),
+                    "band to {goal:?}, parameter {k}: {full} vs sparse {}",
+                    sparse[k]
+                );
+                assert!(
+                    (full - analytic[k]).abs() <= 1e-4 * (1.0 + full.abs()),
+                    "band to {goal:?}, parameter {k} of {}: {full} vs {}",
+                    x.len(),
+                    analytic[k]
+                );
+                active += usize::from(full.abs() > 1e-3);
+            }
         }
+        // Not a comparison of zeros.
+        assert!(active > 20, "only {active} partials are non-zero");
     }
 
     #[test]

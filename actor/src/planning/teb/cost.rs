@@ -1,0 +1,436 @@
+//! TEB's objective over the band and its gradient: the weighted sum of squared hinge
+//! penalties of teb_local_planner's edges (g2o's least squares), as an argmin problem
+//! over [x, y, θ of poses 1..n−1, then ΔT of every interval]. The gradient is central
+//! differences over each parameter's own terms (the default, every published TEB row)
+//! or analytic ([`TebGradient`]).
+
+use super::{Teb, TebGradient};
+use crate::planning::occupancy::OccupancyGrid;
+use argmin::core::{CostFunction, Error as ArgminError, Gradient};
+use deadend_common::geometry::{Pose, Vec2, wrap_angle};
+
+/// Hinge: how far `x` exceeds `bound − ε` (0 below).
+fn above(x: f64, bound: f64, eps: f64) -> f64 {
+    (x - (bound - eps)).max(0.0)
+}
+
+/// Hinge: how far `x` falls short of `bound + ε` (0 above).
+fn below(x: f64, bound: f64, eps: f64) -> f64 {
+    ((bound + eps) - x).max(0.0)
+}
+
+/// The shortest interval an edge divides by, s.
+const MIN_DT: f64 = 0.01;
+
+#[derive(Clone, Copy)]
+pub(super) struct BandCost<'a> {
+    pub(super) teb: &'a Teb,
+    pub(super) grid: &'a OccupancyGrid,
+    pub(super) first: Pose,
+    pub(super) last: Pose,
+    pub(super) n: usize,
+    pub(super) v0: f64,
+}
+
+/// Signed speed and yaw rate of one interval with their partial derivatives.
+struct Motion {
+    v: f64,
+    omega: f64,
+    /// The interval, max(ΔT, 0.01) s.
+    dt: f64,
+    /// ∂v/∂d for the chord d = b − a.
+    v_d: Vec2,
+    /// ∂v/∂ΔT and ∂ω/∂ΔT.
+    v_dt: f64,
+    omega_dt: f64,
+    /// ∂ω/∂θ_b = −∂ω/∂θ_a.
+    omega_theta: f64,
+    /// ∂dt/∂ΔT: 1, or 0 where the interval is clamped at 0.01 s.
+    dt_dt: f64,
+}
+
+/// ∂/∂(x, y, θ) of one pose.
+type PoseGradient = [f64; 3];
+
+impl BandCost<'_> {
+    pub(super) fn pack(&self, band: &super::Band) -> Vec<f64> {
+        let mut x = Vec::with_capacity(3 * (self.n - 2) + self.n - 1);
+        for p in &band.poses[1..self.n - 1] {
+            x.extend([p.x, p.y, p.theta]);
+        }
+        x.extend(&band.dts);
+        x
+    }
+
+    pub(super) fn unpack(&self, x: &[f64], band: &mut super::Band) {
+        for i in 1..self.n - 1 {
+            let k = 3 * (i - 1);
+            band.poses[i] = Pose::new(x[k], x[k + 1], wrap_angle(x[k + 2]));
+        }
+        let t0 = self.first_interval();
+        for (i, dt) in band.dts.iter_mut().enumerate() {
+            *dt = x[t0 + i].max(MIN_DT);
+        }
+    }
+
+    /// Index of ΔT₀ in the parameters.
+    fn first_interval(&self) -> usize {
+        3 * (self.n - 2)
+    }
+
+    fn pose(&self, x: &[f64], i: usize) -> Pose {
+        if i == 0 {
+            self.first
+        } else if i == self.n - 1 {
+            self.last
+        } else {
+            let k = 3 * (i - 1);
+            Pose::new(x[k], x[k + 1], x[k + 2])
+        }
+    }
+
+    /// (sin θ, cos θ) of every pose of `x`: the trigonometry the terms share, computed
+    /// once per evaluation rather than in every term that needs it.
+    fn trig(&self, x: &[f64]) -> Vec<(f64, f64)> {
+        (0..self.n)
+            .map(|i| self.pose(x, i).theta.sin_cos())
+            .collect()
+    }
+
+    /// TEB's objective: Σ w·e² over its edges.
+    pub(super) fn total(&self, x: &[f64]) -> f64 {
+        // The line search calls this often: a band of at most 64 poses keeps its
+        // trigonometry on the stack.
+        let mut stack = [(0.0, 0.0); 64];
+        let heap;
+        let trig: &[(f64, f64)] = if self.n <= stack.len() {
+            for (i, t) in stack[..self.n].iter_mut().enumerate() {
+                *t = self.pose(x, i).theta.sin_cos();
+            }
+            &stack[..self.n]
+        } else {
+            heap = self.trig(x);
+            &heap
+        };
+        (0..self.n - 1).map(|i| self.edge(x, i, trig)).sum::<f64>()
+            + (1..self.n - 1).map(|i| self.obstacle(x, i)).sum::<f64>()
+    }
+
+    /// Signed speed and yaw rate of interval i, and the interval (≥ 0.01 s).
+    fn motion(&self, x: &[f64], i: usize, trig: &[(f64, f64)]) -> (f64, f64, f64) {
+        let (a, b) = (self.pose(x, i), self.pose(x, i + 1));
+        let dti = x[self.first_interval() + i].max(MIN_DT);
+        let d = b.position() - a.position();
+        let (sa, ca) = trig[i];
+        let along = d.x * ca + d.y * sa;
+        let dir = if along >= 0.0 { 1.0 } else { -1.0 };
+        (
+            dir * d.norm() / dti,
+            wrap_angle(b.theta - a.theta) / dti,
+            dti,
+        )
+    }
+
+    /// [`motion`](Self::motion) with its partial derivatives; the direction (the sign
+    /// of the chord along a's heading) is piecewise constant.
+    fn motion_partials(&self, x: &[f64], i: usize, trig: &[(f64, f64)]) -> Motion {
+        let (v, omega, dt) = self.motion(x, i, trig);
+        let d = self.pose(x, i + 1).position() - self.pose(x, i).position();
+        let dist = d.norm();
+        let dt_dt = if x[self.first_interval() + i] > MIN_DT {
+            1.0
+        } else {
+            0.0
+        };
+        // v = ±|d| / ΔT, so ∂v/∂d = ±d / (|d| ΔT) = v d / |d|².
+        let v_d = if dist > 0.0 {
+            d.scale(v / (dist * dist))
+        } else {
+            Vec2::new(0.0, 0.0)
+        };
+        Motion {
+            v,
+            omega,
+            dt,
+            v_d,
+            v_dt: -v / dt * dt_dt,
+            omega_dt: -omega / dt * dt_dt,
+            omega_theta: 1.0 / dt,
+            dt_dt,
+        }
+    }
+
+    /// The terms of interval i: kinematics, limits, time, and acceleration from
+    /// interval i − 1 (the robot's speed for the first). Depends on poses i − 1 … i + 1
+    /// and intervals i − 1, i only.
+    fn edge(&self, x: &[f64], i: usize, trig: &[(f64, f64)]) -> f64 {
+        let c = &self.teb.cfg;
+        let eps = c.penalty_epsilon;
+        let raw_dt = x[self.first_interval() + i];
+        let (a, b) = (self.pose(x, i), self.pose(x, i + 1));
+        let mut cost = 1e4 * below(raw_dt, MIN_DT, 0.0).powi(2);
+        let d = b.position() - a.position();
+        let dist = d.norm();
+        let dtheta = wrap_angle(b.theta - a.theta);
+        // Non-holonomic: both headings agree with the chord, |(h_a + h_b) × d|.
+        let (sa, ca) = trig[i];
+        let (sb, cb) = trig[i + 1];
+        let nh = (ca + cb) * d.y - (sa + sb) * d.x;
+        cost += c.weight_kinematics_nh * nh * nh;
+        // Forward drive preferred (backwards allowed: small weight).
+        let along = d.x * ca + d.y * sa;
+        cost += c.weight_kinematics_forward_drive * below(along, 0.0, 0.0).powi(2);
+        // Minimum turning radius: r = dist / |Δθ|.
+        if dtheta.abs() > 1e-6 {
+            let r = dist / dtheta.abs();
+            cost += c.weight_kinematics_turning_radius
+                * below(r, self.teb.min_turning_radius, eps).powi(2);
+        }
+        let (v, omega, dti) = self.motion(x, i, trig);
+        cost += c.weight_max_vel_x
+            * (above(v, c.max_vel_x, eps).powi(2) + below(v, -c.max_vel_x_backwards, eps).powi(2));
+        cost += c.weight_max_vel_theta * above(omega.abs(), c.max_vel_theta, eps).powi(2);
+        let (prev_v, prev_omega, span) = if i == 0 {
+            (self.v0, 0.0, dti)
+        } else {
+            let (pv, po, pdt) = self.motion(x, i - 1, trig);
+            (pv, po, 0.5 * (pdt + dti))
+        };
+        let acc = (v - prev_v) / span;
+        let alpha = (omega - prev_omega) / span;
+        cost += c.weight_acc_lim_x * above(acc.abs(), c.acc_lim_x, eps).powi(2);
+        cost += c.weight_acc_lim_theta * above(alpha.abs(), c.acc_lim_theta, eps).powi(2);
+        cost + c.weight_optimaltime * dti * dti
+    }
+
+    /// Adds ∂edge(i)/∂x to `g`, term by term as [`edge`](Self::edge) writes them
+    /// (each w·h² contributes 2w·h·∂h; a hinge at 0 contributes nothing).
+    fn edge_gradient(&self, x: &[f64], i: usize, trig: &[(f64, f64)], g: &mut [f64]) {
+        let c = &self.teb.cfg;
+        let eps = c.penalty_epsilon;
+        let t0 = self.first_interval();
+        let (a, b) = (self.pose(x, i), self.pose(x, i + 1));
+        let (mut ga, mut gb, mut gp): (PoseGradient, PoseGradient, PoseGradient) =
+            ([0.0; 3], [0.0; 3], [0.0; 3]);
+        // ∂/∂ΔT_i and ∂/∂ΔT_{i−1}.
+        let mut g_dt = -2e4 * below(x[t0 + i], MIN_DT, 0.0);
+        let mut g_prev_dt = 0.0;
+        let d = b.position() - a.position();
+        let dist = d.norm();
+        let dtheta = wrap_angle(b.theta - a.theta);
+        let (sa, ca) = trig[i];
+        let (sb, cb) = trig[i + 1];
+        // ∂/∂d, then a's position gets −∂/∂d and b's +∂/∂d.
+        let (mut gdx, mut gdy) = (0.0, 0.0);
+        // nh = (c_a + c_b) d_y − (s_a + s_b) d_x.
+        let nh = (ca + cb) * d.y - (sa + sb) * d.x;
+        let k = 2.0 * c.weight_kinematics_nh * nh;
+        gdx -= k * (sa + sb);
+        gdy += k * (ca + cb);
+        ga[2] -= k * (sa * d.y + ca * d.x);
+        gb[2] -= k * (sb * d.y + cb * d.x);
+        // along = d_x c_a + d_y s_a, penalised below 0.
+        let along = d.x * ca + d.y * sa;
+        let k = -2.0 * c.weight_kinematics_forward_drive * below(along, 0.0, 0.0);
+        gdx += k * ca;
+        gdy += k * sa;
+        ga[2] += k * (d.y * ca - d.x * sa);
+        // r = |d| / |Δθ|: ∂r/∂d = d / (|d| |Δθ|), ∂r/∂Δθ = −r / Δθ.
+        if dtheta.abs() > 1e-6 {
+            let r = dist / dtheta.abs();
+            let k = -2.0
+                * c.weight_kinematics_turning_radius
+                * below(r, self.teb.min_turning_radius, eps);
+            if k != 0.0 {
+                if dist > 0.0 {
+                    let s = k / (dist * dtheta.abs());
+                    gdx += s * d.x;
+                    gdy += s * d.y;
+                }
+                let k_dtheta = -k * r / dtheta;
+                ga[2] -= k_dtheta;
+                gb[2] += k_dtheta;
+            }
+        }
+        // Velocity limits: ∂cost/∂v and ∂cost/∂ω.
+        let m = self.motion_partials(x, i, trig);
+        let mut g_v = 2.0
+            * c.weight_max_vel_x
+            * (above(m.v, c.max_vel_x, eps) - below(m.v, -c.max_vel_x_backwards, eps));
+        let mut g_omega = 2.0
+            * c.weight_max_vel_theta
+            * above(m.omega.abs(), c.max_vel_theta, eps)
+            * m.omega.signum();
+        // Accelerations a = (v − v_prev) / span, α = (ω − ω_prev) / span.
+        let prev = (i > 0).then(|| self.motion_partials(x, i - 1, trig));
+        let (prev_v, prev_omega, span) = match &prev {
+            None => (self.v0, 0.0, m.dt),
+            Some(p) => (p.v, p.omega, 0.5 * (p.dt + m.dt)),
+        };
+        let acc = (m.v - prev_v) / span;
+        let alpha = (m.omega - prev_omega) / span;
+        let g_acc = 2.0 * c.weight_acc_lim_x * above(acc.abs(), c.acc_lim_x, eps) * acc.signum();
+        let g_alpha = 2.0
+            * c.weight_acc_lim_theta
+            * above(alpha.abs(), c.acc_lim_theta, eps)
+            * alpha.signum();
+        g_v += g_acc / span;
+        g_omega += g_alpha / span;
+        let g_span = -(g_acc * acc + g_alpha * alpha) / span;
+        // Time: w·dt².
+        let mut g_interval = 2.0 * c.weight_optimaltime * m.dt;
+        match &prev {
+            None => g_interval += g_span,
+            Some(p) => {
+                g_interval += 0.5 * g_span;
+                let (g_pv, g_pomega) = (-g_acc / span, -g_alpha / span);
+                // Interval i − 1 runs from pose i − 1 to pose i (= a).
+                ga[0] += g_pv * p.v_d.x;
+                ga[1] += g_pv * p.v_d.y;
+                gp[0] -= g_pv * p.v_d.x;
+                gp[1] -= g_pv * p.v_d.y;
+                ga[2] += g_pomega * p.omega_theta;
+                gp[2] -= g_pomega * p.omega_theta;
+                g_prev_dt += g_pv * p.v_dt + g_pomega * p.omega_dt + 0.5 * g_span * p.dt_dt;
+            }
+        }
+        gdx += g_v * m.v_d.x;
+        gdy += g_v * m.v_d.y;
+        ga[2] -= g_omega * m.omega_theta;
+        gb[2] += g_omega * m.omega_theta;
+        g_dt += g_v * m.v_dt + g_omega * m.omega_dt + g_interval * m.dt_dt;
+        ga[0] -= gdx;
+        ga[1] -= gdy;
+        gb[0] += gdx;
+        gb[1] += gdy;
+        self.add_pose(g, i, &ga);
+        self.add_pose(g, i + 1, &gb);
+        g[t0 + i] += g_dt;
+        if i > 0 {
+            self.add_pose(g, i - 1, &gp);
+            g[t0 + i - 1] += g_prev_dt;
+        }
+    }
+
+    /// The part of the objective parameter k enters (`trig` of `x`).
+    fn local(&self, x: &[f64], k: usize, trig: &[(f64, f64)]) -> f64 {
+        let t0 = self.first_interval();
+        let edges = self.n - 1;
+        let (lo, hi, pose) = if k < t0 {
+            // Pose j = k / 3 + 1 enters edges j − 1, j, j + 1 and its obstacle term.
+            let j = k / 3 + 1;
+            (j - 1, (j + 1).min(edges - 1), Some(j))
+        } else {
+            // Interval i enters edges i and i + 1.
+            let i = k - t0;
+            (i, (i + 1).min(edges - 1), None)
+        };
+        (lo..=hi).map(|i| self.edge(x, i, trig)).sum::<f64>()
+            + pose.map_or(0.0, |j| self.obstacle(x, j))
+    }
+
+    /// Central differences, (f(x + h) − f(x − h)) / 2h, over only the terms each
+    /// parameter enters: O(n) per gradient instead of O(n²).
+    pub(super) fn central_differences(&self, x: &[f64]) -> Vec<f64> {
+        let h = 1e-5;
+        let mut probe = x.to_vec();
+        let mut trig = self.trig(x);
+        let t0 = self.first_interval();
+        let mut g = vec![0.0; x.len()];
+        for k in 0..x.len() {
+            // Only a heading's probe changes the trigonometry, and only its own pose's.
+            let heading_of = (k < t0 && k % 3 == 2).then_some(k / 3 + 1);
+            let orig = probe[k];
+            let mut at = |value: f64| {
+                probe[k] = value;
+                if let Some(j) = heading_of {
+                    trig[j] = value.sin_cos();
+                }
+                self.local(&probe, k, &trig)
+            };
+            let up = at(orig + h);
+            let down = at(orig - h);
+            probe[k] = orig;
+            if let Some(j) = heading_of {
+                trig[j] = orig.sin_cos();
+            }
+            g[k] = (up - down) / (2.0 * h);
+        }
+        g
+    }
+
+    /// The analytic gradient: one pass over the edges and the obstacle terms.
+    pub(super) fn analytic(&self, x: &[f64]) -> Vec<f64> {
+        let trig = self.trig(x);
+        let mut g = vec![0.0; x.len()];
+        for i in 0..self.n - 1 {
+            self.edge_gradient(x, i, &trig, &mut g);
+        }
+        for i in 1..self.n - 1 {
+            self.obstacle_gradient(x, i, &mut g);
+        }
+        g
+    }
+
+    /// Adds a pose's partials to `g` where the pose is a parameter (not the first or
+    /// the last).
+    fn add_pose(&self, g: &mut [f64], i: usize, p: &PoseGradient) {
+        if i > 0 && i < self.n - 1 {
+            let k = 3 * (i - 1);
+            g[k] += p[0];
+            g[k + 1] += p[1];
+            g[k + 2] += p[2];
+        }
+    }
+
+    /// The obstacle term of inner pose i.
+    fn obstacle(&self, x: &[f64], i: usize) -> f64 {
+        let c = &self.teb.cfg;
+        let clear = self.teb.clearance(self.grid, &self.pose(x, i));
+        c.weight_obstacle * below(clear, c.min_obstacle_dist, c.penalty_epsilon).powi(2)
+    }
+
+    /// Adds ∂obstacle(i)/∂x to `g`: through the nearer footprint circle, centre
+    /// p + off·(cos θ, sin θ), and the slope of the interpolated distance field there.
+    fn obstacle_gradient(&self, x: &[f64], i: usize, g: &mut [f64]) {
+        let c = &self.teb.cfg;
+        let pose = self.pose(x, i);
+        let (s, co) = pose.theta.sin_cos();
+        let mut nearest = (f64::INFINITY, Vec2::new(0.0, 0.0), 0.0);
+        for &off in &self.teb.circles {
+            let (dist, slope) = self
+                .grid
+                .distance_smooth_gradient(pose.transform(Vec2::new(off, 0.0)));
+            if dist - self.teb.circle_radius < nearest.0 {
+                nearest = (dist - self.teb.circle_radius, slope, off);
+            }
+        }
+        let (clear, slope, off) = nearest;
+        let k = -2.0 * c.weight_obstacle * below(clear, c.min_obstacle_dist, c.penalty_epsilon);
+        if k != 0.0 {
+            let j = 3 * (i - 1);
+            g[j] += k * slope.x;
+            g[j + 1] += k * slope.y;
+            g[j + 2] += k * off * (slope.y * co - slope.x * s);
+        }
+    }
+}
+
+impl CostFunction for BandCost<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, x: &Self::Param) -> Result<f64, ArgminError> {
+        Ok(self.total(x))
+    }
+}
+
+impl Gradient for BandCost<'_> {
+    type Param = Vec<f64>;
+    type Gradient = Vec<f64>;
+    fn gradient(&self, x: &Self::Param) -> Result<Vec<f64>, ArgminError> {
+        Ok(match self.teb.cfg.gradient {
+            TebGradient::CentralDifferences => self.central_differences(x),
+            TebGradient::Analytic => self.analytic(x),
+        })
+    }
+}

@@ -11,6 +11,7 @@ pub mod pendulum_run;
 pub mod precision;
 pub mod sac;
 pub mod service;
+pub mod thread_tuning;
 pub mod twin_critic;
 
 use tch::{Device, Kind, Tensor};

@@ -187,7 +187,8 @@ pub struct Sac {
 impl Sac {
     pub fn new(cfg: SacConfig, obs_dim: usize, act_dim: usize) -> Self {
         crate::malloc_tuning::keep_freed_buffers();
-        tch::set_num_threads(cfg.threads);
+        // 0 leaves the count to the service's start-up trial, which begins at 1.
+        tch::set_num_threads(cfg.threads.max(1));
         tch::manual_seed(cfg.seed as i64);
         let device = torch_device(cfg.device);
         let (o, a) = (obs_dim as i64, act_dim as i64);

@@ -5,6 +5,7 @@
 
 use crate::checkpoint;
 use crate::sac::{Sac, SacBatch, UpdateStats};
+use crate::thread_tuning::{ThreadTrial, ThreadTuner};
 use anyhow::Context;
 use deadend_common::OBS_DIM;
 use deadend_common::net::metrics::RoleMetrics;
@@ -39,6 +40,7 @@ struct LearnerMetrics {
     checkpoint_seconds: Gauge,
     checkpoint_failures: IntCounter,
     nonfinite_weights: IntCounter,
+    threads: IntGauge,
     bad_messages: IntCounterVec,
 }
 
@@ -63,6 +65,7 @@ impl LearnerMetrics {
             policy_version: r.int_gauge(n::POLICY_VERSION)?,
             incarnation: r.int_gauge(n::INCARNATION)?,
             nonfinite_weights: r.counter(n::NONFINITE_WEIGHTS)?,
+            threads: r.int_gauge(n::THREADS)?,
             bad_messages: {
                 let v = r.counter_vec(n::BAD_MESSAGES, &["topic", "reason"])?;
                 for reason in ["undecodable", "wrong_shard"] {
@@ -81,6 +84,9 @@ pub struct LearnerSummary {
     pub updates: u64,
     pub policy_version: u64,
     pub checkpoint: Option<PathBuf>,
+    /// libtorch threads at the end (under `threads = 0`, the trial's choice, or the
+    /// count it was on if the run ended first).
+    pub threads: i32,
 }
 
 /// Called when the learner is up: the metrics address and the update count it starts at.
@@ -120,6 +126,7 @@ pub fn run(
             continue;
         };
         let stats = learner.train_on(&batch)?;
+        learner.tune_threads();
         learner.record(&batch, &stats);
         learner.maybe_publish()?;
         learner.maybe_checkpoint()?;
@@ -145,6 +152,8 @@ struct Learner {
     window_start: (Instant, u64),
     checkpointed_at: Instant,
     last_checkpoint: Option<PathBuf>,
+    /// The trials of thread counts (`threads = 0`).
+    tuner: Option<ThreadTuner>,
     // Kept alive for the ports and endpoints above; dropped last.
     _metrics_server: MetricsServer,
     _checkpoint_server: Option<(Transport, deadend_common::net::transport::QueryServer)>,
@@ -174,7 +183,7 @@ impl Learner {
             }
             (None, _) => None,
         };
-        let (sac, version) = match resumed {
+        let (mut sac, version) = match resumed {
             Some((p, sac, meta)) => {
                 tracing::info!(path = %p.display(), updates = meta.updates, "resumed");
                 (sac, meta.policy_version)
@@ -184,6 +193,12 @@ impl Learner {
                 0,
             ),
         };
+        // The thread count belongs to the machine, not the run: a resumed learner takes
+        // this config's, not its checkpoint's.
+        sac.cfg.threads = cfg.sac.threads;
+        let tuner = (sac.cfg.threads == 0).then(|| ThreadTuner::new(ThreadTrial::default()));
+        let threads = tuner.as_ref().map_or(sac.cfg.threads, ThreadTuner::threads);
+        tch::set_num_threads(threads);
         anyhow::ensure!(
             sac.obs_dim == cfg.observation.dim(),
             "the checkpoint's networks take {} inputs, but observation {:?} ({}) has {}",
@@ -222,7 +237,7 @@ impl Learner {
         };
         let metrics = LearnerMetrics::new()?;
         let server = MetricsServer::start(&cfg.metrics_addr, metrics.registry.clone())?;
-        tracing::info!(device = ?sac.device, threads = sac.cfg.threads, metrics = %server.addr(), "learner up");
+        tracing::info!(device = ?sac.device, threads, trial = tuner.is_some(), metrics = %server.addr(), "learner up");
         if let Some(hook) = ready {
             hook(server.addr(), sac.updates);
         }
@@ -245,6 +260,7 @@ impl Learner {
             window_start: (Instant::now(), updates),
             checkpointed_at: Instant::now(),
             last_checkpoint: None,
+            tuner,
             _metrics_server: server,
             _checkpoint_server: checkpoint_server,
             _transport: transport,
@@ -252,6 +268,7 @@ impl Learner {
         // The counter goes on from the resumed run's total, as its checkpoints do.
         learner.metrics.updates.inc_by(updates);
         learner.metrics.incarnation.set(learner.incarnation as i64);
+        learner.metrics.threads.set(threads as i64);
         learner.publish()?;
         learner.metrics.policy_version.set(learner.version as i64);
         Ok(learner)
@@ -275,6 +292,41 @@ impl Learner {
             self.client.send_priorities(batch, &p)?;
         }
         Ok(stats)
+    }
+
+    /// Under `threads = 0`: count the update, switch to the count the running trial
+    /// asks for next, and log a trial's choice when it differs from the last one.
+    fn tune_threads(&mut self) {
+        let Some(tuner) = &mut self.tuner else {
+            return;
+        };
+        let before = tuner.threads();
+        let last = tuner.choice().map(|c| c.threads);
+        if let Some(c) = tuner.update_done() {
+            let rates: Vec<String> = c
+                .rates
+                .iter()
+                .map(|(t, r)| format!("{t}: {r:.1}/s"))
+                .collect();
+            if last != Some(c.threads) {
+                tracing::info!(
+                    threads = c.threads,
+                    rates = rates.join(", "),
+                    "learner threads chosen by measurement"
+                );
+            } else {
+                tracing::debug!(
+                    threads = c.threads,
+                    rates = rates.join(", "),
+                    "learner threads kept"
+                );
+            }
+        }
+        let now = tuner.threads();
+        if now != before {
+            tch::set_num_threads(now);
+            self.metrics.threads.set(now as i64);
+        }
     }
 
     /// The update's figures, the batch's policy lag and the update rate into the metrics.
@@ -396,6 +448,7 @@ impl Learner {
             updates: self.sac.updates,
             policy_version: self.version,
             checkpoint: self.last_checkpoint,
+            threads: tch::get_num_threads(),
         })
     }
 }

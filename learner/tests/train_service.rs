@@ -146,6 +146,18 @@ fn spawn_learner(
     RoleProcess<LearnerReady>,
     BufReader<std::process::ChildStdout>,
 ) {
+    spawn_learner_with_threads(ns, dir, "1", extra)
+}
+
+fn spawn_learner_with_threads(
+    ns: &str,
+    dir: &std::path::Path,
+    threads: &str,
+    extra: &[&str],
+) -> (
+    RoleProcess<LearnerReady>,
+    BufReader<std::process::ChildStdout>,
+) {
     let mut learner: RoleProcess<LearnerReady> = spawn_role(
         Command::new(env!("CARGO_BIN_EXE_deadend-learner"))
             .args([
@@ -163,7 +175,7 @@ fn spawn_learner(
                 "--checkpoint-every",
                 "0",
                 "--threads",
-                "1",
+                threads,
                 "--device",
                 "cpu",
             ])
@@ -175,7 +187,9 @@ fn spawn_learner(
     (learner, out)
 }
 
-/// Serves the learner until it exits; returns the weight versions seen and its last line.
+/// Serves the learner until it exits; returns the weight versions seen, its last line,
+/// whether the metrics were checked, and the `learner_threads` values seen (scraped
+/// every 20 ms), in order of first sight.
 fn drive(
     child: &mut Child,
     out: BufReader<std::process::ChildStdout>,
@@ -183,12 +197,25 @@ fn drive(
     weights: &mut Subscriber,
     metrics: std::net::SocketAddr,
     obs_dim: usize,
-) -> (Vec<u64>, LearnerStopped, bool) {
+) -> (Vec<u64>, LearnerStopped, bool, Vec<i32>) {
     let mut versions = Vec::new();
     let start = Instant::now();
     let mut scraped = false;
+    let mut threads_seen = Vec::new();
+    let mut last_scrape = Instant::now();
     loop {
         shard.serve();
+        if last_scrape.elapsed() >= Duration::from_millis(20) {
+            last_scrape = Instant::now();
+            // The learner may be gone between try_wait and here: a failed scrape is fine.
+            if let Some(t) = scrape(metrics)
+                .ok()
+                .and_then(|text| metric_value(&text, "deadend_learner_threads", ""))
+                && !threads_seen.contains(&(t as i32))
+            {
+                threads_seen.push(t as i32);
+            }
+        }
         while let Some(w) = weights.try_recv_with(PolicyWeights::from_bytes).unwrap() {
             let w = w.expect("weights decode");
             let p = Policy::new(w).expect("valid policy");
@@ -220,7 +247,7 @@ fn drive(
     }
     let rest = std::io::read_to_string(out).unwrap();
     let last = lifecycle::stopped_in::<LearnerStopped>(&rest).expect("stopped line");
-    (versions, last, scraped)
+    (versions, last, scraped, threads_seen)
 }
 
 #[test]
@@ -232,7 +259,7 @@ fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
     let (mut learner, out) = spawn_learner(&ns, dir.path(), &["--max-updates", "60"]);
     assert_eq!(learner.ready.updates, 0);
     let metrics = learner.ready.metrics;
-    let (versions, last, scraped) = drive(
+    let (versions, last, scraped, _) = drive(
         &mut learner.child,
         out,
         &mut shard,
@@ -243,6 +270,7 @@ fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
     assert!(scraped, "metrics were never checked");
     assert_eq!(last.updates, 60);
     assert_eq!(last.policy_version, 6);
+    assert_eq!(last.threads, Some(1), "--threads 1 is kept");
     // Version 0 at start, then one per 10 updates, strictly rising.
     assert!(versions.windows(2).all(|w| w[1] > w[0]), "{versions:?}");
     assert_eq!(*versions.last().unwrap(), 6);
@@ -259,7 +287,7 @@ fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
     );
     assert_eq!(learner.ready.updates, 60, "resumed from the checkpoint");
     let metrics = learner.ready.metrics;
-    let (versions, last, _) = drive(
+    let (versions, last, _, _) = drive(
         &mut learner.child,
         out,
         &mut shard,
@@ -328,6 +356,41 @@ fn a_prioritized_shard_gets_priority_updates_even_with_equal_weights() {
     let items: usize = shard.priority_updates.iter().map(|u| u.0).sum();
     assert_eq!(items, 20 * 256, "one priority per sampled item");
     assert!(shard.priority_updates.iter().all(|u| u.1), "bad priorities");
+}
+
+#[test]
+fn threads_0_times_each_count_on_the_first_updates_and_keeps_one() {
+    let ns = format!("learner-threads-{}", std::process::id());
+    let dir = tempfile::tempdir().unwrap();
+    let (_t, mut shard, mut weights) = open_shard(&ns, 79, false);
+    // The default trial: 50 warm-up updates, then 3 blocks of 100 at each of 1 and 2
+    // threads (1 alone on a one-core machine, which needs no trial).
+    let (mut learner, out) =
+        spawn_learner_with_threads(&ns, dir.path(), "0", &["--max-updates", "700"]);
+    let metrics = learner.ready.metrics;
+    let (_, last, _, seen) = drive(
+        &mut learner.child,
+        out,
+        &mut shard,
+        &mut weights,
+        metrics,
+        45,
+    );
+    assert_eq!(last.updates, 700);
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let candidates = deadend_learner::thread_tuning::candidates(cores, 2);
+    let chosen = last.threads.expect("the learner reports its threads");
+    assert!(
+        candidates.contains(&chosen),
+        "{chosen} not in {candidates:?}"
+    );
+    if candidates.len() > 1 {
+        // Blocks of 100 updates take ≥ 0.1 s, so a 20 ms scrape sees each count tried.
+        let mut sorted = seen.clone();
+        sorted.sort();
+        assert_eq!(sorted, candidates, "counts seen during the trial: {seen:?}");
+        assert_eq!(seen[0], 1, "the trial starts at one thread");
+    }
 }
 
 #[test]

@@ -9,7 +9,7 @@
 use super::{CollisionRecovery, Method, Sensing, relative_point};
 use crate::planning::cost_to_go::CostToGo;
 use crate::planning::occupancy::OccupancyGrid;
-use crate::planning::teb::{Band, Teb, TebConfig};
+use crate::planning::teb::{Band, Optimized, Teb, TebConfig, TebGradient};
 use deadend_common::geometry::{Pose, Vec2};
 use deadend_common::sim::kinematics::RobotSpec;
 use deadend_common::sim::lidar::LidarSpec;
@@ -48,6 +48,7 @@ impl Default for TebMethodConfig {
 }
 
 /// TEB with its grid, global path and band.
+#[derive(Clone)]
 pub struct TebMethod {
     cfg: TebMethodConfig,
     teb: Teb,
@@ -63,6 +64,8 @@ pub struct TebMethod {
     speed: f64,
     recovery: CollisionRecovery,
     robot: RobotSpec,
+    /// What each optimisation of the last planning step did.
+    optimized: Vec<Optimized>,
 }
 
 impl TebMethod {
@@ -79,7 +82,20 @@ impl TebMethod {
             cfg,
             lidar,
             robot,
+            optimized: Vec::new(),
         }
+    }
+
+    /// What each optimisation of the last step did (empty after a recovery step).
+    pub fn optimized(&self) -> &[Optimized] {
+        &self.optimized
+    }
+
+    /// Switches the optimiser's gradient, keeping the grid, the global search and the
+    /// band: a copy can then plan the same step both ways (`examples/teb_gradient_audit.rs`).
+    pub fn set_gradient(&mut self, gradient: TebGradient) {
+        self.cfg.teb.gradient = gradient;
+        self.teb = Teb::new(self.cfg.teb, self.robot);
     }
 
     /// The band of the last step (for drawings and tests).
@@ -151,10 +167,12 @@ impl TebMethod {
             *self.band.poses.last_mut().unwrap() = local;
         }
         let c = self.cfg.teb;
+        self.optimized.clear();
         for _ in 0..self.cfg.outer_iterations.max(1) {
             self.band
                 .resize(c.dt_ref, c.dt_hysteresis, c.min_samples, c.max_samples);
-            self.teb.optimize(&mut self.band, &self.grid, self.speed);
+            let o = self.teb.optimize(&mut self.band, &self.grid, self.speed);
+            self.optimized.push(o);
         }
         let cmd = self.teb.command(&self.band);
         self.speed = cmd[0] as f64 * self.robot.max_speed;
@@ -195,6 +213,7 @@ impl Method for TebMethod {
         }
         let action = match self.recovery.command() {
             Some(back) => {
+                self.optimized.clear();
                 self.speed = back[0] as f64 * self.robot.max_speed;
                 back
             }

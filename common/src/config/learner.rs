@@ -78,7 +78,9 @@ pub struct SacConfig {
     pub target_network_frequency: u64,
     /// Updates between weight broadcasts to actors (10).
     pub publish_every: u64,
-    /// libtorch intra-op threads on the CPU (1: the actors need the other core).
+    /// libtorch intra-op threads on the CPU (1: the actors need the other core; 0: the
+    /// learner times each count from 1 up to min(cores, 2) on its updates, keeps the
+    /// fastest and times them again every 3,000 updates, `learner/src/thread_tuning.rs`).
     pub threads: i32,
     pub device: DeviceChoice,
     /// Number format of the hidden layers' matrix products (`f32`; `bf16`: bfloat16
@@ -229,8 +231,8 @@ impl LearnerConfig {
         if self.sac.publish_every == 0 {
             return bad("sac.publish_every must be ≥ 1");
         }
-        if self.sac.threads < 1 {
-            return bad("sac.threads must be ≥ 1");
+        if self.sac.threads < 0 {
+            return bad("sac.threads must be ≥ 0 (0: chosen by measurement at start-up)");
         }
         if self.sac.batch_size == 0 || self.sac.hidden.iter().any(|&h| h < 1) {
             return bad("sac.batch_size and every sac.hidden width must be ≥ 1");

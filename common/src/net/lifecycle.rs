@@ -84,6 +84,10 @@ pub struct LearnerStopped {
     pub policy_version: u64,
     /// The last checkpoint written.
     pub checkpoint: Option<PathBuf>,
+    /// libtorch threads at the end: the start-up trial's choice under `threads = 0`
+    /// (absent from older learners).
+    #[serde(default)]
+    pub threads: Option<i32>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -205,6 +209,7 @@ mod tests {
             updates: 5,
             policy_version: 2,
             checkpoint: None,
+            threads: Some(2),
         });
         let text = format!("log line\n{}\n", serde_json::to_string(&stopped).unwrap());
         assert_eq!(

@@ -93,6 +93,7 @@ pub mod names {
             LAG_MAX = "learner_policy_lag_max", "Versions behind, oldest transition of the last batch";
             CHECKPOINT_SECONDS = "learner_checkpoint_seconds", "Duration of the latest checkpoint";
             CHECKPOINT_FAILURES = "learner_checkpoint_failures_total", "Periodic checkpoints that could not be written (training goes on; the earlier ones stay)";
+            THREADS = "learner_threads", "libtorch intra-op threads in use (threads = 0: the count being timed during a trial, else the latest trial's choice)";
         }
     }
 

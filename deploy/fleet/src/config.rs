@@ -140,7 +140,9 @@ impl Default for ActorsConfig {
 pub struct LearnerSection {
     /// `default` (2×256) or `paper` (2×1024) (default).
     pub preset: Preset,
-    /// libtorch CPU threads (1).
+    /// libtorch CPU threads (0: the learner times 1 and 2 threads on its updates,
+    /// beside the actors and the evaluator, keeps the faster, and times them again
+    /// every 3,000 updates; N ≥ 1: N threads).
     pub threads: u32,
     /// `auto` (CUDA when the learner sees a GPU), `cpu` or `cuda` (auto).
     pub device: DeviceChoice,
@@ -170,7 +172,7 @@ impl Default for LearnerSection {
     fn default() -> Self {
         Self {
             preset: Preset::Default,
-            threads: 1,
+            threads: 0,
             device: DeviceChoice::Auto,
             publish_every: 10,
             checkpoint_every: 0,
@@ -320,8 +322,8 @@ impl FleetConfig {
             return bad("actors.deterministic_envs must be ≤ actors.envs");
         }
         self.sac_config()?;
-        if self.learner.threads == 0 || self.learner.publish_every == 0 {
-            return bad("learner.threads and learner.publish_every must be ≥ 1");
+        if self.learner.publish_every == 0 {
+            return bad("learner.publish_every must be ≥ 1");
         }
         if self.evaluator.enabled && self.evaluator.instances == 0 {
             return bad("evaluator.instances must be ≥ 1");

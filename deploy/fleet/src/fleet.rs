@@ -403,6 +403,7 @@ impl Fleet {
             stored: p.stored,
             updates: learner_line.as_ref().map_or(p.updates, |l| l.updates),
             updates_per_second: self.progress.this_run().1 as f64 / seconds.max(1e-9),
+            learner_threads: learner_line.as_ref().and_then(|l| l.threads),
             policy_version: learner_line
                 .as_ref()
                 .map_or(p.policy_version, |l| l.policy_version),

@@ -25,6 +25,9 @@ pub struct FleetSummary {
     pub stored: u64,
     pub updates: u64,
     pub updates_per_second: f64,
+    /// The learner's libtorch threads at its end (the start-up trial's choice under
+    /// `threads = 0`); none when it did not report.
+    pub learner_threads: Option<i32>,
     pub policy_version: u64,
     /// Newest version any actor acted with, and the oldest among the actors.
     pub actor_versions: (u64, u64),
@@ -61,7 +64,10 @@ pub fn summary_table(s: &FleetSummary) -> String {
         ("transitions stored by the shards", s.stored.to_string()),
         (
             "learner updates",
-            format!("{} ({:.1}/s)", s.updates, s.updates_per_second),
+            match s.learner_threads {
+                Some(t) => format!("{} ({:.1}/s, {t} threads)", s.updates, s.updates_per_second),
+                None => format!("{} ({:.1}/s)", s.updates, s.updates_per_second),
+            },
         ),
         (
             "policy version (learner / actors newest–oldest)",

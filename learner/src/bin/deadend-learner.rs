@@ -100,7 +100,8 @@ struct TrainArgs {
     #[arg(long)]
     #[serde(rename = "sac.publish_every")]
     publish_every: Option<u64>,
-    /// libtorch intra-op threads on the CPU.
+    /// libtorch intra-op threads on the CPU (0: time 1 and 2 threads on the updates,
+    /// beside the actors, keep the faster, and time them again every 3,000 updates).
     #[arg(long)]
     #[serde(rename = "sac.threads")]
     threads: Option<i32>,
@@ -147,6 +148,7 @@ fn main() -> Result<()> {
                 updates: summary.updates,
                 policy_version: summary.policy_version,
                 checkpoint: summary.checkpoint,
+                threads: Some(summary.threads),
             }));
         }
         Command::ExportPolicy { checkpoint, out } => {

@@ -340,6 +340,7 @@ pub fn conditioned_env(cli: &Cli) -> anyhow::Result<EnvConfig> {
         beam_dropout: cli.beam_dropout,
         odometry_drift: cli.odometry_drift,
         actuation_delay: cli.actuation_delay,
+        actuation_delay_max: 0,
     };
     cfg.conditions.validate().map_err(|e| {
         anyhow::anyhow!(

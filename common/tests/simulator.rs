@@ -666,3 +666,37 @@ fn a_real_robots_conditions_change_what_is_sensed_and_when_it_moves_not_the_trut
     assert!((40..=105).contains(&dropped), "{dropped} of 360 dropped");
     assert_eq!(ideal.ranges().iter().filter(|r| r.is_infinite()).count(), 0);
 }
+
+#[test]
+fn a_randomised_delay_varies_by_episode_and_repeats_with_the_seed() {
+    use deadend_common::sim::conditions::RobotConditions;
+    let c = [(-5.0, -5.0), (5.0, -5.0), (5.0, 5.0), (-5.0, 5.0)].map(|(x, y)| Vec2::new(x, y));
+    let room = Obstacles {
+        walls: (0..4).map(|i| wall(c[i], c[(i + 1) % 4], 0.05)).collect(),
+        cylinders: vec![],
+    };
+    let mut env = DeadEndEnv::new(
+        task(room, Pose::default(), Vec2::new(3.0, 0.0)),
+        EnvConfig {
+            conditions: RobotConditions {
+                actuation_delay_max: 3,
+                ..Default::default()
+            },
+            ..EnvConfig::default()
+        },
+    );
+    // The delay of an episode: the steps a full-speed command waits before it moves.
+    let mut delay_of = |seed: u64| {
+        env.reset(seed);
+        (0..10)
+            .position(|_| env.step([1.0, 0.0]).info.pose.x > 0.0)
+            .expect("moves within 10 steps")
+    };
+    let delays: Vec<usize> = (0..60).map(&mut delay_of).collect();
+    for d in 0..=3 {
+        assert!(delays.contains(&d), "delay {d} never drawn: {delays:?}");
+    }
+    assert!(delays.iter().all(|&d| d <= 3), "{delays:?}");
+    let again: Vec<usize> = (0..60).map(&mut delay_of).collect();
+    assert_eq!(delays, again, "the same seed gives the same delay");
+}

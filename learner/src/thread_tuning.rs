@@ -14,7 +14,7 @@
 //! included, so a count that starves the actors of CPU is not credited with speed the
 //! fleet never sees.
 
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 /// How the trial runs.
 #[derive(Debug, Clone, PartialEq)]
@@ -217,7 +217,8 @@ fn decide(trial: &ThreadTrial, block_seconds: &[f64]) -> ThreadChoice {
         .map(|(i, &t)| {
             let mut secs: Vec<f64> = block_seconds.iter().skip(i).step_by(n).copied().collect();
             secs.sort_by(f64::total_cmp);
-            let median = secs[secs.len() / 2].max(Duration::from_nanos(1).as_secs_f64());
+            // A block timed at zero (a clock that did not move) must not divide by zero.
+            let median = secs[secs.len() / 2].max(1e-9);
             (t, trial.block_updates as f64 / median)
         })
         .collect();
@@ -232,6 +233,7 @@ fn decide(trial: &ThreadTrial, block_seconds: &[f64]) -> ThreadChoice {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::time::Duration;
 
     fn trial() -> ThreadTrial {
         ThreadTrial {

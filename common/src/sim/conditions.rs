@@ -22,6 +22,10 @@ pub struct RobotConditions {
     /// Control periods between a command and its effect; the robot keeps executing the
     /// older commands meanwhile, standing still at the start (0).
     pub actuation_delay: u32,
+    /// Domain randomisation for training: when above `actuation_delay`, each episode
+    /// draws its delay uniformly from `actuation_delay..=actuation_delay_max` (0: the
+    /// delay is `actuation_delay` in every episode).
+    pub actuation_delay_max: u32,
 }
 
 /// The largest actuation delay accepted, control periods (5 s at 10 Hz).
@@ -53,7 +57,30 @@ impl RobotConditions {
                 self.actuation_delay
             ));
         }
+        if self.actuation_delay_max > MAX_ACTUATION_DELAY {
+            return Err(format!(
+                "conditions.actuation_delay_max = {}: at most {MAX_ACTUATION_DELAY} control periods",
+                self.actuation_delay_max
+            ));
+        }
+        if self.actuation_delay_max != 0 && self.actuation_delay_max < self.actuation_delay {
+            return Err(format!(
+                "conditions.actuation_delay_max = {}: must be 0 or at least actuation_delay = {}",
+                self.actuation_delay_max, self.actuation_delay
+            ));
+        }
         Ok(())
+    }
+
+    /// This episode's actuation delay: `actuation_delay`, or with randomisation a draw
+    /// from `actuation_delay..=actuation_delay_max` (no draw without it, so a fixed
+    /// delay leaves `rng`'s stream as it was).
+    pub fn draw_actuation_delay<R: Rng>(&self, rng: &mut R) -> u32 {
+        if self.actuation_delay_max > self.actuation_delay {
+            rng.random_range(self.actuation_delay..=self.actuation_delay_max)
+        } else {
+            self.actuation_delay
+        }
     }
 }
 
@@ -230,7 +257,50 @@ mod tests {
             .contains("actuation_delay")
         );
         assert!(
+            bad(RobotConditions {
+                actuation_delay: 3,
+                actuation_delay_max: 2,
+                ..Default::default()
+            })
+            .contains("actuation_delay_max")
+        );
+        assert!(
+            bad(RobotConditions {
+                actuation_delay_max: 51,
+                ..Default::default()
+            })
+            .contains("actuation_delay_max")
+        );
+        assert!(
             RobotConditions::default().validate().is_ok() && RobotConditions::default().is_ideal()
         );
+    }
+
+    #[test]
+    fn a_randomised_delay_covers_its_range_and_a_fixed_one_draws_nothing() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+        let random = RobotConditions {
+            actuation_delay: 1,
+            actuation_delay_max: 3,
+            ..Default::default()
+        };
+        let mut seen = [0usize; 5];
+        for _ in 0..4000 {
+            seen[random.draw_actuation_delay(&mut rng) as usize] += 1;
+        }
+        assert_eq!(seen[0] + seen[4], 0, "outside 1..=3: {seen:?}");
+        for (d, &n) in seen.iter().enumerate().take(4).skip(1) {
+            assert!(
+                (1150..1520).contains(&n),
+                "delay {d} drawn {n} times of 4000"
+            );
+        }
+        let fixed = RobotConditions {
+            actuation_delay: 2,
+            ..Default::default()
+        };
+        let before = rng.clone();
+        assert_eq!(fixed.draw_actuation_delay(&mut rng), 2);
+        assert_eq!(rng, before, "a fixed delay must not draw");
     }
 }

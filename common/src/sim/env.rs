@@ -183,7 +183,8 @@ impl DeadEndEnv {
         self.pose = self.task.start;
         let c = self.cfg.conditions;
         self.odometry = Odometry::new(self.pose, c.odometry_drift, &mut self.conditions_rng);
-        self.delay = ActuationDelay::new(c.actuation_delay);
+        // Drawn after the odometry error, so randomising the delay leaves that unchanged.
+        self.delay = ActuationDelay::new(c.draw_actuation_delay(&mut self.conditions_rng));
         self.prev = Twist::default();
         self.collisions = 0;
         self.steps = 0;

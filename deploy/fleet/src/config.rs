@@ -321,6 +321,12 @@ impl FleetConfig {
         if self.actors.deterministic_envs > self.actors.envs {
             return bad("actors.deterministic_envs must be ≤ actors.envs");
         }
+        // Refused here, before any process starts, rather than by each actor.
+        self.actors
+            .env
+            .conditions
+            .validate()
+            .map_err(|e| FleetConfigError(format!("actors.env.{e}")))?;
         self.sac_config()?;
         if self.learner.publish_every == 0 {
             return bad("learner.publish_every must be ≥ 1");
@@ -454,6 +460,49 @@ mod tests {
         same.run_dir = local.run_dir.clone();
         assert_eq!(same, local);
         tight.validate().unwrap();
+    }
+
+    #[test]
+    fn every_experiment_fleet_file_loads_and_the_delay_variant_changes_one_key() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+        let mut files: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .collect();
+        files.sort();
+        assert!(
+            files.len() >= 20,
+            "{} fleet files in {}",
+            files.len(),
+            dir.display()
+        );
+        for f in &files {
+            let cfg: FleetConfig = deadend_common::config::file::load(Some(f))
+                .unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+            cfg.validate()
+                .unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        }
+        let load = |f: &str| -> FleetConfig {
+            deadend_common::config::file::load(Some(&dir.join(f))).unwrap()
+        };
+        let (local, delay) = (load("../local.toml"), load("a-delay-random.toml"));
+        assert_eq!(delay.actors.env.conditions.actuation_delay_max, 3);
+        let mut same = delay.clone();
+        same.actors.env.conditions = local.actors.env.conditions;
+        assert_eq!(
+            same, local,
+            "a-delay-random.toml differs from local.toml elsewhere"
+        );
+        let bad: FleetConfig = toml::from_str(
+            "[actors.env.conditions]\nactuation_delay = 3\nactuation_delay_max = 2\n",
+        )
+        .unwrap();
+        let e = bad.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("actors.env.conditions.actuation_delay_max"),
+            "{e}"
+        );
     }
 
     #[test]

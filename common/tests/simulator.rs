@@ -600,16 +600,20 @@ fn lidar_matches_brute_force_on_generated_instances() {
     assert!(checked > 200);
 }
 
-#[test]
-fn a_real_robots_conditions_change_what_is_sensed_and_when_it_moves_not_the_truth() {
-    use deadend_common::sim::conditions::RobotConditions;
-    // A 10 m square room, so every beam has a return.
+/// A 10 m square room, so every beam has a return, with the goal 3 m ahead of the start.
+fn square_room_task() -> Arc<Task> {
     let c = [(-5.0, -5.0), (5.0, -5.0), (5.0, 5.0), (-5.0, 5.0)].map(|(x, y)| Vec2::new(x, y));
     let room = Obstacles {
         walls: (0..4).map(|i| wall(c[i], c[(i + 1) % 4], 0.05)).collect(),
         cylinders: vec![],
     };
-    let t = task(room, Pose::default(), Vec2::new(3.0, 0.0));
+    task(room, Pose::default(), Vec2::new(3.0, 0.0))
+}
+
+#[test]
+fn a_real_robots_conditions_change_what_is_sensed_and_when_it_moves_not_the_truth() {
+    use deadend_common::sim::conditions::RobotConditions;
+    let t = square_room_task();
     let with = |conditions| {
         let mut env = DeadEndEnv::new(
             t.clone(),
@@ -670,13 +674,8 @@ fn a_real_robots_conditions_change_what_is_sensed_and_when_it_moves_not_the_trut
 #[test]
 fn a_randomised_delay_varies_by_episode_and_repeats_with_the_seed() {
     use deadend_common::sim::conditions::RobotConditions;
-    let c = [(-5.0, -5.0), (5.0, -5.0), (5.0, 5.0), (-5.0, 5.0)].map(|(x, y)| Vec2::new(x, y));
-    let room = Obstacles {
-        walls: (0..4).map(|i| wall(c[i], c[(i + 1) % 4], 0.05)).collect(),
-        cylinders: vec![],
-    };
     let mut env = DeadEndEnv::new(
-        task(room, Pose::default(), Vec2::new(3.0, 0.0)),
+        square_room_task(),
         EnvConfig {
             conditions: RobotConditions {
                 actuation_delay_max: 3,

@@ -11,7 +11,7 @@ use clap::Parser;
 use deadend_actor::eval::run_trial;
 use deadend_actor::methods::teb::{TebMethod, TebMethodConfig};
 use deadend_actor::methods::{Method, Sensing};
-use deadend_actor::planning::teb::{Optimized, Stop, TebGradient};
+use deadend_actor::planning::teb::{Band, Optimized, Stop, TebGradient};
 use deadend_common::sim::env::EnvConfig;
 use deadend_common::world::generator::{
     BENCHMARK_GENERATIONS, BENCHMARK_PER_CELL, GeneratorConfig, benchmark_specs,
@@ -38,6 +38,65 @@ struct Row {
     driven: Vec<Optimized>,
     shadow: Vec<Optimized>,
     action_gap: f32,
+    /// The driven command's v̂, and the driven band's shortest chord, m.
+    speed: f32,
+    shortest_chord: f64,
+    /// At the driven band after the step: ‖g_cd − g_an‖ / ‖g_an‖ of the two gradients,
+    /// and what the parameter where they differ most is.
+    gradient_gap: f64,
+    /// The same for the obstacle terms alone and for the edges alone (both over ‖g_an‖).
+    obstacle_gap: f64,
+    edge_gap: f64,
+    widest: Parameter,
+    sources: [usize; 3],
+}
+
+/// A band parameter, by what it is.
+#[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
+enum Parameter {
+    /// An interval at the 0.01 s floor the optimiser clamps it to.
+    IntervalAtFloor,
+    Interval,
+    /// A pose coordinate next to a chord under 1 mm.
+    PoseByShortChord,
+    Pose,
+}
+
+/// The parameter (poses 1..n−1 as x, y, θ, then the intervals) where `cd` and `an`
+/// differ most, by kind.
+fn widest_gap(band: &Band, cd: &[f64], an: &[f64]) -> Parameter {
+    let Some(k) =
+        (0..cd.len()).max_by(|&a, &b| (cd[a] - an[a]).abs().total_cmp(&(cd[b] - an[b]).abs()))
+    else {
+        return Parameter::Pose;
+    };
+    let poses = 3 * (band.poses.len() - 2);
+    if k >= poses {
+        if band.dts[k - poses] <= 0.01 + 1e-12 {
+            Parameter::IntervalAtFloor
+        } else {
+            Parameter::Interval
+        }
+    } else {
+        let j = k / 3 + 1;
+        let chord =
+            |a: usize, b: usize| (band.poses[b].position() - band.poses[a].position()).norm();
+        if chord(j - 1, j).min(chord(j, j + 1)) < 1e-3 {
+            Parameter::PoseByShortChord
+        } else {
+            Parameter::Pose
+        }
+    }
+}
+
+/// The shortest chord between consecutive poses of a band, m: a zero-length interval
+/// is where the direction of motion (the chord's sign along the heading) can flip
+/// within a finite difference's step.
+fn shortest_chord(band: &Band) -> f64 {
+    band.poses
+        .windows(2)
+        .map(|w| (w[1].position() - w[0].position()).norm())
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// TEB that also plans every step with the other gradient from the same state.
@@ -58,10 +117,34 @@ impl Method for Audit {
         let a = self.main.act(s);
         let b = shadow.act(s);
         if !self.main.optimized().is_empty() {
+            let g = self.main.gradients();
+            let (cd, an) = (&g.central, &g.analytic);
+            let norm = |v: &mut dyn Iterator<Item = f64>| v.map(|g| g * g).sum::<f64>().sqrt();
+            let scale = norm(&mut an.iter().copied()).max(1e-300);
+            let gradient_gap = norm(&mut cd.iter().zip(an).map(|(c, a)| c - a)) / scale;
+            let obstacle_gap = norm(
+                &mut g
+                    .obstacle_central
+                    .iter()
+                    .zip(&g.obstacle_analytic)
+                    .map(|(c, a)| c - a),
+            ) / scale;
+            let edge_gap = norm(
+                &mut (0..cd.len())
+                    .map(|k| (cd[k] - g.obstacle_central[k]) - (an[k] - g.obstacle_analytic[k])),
+            ) / scale;
+            let widest = widest_gap(self.main.band(), cd, an);
             self.rows.push(Row {
                 driven: self.main.optimized().to_vec(),
                 shadow: shadow.optimized().to_vec(),
                 action_gap: (a[0] - b[0]).abs().max((a[1] - b[1]).abs()),
+                speed: a[0],
+                shortest_chord: shortest_chord(self.main.band()),
+                gradient_gap,
+                obstacle_gap,
+                edge_gap,
+                widest,
+                sources: g.obstacle_gap_sources,
             });
         }
         a
@@ -90,9 +173,11 @@ fn main() -> anyhow::Result<()> {
     cfg.teb.gradient = cli.drive;
     let other = match cli.drive {
         TebGradient::CentralDifferences => TebGradient::Analytic,
-        TebGradient::Analytic => TebGradient::CentralDifferences,
+        TebGradient::Analytic
+        | TebGradient::CentralDifferencesFixedDirection
+        | TebGradient::AnalyticEdges => TebGradient::CentralDifferences,
     };
-    let results: Vec<(bool, Vec<Row>)> = scenarios
+    let results: Vec<(bool, bool, Vec<Row>)> = scenarios
         .par_iter()
         .map(|sc| {
             let mut audit = Audit {
@@ -101,10 +186,10 @@ fn main() -> anyhow::Result<()> {
                 rows: Vec::new(),
             };
             let t = run_trial("teb", &mut audit, sc, &env);
-            (t.success, audit.rows)
+            (t.success, t.truncated, audit.rows)
         })
         .collect();
-    let rows: Vec<&Row> = results.iter().flat_map(|r| &r.1).collect();
+    let rows: Vec<&Row> = results.iter().flat_map(|r| &r.2).collect();
     let successes = results.iter().filter(|r| r.0).count();
     println!(
         "{} instances, driven by {:?} at {} iterations: {successes} escaped; {} planning steps",
@@ -206,5 +291,73 @@ fn main() -> anyhow::Result<()> {
             sel.len()
         );
     }
+    // Does the driven robot stand still, and on what bands? Over all steps, and over
+    // the steps of the trials that ran out of time.
+    let still = |rs: &[&Row]| {
+        let n = rs.len().max(1) as f64;
+        (
+            rs.len(),
+            100.0 * rs.iter().filter(|r| r.speed.abs() < 0.02).count() as f64 / n,
+            100.0 * rs.iter().filter(|r| r.shortest_chord < 1e-3).count() as f64 / n,
+            100.0 * rs.iter().filter(|r| r.shortest_chord < 1e-5).count() as f64 / n,
+            100.0
+                * rs.iter()
+                    .filter(|r| r.speed.abs() < 0.02 && r.shortest_chord < 1e-3)
+                    .count() as f64
+                / n,
+        )
+    };
+    let timed_out: Vec<&Row> = results.iter().filter(|r| r.1).flat_map(|r| &r.2).collect();
+    println!();
+    println!(
+        "| driven steps | steps | command v̂ within ±0.02 % | a chord under 1 mm % | under 0.01 mm % | v̂ within ±0.02 and a chord under 1 mm % |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for (label, rs) in [("all", rows.clone()), ("of the time-outs", timed_out)] {
+        let (n, s, c, c5, b) = still(&rs);
+        println!("| {label} | {n} | {s:.1} | {c:.1} | {c5:.1} | {b:.1} |");
+    }
+    // How far apart the two gradients are where the driven optimisation ended.
+    let mut gaps: Vec<f64> = rows.iter().map(|r| r.gradient_gap).collect();
+    gaps.sort_by(f64::total_cmp);
+    let at = |p: f64| gaps[((gaps.len() as f64 - 1.0) * p) as usize];
+    println!();
+    println!(
+        "the two gradients at the driven band after each step, ‖cd − analytic‖ / ‖analytic‖: median {:.1e}, 90th {:.1e}, 99th {:.1e}, largest {:.1e}; above 1e-3 in {} of {} steps",
+        at(0.5),
+        at(0.9),
+        at(0.99),
+        at(1.0),
+        gaps.iter().filter(|&&g| g > 1e-3).count(),
+        gaps.len()
+    );
+    let apart: Vec<&&Row> = rows.iter().filter(|r| r.gradient_gap > 1e-3).collect();
+    for kind in [
+        Parameter::IntervalAtFloor,
+        Parameter::Interval,
+        Parameter::PoseByShortChord,
+        Parameter::Pose,
+    ] {
+        println!(
+            "  of those, widest at {kind:?}: {}",
+            apart.iter().filter(|r| r.widest == kind).count()
+        );
+    }
+    println!(
+        "  of those, the obstacle terms' gradients alone differ by more than 1e-3 in {}, the edges' in {}",
+        apart.iter().filter(|r| r.obstacle_gap > 1e-3).count(),
+        apart.iter().filter(|r| r.edge_gap > 1e-3).count()
+    );
+    let sources = rows.iter().fold([0; 3], |a, r| {
+        [
+            a[0] + r.sources[0],
+            a[1] + r.sources[1],
+            a[2] + r.sources[2],
+        ]
+    });
+    println!(
+        "poses whose obstacle gradients differ (by more than 1e-6), over all steps: at a tie of the two footprint circles {}, at a kink of the distance field's interpolation {}, neither {}",
+        sources[0], sources[1], sources[2]
+    );
     Ok(())
 }

@@ -86,6 +86,12 @@ impl TebMethod {
         }
     }
 
+    /// [`Teb::gradients`] at the last step's band, on the grid and at the speed it
+    /// leaves for the next one (the gradient audit).
+    pub fn gradients(&self) -> crate::planning::teb::BandGradients {
+        self.teb.gradients(&self.band, &self.grid, self.speed)
+    }
+
     /// What each optimisation of the last step did (empty after a recovery step).
     pub fn optimized(&self) -> &[Optimized] {
         &self.optimized

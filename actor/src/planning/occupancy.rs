@@ -21,6 +21,17 @@ pub(crate) const NEIGHBOURS: [(i64, i64); 8] = [
     (-1, -1),
 ];
 
+/// The four cell-centre distances around a point, and where it lies between them
+/// (t ∈ [0, 1) from the lower-left centre).
+struct Patch {
+    d00: f64,
+    d10: f64,
+    d01: f64,
+    d11: f64,
+    tx: f64,
+    ty: f64,
+}
+
 /// An occupancy grid of square cells.
 #[derive(Debug, Clone)]
 pub struct OccupancyGrid {
@@ -304,29 +315,75 @@ impl OccupancyGrid {
     /// The distance field bilinearly interpolated between cell centres, m: continuous,
     /// so an optimiser sees its slope (TEB's obstacle term).
     pub fn distance_smooth(&self, p: Vec2) -> f64 {
-        self.distance_smooth_gradient(p).0
+        // The value alone, with the arithmetic of `distance_smooth_gradient`: TEB's
+        // line search and finite differences call this, and need no slope.
+        match self.patch(p) {
+            None => self.distance_at(p),
+            Some(Patch {
+                d00,
+                d10,
+                d01,
+                d11,
+                tx,
+                ty,
+            }) => {
+                let lo = d00 * (1.0 - tx) + d10 * tx;
+                let hi = d01 * (1.0 - tx) + d11 * tx;
+                lo * (1.0 - ty) + hi * ty
+            }
+        }
+    }
+
+    /// The bilinear patch holding `p`, or `None` outside the cell centres' hull.
+    fn patch(&self, p: Vec2) -> Option<Patch> {
+        let fx = (p.x - self.origin.x) / self.resolution - 0.5;
+        let fy = (p.y - self.origin.y) / self.resolution - 0.5;
+        let (w, h) = (self.width as f64, self.height as f64);
+        if fx.is_nan() || fy.is_nan() || fx < 0.0 || fy < 0.0 || fx >= w - 1.0 || fy >= h - 1.0 {
+            return None;
+        }
+        let (ix, iy) = (fx as usize, fy as usize);
+        let (tx, ty) = (fx - ix as f64, fy - iy as f64);
+        let d = |x: usize, y: usize| (self.distance[y * self.width + x] as f64).min(1e3);
+        Some(Patch {
+            d00: d(ix, iy),
+            d10: d(ix + 1, iy),
+            d01: d(ix, iy + 1),
+            d11: d(ix + 1, iy + 1),
+            tx,
+            ty,
+        })
     }
 
     /// [`distance_smooth`](Self::distance_smooth) and its gradient (∂/∂x, ∂/∂y), the
     /// slope of the bilinear patch holding `p` (0 outside the cell centres' hull, where
     /// the value is the cell's own).
     pub fn distance_smooth_gradient(&self, p: Vec2) -> (f64, Vec2) {
-        let fx = (p.x - self.origin.x) / self.resolution - 0.5;
-        let fy = (p.y - self.origin.y) / self.resolution - 0.5;
-        let (w, h) = (self.width as f64, self.height as f64);
-        if fx.is_nan() || fy.is_nan() || fx < 0.0 || fy < 0.0 || fx >= w - 1.0 || fy >= h - 1.0 {
+        let Some(Patch {
+            d00,
+            d10,
+            d01,
+            d11,
+            tx,
+            ty,
+        }) = self.patch(p)
+        else {
             return (self.distance_at(p), Vec2::new(0.0, 0.0));
-        }
-        let (ix, iy) = (fx as usize, fy as usize);
-        let (tx, ty) = (fx - ix as f64, fy - iy as f64);
-        let d = |x: usize, y: usize| (self.distance[y * self.width + x] as f64).min(1e3);
-        let (d00, d10, d01, d11) = (d(ix, iy), d(ix + 1, iy), d(ix, iy + 1), d(ix + 1, iy + 1));
+        };
         let lo = d00 * (1.0 - tx) + d10 * tx;
         let hi = d01 * (1.0 - tx) + d11 * tx;
         // ∂/∂x = ((d₁₀ − d₀₀)(1 − t_y) + (d₁₁ − d₀₁) t_y) / res, ∂/∂y = (hi − lo) / res.
         let gx = ((d10 - d00) * (1.0 - ty) + (d11 - d01) * ty) / self.resolution;
         let gy = (hi - lo) / self.resolution;
         (lo * (1.0 - ty) + hi * ty, Vec2::new(gx, gy))
+    }
+
+    /// Where `p` lies in its bilinear patch of [`distance_smooth`](Self::distance_smooth),
+    /// (t_x, t_y) ∈ [0, 1)²: the slope jumps across t = 0 (the gradient audit).
+    pub fn patch_offsets(&self, p: Vec2) -> (f64, f64) {
+        let fx = (p.x - self.origin.x) / self.resolution - 0.5;
+        let fy = (p.y - self.origin.y) / self.resolution - 0.5;
+        (fx - fx.floor(), fy - fy.floor())
     }
 
     /// Footprint check with the distance field's shortcuts: clearly free when the

@@ -64,6 +64,19 @@ pub struct TebConfig {
     pub gradient: TebGradient,
 }
 
+/// A band's gradients both ways, whole and of the obstacle terms alone
+/// ([`Teb::gradients`]).
+#[derive(Debug, Clone, Default)]
+pub struct BandGradients {
+    pub central: Vec<f64>,
+    pub analytic: Vec<f64>,
+    pub obstacle_central: Vec<f64>,
+    pub obstacle_analytic: Vec<f64>,
+    /// Inner poses whose obstacle gradients differ by more than 1e-6: at a tie of the
+    /// two footprint circles, at a kink of the distance field's interpolation, neither.
+    pub obstacle_gap_sources: [usize; 3],
+}
+
 /// The gradient L-BFGS is given.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
@@ -74,6 +87,16 @@ pub enum TebGradient {
     /// Written out term by term: 8.4× faster on the benchmark, but not the same
     /// numbers (README "TEB's speed").
     Analytic,
+    /// Central differences with each interval's direction of motion (the sign of its
+    /// chord along the heading) held at the point differentiated: the objective's
+    /// derivative where it is smooth, as `Analytic` writes it, so the difference
+    /// from `CentralDifferences` is what the finite step sees of that sign's jumps.
+    /// For the gradient audit (README "Where the two gradients part").
+    CentralDifferencesFixedDirection,
+    /// The edges' gradient written out, the obstacle terms' by central differences:
+    /// the obstacle term is where the objective has its kinks (README "Where the two
+    /// gradients part").
+    AnalyticEdges,
 }
 
 impl Default for TebConfig {
@@ -287,6 +310,7 @@ impl Teb {
             last: band.poses[n - 1],
             n,
             v0,
+            directions: None,
         };
         let x0 = problem.pack(band);
         let start = problem.total(&x0);
@@ -317,6 +341,33 @@ impl Teb {
             end: problem.total(&best),
             iterations,
             stop,
+        }
+    }
+
+    /// The objective's gradients at `band` both ways, over the parameters
+    /// [`optimize`](Self::optimize) moves: for the gradient audit
+    /// (`examples/teb_gradient_audit.rs`). Empty for a band of fewer than two poses.
+    pub fn gradients(&self, band: &Band, grid: &OccupancyGrid, v0: f64) -> BandGradients {
+        let n = band.poses.len();
+        if n < 2 {
+            return BandGradients::default();
+        }
+        let problem = BandCost {
+            teb: self,
+            grid,
+            first: band.poses[0],
+            last: band.poses[n - 1],
+            n,
+            v0,
+            directions: None,
+        };
+        let x = problem.pack(band);
+        BandGradients {
+            central: problem.central_differences(&x, false),
+            analytic: problem.analytic(&x),
+            obstacle_central: problem.obstacle_central_differences(&x),
+            obstacle_analytic: problem.obstacle_analytic(&x),
+            obstacle_gap_sources: problem.obstacle_gap_sources(&x, 1.0),
         }
     }
 
@@ -411,7 +462,8 @@ mod tests {
         assert!(cmd[0] < -0.05, "should back up: {cmd:?}");
     }
 
-    /// Both gradients (the sparse central differences and the analytic one) equal
+    /// Every gradient (the sparse central differences, also with the directions held,
+    /// the analytic one, and the analytic edges with differenced obstacle terms) equals
     /// central differences of the whole objective, on
     /// bands that press on a wall, turn tighter than the car can, reverse and
     /// speed up, so that every kind of term is active somewhere.
@@ -461,10 +513,31 @@ mod tests {
                 last: band.poses[n - 1],
                 n,
                 v0,
+                directions: None,
             };
             let x = problem.pack(&band);
             let analytic = problem.analytic(&x);
-            let sparse = problem.central_differences(&x);
+            let sparse = problem.central_differences(&x, false);
+            // No chord here is within a finite step of turning round, so holding the
+            // directions changes no probe.
+            assert_eq!(problem.central_differences(&x, true), sparse);
+            let analytic_edges = problem.analytic_edges(&x);
+            // The obstacle terms' differences share each heading's sine and cosine
+            // between a position's probes, and give the same numbers as differencing
+            // the obstacle term pose by pose.
+            let obstacle_cd = problem.obstacle_central_differences(&x);
+            for (k, g) in obstacle_cd.iter().enumerate().take(3 * (n - 2)) {
+                let (mut up, mut down) = (x.clone(), x.clone());
+                up[k] += 1e-5;
+                down[k] -= 1e-5;
+                let j = k / 3 + 1;
+                let plain = (problem.obstacle(&up, j) - problem.obstacle(&down, j)) / 2e-5;
+                assert_eq!(plain.to_bits(), g.to_bits(), "parameter {k}");
+            }
+            assert!(
+                obstacle_cd.iter().any(|g| g.abs() > 1e-3),
+                "the wall is pressed on"
+            );
             let h = 1e-6;
             for k in 0..x.len() {
                 let (mut up, mut down) = (x.clone(), x.clone());
@@ -475,6 +548,11 @@ mod tests {
                     (full - sparse[k]).abs() <= 1e-4 * (1.0 + full.abs()),
                     "band to {goal:?}, parameter {k}: {full} vs sparse {}",
                     sparse[k]
+                );
+                assert!(
+                    (full - analytic_edges[k]).abs() <= 1e-4 * (1.0 + full.abs()),
+                    "band to {goal:?}, parameter {k}: {full} vs analytic edges {}",
+                    analytic_edges[k]
                 );
                 assert!(
                     (full - analytic[k]).abs() <= 1e-4 * (1.0 + full.abs()),

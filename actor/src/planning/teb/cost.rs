@@ -30,6 +30,9 @@ pub(super) struct BandCost<'a> {
     pub(super) last: Pose,
     pub(super) n: usize,
     pub(super) v0: f64,
+    /// Each interval's direction of motion, ±1, where it is held rather than read
+    /// from the chord ([`TebGradient::CentralDifferencesFixedDirection`]).
+    pub(super) directions: Option<&'a [f64]>,
 }
 
 /// Signed speed and yaw rate of one interval with their partial derivatives.
@@ -121,14 +124,21 @@ impl BandCost<'_> {
         let (a, b) = (self.pose(x, i), self.pose(x, i + 1));
         let dti = x[self.first_interval() + i].max(MIN_DT);
         let d = b.position() - a.position();
-        let (sa, ca) = trig[i];
-        let along = d.x * ca + d.y * sa;
-        let dir = if along >= 0.0 { 1.0 } else { -1.0 };
+        let dir = match self.directions {
+            Some(held) => held[i],
+            None => Self::direction(d, trig[i]),
+        };
         (
             dir * d.norm() / dti,
             wrap_angle(b.theta - a.theta) / dti,
             dti,
         )
+    }
+
+    /// +1 where chord `d` points along the heading (sin θ, cos θ) `trig`, else −1.
+    fn direction(d: Vec2, (sa, ca): (f64, f64)) -> f64 {
+        let along = d.x * ca + d.y * sa;
+        if along >= 0.0 { 1.0 } else { -1.0 }
     }
 
     /// [`motion`](Self::motion) with its partial derivatives; the direction (the sign
@@ -330,11 +340,27 @@ impl BandCost<'_> {
     }
 
     /// Central differences, (f(x + h) − f(x − h)) / 2h, over only the terms each
-    /// parameter enters: O(n) per gradient instead of O(n²).
-    pub(super) fn central_differences(&self, x: &[f64]) -> Vec<f64> {
+    /// parameter enters: O(n) per gradient instead of O(n²). `hold_directions`: with
+    /// every interval's direction of motion held at x's.
+    pub(super) fn central_differences(&self, x: &[f64], hold_directions: bool) -> Vec<f64> {
         let h = 1e-5;
         let mut probe = x.to_vec();
         let mut trig = self.trig(x);
+        let held: Vec<f64>;
+        let this = if hold_directions {
+            held = (0..self.n - 1)
+                .map(|i| {
+                    let d = self.pose(x, i + 1).position() - self.pose(x, i).position();
+                    Self::direction(d, trig[i])
+                })
+                .collect();
+            BandCost {
+                directions: Some(&held),
+                ..*self
+            }
+        } else {
+            *self
+        };
         let t0 = self.first_interval();
         let mut g = vec![0.0; x.len()];
         for k in 0..x.len() {
@@ -346,7 +372,7 @@ impl BandCost<'_> {
                 if let Some(j) = heading_of {
                     trig[j] = value.sin_cos();
                 }
-                self.local(&probe, k, &trig)
+                this.local(&probe, k, &trig)
             };
             let up = at(orig + h);
             let down = at(orig - h);
@@ -355,6 +381,94 @@ impl BandCost<'_> {
                 trig[j] = orig.sin_cos();
             }
             g[k] = (up - down) / (2.0 * h);
+        }
+        g
+    }
+
+    /// Central differences of the obstacle terms alone (each inner pose's own), the
+    /// same numbers as differencing [`obstacle`](Self::obstacle): a position's probes
+    /// share the heading's sine and cosine.
+    pub(super) fn obstacle_central_differences(&self, x: &[f64]) -> Vec<f64> {
+        let h = 1e-5;
+        let mut g = vec![0.0; x.len()];
+        for k in (0..self.first_interval()).step_by(3) {
+            let (px, py, theta) = (x[k], x[k + 1], x[k + 2]);
+            let trig = theta.sin_cos();
+            let at = |px, py, trig| self.obstacle_penalty(self.clearance_at(px, py, trig));
+            g[k] = (at(px + h, py, trig) - at(px - h, py, trig)) / (2.0 * h);
+            g[k + 1] = (at(px, py + h, trig) - at(px, py - h, trig)) / (2.0 * h);
+            g[k + 2] =
+                (at(px, py, (theta + h).sin_cos()) - at(px, py, (theta - h).sin_cos())) / (2.0 * h);
+        }
+        g
+    }
+
+    /// [`Teb::clearance`] at (x, y) heading (sin θ, cos θ): the same arithmetic as
+    /// `Pose::transform`'s rotation of each circle's offset.
+    fn clearance_at(&self, px: f64, py: f64, (s, c): (f64, f64)) -> f64 {
+        self.teb
+            .circles
+            .iter()
+            .map(|&off| {
+                let centre = Vec2::new(px, py) + Vec2::new(c * off - s * 0.0, s * off + c * 0.0);
+                self.grid.distance_smooth(centre) - self.teb.circle_radius
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The obstacle penalty of a clearance, w·(below the minimum distance)².
+    fn obstacle_penalty(&self, clear: f64) -> f64 {
+        let c = &self.teb.cfg;
+        c.weight_obstacle * below(clear, c.min_obstacle_dist, c.penalty_epsilon).powi(2)
+    }
+
+    /// Of the inner poses whose obstacle term's two gradients differ (by more than
+    /// 1e-6 of `scale`), how many have their two footprint circles' clearances within
+    /// 1e-4 m (a tie of the min), how many the nearer circle's centre within 1e-4 of a
+    /// cell of a patch edge (a kink of the interpolation), and how many neither.
+    pub(super) fn obstacle_gap_sources(&self, x: &[f64], scale: f64) -> [usize; 3] {
+        let cd = self.obstacle_central_differences(x);
+        let an = self.obstacle_analytic(x);
+        let mut counts = [0; 3];
+        for j in 1..self.n - 1 {
+            let k = 3 * (j - 1);
+            let gap = (k..k + 3)
+                .map(|i| (cd[i] - an[i]).abs())
+                .fold(0.0, f64::max);
+            if gap <= 1e-6 * scale {
+                continue;
+            }
+            let pose = self.pose(x, j);
+            let centres = self
+                .teb
+                .circles
+                .map(|off| pose.transform(Vec2::new(off, 0.0)));
+            let clear = centres.map(|c| self.grid.distance_smooth(c));
+            let nearer = if clear[0] <= clear[1] {
+                centres[0]
+            } else {
+                centres[1]
+            };
+            let (tx, ty) = self.grid.patch_offsets(nearer);
+            let edge = |t: f64| {
+                t < 1e-4 / self.grid.resolution() || t > 1.0 - 1e-4 / self.grid.resolution()
+            };
+            if (clear[0] - clear[1]).abs() < 1e-4 {
+                counts[0] += 1;
+            } else if edge(tx) || edge(ty) {
+                counts[1] += 1;
+            } else {
+                counts[2] += 1;
+            }
+        }
+        counts
+    }
+
+    /// The analytic gradient of the obstacle terms alone.
+    pub(super) fn obstacle_analytic(&self, x: &[f64]) -> Vec<f64> {
+        let mut g = vec![0.0; x.len()];
+        for i in 1..self.n - 1 {
+            self.obstacle_gradient(x, i, &mut g);
         }
         g
     }
@@ -372,6 +486,19 @@ impl BandCost<'_> {
         g
     }
 
+    /// The edges' analytic gradient and the obstacle terms' central differences: the
+    /// obstacle term is where the objective has its kinks (the nearer of the two
+    /// footprint circles, the patches of the interpolated distance field), which
+    /// central differences average over and an analytic slope takes from one side.
+    pub(super) fn analytic_edges(&self, x: &[f64]) -> Vec<f64> {
+        let trig = self.trig(x);
+        let mut g = self.obstacle_central_differences(x);
+        for i in 0..self.n - 1 {
+            self.edge_gradient(x, i, &trig, &mut g);
+        }
+        g
+    }
+
     /// Adds a pose's partials to `g` where the pose is a parameter (not the first or
     /// the last).
     fn add_pose(&self, g: &mut [f64], i: usize, p: &PoseGradient) {
@@ -384,10 +511,8 @@ impl BandCost<'_> {
     }
 
     /// The obstacle term of inner pose i.
-    fn obstacle(&self, x: &[f64], i: usize) -> f64 {
-        let c = &self.teb.cfg;
-        let clear = self.teb.clearance(self.grid, &self.pose(x, i));
-        c.weight_obstacle * below(clear, c.min_obstacle_dist, c.penalty_epsilon).powi(2)
+    pub(super) fn obstacle(&self, x: &[f64], i: usize) -> f64 {
+        self.obstacle_penalty(self.teb.clearance(self.grid, &self.pose(x, i)))
     }
 
     /// Adds ∂obstacle(i)/∂x to `g`: through the nearer footprint circle, centre
@@ -429,8 +554,10 @@ impl Gradient for BandCost<'_> {
     type Gradient = Vec<f64>;
     fn gradient(&self, x: &Self::Param) -> Result<Vec<f64>, ArgminError> {
         Ok(match self.teb.cfg.gradient {
-            TebGradient::CentralDifferences => self.central_differences(x),
+            TebGradient::CentralDifferences => self.central_differences(x, false),
+            TebGradient::CentralDifferencesFixedDirection => self.central_differences(x, true),
             TebGradient::Analytic => self.analytic(x),
+            TebGradient::AnalyticEdges => self.analytic_edges(x),
         })
     }
 }

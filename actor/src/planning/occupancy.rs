@@ -32,6 +32,17 @@ struct Patch {
     ty: f64,
 }
 
+impl Patch {
+    /// The patch's lower and upper rows interpolated at t_x.
+    fn rows(&self) -> (f64, f64) {
+        let tx = self.tx;
+        (
+            self.d00 * (1.0 - tx) + self.d10 * tx,
+            self.d01 * (1.0 - tx) + self.d11 * tx,
+        )
+    }
+}
+
 /// An occupancy grid of square cells.
 #[derive(Debug, Clone)]
 pub struct OccupancyGrid {
@@ -319,17 +330,9 @@ impl OccupancyGrid {
         // line search and finite differences call this, and need no slope.
         match self.patch(p) {
             None => self.distance_at(p),
-            Some(Patch {
-                d00,
-                d10,
-                d01,
-                d11,
-                tx,
-                ty,
-            }) => {
-                let lo = d00 * (1.0 - tx) + d10 * tx;
-                let hi = d01 * (1.0 - tx) + d11 * tx;
-                lo * (1.0 - ty) + hi * ty
+            Some(patch) => {
+                let (lo, hi) = patch.rows();
+                lo * (1.0 - patch.ty) + hi * patch.ty
             }
         }
     }
@@ -359,19 +362,18 @@ impl OccupancyGrid {
     /// slope of the bilinear patch holding `p` (0 outside the cell centres' hull, where
     /// the value is the cell's own).
     pub fn distance_smooth_gradient(&self, p: Vec2) -> (f64, Vec2) {
-        let Some(Patch {
+        let Some(patch) = self.patch(p) else {
+            return (self.distance_at(p), Vec2::new(0.0, 0.0));
+        };
+        let (lo, hi) = patch.rows();
+        let Patch {
             d00,
             d10,
             d01,
             d11,
-            tx,
             ty,
-        }) = self.patch(p)
-        else {
-            return (self.distance_at(p), Vec2::new(0.0, 0.0));
-        };
-        let lo = d00 * (1.0 - tx) + d10 * tx;
-        let hi = d01 * (1.0 - tx) + d11 * tx;
+            ..
+        } = patch;
         // ∂/∂x = ((d₁₀ − d₀₀)(1 − t_y) + (d₁₁ − d₀₁) t_y) / res, ∂/∂y = (hi − lo) / res.
         let gx = ((d10 - d00) * (1.0 - ty) + (d11 - d01) * ty) / self.resolution;
         let gy = (hi - lo) / self.resolution;

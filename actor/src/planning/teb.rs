@@ -303,15 +303,7 @@ impl Teb {
                 stop: Stop::Converged,
             };
         }
-        let problem = BandCost {
-            teb: self,
-            grid,
-            first: band.poses[0],
-            last: band.poses[n - 1],
-            n,
-            v0,
-            directions: None,
-        };
+        let problem = BandCost::new(self, grid, band, v0);
         let x0 = problem.pack(band);
         let start = problem.total(&x0);
         let solver = LBFGS::new(MoreThuenteLineSearch::new(), self.cfg.lbfgs_memory);
@@ -352,15 +344,7 @@ impl Teb {
         if n < 2 {
             return BandGradients::default();
         }
-        let problem = BandCost {
-            teb: self,
-            grid,
-            first: band.poses[0],
-            last: band.poses[n - 1],
-            n,
-            v0,
-            directions: None,
-        };
+        let problem = BandCost::new(self, grid, band, v0);
         let x = problem.pack(band);
         BandGradients {
             central: problem.central_differences(&x, false),
@@ -506,15 +490,7 @@ mod tests {
         for (start, goal, path, spacing, speed, v0) in cases {
             let band = Band::along(start, goal, path, spacing, speed);
             let n = band.poses.len();
-            let problem = BandCost {
-                teb: &teb,
-                grid: &grid,
-                first: band.poses[0],
-                last: band.poses[n - 1],
-                n,
-                v0,
-                directions: None,
-            };
+            let problem = BandCost::new(&teb, &grid, &band, v0);
             let x = problem.pack(&band);
             let analytic = problem.analytic(&x);
             let sparse = problem.central_differences(&x, false);

@@ -55,7 +55,22 @@ struct Motion {
 /// ∂/∂(x, y, θ) of one pose.
 type PoseGradient = [f64; 3];
 
-impl BandCost<'_> {
+impl<'a> BandCost<'a> {
+    /// The objective over `band`'s inner poses and intervals, its two ends pinned, for
+    /// a robot now moving at `v0` m/s.
+    pub(super) fn new(teb: &'a Teb, grid: &'a OccupancyGrid, band: &super::Band, v0: f64) -> Self {
+        let n = band.poses.len();
+        Self {
+            teb,
+            grid,
+            first: band.poses[0],
+            last: band.poses[n - 1],
+            n,
+            v0,
+            directions: None,
+        }
+    }
+
     pub(super) fn pack(&self, band: &super::Band) -> Vec<f64> {
         let mut x = Vec::with_capacity(3 * (self.n - 2) + self.n - 1);
         for p in &band.poses[1..self.n - 1] {

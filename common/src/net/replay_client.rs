@@ -3,6 +3,11 @@
 //! their sizes, turns in-shard draw probabilities into importance weights over the
 //! whole replay, sends priority updates back, and measures how long the learner waited.
 //!
+//! A stream survives its shard's faults: a restarted shard's new run is taken from its
+//! first batch (the old run's queued batches are dropped), batches lost on the way are
+//! found from the shard's status reports and take no room in the credit window, and a
+//! batch whose mix counted on a shard that fell silent is drawn again among the live.
+//!
 //! Mixing: a learner batch of B takes n_s items from shard s with
 //! (n_s) ~ Multinomial(B, |s| / Σ|s|); importance weights use the global draw
 //! probability P(i) = (|s| / N) · p_s(i), w_i = (N · P(i))^−β / max_j w_j.
@@ -83,6 +88,9 @@ struct ShardStream {
     beta: f32,
     prioritized: bool,
     lost_batches: u64,
+    /// Batch numbers `[start, end)` the shard sent that never arrived and that the
+    /// stream has not moved past yet: they take no room in the credit window.
+    lost_ahead: VecDeque<(u64, u64)>,
     /// When the shard last reported (a batch or a status message).
     heard: Option<Instant>,
 }
@@ -90,6 +98,31 @@ struct ShardStream {
 impl ShardStream {
     fn queued_items(&self) -> usize {
         self.queue.iter().map(|b| b.records.len()).sum::<usize>() - self.cursor
+    }
+
+    /// Counts batches `[from, to)` as lost.
+    fn lose(&mut self, from: u64, to: u64, stats: &mut ReplayClientStats) {
+        if to > from {
+            tracing::info!(
+                shard = self.id,
+                from,
+                to,
+                "replay sample batches lost on the way"
+            );
+            self.lost_batches += to - from;
+            stats.batches_lost += to - from;
+            self.lost_ahead.push_back((from, to));
+        }
+    }
+
+    /// One past the last batch the shard may send: `window` batches beyond the first
+    /// one not used, not counting lost ones, which would otherwise hold the window
+    /// shut for ever once every batch in flight was lost.
+    fn granted_until(&mut self, window: u32) -> u64 {
+        let from = self.consumed_until;
+        self.lost_ahead.retain(|&(_, end)| end > from);
+        let lost: u64 = self.lost_ahead.iter().map(|&(a, b)| b - a.max(from)).sum();
+        from + window as u64 + lost
     }
 }
 
@@ -103,6 +136,12 @@ pub struct ReplayClientStats {
     pub bad_messages: u64,
     /// Sample batches naming another shard than their topic's (counted, skipped).
     pub wrong_shard: u64,
+    /// Queued sample batches of a shard run that ended (the shard restarted), dropped
+    /// unused.
+    pub batches_discarded: u64,
+    /// Learner batches whose shard mix was drawn again because a shard it counted on
+    /// went silent before delivering its share.
+    pub redraws: u64,
     pub learner_batches: u64,
     /// Seconds spent inside [`ReplayClient::next_batch`] waiting for data.
     pub wait_seconds: f64,
@@ -141,6 +180,7 @@ impl ReplayClient {
                 beta: 0.0,
                 prioritized: false,
                 lost_batches: 0,
+                lost_ahead: VecDeque::new(),
                 heard: None,
             });
         }
@@ -181,10 +221,25 @@ impl ReplayClient {
                 }
                 let h = batch.header;
                 if h.epoch != s.epoch {
-                    // A new shard run: its numbering starts afresh.
+                    // A new shard run: its numbering starts afresh. The old run's
+                    // batches still queued go too: used up, they would raise
+                    // `consumed_until` to the old numbering, and every batch of the new
+                    // run below it would be dropped as stale while still costing the
+                    // shard's rate limiter, which stalled training after a shard restart.
+                    if s.epoch != 0 {
+                        tracing::info!(
+                            shard = s.id,
+                            discarded = s.queue.len(),
+                            "replay shard restarted: its new run is streaming"
+                        );
+                    }
                     s.epoch = h.epoch;
                     s.consumed_until = h.seq;
                     s.last_credit = None;
+                    self.stats.batches_discarded += s.queue.len() as u64;
+                    s.queue.clear();
+                    s.cursor = 0;
+                    s.lost_ahead.clear();
                 } else if h.seq < s.consumed_until && h.count > 0 {
                     continue; // stale
                 }
@@ -192,21 +247,21 @@ impl ReplayClient {
                 s.size = h.shard_size;
                 s.beta = h.beta;
                 s.prioritized = h.prioritized;
-                if h.count == 0 {
-                    continue; // a status report: size only
-                }
                 let expected = s
                     .queue
                     .back()
-                    .map_or(s.consumed_until, |b| b.header.seq + 1);
-                if h.seq > expected {
-                    s.lost_batches += h.seq - expected;
-                    self.stats.batches_lost += h.seq - expected;
+                    .map_or(s.consumed_until, |b| b.header.seq + 1)
+                    .max(s.lost_ahead.back().map_or(0, |&(_, end)| end));
+                // A status report names the shard's next batch: every one below it was
+                // sent before it on this ordered stream, so those not here were lost.
+                s.lose(expected, h.seq, &mut self.stats);
+                if h.count == 0 {
+                    continue; // a status report: sizes and numbering only
                 }
                 self.stats.batches_received += 1;
                 s.queue.push_back(batch);
             }
-            let granted = s.consumed_until + self.cfg.window as u64;
+            let granted = s.granted_until(self.cfg.window);
             let due = s
                 .last_credit
                 .is_none_or(|t| now.duration_since(t) >= self.cfg.credit_interval);
@@ -264,6 +319,24 @@ impl ReplayClient {
     /// A learner batch if the shards' streams hold enough items now.
     pub fn try_next_batch(&mut self) -> Result<Option<LearnerBatch>, TransportError> {
         self.poll()?;
+        if let Some(counts) = &self.pending_counts {
+            // A shard that went silent since the draw would hold this batch until it
+            // came back (a killed shard, a broken route): draw again among the live.
+            let now = Instant::now();
+            let waits_on_silent = counts.iter().zip(&self.streams).any(|(&c, s)| {
+                s.queued_items() < c
+                    && s.heard
+                        .is_none_or(|t| now.duration_since(t) >= self.cfg.shard_timeout)
+            });
+            if waits_on_silent {
+                tracing::info!(
+                    shard_sizes = ?self.shard_sizes(),
+                    "a replay shard fell silent: this batch is drawn again among the live"
+                );
+                self.pending_counts = None;
+                self.stats.redraws += 1;
+            }
+        }
         if self.pending_counts.is_none() {
             self.pending_counts = self.draw_counts();
         }

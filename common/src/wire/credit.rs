@@ -12,8 +12,8 @@ pub const CREDIT_SIZE: usize = 40;
 /// Flow control from the learner to one shard. The shard may send batch `seq` while
 /// `seq < granted_until` for its own `epoch`; a credit naming another epoch (the learner
 /// has not heard this shard run yet, or restarted) restarts the window from the shard's
-/// next batch. Credits are cumulative, so a lost credit or a lost batch never stalls
-/// the stream.
+/// next batch. Credits are cumulative, so a lost credit never stalls the stream; lost
+/// batches, which the learner finds from the shard's status reports, are granted past.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Credit {
     pub shard: u32,

@@ -87,7 +87,6 @@ struct ShardStream {
     size: u64,
     beta: f32,
     prioritized: bool,
-    lost_batches: u64,
     /// Batch numbers `[start, end)` the shard sent that never arrived and that the
     /// stream has not moved past yet: they take no room in the credit window.
     lost_ahead: VecDeque<(u64, u64)>,
@@ -109,7 +108,6 @@ impl ShardStream {
                 to,
                 "replay sample batches lost on the way"
             );
-            self.lost_batches += to - from;
             stats.batches_lost += to - from;
             self.lost_ahead.push_back((from, to));
         }
@@ -179,7 +177,6 @@ impl ReplayClient {
                 size: 0,
                 beta: 0.0,
                 prioritized: false,
-                lost_batches: 0,
                 lost_ahead: VecDeque::new(),
                 heard: None,
             });

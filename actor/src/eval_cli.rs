@@ -47,7 +47,7 @@ pub struct Cli {
     /// grid-search global path), seed-replay; for the tight tiers of the sweep
     /// benchmark, hybrid-astar-fine and hybrid-astar-oracle-fine (0.025 m cells, no
     /// footprint margin) and teb-fine (no extra obstacle distance).
-    #[arg(long, value_delimiter = ',', required_unless_present_any = ["watch", "config", "select"])]
+    #[arg(long, value_delimiter = ',', required_unless_present_any = ["watch", "config", "select", "sweep_merge"])]
     #[serde(skip)]
     pub method: Vec<String>,
     /// For `sac`: a checkpoint folder (or a folder of step-N checkpoints: see
@@ -89,9 +89,11 @@ pub struct Cli {
     /// Worker threads (default: one per core; watch mode: 1).
     #[arg(long)]
     pub threads: Option<usize>,
-    /// TEB's gradient: central differences (every published TEB row) or the analytic
-    /// one (8.4× faster, not the same numbers: README "TEB's speed").
-    #[arg(long, value_enum, default_value = "central-differences")]
+    /// TEB's gradient: analytic-edges (the default: the edge terms written out, the
+    /// obstacle terms by central differences), central-differences (every term; the
+    /// default before 2026-12-21, 5.0× slower) or analytic (every term written out;
+    /// fastest, stuck more often): README "TEB's speed".
+    #[arg(long, value_enum, default_value = "analytic-edges")]
     #[serde(skip)]
     pub teb_gradient: TebGradient,
     /// No progress bar.
@@ -151,6 +153,15 @@ pub struct Cli {
     #[arg(long, value_enum, value_delimiter = ',', num_args = 0..)]
     #[serde(skip)]
     pub sweep_conditions: Option<Vec<Condition>>,
+    /// Merge sweeps instead of running one: each `sweep-trials.json` (or the folder
+    /// holding it), in order, a later sweep's points (condition, value, method)
+    /// replacing an earlier one's, so that one method can be run again alone.
+    /// `PATH@sac=sac-tight` renames a sweep's methods first (comma-separated
+    /// `FROM=TO`). Writes sweep.md, sweep.csv, sweep-trials.json and the plots into
+    /// `--out`.
+    #[arg(long, num_args = 1.., conflicts_with_all = ["watch", "config", "select", "method", "sweep_conditions"])]
+    #[serde(skip)]
+    pub sweep_merge: Vec<String>,
     /// Select mode, after a run: score the `--select-top` checkpoints of this folder
     /// with the best validation scores again on a larger slice of the training stream,
     /// record that as each one's `final_score` (which `--pick best` then follows) and
@@ -447,6 +458,47 @@ const METHODS: &str = "sac, ftg, ftg-goal, hybrid-astar, hybrid-astar-oracle, te
      and for the tight tiers hybrid-astar-fine, hybrid-astar-oracle-fine, teb-fine";
 
 /// Runs the command line.
+/// `--sweep-merge`: reads each sweep (`PATH[@FROM=TO,...]`), renames its methods,
+/// merges them in order and writes the result into `out`.
+fn sweep_merge(args: &[String], out: &std::path::Path) -> anyhow::Result<()> {
+    let mut sweeps = Vec::new();
+    for arg in args {
+        let (path, renames) = match arg.rsplit_once('@') {
+            Some((p, r)) if r.contains('=') => (p, r),
+            _ => (arg.as_str(), ""),
+        };
+        let mut trials = eval::sweep::read(std::path::Path::new(path))?;
+        for pair in renames.split(',').filter(|p| !p.is_empty()) {
+            let (from, to) = pair
+                .split_once('=')
+                .filter(|(f, t)| !f.is_empty() && !t.is_empty())
+                .with_context(|| format!("{arg:?}: rename {pair:?} is not FROM=TO"))?;
+            let mut hit = false;
+            for t in trials.iter_mut().filter(|t| t.trial.method == from) {
+                t.trial.method = to.to_string();
+                hit = true;
+            }
+            anyhow::ensure!(hit, "{arg:?}: no method {from:?} in {path}");
+        }
+        tracing::info!(path, trials = trials.len(), "sweep read");
+        sweeps.push(trials);
+    }
+    let trials = eval::sweep::merge(sweeps);
+    for (c, v, m) in eval::sweep::unmatched_instances(&trials) {
+        tracing::warn!(condition = c.name(), value = v, method = %m,
+            "this point's instances differ from the first method's at the same point");
+    }
+    let mut md = eval::sweep::write(&trials, out)?;
+    md.push_str(&format!(
+        "\nMerged from {} sweeps: {}.\n",
+        args.len(),
+        args.join(", ")
+    ));
+    std::fs::write(out.join("sweep.md"), &md)?;
+    println!("{md}");
+    Ok(())
+}
+
 pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     if cli.watch.is_some() || cli.config.is_some() {
         return watch(&cli);
@@ -455,6 +507,9 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
         return select(&cli, dir);
     }
     let out = cli.out.clone().context("--out FOLDER is required")?;
+    if !cli.sweep_merge.is_empty() {
+        return sweep_merge(&cli.sweep_merge, &out);
+    }
     if let Some(n) = cli.threads {
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)

@@ -880,6 +880,86 @@ fn the_conditions_sweep_writes_tables_csv_and_plots_per_condition() {
     assert_eq!(trials[0]["condition"], "beam-dropout");
 }
 
+/// `--sweep-merge` puts a method run again alone beside the others: renamed, its rows
+/// equal the first run's (the evaluation is deterministic); unrenamed, they replace
+/// them; a rename of a method the sweep lacks and a file that is not a sweep are
+/// refused by name.
+#[test]
+fn sweeps_merge_with_a_method_run_again_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let sweep = |methods: &str, out: &std::path::Path| {
+        run_ok(
+            eval_bin()
+                .args(["--method", methods, "--seed", "2", "--per-cell", "1"])
+                .args(["--no-progress", "--sweep-conditions", "beam-dropout"])
+                .arg("--out")
+                .arg(out),
+        )
+    };
+    let (both, again) = (dir.path().join("both"), dir.path().join("again"));
+    sweep("seed-replay,ftg", &both);
+    sweep("ftg", &again);
+    let merged = dir.path().join("merged");
+    run_ok(
+        eval_bin()
+            .arg("--sweep-merge")
+            .arg(&both)
+            .arg(format!(
+                "{}@ftg=ftg-again",
+                again.join("sweep-trials.json").display()
+            ))
+            .arg("--out")
+            .arg(&merged),
+    );
+    let csv = std::fs::read_to_string(merged.join("sweep.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    assert_eq!(rows.len(), 9, "{csv}");
+    let of = |m: &str| -> Vec<String> {
+        rows.iter()
+            .filter(|r| r.split(',').nth(2) == Some(m))
+            .map(|r| r.replacen(&format!(",{m},"), ",", 1))
+            .collect()
+    };
+    assert_eq!(of("ftg").len(), 3);
+    assert_eq!(of("ftg"), of("ftg-again"), "{csv}");
+    let md = std::fs::read_to_string(merged.join("sweep.md")).unwrap();
+    assert!(md.contains("| ftg-again |"), "{md}");
+    assert!(merged.join("sweep-beam-dropout.png").exists());
+    // Without the rename the second run replaces the first's rows in place.
+    let replaced = dir.path().join("replaced");
+    run_ok(
+        eval_bin()
+            .arg("--sweep-merge")
+            .arg(&both)
+            .arg(&again)
+            .arg("--out")
+            .arg(&replaced),
+    );
+    assert_eq!(
+        std::fs::read_to_string(replaced.join("sweep.csv")).unwrap(),
+        std::fs::read_to_string(both.join("sweep.csv")).unwrap()
+    );
+    for (arg, needle) in [
+        (format!("{}@teb=x", again.display()), "no method \"teb\""),
+        (format!("{}@ftg", again.display()), "cannot read"),
+        (format!("{}@ftg=", again.display()), "is not FROM=TO"),
+        (
+            both.join("sweep.md").display().to_string(),
+            "is not a sweep's sweep-trials.json",
+        ),
+    ] {
+        let o = eval_bin()
+            .arg("--sweep-merge")
+            .arg(&arg)
+            .arg("--out")
+            .arg(dir.path().join("bad"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(needle), "{arg}: {err}");
+    }
+}
+
 /// The clearance sweep runs each tier of a sweep benchmark as its own point: here one
 /// instance of each tier × realization cell, so two a point. Seed replay reaches every
 /// goal down to extreme's 2 cm (the generator's guarantee), and the fine Hybrid A*

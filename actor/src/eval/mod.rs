@@ -14,11 +14,11 @@ use crate::methods::{Method, Sensing, relative_point, relative_pose};
 use deadend_common::sim::env::{DeadEndEnv, EnvConfig};
 use deadend_common::world::scenario::Scenario;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Deserializer, Serialize};
 use std::time::Instant;
 
 /// How one method did on one instance.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Trial {
     pub method: String,
     pub scenario: String,
@@ -34,8 +34,15 @@ pub struct Trial {
     pub collisions: u32,
     pub episode_return: f64,
     /// Mean and largest time the method took to choose an action, ms.
+    #[serde(deserialize_with = "null_as_nan")]
     pub planning_ms_mean: f64,
+    #[serde(deserialize_with = "null_as_nan")]
     pub planning_ms_max: f64,
+}
+
+/// serde_json writes a NaN as null; read it back as one.
+fn null_as_nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// The benchmark generation of an instance (the high 32 bits of its index).

@@ -8,7 +8,9 @@
 //!
 //! The objective is TEB's weighted sum of squared hinge penalties (g2o's least
 //! squares, [`cost`]); it is minimised with argmin's L-BFGS and a More–Thuente line
-//! search, on central finite-difference gradients or, when asked, the analytic one.
+//! search. Its gradient is written out for the edge terms and taken by central finite
+//! differences for the obstacle terms, whose kinks a one-sided analytic slope gets
+//! wrong ([`TebGradient`]).
 
 mod cost;
 
@@ -60,7 +62,8 @@ pub struct TebConfig {
     /// Band size limits (3, 30).
     pub min_samples: usize,
     pub max_samples: usize,
-    /// How the optimiser's gradient is computed (central differences).
+    /// How the optimiser's gradient is computed (analytic edges, obstacle terms by
+    /// central differences).
     pub gradient: TebGradient,
 }
 
@@ -81,11 +84,11 @@ pub struct BandGradients {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum TebGradient {
-    /// Central differences over each parameter's own terms: every TEB row published.
-    #[default]
+    /// Central differences over each parameter's own terms: the default until
+    /// 2026-12-21, 5.0× slower than `AnalyticEdges` (README "TEB's speed").
     CentralDifferences,
-    /// Written out term by term: 8.4× faster on the benchmark, but not the same
-    /// numbers (README "TEB's speed").
+    /// Written out term by term: 9.6× faster on the benchmark than central
+    /// differences, but stuck more often: 82.2 % against 87.3 % (README "TEB's speed").
     Analytic,
     /// Central differences with each interval's direction of motion (the sign of its
     /// chord along the heading) held at the point differentiated: the objective's
@@ -95,7 +98,9 @@ pub enum TebGradient {
     CentralDifferencesFixedDirection,
     /// The edges' gradient written out, the obstacle terms' by central differences:
     /// the obstacle term is where the objective has its kinks (README "Where the two
-    /// gradients part").
+    /// gradients part"). The default: 5.0× faster than central differences with the
+    /// same success within its interval (87.44 against 87.33 % on the benchmark).
+    #[default]
     AnalyticEdges,
 }
 
@@ -125,7 +130,7 @@ impl Default for TebConfig {
             lbfgs_memory: 7,
             min_samples: 3,
             max_samples: 30,
-            gradient: TebGradient::CentralDifferences,
+            gradient: TebGradient::AnalyticEdges,
         }
     }
 }
@@ -549,7 +554,11 @@ mod tests {
     fn optimize_reports_where_it_ended() {
         let (_, grid) = teb_and_wall((-1.5, -1.0), (2.0, 1.0), (0.5, 0.2), 0.2, 0.4);
         let mut lowered = 0;
-        for gradient in [TebGradient::CentralDifferences, TebGradient::Analytic] {
+        for gradient in [
+            TebGradient::CentralDifferences,
+            TebGradient::Analytic,
+            TebGradient::AnalyticEdges,
+        ] {
             let teb = Teb::new(
                 TebConfig {
                     gradient,
@@ -583,8 +592,8 @@ mod tests {
         }
         // Not a run of no-ops.
         assert!(
-            lowered > 480,
-            "only {lowered} of 960 optimisations lowered it"
+            lowered > 720,
+            "only {lowered} of 1440 optimisations lowered it"
         );
     }
 

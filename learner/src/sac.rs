@@ -247,6 +247,14 @@ impl Sac {
         // The actor's noise is a function of (seed, update count), so a resumed run
         // draws exactly what the uninterrupted one would have.
         tch::manual_seed((self.cfg.seed ^ self.updates.wrapping_mul(0x9E37_79B9_7F4A_7C15)) as i64);
+        let lr = self.cfg.lr_at(self.updates);
+        for opt in [
+            &mut self.critic_opt,
+            &mut self.actor_opt,
+            &mut self.alpha_opt,
+        ] {
+            opt.lr = lr;
+        }
         let alpha = self.log_alpha.exp().detach();
         let batch = b.obs.size()[0] as f64;
         // Critic target, without gradients.

@@ -62,6 +62,12 @@ pub struct SacConfig {
     pub batch_size: usize,
     /// Adam learning rate of actor, critics and α (3e-4; paper 1e-4).
     pub lr: f64,
+    /// The learning rate reached after `lr_decay_updates`, linearly from `lr` and held
+    /// there (none: `lr` throughout; CleanRL and the paper: no decay).
+    pub lr_final: Option<f64>,
+    /// Updates over which the learning rate falls linearly from `lr` to `lr_final`
+    /// (0: no decay; set both or neither).
+    pub lr_decay_updates: u64,
     /// Discount γ (0.99; paper 0.99).
     pub gamma: f64,
     /// Polyak factor τ of the target critics (0.005; paper 0.005).
@@ -96,6 +102,8 @@ impl Default for SacConfig {
             hidden: vec![256, 256],
             batch_size: 256,
             lr: 3e-4,
+            lr_final: None,
+            lr_decay_updates: 0,
             gamma: 0.99,
             tau: 0.005,
             initial_alpha: 1.0,
@@ -113,6 +121,17 @@ impl Default for SacConfig {
 }
 
 impl SacConfig {
+    /// The learning rate of update `t` (from 0): lr + (lr_final − lr)·min(1, t/T).
+    pub fn lr_at(&self, t: u64) -> f64 {
+        match self.lr_final {
+            Some(end) if self.lr_decay_updates > 0 => {
+                let f = (t as f64 / self.lr_decay_updates as f64).min(1.0);
+                self.lr + (end - self.lr) * f
+            }
+            _ => self.lr,
+        }
+    }
+
     /// The paper's values (docs/paper.md): 2×1024, batch 40, lr 1e-4, α from 0.1, H̄ = −2.
     /// Its schedule (500 updates every 2 episodes) belongs to the run, not the update.
     pub fn paper() -> Self {
@@ -240,6 +259,63 @@ impl LearnerConfig {
         if !(self.sac.lr.is_finite() && self.sac.lr >= 0.0) {
             return bad("sac.lr must be finite and ≥ 0");
         }
+        match self.sac.lr_final {
+            Some(end) if !(end.is_finite() && end >= 0.0) => {
+                return bad("sac.lr_final must be finite and ≥ 0");
+            }
+            None if self.sac.lr_decay_updates > 0 => {
+                return bad("sac.lr_decay_updates needs sac.lr_final, the rate it decays to");
+            }
+            Some(_) if self.sac.lr_decay_updates == 0 => {
+                return bad("sac.lr_final needs sac.lr_decay_updates ≥ 1, the updates it takes");
+            }
+            _ => {}
+        }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_learning_rate_falls_linearly_to_lr_final_and_stays() {
+        let c = SacConfig {
+            lr: 1e-3,
+            lr_final: Some(1e-4),
+            lr_decay_updates: 1_000,
+            ..SacConfig::default()
+        };
+        assert_eq!(c.lr_at(0), 1e-3);
+        assert!((c.lr_at(500) - 5.5e-4).abs() < 1e-12, "{}", c.lr_at(500));
+        assert!((c.lr_at(1_000) - 1e-4).abs() < 1e-12);
+        assert!((c.lr_at(50_000) - 1e-4).abs() < 1e-12);
+        assert_eq!(SacConfig::default().lr_at(10_000), 3e-4);
+    }
+
+    #[test]
+    fn a_decay_without_its_end_or_to_a_negative_rate_is_refused_by_name() {
+        let with = |lr_final, lr_decay_updates| LearnerConfig {
+            sac: SacConfig {
+                lr_final,
+                lr_decay_updates,
+                ..SacConfig::default()
+            },
+            ..LearnerConfig::default()
+        };
+        let e = with(None, 100).validate().unwrap_err().to_string();
+        assert!(
+            e.contains("lr_decay_updates") && e.contains("lr_final"),
+            "{e}"
+        );
+        let e = with(Some(-1e-4), 100).validate().unwrap_err().to_string();
+        assert!(e.contains("sac.lr_final"), "{e}");
+        let e = with(Some(f64::NAN), 10).validate().unwrap_err().to_string();
+        assert!(e.contains("sac.lr_final"), "{e}");
+        let e = with(Some(1e-4), 0).validate().unwrap_err().to_string();
+        assert!(e.contains("lr_decay_updates ≥ 1"), "{e}");
+        with(Some(1e-4), 100).validate().unwrap();
+        with(None, 0).validate().unwrap();
     }
 }

@@ -341,7 +341,8 @@ pub fn markdown(points: &[SweepPoint]) -> String {
 }
 
 /// Line colours, one per method in order.
-const COLOURS: [RGBColor; 10] = [
+/// tab10, then darker colours for an eleventh method and beyond.
+const COLOURS: [RGBColor; 16] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -352,6 +353,12 @@ const COLOURS: [RGBColor; 10] = [
     RGBColor(127, 127, 127),
     RGBColor(188, 189, 34),
     RGBColor(23, 190, 207),
+    RGBColor(0, 0, 0),
+    RGBColor(0, 0, 139),
+    RGBColor(128, 0, 0),
+    RGBColor(0, 100, 0),
+    RGBColor(184, 134, 11),
+    RGBColor(75, 0, 130),
 ];
 
 fn register_font() {
@@ -387,9 +394,11 @@ pub fn draw(points: &[SweepPoint], c: Condition, out: &Path) -> anyhow::Result<(
         _ => v,
     };
     let (x0, x1) = (scale(x0 - pad), scale(x1 + pad));
-    let root = BitMapBackend::new(out, (1000, 1100)).into_drawing_area();
+    // The key gets its own column: inside a panel it hid the lines at tight clearance.
+    let root = BitMapBackend::new(out, (1250, 1100)).into_drawing_area();
     root.fill(&WHITE)?;
-    let panels = root.split_evenly((3, 1));
+    let (plots, key) = root.split_horizontally(1000);
+    let panels = plots.split_evenly((3, 1));
     let max_of = |f: &dyn Fn(&SweepPoint) -> f64| -> f64 {
         points
             .iter()
@@ -433,12 +442,7 @@ pub fn draw(points: &[SweepPoint], c: Condition, out: &Path) -> anyhow::Result<(
                 .filter(|p| y(p).is_finite())
                 .map(|p| (scale(p.value), y(p)))
                 .collect();
-            chart
-                .draw_series(LineSeries::new(line.clone(), colour.stroke_width(2)))?
-                .label(m.as_str())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-                });
+            chart.draw_series(LineSeries::new(line.clone(), colour.stroke_width(2)))?;
             chart.draw_series(line.iter().map(|&p| Circle::new(p, 4, colour.filled())))?;
             if k == 0 {
                 chart.draw_series(pts.iter().map(|p| {
@@ -453,15 +457,20 @@ pub fn draw(points: &[SweepPoint], c: Condition, out: &Path) -> anyhow::Result<(
                 }))?;
             }
         }
-        if k == 0 {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .position(SeriesLabelPosition::LowerLeft)
-                .label_font(("sans-serif", 15))
-                .draw()?;
-        }
+    }
+    for (i, m) in methods.iter().enumerate() {
+        let colour = COLOURS[i % COLOURS.len()];
+        let y = 60 + 26 * i as i32;
+        key.draw(&PathElement::new(
+            vec![(10, y), (40, y)],
+            colour.stroke_width(3),
+        ))?;
+        key.draw(&Circle::new((25, y), 4, colour.filled()))?;
+        key.draw(&Text::new(
+            m.as_str(),
+            (50, y - 9),
+            ("sans-serif", 17).into_font(),
+        ))?;
     }
     root.present()
         .with_context(|| format!("cannot write {}", out.display()))?;

@@ -42,6 +42,7 @@ struct LearnerMetrics {
     nonfinite_weights: IntCounter,
     threads: IntGauge,
     bad_messages: IntCounterVec,
+    sample_stream_events: IntCounterVec,
 }
 
 impl LearnerMetrics {
@@ -70,6 +71,13 @@ impl LearnerMetrics {
                 let v = r.counter_vec(n::BAD_MESSAGES, &["topic", "reason"])?;
                 for reason in ["undecodable", "wrong_shard"] {
                     v.with_label_values(&["samples", reason]);
+                }
+                v
+            },
+            sample_stream_events: {
+                let v = r.counter_vec(n::SAMPLE_STREAM_EVENTS, &["event"])?;
+                for event in ["lost", "discarded", "redrawn"] {
+                    v.with_label_values(&[event]);
                 }
                 v
             },
@@ -360,6 +368,14 @@ impl Learner {
             ("wrong_shard", client.wrong_shard),
         ] {
             let c = m.bad_messages.with_label_values(&["samples", reason]);
+            c.inc_by(total.saturating_sub(c.get()));
+        }
+        for (event, total) in [
+            ("lost", client.batches_lost),
+            ("discarded", client.batches_discarded),
+            ("redrawn", client.redraws),
+        ] {
+            let c = m.sample_stream_events.with_label_values(&[event]);
             c.inc_by(total.saturating_sub(c.get()));
         }
         if self.window_start.0.elapsed() >= Duration::from_secs(10) {

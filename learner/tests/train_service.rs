@@ -33,6 +33,8 @@ struct FakeShard {
     granted: u64,
     batch: usize,
     acting_version: u64,
+    /// A batch number never sent, as if lost on the way: the learner must get past it.
+    lose: Option<u64>,
 }
 
 impl FakeShard {
@@ -68,6 +70,10 @@ impl FakeShard {
         }
         let mut sent = false;
         while self.next_seq < self.granted {
+            if self.lose == Some(self.next_seq) {
+                self.next_seq += 1;
+                continue;
+            }
             let n = self.batch;
             let recs: Vec<_> = (0..n as u64)
                 .map(|k| Self::record(self.next_seq * 1000 + k, self.acting_version))
@@ -133,6 +139,7 @@ fn open_shard(ns: &str, epoch: u64, prioritized: bool) -> (Transport, FakeShard,
         granted: 0,
         batch: 256,
         acting_version: 0,
+        lose: None,
     };
     let weights = t.subscriber(Topic::Weights).unwrap();
     (t, shard, weights)
@@ -233,6 +240,12 @@ fn drive(
                     .unwrap()
                     .is_finite()
             );
+            let lost = metric_value(
+                &text,
+                "deadend_learner_sample_stream_events_total",
+                "event=\"lost\"",
+            );
+            assert_eq!(lost, Some(shard.lose.map_or(0.0, |_| 1.0)), "{text}");
             scraped = true;
         }
         if let Some(status) = child.try_wait().unwrap() {
@@ -255,6 +268,8 @@ fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
     let ns = format!("learner-{}", std::process::id());
     let dir = tempfile::tempdir().unwrap();
     let (_t, mut shard, mut weights) = open_shard(&ns, 77, false);
+    // Batch 3 never arrives: the learner counts it lost and trains on past it.
+    shard.lose = Some(3);
 
     let (mut learner, out) = spawn_learner(&ns, dir.path(), &["--max-updates", "60"]);
     assert_eq!(learner.ready.updates, 0);
@@ -275,6 +290,7 @@ fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
     assert!(versions.windows(2).all(|w| w[1] > w[0]), "{versions:?}");
     assert_eq!(*versions.last().unwrap(), 6);
     assert!(dir.path().join("step-000000060/model.safetensors").exists());
+    shard.lose = None;
 
     let (mut learner, out) = spawn_learner(
         &ns,

@@ -81,6 +81,7 @@ pub mod names {
             INCARNATION = "learner_incarnation", "This learner process's start time (ms since 1970), sent beside each version: a restarted learner's weights win although its versions start lower";
             NONFINITE_WEIGHTS = "learner_nonfinite_weights_total", "Broadcasts skipped because the actor's weights held NaN or ∞";
             BAD_MESSAGES = "learner_bad_messages_total", "Sample batches refused, by topic and reason (undecodable, wrong_shard)";
+            SAMPLE_STREAM_EVENTS = "learner_sample_stream_events_total", "Sample-stream faults the replay client got past, by event (lost: batches a shard sent that never arrived; discarded: a restarted shard's queued batches of its old run; redrawn: learner batches whose shard mix was drawn again after a shard fell silent)";
             UPDATES_PER_SECOND = "learner_updates_per_second", "Updates per second, last 10 s";
             CRITIC_LOSS = "learner_critic_loss", "Critic loss of the last update";
             ACTOR_LOSS = "learner_actor_loss", "Actor loss of the last actor update";

@@ -457,7 +457,6 @@ fn progress_bar(hidden: bool, len: u64) -> indicatif::ProgressBar {
 const METHODS: &str = "sac, ftg, ftg-goal, hybrid-astar, hybrid-astar-oracle, teb, seed-replay, \
      and for the tight tiers hybrid-astar-fine, hybrid-astar-oracle-fine, teb-fine";
 
-/// Runs the command line.
 /// `--sweep-merge`: reads each sweep (`PATH[@FROM=TO,...]`), renames its methods,
 /// merges them in order and writes the result into `out`.
 fn sweep_merge(args: &[String], out: &std::path::Path) -> anyhow::Result<()> {
@@ -499,6 +498,7 @@ fn sweep_merge(args: &[String], out: &std::path::Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Runs the command line.
 pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     if cli.watch.is_some() || cli.config.is_some() {
         return watch(&cli);

@@ -363,20 +363,23 @@ impl Learner {
         let client = self.client.stats();
         m.sample_wait_fraction
             .set(client.wait_seconds / self.started.elapsed().as_secs_f64().max(1e-9));
+        // The client keeps totals; each counter is raised to its total.
+        let raise_to = |c: IntCounter, total: u64| c.inc_by(total.saturating_sub(c.get()));
         for (reason, total) in [
             ("undecodable", client.bad_messages),
             ("wrong_shard", client.wrong_shard),
         ] {
-            let c = m.bad_messages.with_label_values(&["samples", reason]);
-            c.inc_by(total.saturating_sub(c.get()));
+            raise_to(
+                m.bad_messages.with_label_values(&["samples", reason]),
+                total,
+            );
         }
         for (event, total) in [
             ("lost", client.batches_lost),
             ("discarded", client.batches_discarded),
             ("redrawn", client.redraws),
         ] {
-            let c = m.sample_stream_events.with_label_values(&[event]);
-            c.inc_by(total.saturating_sub(c.get()));
+            raise_to(m.sample_stream_events.with_label_values(&[event]), total);
         }
         if self.window_start.0.elapsed() >= Duration::from_secs(10) {
             let rate = (self.sac.updates - self.window_start.1) as f64

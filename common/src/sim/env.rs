@@ -39,8 +39,9 @@ pub struct EnvConfig {
     pub collision_substep: f64,
     /// The observation the policy sees (`paper`: the paper's 45-D; `odometry`: the same
     /// with the previous step's measured motion for its command; `contact`: odometry's
-    /// and the blocked steps so far over `max_collisions`). Evaluators take it from the
-    /// checkpoint; it changes no dynamics.
+    /// and the blocked steps so far over `max_collisions`; `minima`: odometry's with 40
+    /// bin minima of 9° for the paper's 20 minima and 20 maxima of 18°). Evaluators take
+    /// it from the checkpoint; it changes no dynamics.
     pub observation: Variant,
     /// Dropped beams, odometry drift and actuation delay (all off; evaluation settings,
     /// see [`RobotConditions`]). The policy and the planners see the drifting odometry;
@@ -206,6 +207,7 @@ impl DeadEndEnv {
             &mut self.conditions_rng,
         );
         observation::build(
+            self.cfg.observation,
             &self.ranges,
             &self.odometry.pose(),
             self.task.goal,

@@ -7,7 +7,7 @@
 //! from the heading to the goal (wrapped to (−π, π]), and (v, ω) the previous step's
 //! commanded velocities. No normalisation, as in the paper's code.
 //!
-//! Two named on-board variants:
+//! Three named on-board variants:
 //! - [`Variant::Odometry`]: the same 45 numbers, but (v, ω) is the previous step's
 //!   *measured* motion (odometry), which reads zero after a blocked step where the
 //!   commanded one repeats the command that was blocked;
@@ -16,7 +16,11 @@
 //!   and the scan as they were, so with 45 numbers a deterministic policy that was
 //!   blocked once repeats the blocked command until the crash; the count changes with
 //!   every blocked step. The robot knows it on board: a step whose command odometry saw
-//!   no motion for (or a bumper) is a blocked one.
+//!   no motion for (or a bumper) is a blocked one;
+//! - [`Variant::Minima`]: the odometry variant with the scan read twice as finely, 40 bin
+//!   minima of 9 beams in the 40 slots where the paper has 20 minima and 20 maxima of 18.
+//!   At 2 cm of clearance a side the nearest return's bearing matters more than the
+//!   farthest's; the goal and (v, ω) keep their indices.
 
 use crate::geometry::{Pose, Vec2, wrap_angle};
 use crate::sim::kinematics::Twist;
@@ -52,10 +56,17 @@ pub enum Variant {
     Odometry,
     /// Odometry's 45 and the episode's blocked steps over the collision limit.
     Contact,
+    /// Odometry's 45 with 40 bin minima of 9° in place of 20 minima and 20 maxima of 18°.
+    Minima,
 }
 
 impl Variant {
-    pub const ALL: [Variant; 3] = [Variant::Paper, Variant::Odometry, Variant::Contact];
+    pub const ALL: [Variant; 4] = [
+        Variant::Paper,
+        Variant::Odometry,
+        Variant::Contact,
+        Variant::Minima,
+    ];
 
     /// The layout's name in checkpoints (`trained_with.observation`).
     pub fn layout(self) -> &'static str {
@@ -63,13 +74,14 @@ impl Variant {
             Variant::Paper => LAYOUT,
             Variant::Odometry => "odometry-45",
             Variant::Contact => "contact-46",
+            Variant::Minima => "minima40-odometry-45",
         }
     }
 
     /// How many of the [`OBS_DIM`] stored numbers the layout uses: a network's inputs.
     pub fn dim(self) -> usize {
         match self {
-            Variant::Paper | Variant::Odometry => PAPER_DIM,
+            Variant::Paper | Variant::Odometry | Variant::Minima => PAPER_DIM,
             Variant::Contact => PAPER_DIM + 1,
         }
     }
@@ -84,8 +96,8 @@ impl Variant {
         match self {
             Variant::Paper => commanded,
             // The pose did not change: odometry measured no motion.
-            Variant::Odometry | Variant::Contact if blocked => Twist::default(),
-            Variant::Odometry | Variant::Contact => commanded,
+            Variant::Odometry | Variant::Contact | Variant::Minima if blocked => Twist::default(),
+            Variant::Odometry | Variant::Contact | Variant::Minima => commanded,
         }
     }
 }
@@ -102,6 +114,10 @@ pub const PREV_OMEGA: usize = GOAL_DISTANCE + 4;
 /// Index of the contact variant's blocked-step fraction k / K.
 pub const CONTACTS: usize = PAPER_DIM;
 
+/// The minima variant's LiDAR bins: twice the paper's, filling the slots of its minima
+/// and maxima.
+pub const MINIMA_BINS: usize = 2 * LIDAR_BINS;
+
 /// Clipping distance for ranges, m (paper: 4.0).
 pub const RANGE_CLIP: f32 = 4.0;
 
@@ -111,24 +127,21 @@ pub fn goal_bearing(pose: &Pose, goal: Vec2) -> (f64, f64) {
     (d.norm(), wrap_angle(d.y.atan2(d.x) - pose.theta))
 }
 
-/// Writes the paper's 45 numbers for a scan, pose, goal and previous twist into `out`
-/// (the slots past them are left as they are). `ranges.len()` must be a multiple of 20
-/// (360 beams: bins of 18).
-pub fn build(ranges: &[f32], pose: &Pose, goal: Vec2, prev: Twist, out: &mut [f32; OBS_DIM]) {
-    let per_bin = ranges.len() / LIDAR_BINS;
-    debug_assert_eq!(per_bin * LIDAR_BINS, ranges.len());
-    for (b, chunk) in ranges.chunks_exact(per_bin).enumerate() {
-        let mut lo = RANGE_CLIP;
-        let mut hi = 0.0f32;
-        for &r in chunk {
-            // NaN fails `r < RANGE_CLIP` and so reads as the clip value, like +∞. Plain
-            // comparisons (not f32::min/max, whose NaN rules block SIMD) vectorise.
-            let r = if r < RANGE_CLIP { r } else { RANGE_CLIP };
-            lo = if r < lo { r } else { lo };
-            hi = if r > hi { r } else { hi };
-        }
-        out[b] = lo;
-        out[LIDAR_BINS + b] = hi;
+/// Writes a layout's 45 numbers for a scan, pose, goal and previous twist into `out`
+/// (the slots past them are left as they are). `ranges.len()` must be a multiple of 40
+/// (360 beams: bins of 18, or of 9 for [`Variant::Minima`]).
+pub fn build(
+    variant: Variant,
+    ranges: &[f32],
+    pose: &Pose,
+    goal: Vec2,
+    prev: Twist,
+    out: &mut [f32; OBS_DIM],
+) {
+    if variant == Variant::Minima {
+        bin_minima(ranges, &mut out[..MINIMA_BINS]);
+    } else {
+        bin_extremes(ranges, out);
     }
     let (d, theta) = goal_bearing(pose, goal);
     out[GOAL_DISTANCE] = d as f32;
@@ -136,6 +149,43 @@ pub fn build(ranges: &[f32], pose: &Pose, goal: Vec2, prev: Twist, out: &mut [f3
     out[GOAL_SIN] = theta.sin() as f32;
     out[PREV_V] = prev.v as f32;
     out[PREV_OMEGA] = prev.omega as f32;
+}
+
+/// A range clipped at [`RANGE_CLIP`]. NaN fails `r < RANGE_CLIP` and so reads as the clip
+/// value, like +∞. Plain comparisons (not f32::min/max, whose NaN rules block SIMD)
+/// vectorise.
+#[inline]
+fn clipped(r: f32) -> f32 {
+    if r < RANGE_CLIP { r } else { RANGE_CLIP }
+}
+
+/// The paper's 20 bin minima, then its 20 bin maxima, into `out[..40]`.
+fn bin_extremes(ranges: &[f32], out: &mut [f32; OBS_DIM]) {
+    let per_bin = ranges.len() / LIDAR_BINS;
+    debug_assert_eq!(per_bin * LIDAR_BINS, ranges.len());
+    for (b, chunk) in ranges.chunks_exact(per_bin).enumerate() {
+        let mut lo = RANGE_CLIP;
+        let mut hi = 0.0f32;
+        for &r in chunk {
+            let r = clipped(r);
+            lo = if r < lo { r } else { lo };
+            hi = if r > hi { r } else { hi };
+        }
+        out[b] = lo;
+        out[LIDAR_BINS + b] = hi;
+    }
+}
+
+/// One minimum per bin of `ranges.len() / out.len()` consecutive beams.
+fn bin_minima(ranges: &[f32], out: &mut [f32]) {
+    let per_bin = ranges.len() / out.len();
+    debug_assert_eq!(per_bin * out.len(), ranges.len());
+    for (slot, chunk) in out.iter_mut().zip(ranges.chunks_exact(per_bin)) {
+        *slot = chunk.iter().fold(RANGE_CLIP, |lo, &r| {
+            let r = clipped(r);
+            if r < lo { r } else { lo }
+        });
+    }
 }
 
 #[cfg(test)]
@@ -160,6 +210,54 @@ mod tests {
         assert_eq!(Variant::Paper.dim(), PAPER_DIM);
         assert_eq!(Variant::Contact.dim(), OBS_DIM);
         assert!(Variant::ALL.iter().all(|v| v.dim() <= OBS_DIM));
+        assert_eq!(Variant::Minima.previous_twist(t, true), Twist::default());
+        assert_eq!(Variant::Minima.dim(), PAPER_DIM);
+    }
+
+    #[test]
+    fn minima_bins_are_nine_beams_wide_and_keep_the_goal_slots() {
+        let mut ranges = vec![f32::INFINITY; 360];
+        ranges[0] = 1.0; // bin 0
+        ranges[8] = 0.7; // bin 0: its minimum
+        ranges[9] = 3.0; // bin 1 (the paper's bin 0)
+        ranges[17] = 9.0; // bin 1, clipped
+        ranges[359] = f32::NAN; // bin 39 reads clip
+        ranges[351] = 0.5; // bin 39
+        let pose = Pose::new(1.0, 1.0, std::f64::consts::FRAC_PI_2);
+        let prev = Twist {
+            v: 0.5,
+            omega: -1.0,
+        };
+        let mut fine = [0.0; OBS_DIM];
+        build(
+            Variant::Minima,
+            &ranges,
+            &pose,
+            Vec2::new(0.0, 1.0),
+            prev,
+            &mut fine,
+        );
+        assert_eq!(fine[0], 0.7);
+        assert_eq!(fine[1], 3.0);
+        assert_eq!(fine[2], RANGE_CLIP);
+        assert_eq!(fine[38], RANGE_CLIP);
+        assert_eq!(fine[39], 0.5);
+        let mut paper = [0.0; OBS_DIM];
+        build(
+            Variant::Paper,
+            &ranges,
+            &pose,
+            Vec2::new(0.0, 1.0),
+            prev,
+            &mut paper,
+        );
+        // The paper's bin 0 holds both of the fine bins 0 and 1: min 0.7, max 4.0.
+        assert_eq!((paper[0], paper[LIDAR_BINS]), (0.7, RANGE_CLIP));
+        assert_eq!(
+            fine[GOAL_DISTANCE..PAPER_DIM],
+            paper[GOAL_DISTANCE..PAPER_DIM]
+        );
+        assert_eq!(fine[PAPER_DIM..], [0.0; OBS_DIM - PAPER_DIM]);
     }
 
     #[test]
@@ -173,6 +271,7 @@ mod tests {
         let mut out = [0.0; OBS_DIM];
         let pose = Pose::new(1.0, 1.0, std::f64::consts::FRAC_PI_2);
         build(
+            Variant::Paper,
             &ranges,
             &pose,
             Vec2::new(0.0, 1.0),

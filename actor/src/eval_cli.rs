@@ -457,47 +457,6 @@ fn progress_bar(hidden: bool, len: u64) -> indicatif::ProgressBar {
 const METHODS: &str = "sac, ftg, ftg-goal, hybrid-astar, hybrid-astar-oracle, teb, seed-replay, \
      and for the tight tiers hybrid-astar-fine, hybrid-astar-oracle-fine, teb-fine";
 
-/// `--sweep-merge`: reads each sweep (`PATH[@FROM=TO,...]`), renames its methods,
-/// merges them in order and writes the result into `out`.
-fn sweep_merge(args: &[String], out: &std::path::Path) -> anyhow::Result<()> {
-    let mut sweeps = Vec::new();
-    for arg in args {
-        let (path, renames) = match arg.rsplit_once('@') {
-            Some((p, r)) if r.contains('=') => (p, r),
-            _ => (arg.as_str(), ""),
-        };
-        let mut trials = eval::sweep::read(std::path::Path::new(path))?;
-        for pair in renames.split(',').filter(|p| !p.is_empty()) {
-            let (from, to) = pair
-                .split_once('=')
-                .filter(|(f, t)| !f.is_empty() && !t.is_empty())
-                .with_context(|| format!("{arg:?}: rename {pair:?} is not FROM=TO"))?;
-            let mut hit = false;
-            for t in trials.iter_mut().filter(|t| t.trial.method == from) {
-                t.trial.method = to.to_string();
-                hit = true;
-            }
-            anyhow::ensure!(hit, "{arg:?}: no method {from:?} in {path}");
-        }
-        tracing::info!(path, trials = trials.len(), "sweep read");
-        sweeps.push(trials);
-    }
-    let trials = eval::sweep::merge(sweeps);
-    for (c, v, m) in eval::sweep::unmatched_instances(&trials) {
-        tracing::warn!(condition = c.name(), value = v, method = %m,
-            "this point's instances differ from the first method's at the same point");
-    }
-    let mut md = eval::sweep::write(&trials, out)?;
-    md.push_str(&format!(
-        "\nMerged from {} sweeps: {}.\n",
-        args.len(),
-        args.join(", ")
-    ));
-    std::fs::write(out.join("sweep.md"), &md)?;
-    println!("{md}");
-    Ok(())
-}
-
 /// Runs the command line.
 pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     if cli.watch.is_some() || cli.config.is_some() {
@@ -508,7 +467,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     }
     let out = cli.out.clone().context("--out FOLDER is required")?;
     if !cli.sweep_merge.is_empty() {
-        return sweep_merge(&cli.sweep_merge, &out);
+        return eval::sweep_merge::run(&cli.sweep_merge, &out);
     }
     if let Some(n) = cli.threads {
         rayon::ThreadPoolBuilder::new()

@@ -8,6 +8,8 @@ pub mod report;
 pub mod select;
 pub mod stats;
 pub mod sweep;
+pub mod sweep_merge;
+pub mod sweep_plot;
 pub mod watch;
 
 use crate::methods::{Method, Sensing, relative_point, relative_pose};

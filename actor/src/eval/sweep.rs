@@ -4,8 +4,9 @@
 //! and as clearance shrinks: every method on each tier of the sweep benchmark
 //! (`deadend-world benchmark --sweep`), from easy's 13 cm per side to extreme's 2 cm.
 //! Per condition a table (success with its Wilson 95 % interval, collisions, steps) and
-//! a PNG, one line per method; and the value at which each method's success first falls
-//! below 50 %. The default benchmark itself is never changed.
+//! a PNG ([`super::sweep_plot`]), one line per method; and the value at which each
+//! method's success first falls below 50 %. The default benchmark itself is never
+//! changed. Sweeps run apart are merged by [`super::sweep_merge`].
 
 use super::stats::wilson95;
 use super::{Trial, run_all};
@@ -13,7 +14,6 @@ use crate::methods::Method;
 use anyhow::Context;
 use deadend_common::sim::env::EnvConfig;
 use deadend_common::world::scenario::{Scenario, Tier};
-use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 use std::path::Path;
@@ -243,7 +243,7 @@ pub fn points(trials: &[SweepTrial]) -> Vec<SweepPoint> {
         .collect()
 }
 
-fn methods_of(points: &[SweepPoint]) -> Vec<String> {
+pub(super) fn methods_of(points: &[SweepPoint]) -> Vec<String> {
     let mut m: Vec<String> = Vec::new();
     for p in points {
         if !m.contains(&p.method) {
@@ -340,208 +340,6 @@ pub fn markdown(points: &[SweepPoint]) -> String {
     s
 }
 
-/// Line colours, one per method in order.
-/// tab10, then darker colours for an eleventh method and beyond.
-const COLOURS: [RGBColor; 16] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
-    RGBColor(0, 0, 0),
-    RGBColor(0, 0, 139),
-    RGBColor(128, 0, 0),
-    RGBColor(0, 100, 0),
-    RGBColor(184, 134, 11),
-    RGBColor(75, 0, 130),
-];
-
-fn register_font() {
-    use std::sync::Once;
-    static ONCE: Once = Once::new();
-    ONCE.call_once(|| {
-        // Fails only for a font plotters cannot parse; DejaVu Sans is not one.
-        let _ = plotters::style::register_font(
-            "sans-serif",
-            FontStyle::Normal,
-            dejavu::sans::regular(),
-        );
-    });
-}
-
-/// Draws condition `c`'s points as a PNG: success % with Wilson 95 % bars, mean
-/// collisions and mean steps against the condition's value, one line per method.
-pub fn draw(points: &[SweepPoint], c: Condition, out: &Path) -> anyhow::Result<()> {
-    register_font();
-    let methods = methods_of(points);
-    let of = |m: &str| -> Vec<&SweepPoint> {
-        points
-            .iter()
-            .filter(|p| p.condition == c && p.method == m)
-            .collect()
-    };
-    let values = c.values();
-    let x0 = values.iter().copied().fold(f64::INFINITY, f64::min);
-    let x1 = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let pad = (x1 - x0).max(1e-9) * 0.05;
-    let scale = |v: f64| match c {
-        Condition::BeamDropout | Condition::OdometryDrift => 100.0 * v,
-        _ => v,
-    };
-    let (x0, x1) = (scale(x0 - pad), scale(x1 + pad));
-    // The key gets its own column: inside a panel it hid the lines at tight clearance.
-    let root = BitMapBackend::new(out, (1250, 1100)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let (plots, key) = root.split_horizontally(1000);
-    let panels = plots.split_evenly((3, 1));
-    let max_of = |f: &dyn Fn(&SweepPoint) -> f64| -> f64 {
-        points
-            .iter()
-            .filter(|p| p.condition == c)
-            .map(f)
-            .filter(|v| v.is_finite())
-            .fold(0.0, f64::max)
-    };
-    let y_max = [
-        100.0,
-        max_of(&|p| p.mean_collisions).max(0.1) * 1.1,
-        max_of(&|p| p.mean_steps).max(1.0) * 1.1,
-    ];
-    let titles = [
-        "success, % (Wilson 95 %)",
-        "collisions per trial",
-        "steps of successful trials",
-    ];
-    for (k, panel) in panels.iter().enumerate() {
-        let mut chart = ChartBuilder::on(panel)
-            .caption(titles[k], ("sans-serif", 22))
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(60)
-            .build_cartesian_2d(x0..x1, 0.0..y_max[k])?;
-        chart
-            .configure_mesh()
-            .x_desc(c.label())
-            .label_style(("sans-serif", 15))
-            .draw()?;
-        for (i, m) in methods.iter().enumerate() {
-            let colour = COLOURS[i % COLOURS.len()];
-            let pts = of(m);
-            let y = |p: &SweepPoint| match k {
-                0 => 100.0 * p.success_rate,
-                1 => p.mean_collisions,
-                _ => p.mean_steps,
-            };
-            let line: Vec<(f64, f64)> = pts
-                .iter()
-                .filter(|p| y(p).is_finite())
-                .map(|p| (scale(p.value), y(p)))
-                .collect();
-            chart.draw_series(LineSeries::new(line.clone(), colour.stroke_width(2)))?;
-            chart.draw_series(line.iter().map(|&p| Circle::new(p, 4, colour.filled())))?;
-            if k == 0 {
-                chart.draw_series(pts.iter().map(|p| {
-                    ErrorBar::new_vertical(
-                        scale(p.value),
-                        100.0 * p.wilson.0,
-                        100.0 * p.success_rate,
-                        100.0 * p.wilson.1,
-                        colour.stroke_width(1),
-                        8,
-                    )
-                }))?;
-            }
-        }
-    }
-    for (i, m) in methods.iter().enumerate() {
-        let colour = COLOURS[i % COLOURS.len()];
-        let y = 60 + 26 * i as i32;
-        key.draw(&PathElement::new(
-            vec![(10, y), (40, y)],
-            colour.stroke_width(3),
-        ))?;
-        key.draw(&Circle::new((25, y), 4, colour.filled()))?;
-        key.draw(&Text::new(
-            m.as_str(),
-            (50, y - 9),
-            ("sans-serif", 17).into_font(),
-        ))?;
-    }
-    root.present()
-        .with_context(|| format!("cannot write {}", out.display()))?;
-    Ok(())
-}
-
-/// Reads a sweep's trials back: its `sweep-trials.json`, or the folder holding one.
-pub fn read(path: &Path) -> anyhow::Result<Vec<SweepTrial>> {
-    let file = if path.is_dir() {
-        path.join("sweep-trials.json")
-    } else {
-        path.to_path_buf()
-    };
-    let text = std::fs::read_to_string(&file)
-        .with_context(|| format!("cannot read {}", file.display()))?;
-    serde_json::from_str(&text)
-        .with_context(|| format!("{} is not a sweep's sweep-trials.json", file.display()))
-}
-
-/// Merges sweeps in order: a later sweep's point (condition, value, method) replaces
-/// an earlier sweep's same point where it stood, and new points follow; so one method
-/// can be run again without running the others.
-pub fn merge(sweeps: Vec<Vec<SweepTrial>>) -> Vec<SweepTrial> {
-    type Key = (Condition, u64, String);
-    let key = |t: &SweepTrial| (t.condition, t.value.to_bits(), t.trial.method.clone());
-    let mut groups: Vec<(Key, Vec<SweepTrial>)> = Vec::new();
-    for sweep in sweeps {
-        let mut fresh: Vec<(Key, Vec<SweepTrial>)> = Vec::new();
-        for t in sweep {
-            let k = key(&t);
-            match fresh.iter_mut().find(|(g, _)| *g == k) {
-                Some((_, v)) => v.push(t),
-                None => fresh.push((k, vec![t])),
-            }
-        }
-        for (k, v) in fresh {
-            match groups.iter_mut().find(|(g, _)| *g == k) {
-                Some((_, old)) => *old = v,
-                None => groups.push((k, v)),
-            }
-        }
-    }
-    groups.into_iter().flat_map(|(_, v)| v).collect()
-}
-
-/// The points (condition, value, method) whose instances are not those of the
-/// point's first method: a merged sweep whose methods did not all run the same slice.
-pub fn unmatched_instances(trials: &[SweepTrial]) -> Vec<(Condition, f64, String)> {
-    let mut first: Vec<((Condition, u64), String, Vec<&str>)> = Vec::new();
-    let mut out = Vec::new();
-    for p in points(trials) {
-        let mut ids: Vec<&str> = trials
-            .iter()
-            .filter(|t| {
-                t.condition == p.condition
-                    && t.value.to_bits() == p.value.to_bits()
-                    && t.trial.method == p.method
-            })
-            .map(|t| t.trial.scenario.as_str())
-            .collect();
-        ids.sort_unstable();
-        let at = (p.condition, p.value.to_bits());
-        match first.iter().find(|(k, _, _)| *k == at) {
-            Some((_, _, base)) if *base != ids => out.push((p.condition, p.value, p.method)),
-            Some(_) => {}
-            None => first.push((at, p.method, ids)),
-        }
-    }
-    out
-}
-
 /// Writes `sweep-trials.json`, `sweep.csv` (one row per point), `sweep.md` and one
 /// PNG per condition into `out`; returns the Markdown.
 pub fn write(trials: &[SweepTrial], out: &Path) -> anyhow::Result<String> {
@@ -574,7 +372,7 @@ pub fn write(trials: &[SweepTrial], out: &Path) -> anyhow::Result<String> {
     std::fs::write(out.join("sweep.md"), &md)?;
     for c in Condition::ALL {
         if pts.iter().any(|p| p.condition == c) {
-            draw(&pts, c, &out.join(format!("sweep-{}.png", c.name())))?;
+            super::sweep_plot::draw(&pts, c, &out.join(format!("sweep-{}.png", c.name())))?;
         }
     }
     Ok(md)
@@ -638,90 +436,6 @@ mod tests {
             assert_eq!(first.conditions, base.conditions, "{c:?}");
             cfg.conditions.validate().unwrap();
         }
-    }
-
-    fn trial(c: Condition, value: f64, method: &str, scenario: &str, success: bool) -> SweepTrial {
-        SweepTrial {
-            condition: c,
-            value,
-            trial: Trial {
-                method: method.into(),
-                scenario: scenario.into(),
-                generation: 0,
-                tier: "easy".into(),
-                realization: "wall".into(),
-                style: "corridor".into(),
-                exit: "forward".into(),
-                success,
-                crashed: false,
-                truncated: !success,
-                steps: 20,
-                collisions: 0,
-                episode_return: 1.0,
-                planning_ms_mean: f64::NAN,
-                planning_ms_max: 0.5,
-            },
-        }
-    }
-
-    /// A later sweep's point replaces the earlier one's where it stood (so the table
-    /// keeps its row order), a new point follows, and the rest is kept.
-    #[test]
-    fn a_merged_sweep_replaces_points_in_place() {
-        let c = Condition::BeamDropout;
-        let first = vec![
-            trial(c, 0.0, "a", "s0", true),
-            trial(c, 0.0, "a", "s1", true),
-            trial(c, 0.0, "b", "s0", false),
-            trial(c, 0.0, "b", "s1", false),
-            trial(c, 0.0, "z", "s0", true),
-            trial(c, 0.0, "z", "s1", true),
-        ];
-        let second = vec![
-            trial(c, 0.0, "b", "s0", true),
-            trial(c, 0.0, "b", "s1", true),
-            trial(c, 0.05, "b", "s0", true),
-            trial(c, 0.0, "c", "s0", true),
-        ];
-        let merged = merge(vec![first, second]);
-        let pts = points(&merged);
-        let got: Vec<(f64, &str, usize, usize)> = pts
-            .iter()
-            .map(|p| (p.value, p.method.as_str(), p.trials, p.successes))
-            .collect();
-        assert_eq!(
-            got,
-            vec![
-                (0.0, "a", 2, 2),
-                (0.0, "b", 2, 2),
-                (0.0, "z", 2, 2),
-                (0.05, "b", 1, 1),
-                (0.0, "c", 1, 1)
-            ]
-        );
-        // "c" ran one of the two instances the others ran at 0 %.
-        let odd = unmatched_instances(&merged);
-        assert_eq!(odd.len(), 1, "{odd:?}");
-        assert_eq!(odd[0].2, "c");
-    }
-
-    /// What `write` stores, `read` gives back, NaN planning times included.
-    #[test]
-    fn a_written_sweep_reads_back() {
-        let dir = tempfile::tempdir().unwrap();
-        let c = Condition::ActuationDelay;
-        let trials = vec![
-            trial(c, 1.0, "a", "s0", true),
-            trial(c, 1.0, "a", "s1", false),
-        ];
-        write(&trials, dir.path()).unwrap();
-        let back = read(dir.path()).unwrap();
-        assert_eq!(back.len(), 2);
-        assert_eq!(back[1].trial.scenario, "s1");
-        assert!(back[0].trial.planning_ms_mean.is_nan());
-        assert_eq!(back[0].condition, c);
-        let err = read(&dir.path().join("sweep.md")).unwrap_err();
-        assert!(format!("{err:#}").contains("sweep-trials.json"), "{err:#}");
     }
 
     #[test]

@@ -4,7 +4,8 @@
 //! change marked by a vertical line; and, once `deploy/score-checkpoints.sh` has scored
 //! every checkpoint on the benchmark (`benchmark-curve.jsonl`, for the report only),
 //! the benchmark success of each checkpoint against both (`curves-benchmark.png`),
-//! with the 95 / 98 / 99.5 % targets drawn. Drawn with plotters; the text uses the DejaVu Sans
+//! with the 95 / 98 / 99.5 % targets drawn; and several runs' validation scores side by
+//! side (`deadend-plot --compare`), one line per run. Drawn with plotters; the text uses the DejaVu Sans
 //! font embedded by the `dejavu` crate, so nothing depends on the machine's fonts.
 
 use anyhow::Context;
@@ -210,6 +211,34 @@ pub fn locate(samples: &[Sample], updates: u64) -> Option<&Sample> {
         .or(samples.last())
 }
 
+/// A panel of success % (from `y_min` to 100) along `axis` up to `x_max`, its mesh drawn.
+fn percent_chart<'a, 'b>(
+    area: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    caption: &str,
+    axis: Axis,
+    x_max: f64,
+    y_min: f64,
+) -> anyhow::Result<
+    ChartContext<
+        'a,
+        BitMapBackend<'b>,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..x_max * 1.02, y_min..100.0)?;
+    chart
+        .configure_mesh()
+        .x_desc(axis.label())
+        .label_style(("sans-serif", 15))
+        .draw()?;
+    Ok(chart)
+}
+
 /// The benchmark score of every checkpoint against wall time (left) and env steps
 /// (right), into `out` (PNG).
 pub fn draw_benchmark(
@@ -233,20 +262,13 @@ pub fn draw_benchmark(
             .filter_map(|c| locate(samples, c.updates).map(|s| (axis.x(s), 100.0 * c.success_rate)))
             .collect();
         let x_max = points.iter().map(|p| p.0).fold(0.0, f64::max).max(1e-6);
-        let mut chart = ChartBuilder::on(area)
-            .caption(
-                "benchmark success of each checkpoint, %",
-                ("sans-serif", 20),
-            )
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..x_max * 1.02, y_min..100.0)?;
-        chart
-            .configure_mesh()
-            .x_desc(axis.label())
-            .label_style(("sans-serif", 15))
-            .draw()?;
+        let mut chart = percent_chart(
+            area,
+            "benchmark success of each checkpoint, %",
+            axis,
+            x_max,
+            y_min,
+        )?;
         for target in [95.0, 98.0, 99.5] {
             if target >= y_min {
                 chart.draw_series(LineSeries::new(
@@ -266,6 +288,96 @@ pub fn draw_benchmark(
     root.present()
         .with_context(|| format!("cannot write {}", out.display()))?;
     Ok(())
+}
+
+/// Line colours of [`draw_comparison`], one per run in order (Okabe–Ito).
+const RUN_COLOURS: [RGBColor; 8] = [
+    RGBColor(0, 114, 178),
+    RGBColor(213, 94, 0),
+    RGBColor(0, 158, 115),
+    RGBColor(204, 121, 167),
+    RGBColor(230, 159, 0),
+    RGBColor(86, 180, 233),
+    RGBColor(0, 0, 0),
+    RGBColor(240, 228, 66),
+];
+
+/// The validation score of several runs against wall time (left) and env steps (right),
+/// one line per `(label, samples)`, into `out` (PNG): runs side by side, where each
+/// run's own curves show it alone. A run with no scored checkpoint is an error naming it.
+pub fn draw_comparison(runs: &[(String, Vec<Sample>)], out: &Path) -> anyhow::Result<()> {
+    anyhow::ensure!(!runs.is_empty(), "no runs to compare");
+    let scored: Vec<(&str, Vec<&Sample>)> = runs
+        .iter()
+        .map(|(label, samples)| {
+            let s: Vec<&Sample> = samples.iter().filter(|s| s.evaluated > 0).collect();
+            anyhow::ensure!(
+                !s.is_empty(),
+                "{label}: no validation score in its progress"
+            );
+            Ok((label.as_str(), s))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    register_font();
+    let root = BitMapBackend::new(out, (1200, 550)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let halves = root.split_evenly((1, 2));
+    let y_min = scored
+        .iter()
+        .flat_map(|(_, s)| s.iter().map(|s| 100.0 * s.eval_score))
+        .fold(100.0, f64::min)
+        .clamp(0.0, 90.0);
+    for (area, axis) in halves.iter().zip([Axis::Minutes, Axis::EnvSteps]) {
+        let x_max = scored
+            .iter()
+            .flat_map(|(_, s)| s.iter().map(|s| axis.x(s)))
+            .fold(0.0, f64::max)
+            .max(1e-6);
+        let mut chart = percent_chart(
+            area,
+            "validation slice: success of each checkpoint, %",
+            axis,
+            x_max,
+            y_min,
+        )?;
+        for (k, (label, samples)) in scored.iter().enumerate() {
+            let color = RUN_COLOURS[k % RUN_COLOURS.len()];
+            let points: Vec<(f64, f64)> = samples
+                .iter()
+                .map(|s| (axis.x(s), 100.0 * s.eval_score))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(points, color.stroke_width(2)))?
+                .label(*label)
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 15))
+            .draw()?;
+    }
+    root.present()
+        .with_context(|| format!("cannot write {}", out.display()))?;
+    Ok(())
+}
+
+/// `deadend-plot --compare`: reads each `RUN_DIR[=LABEL]` (the label defaults to the
+/// folder's path) and draws their validation scores into `out`.
+pub fn compare_runs(runs: &[String], out: &Path) -> anyhow::Result<()> {
+    let runs = runs
+        .iter()
+        .map(|arg| {
+            let (dir, label) = arg.rsplit_once('=').unwrap_or((arg.as_str(), arg.as_str()));
+            let samples = read_progress(&Path::new(dir).join("progress.jsonl"))?;
+            Ok((label.to_string(), samples))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    draw_comparison(&runs, out)
 }
 
 /// Every PNG a run folder has data for, written beside its `progress.jsonl`; returns
@@ -327,6 +439,35 @@ mod tests {
             assert_eq!(&bytes[1..4], b"PNG", "{} is not a PNG", p.display());
             assert!(bytes.len() > 10_000, "{} is nearly empty", p.display());
         }
+        // Two runs side by side; a run that was never scored is named.
+        let other = dir.path().join("other");
+        std::fs::create_dir(&other).unwrap();
+        std::fs::write(other.join("progress.jsonl"), lines.replace("0.5,", "0.9,")).unwrap();
+        let png = dir.path().join("compare.png");
+        let runs = [
+            format!("{}=first", dir.path().display()),
+            other.display().to_string(),
+        ];
+        compare_runs(&runs, &png).unwrap();
+        let bytes = std::fs::read(&png).unwrap();
+        assert!(&bytes[1..4] == b"PNG" && bytes.len() > 10_000);
+        let unscored = dir.path().join("unscored");
+        std::fs::create_dir(&unscored).unwrap();
+        std::fs::write(
+            unscored.join("progress.jsonl"),
+            lines.replace("\"evaluated\":", "\"x\":"),
+        )
+        .unwrap();
+        let e = compare_runs(
+            &[runs[0].clone(), format!("{}=never", unscored.display())],
+            &png,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("never") && e.contains("no validation score"),
+            "{e}"
+        );
         std::fs::write(dir.path().join("progress.jsonl"), "{\"t\":1}\nnot json\n").unwrap();
         let e = plot_run(dir.path()).unwrap_err().to_string();
         assert!(e.contains("line 1") || e.contains("line 2"), "{e}");

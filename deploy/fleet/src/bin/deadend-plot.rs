@@ -1,4 +1,5 @@
-//! `deadend-plot RUN_DIR`: see deploy/fleet/src/plot.rs.
+//! `deadend-plot RUN_DIR...` and `deadend-plot --compare PNG RUN_DIR[=LABEL]...`: see
+//! deploy/fleet/src/plot.rs.
 
 use clap::Parser;
 use std::path::PathBuf;
@@ -7,16 +8,35 @@ use std::path::PathBuf;
 /// validation score against wall time and against env steps, tier changes marked)
 /// from RUN_DIR/progress.jsonl into RUN_DIR/curves-time.png and curves-steps.png.
 /// `deadend-fleet` draws them itself when a run ends; this redraws any run folder.
+/// With --compare, draws several runs' validation scores side by side into one PNG.
 #[derive(Debug, Parser)]
 #[command(name = "deadend-plot", version)]
 struct Cli {
-    /// A run folder written by deadend-fleet (holds progress.jsonl).
-    run_dir: PathBuf,
+    /// Run folders written by deadend-fleet (each holds progress.jsonl). With
+    /// --compare, each may be DIR=LABEL to name its line in the key (default: DIR).
+    #[arg(required = true, value_name = "RUN_DIR")]
+    run_dirs: Vec<String>,
+    /// Instead of each run's own curves, draw the validation score of every RUN_DIR
+    /// against wall time and env steps into this PNG, one line per run.
+    #[arg(long, value_name = "PNG")]
+    compare: Option<PathBuf>,
+}
+
+fn run(cli: &Cli) -> anyhow::Result<Vec<PathBuf>> {
+    if let Some(out) = &cli.compare {
+        deadend_fleet::plot::compare_runs(&cli.run_dirs, out)?;
+        return Ok(vec![out.clone()]);
+    }
+    let mut paths = Vec::new();
+    for dir in &cli.run_dirs {
+        paths.extend(deadend_fleet::plot::plot_run(std::path::Path::new(dir))?);
+    }
+    Ok(paths)
 }
 
 fn main() -> std::process::ExitCode {
     deadend_common::init_logging();
-    match deadend_fleet::plot::plot_run(&Cli::parse().run_dir) {
+    match run(&Cli::parse()) {
         Ok(paths) => {
             for p in paths {
                 println!("{}", p.display());

@@ -381,6 +381,9 @@ fn a_checkpoint_trained_on_another_observation_layout_is_refused() {
     assert_eq!(trained_observation(&ckpt).unwrap(), Variant::Paper);
     std::fs::write(ckpt.join("meta.json"), meta("odometry-45")).unwrap();
     assert_eq!(trained_observation(&ckpt).unwrap(), Variant::Odometry);
+    std::fs::write(ckpt.join("meta.json"), meta("minima40-odometry-45")).unwrap();
+    assert_eq!(trained_observation(&ckpt).unwrap(), Variant::Minima);
+    assert!(load_policy(&ckpt).is_ok());
     std::fs::write(ckpt.join("meta.json"), meta("scan-history-90")).unwrap();
     let e = load_policy(&ckpt).unwrap_err().to_string();
     assert!(

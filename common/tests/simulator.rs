@@ -316,6 +316,36 @@ fn the_odometry_observation_reads_no_motion_after_a_blocked_step() {
     assert_eq!(paper_blocked.reward, odo_blocked.reward);
 }
 
+/// The minima variant reads the same scan as odometry's (same noise draws, same
+/// dynamics): each pair of its 9-beam minima holds the 18-beam bin's minimum, and the
+/// goal and motion slots are odometry's.
+#[test]
+fn the_minima_observation_splits_each_bin_and_keeps_the_rest() {
+    use deadend_common::sim::observation::{GOAL_DISTANCE, LIDAR_BINS, OBS_DIM, Variant};
+    let run = |observation: Variant| {
+        let mut env = facing_a_wall(EnvConfig {
+            observation,
+            ..EnvConfig::default()
+        });
+        let mut seen = vec![env.reset(3)];
+        seen.extend([[-0.5, 0.2], [1.0, 0.0], [0.3, -1.0]].map(|a| env.step(a).obs));
+        seen
+    };
+    let (odo, fine) = (run(Variant::Odometry), run(Variant::Minima));
+    for (o, f) in odo.iter().zip(&fine) {
+        for b in 0..LIDAR_BINS {
+            assert_eq!(o[b], f[2 * b].min(f[2 * b + 1]), "bin {b}");
+            assert!(o[LIDAR_BINS + b] >= f[2 * b].max(f[2 * b + 1]));
+        }
+        assert_eq!(o[GOAL_DISTANCE..OBS_DIM], f[GOAL_DISTANCE..OBS_DIM]);
+    }
+    // Not the paper's layout: somewhere a 9-beam minimum differs from its neighbour's.
+    assert!(
+        fine.iter()
+            .any(|f| (0..LIDAR_BINS).any(|b| f[2 * b] != f[2 * b + 1]))
+    );
+}
+
 #[test]
 fn the_contact_observation_counts_blocked_steps_where_odometry_repeats_itself() {
     use deadend_common::sim::observation::{CONTACTS, PAPER_DIM, Variant};

@@ -455,8 +455,9 @@ mod tests {
         assert_eq!(tight.evaluator.last_tier, Tier::Extreme);
         assert_eq!(tight.run_dir, PathBuf::from("runs/tight"));
         assert_eq!(tight.actors.pool.review, 0.3);
-        assert_eq!(tight.actors.env.observation, Variant::Odometry);
+        assert_eq!(tight.actors.env.observation, Variant::Minima);
         assert_eq!(tight.learner.threads, 1);
+        assert_eq!(tight.budget.seconds, Some(2100.0));
         let mut same = tight.clone();
         same.curriculum.last = local.curriculum.last;
         same.evaluator.last_tier = local.evaluator.last_tier;
@@ -464,6 +465,7 @@ mod tests {
         same.actors.pool.review = local.actors.pool.review;
         same.actors.env.observation = local.actors.env.observation;
         same.learner.threads = local.learner.threads;
+        same.budget.seconds = local.budget.seconds;
         assert_eq!(same, local);
         tight.validate().unwrap();
     }

@@ -86,6 +86,15 @@ impl Variant {
         }
     }
 
+    /// How the scan fills slots 0–39: the number of bins, and whether each bin's maximum
+    /// follows the minima (the paper's 20 + 20) or the bins are minima only (40).
+    fn scan_bins(self) -> (usize, bool) {
+        match self {
+            Variant::Minima => (MINIMA_BINS, false),
+            Variant::Paper | Variant::Odometry | Variant::Contact => (LIDAR_BINS, true),
+        }
+    }
+
     /// The variant a checkpoint's layout name stands for.
     pub fn from_layout(name: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|v| v.layout() == name)
@@ -138,11 +147,7 @@ pub fn build(
     prev: Twist,
     out: &mut [f32; OBS_DIM],
 ) {
-    if variant == Variant::Minima {
-        bin_minima(ranges, &mut out[..MINIMA_BINS]);
-    } else {
-        bin_extremes(ranges, out);
-    }
+    bin_scan(ranges, variant, out);
     let (d, theta) = goal_bearing(pose, goal);
     out[GOAL_DISTANCE] = d as f32;
     out[GOAL_COS] = theta.cos() as f32;
@@ -151,40 +156,26 @@ pub fn build(
     out[PREV_OMEGA] = prev.omega as f32;
 }
 
-/// A range clipped at [`RANGE_CLIP`]. NaN fails `r < RANGE_CLIP` and so reads as the clip
-/// value, like +∞. Plain comparisons (not f32::min/max, whose NaN rules block SIMD)
-/// vectorise.
-#[inline]
-fn clipped(r: f32) -> f32 {
-    if r < RANGE_CLIP { r } else { RANGE_CLIP }
-}
-
-/// The paper's 20 bin minima, then its 20 bin maxima, into `out[..40]`.
-fn bin_extremes(ranges: &[f32], out: &mut [f32; OBS_DIM]) {
-    let per_bin = ranges.len() / LIDAR_BINS;
-    debug_assert_eq!(per_bin * LIDAR_BINS, ranges.len());
+/// The scan into `out[..40]`: per bin of consecutive beams its minimum at `out[b]`, and
+/// for the layouts with maxima ([`Variant::scan_bins`]) its maximum at `out[bins + b]`.
+fn bin_scan(ranges: &[f32], variant: Variant, out: &mut [f32; OBS_DIM]) {
+    let (bins, maxima) = variant.scan_bins();
+    let per_bin = ranges.len() / bins;
+    debug_assert_eq!(per_bin * bins, ranges.len());
     for (b, chunk) in ranges.chunks_exact(per_bin).enumerate() {
         let mut lo = RANGE_CLIP;
         let mut hi = 0.0f32;
         for &r in chunk {
-            let r = clipped(r);
+            // NaN fails `r < RANGE_CLIP` and so reads as the clip value, like +∞. Plain
+            // comparisons (not f32::min/max, whose NaN rules block SIMD) vectorise.
+            let r = if r < RANGE_CLIP { r } else { RANGE_CLIP };
             lo = if r < lo { r } else { lo };
             hi = if r > hi { r } else { hi };
         }
         out[b] = lo;
-        out[LIDAR_BINS + b] = hi;
-    }
-}
-
-/// One minimum per bin of `ranges.len() / out.len()` consecutive beams.
-fn bin_minima(ranges: &[f32], out: &mut [f32]) {
-    let per_bin = ranges.len() / out.len();
-    debug_assert_eq!(per_bin * out.len(), ranges.len());
-    for (slot, chunk) in out.iter_mut().zip(ranges.chunks_exact(per_bin)) {
-        *slot = chunk.iter().fold(RANGE_CLIP, |lo, &r| {
-            let r = clipped(r);
-            if r < lo { r } else { lo }
-        });
+        if maxima {
+            out[bins + b] = hi;
+        }
     }
 }
 

@@ -9,6 +9,7 @@
 //! font embedded by the `dejavu` crate, so nothing depends on the machine's fonts.
 
 use anyhow::Context;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -183,12 +184,7 @@ pub fn draw(samples: &[Sample], axis: Axis, out: &Path) -> anyhow::Result<()> {
                     PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2))
                 });
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 15))
-            .draw()?;
+        draw_key(&mut chart, SeriesLabelPosition::MiddleRight)?;
     }
     root.present()
         .with_context(|| format!("cannot write {}", out.display()))?;
@@ -218,13 +214,8 @@ fn percent_chart<'a, 'b>(
     axis: Axis,
     x_max: f64,
     y_min: f64,
-) -> anyhow::Result<
-    ChartContext<
-        'a,
-        BitMapBackend<'b>,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
-> {
+) -> anyhow::Result<ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>>
+{
     let mut chart = ChartBuilder::on(area)
         .caption(caption, ("sans-serif", 20))
         .margin(10)
@@ -237,6 +228,21 @@ fn percent_chart<'a, 'b>(
         .label_style(("sans-serif", 15))
         .draw()?;
     Ok(chart)
+}
+
+/// A panel's key: every labelled line, boxed, at `position`.
+fn draw_key<'a, 'b: 'a>(
+    chart: &mut ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    position: SeriesLabelPosition,
+) -> anyhow::Result<()> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .draw()?;
+    Ok(())
 }
 
 /// The benchmark score of every checkpoint against wall time (left) and env steps
@@ -353,13 +359,7 @@ pub fn draw_comparison(runs: &[(String, Vec<Sample>)], out: &Path) -> anyhow::Re
                     PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2))
                 });
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 15))
-            .draw()?;
+        draw_key(&mut chart, SeriesLabelPosition::LowerRight)?;
     }
     root.present()
         .with_context(|| format!("cannot write {}", out.display()))?;
@@ -401,6 +401,21 @@ pub fn plot_run(run_dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         out.push(p);
     }
     Ok(out)
+}
+
+/// `deadend-plot`: with `compare`, every `RUN_DIR[=LABEL]` of `run_dirs` side by side into
+/// that PNG ([`compare_runs`]); without, each run's own curves ([`plot_run`]). Returns
+/// the PNGs written.
+pub fn plot_command(run_dirs: &[String], compare: Option<&Path>) -> anyhow::Result<Vec<PathBuf>> {
+    if let Some(out) = compare {
+        compare_runs(run_dirs, out)?;
+        return Ok(vec![out.to_path_buf()]);
+    }
+    let mut paths = Vec::new();
+    for dir in run_dirs {
+        paths.extend(plot_run(Path::new(dir))?);
+    }
+    Ok(paths)
 }
 
 #[cfg(test)]

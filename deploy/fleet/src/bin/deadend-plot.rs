@@ -22,21 +22,10 @@ struct Cli {
     compare: Option<PathBuf>,
 }
 
-fn run(cli: &Cli) -> anyhow::Result<Vec<PathBuf>> {
-    if let Some(out) = &cli.compare {
-        deadend_fleet::plot::compare_runs(&cli.run_dirs, out)?;
-        return Ok(vec![out.clone()]);
-    }
-    let mut paths = Vec::new();
-    for dir in &cli.run_dirs {
-        paths.extend(deadend_fleet::plot::plot_run(std::path::Path::new(dir))?);
-    }
-    Ok(paths)
-}
-
 fn main() -> std::process::ExitCode {
     deadend_common::init_logging();
-    match run(&Cli::parse()) {
+    let cli = Cli::parse();
+    match deadend_fleet::plot::plot_command(&cli.run_dirs, cli.compare.as_deref()) {
         Ok(paths) => {
             for p in paths {
                 println!("{}", p.display());

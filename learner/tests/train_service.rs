@@ -35,6 +35,9 @@ struct FakeShard {
     acting_version: u64,
     /// A batch number never sent, as if lost on the way: the learner must get past it.
     lose: Option<u64>,
+    /// Batches from this number on wait until it is cleared: the learner starves but
+    /// stays up, so a scrape cannot meet it shutting down.
+    hold_from: Option<u64>,
 }
 
 impl FakeShard {
@@ -69,7 +72,7 @@ impl FakeShard {
             };
         }
         let mut sent = false;
-        while self.next_seq < self.granted {
+        while self.next_seq < self.granted && self.hold_from.is_none_or(|h| self.next_seq < h) {
             if self.lose == Some(self.next_seq) {
                 self.next_seq += 1;
                 continue;
@@ -140,6 +143,7 @@ fn open_shard(ns: &str, epoch: u64, prioritized: bool) -> (Transport, FakeShard,
         batch: 256,
         acting_version: 0,
         lose: None,
+        hold_from: None,
     };
     let weights = t.subscriber(Topic::Weights).unwrap();
     (t, shard, weights)
@@ -210,6 +214,10 @@ fn drive(
     let mut scraped = false;
     let mut threads_seen = Vec::new();
     let mut last_scrape = Instant::now();
+    // One version is published per 10 updates: holding the 16th batch until the metrics
+    // are checked keeps the learner alive for the check (a learner already exiting
+    // answers a scrape with 500).
+    shard.hold_from = Some(shard.next_seq + 15);
     loop {
         shard.serve();
         if last_scrape.elapsed() >= Duration::from_millis(20) {
@@ -230,7 +238,7 @@ fn drive(
             versions.push(p.version());
             shard.acting_version = p.version();
         }
-        if !scraped && versions.len() >= 3 {
+        if !scraped && versions.len() >= 2 {
             let text = scrape(metrics).unwrap();
             assert!(metric_value(&text, "deadend_learner_updates_total", "").unwrap() >= 10.0);
             assert!(metric_value(&text, "deadend_learner_policy_version", "").unwrap() >= 1.0);
@@ -247,6 +255,7 @@ fn drive(
             );
             assert_eq!(lost, Some(shard.lose.map_or(0.0, |_| 1.0)), "{text}");
             scraped = true;
+            shard.hold_from = None;
         }
         if let Some(status) = child.try_wait().unwrap() {
             assert!(status.success(), "learner exit {status}");

@@ -378,6 +378,30 @@ fn the_contact_observation_counts_blocked_steps_where_odometry_repeats_itself() 
     assert_eq!(Variant::Contact.dim(), PAPER_DIM + 1);
 }
 
+/// The minima-contact variant is the minima variant's 45 numbers and the contact
+/// variant's count, on the same blocked steps.
+#[test]
+fn the_minima_contact_observation_is_minima_with_the_count() {
+    use deadend_common::sim::observation::{CONTACTS, PAPER_DIM, Variant};
+    let run = |observation: Variant| {
+        let mut env = facing_a_wall(EnvConfig {
+            observation,
+            ..EnvConfig::default()
+        });
+        let mut seen = vec![env.reset(5)];
+        seen.extend((0..3).map(|_| env.step([1.0, 0.0]).obs));
+        seen
+    };
+    let (fine, contact) = (run(Variant::Minima), run(Variant::Contact));
+    let both = run(Variant::MinimaContact);
+    for k in 0..both.len() {
+        assert_eq!(both[k][..PAPER_DIM], fine[k][..PAPER_DIM], "step {k}");
+        assert_eq!(both[k][CONTACTS], contact[k][CONTACTS], "step {k}");
+    }
+    assert_eq!(both[3][CONTACTS], 0.3, "three blocked steps of ten");
+    assert_eq!(Variant::MinimaContact.dim(), PAPER_DIM + 1);
+}
+
 #[test]
 fn corner_clipping_mid_step_is_a_collision() {
     // A thin post that the footprint passes over during the step but clears at both the

@@ -214,7 +214,7 @@ impl DeadEndEnv {
             self.prev,
             &mut obs,
         );
-        if self.cfg.observation == Variant::Contact {
+        if self.cfg.observation.counts_contacts() {
             // k / K: the blocked steps so far over the limit that ends the episode.
             obs[observation::CONTACTS] =
                 self.collisions as f32 / self.cfg.max_collisions.max(1) as f32;

@@ -7,7 +7,7 @@
 //! from the heading to the goal (wrapped to (−π, π]), and (v, ω) the previous step's
 //! commanded velocities. No normalisation, as in the paper's code.
 //!
-//! Three named on-board variants:
+//! Four named on-board variants:
 //! - [`Variant::Odometry`]: the same 45 numbers, but (v, ω) is the previous step's
 //!   *measured* motion (odometry), which reads zero after a blocked step where the
 //!   commanded one repeats the command that was blocked;
@@ -20,7 +20,10 @@
 //! - [`Variant::Minima`]: the odometry variant with the scan read twice as finely, 40 bin
 //!   minima of 9 beams in the 40 slots where the paper has 20 minima and 20 maxima of 18.
 //!   At 2 cm of clearance a side the nearest return's bearing matters more than the
-//!   farthest's; the goal and (v, ω) keep their indices.
+//!   farthest's; the goal and (v, ω) keep their indices;
+//! - [`Variant::MinimaContact`]: the minima variant's 45 and the contact variant's 46th
+//!   number. Most failures at 2 cm are crashes, runs of blocked steps, which the count
+//!   lets the policy see.
 
 use crate::geometry::{Pose, Vec2, wrap_angle};
 use crate::sim::kinematics::Twist;
@@ -58,14 +61,18 @@ pub enum Variant {
     Contact,
     /// Odometry's 45 with 40 bin minima of 9° in place of 20 minima and 20 maxima of 18°.
     Minima,
+    /// Minima's 45 and the episode's blocked steps over the collision limit.
+    #[serde(rename = "minima-contact")]
+    MinimaContact,
 }
 
 impl Variant {
-    pub const ALL: [Variant; 4] = [
+    pub const ALL: [Variant; 5] = [
         Variant::Paper,
         Variant::Odometry,
         Variant::Contact,
         Variant::Minima,
+        Variant::MinimaContact,
     ];
 
     /// The layout's name in checkpoints (`trained_with.observation`).
@@ -75,6 +82,7 @@ impl Variant {
             Variant::Odometry => "odometry-45",
             Variant::Contact => "contact-46",
             Variant::Minima => "minima40-odometry-45",
+            Variant::MinimaContact => "minima40-contact-46",
         }
     }
 
@@ -82,15 +90,20 @@ impl Variant {
     pub fn dim(self) -> usize {
         match self {
             Variant::Paper | Variant::Odometry | Variant::Minima => PAPER_DIM,
-            Variant::Contact => PAPER_DIM + 1,
+            Variant::Contact | Variant::MinimaContact => PAPER_DIM + 1,
         }
+    }
+
+    /// Whether slot [`CONTACTS`] holds the episode's blocked steps over the limit.
+    pub fn counts_contacts(self) -> bool {
+        matches!(self, Variant::Contact | Variant::MinimaContact)
     }
 
     /// How the scan fills slots 0–39: the number of bins, and whether each bin's maximum
     /// follows the minima (the paper's 20 + 20) or the bins are minima only (40).
     fn scan_bins(self) -> (usize, bool) {
         match self {
-            Variant::Minima => (MINIMA_BINS, false),
+            Variant::Minima | Variant::MinimaContact => (MINIMA_BINS, false),
             Variant::Paper | Variant::Odometry | Variant::Contact => (LIDAR_BINS, true),
         }
     }
@@ -105,8 +118,8 @@ impl Variant {
         match self {
             Variant::Paper => commanded,
             // The pose did not change: odometry measured no motion.
-            Variant::Odometry | Variant::Contact | Variant::Minima if blocked => Twist::default(),
-            Variant::Odometry | Variant::Contact | Variant::Minima => commanded,
+            _ if blocked => Twist::default(),
+            _ => commanded,
         }
     }
 }
@@ -138,7 +151,7 @@ pub fn goal_bearing(pose: &Pose, goal: Vec2) -> (f64, f64) {
 
 /// Writes a layout's 45 numbers for a scan, pose, goal and previous twist into `out`
 /// (the slots past them are left as they are). `ranges.len()` must be a multiple of 40
-/// (360 beams: bins of 18, or of 9 for [`Variant::Minima`]).
+/// (360 beams: bins of 18, or of 9 for the minima layouts).
 pub fn build(
     variant: Variant,
     ranges: &[f32],
@@ -203,6 +216,16 @@ mod tests {
         assert!(Variant::ALL.iter().all(|v| v.dim() <= OBS_DIM));
         assert_eq!(Variant::Minima.previous_twist(t, true), Twist::default());
         assert_eq!(Variant::Minima.dim(), PAPER_DIM);
+        assert_eq!(Variant::MinimaContact.dim(), OBS_DIM);
+        let counting: Vec<_> = Variant::ALL
+            .into_iter()
+            .filter(|v| v.counts_contacts())
+            .collect();
+        assert_eq!(counting, [Variant::Contact, Variant::MinimaContact]);
+        assert_eq!(
+            Variant::MinimaContact.scan_bins(),
+            Variant::Minima.scan_bins()
+        );
     }
 
     #[test]

@@ -131,6 +131,8 @@ pub fn run(
     let mut learner = Learner::start(cfg, ready)?;
     while !stop.load(Ordering::Relaxed) && learner.wants_more() {
         let Some(batch) = learner.client.next_batch(Duration::from_millis(100))? else {
+            // Starved: the wait fraction and rate must show it, not freeze at their last.
+            learner.record_stream();
             continue;
         };
         let stats = learner.train_on(&batch)?;
@@ -337,7 +339,7 @@ impl Learner {
         }
     }
 
-    /// The update's figures, the batch's policy lag and the update rate into the metrics.
+    /// The update's figures, the batch's policy lag, then the stream's, into the metrics.
     fn record(&mut self, batch: &LearnerBatch, stats: &UpdateStats) {
         let m = &self.metrics;
         // Policy lag: how many versions behind the acting policy was (Sample Factory's
@@ -360,6 +362,13 @@ impl Learner {
             m.actor_loss.set(stats.actor_loss);
             m.entropy.set(stats.entropy);
         }
+        self.record_stream();
+    }
+
+    /// The sample stream's figures (wait fraction, lost and bad batches) and the update
+    /// rate: after every update, and every 100 ms while no batch arrives.
+    fn record_stream(&mut self) {
+        let m = &self.metrics;
         let client = self.client.stats();
         m.sample_wait_fraction
             .set(client.wait_seconds / self.started.elapsed().as_secs_f64().max(1e-9));

@@ -254,6 +254,22 @@ fn drive(
                 "event=\"lost\"",
             );
             assert_eq!(lost, Some(shard.lose.map_or(0.0, |_| 1.0)), "{text}");
+            // Held, the learner starves: its wait fraction goes on rising, not frozen at
+            // its last update's value.
+            let waiting = || {
+                std::thread::sleep(Duration::from_millis(300));
+                metric_value(
+                    &scrape(metrics).unwrap(),
+                    "deadend_learner_sample_wait_fraction",
+                    "",
+                )
+                .unwrap()
+            };
+            let (before, after) = (waiting(), waiting());
+            assert!(
+                after > before,
+                "wait fraction {before} then {after} while starved"
+            );
             scraped = true;
             shard.hold_from = None;
         }

@@ -378,6 +378,48 @@ fn the_contact_observation_counts_blocked_steps_where_odometry_repeats_itself() 
     assert_eq!(Variant::Contact.dim(), PAPER_DIM + 1);
 }
 
+/// The clearance variant bins each range less the body's own extent along its beam:
+/// 5 cm from the bumper reads 0.05 straight ahead where the minima variant reads the
+/// sensor's 0.21, and planners still get the raw scan.
+#[test]
+fn the_clearance_observation_measures_from_the_body_not_the_sensor() {
+    use deadend_common::sim::observation::{
+        GOAL_DISTANCE, MINIMA_BINS, PAPER_DIM, RANGE_CLIP, Variant, body_ranges,
+    };
+    let run = |observation: Variant| {
+        let mut env = facing_a_wall(EnvConfig {
+            lidar: noiseless(),
+            observation,
+            ..EnvConfig::default()
+        });
+        let mut seen = vec![(env.reset(2), env.ranges().to_vec())];
+        for a in [[-0.5, 0.3], [0.4, -1.0]] {
+            let obs = env.step(a).obs;
+            seen.push((obs, env.ranges().to_vec()));
+        }
+        seen
+    };
+    let (fine, clear) = (run(Variant::Minima), run(Variant::Clearance));
+    let cfg = EnvConfig::default();
+    let body = body_ranges(&cfg.robot, cfg.lidar.mount_x, cfg.lidar.beams);
+    assert!((fine[0].0[0] - 0.21).abs() < 1e-5, "{}", fine[0].0[0]);
+    assert!((clear[0].0[0] - 0.05).abs() < 1e-5, "{}", clear[0].0[0]);
+    for ((f, f_ranges), (c, ranges)) in fine.iter().zip(&clear) {
+        assert_eq!(f_ranges, ranges, "the raw scan is the same for both");
+        for bin in 0..MINIMA_BINS {
+            let want = (9 * bin..9 * bin + 9)
+                .map(|i| (ranges[i] - body[i]).clamp(0.0, RANGE_CLIP))
+                .fold(RANGE_CLIP, f32::min);
+            assert_eq!(c[bin], want, "bin {bin}");
+            assert!(
+                c[bin] <= f[bin],
+                "bin {bin}: a clearance is never above its range"
+            );
+        }
+        assert_eq!(c[GOAL_DISTANCE..PAPER_DIM], f[GOAL_DISTANCE..PAPER_DIM]);
+    }
+}
+
 /// The minima-contact variant is the minima variant's 45 numbers and the contact
 /// variant's count, on the same blocked steps.
 #[test]

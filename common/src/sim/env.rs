@@ -120,6 +120,10 @@ pub struct DeadEndEnv {
     /// noise of an episode is the same with conditions on or off.
     conditions_rng: Xoshiro256PlusPlus,
     ranges: Vec<f32>,
+    /// [`observation::body_ranges`] for the clearance variant (empty for the others).
+    body: Vec<f32>,
+    /// The scan less `body`, the clearance variant's input.
+    clearances: Vec<f32>,
     pose: Pose,
     odometry: Odometry,
     delay: ActuationDelay,
@@ -136,6 +140,12 @@ impl DeadEndEnv {
             rng: Xoshiro256PlusPlus::seed_from_u64(0),
             conditions_rng: Xoshiro256PlusPlus::seed_from_u64(0),
             ranges: Vec::with_capacity(cfg.lidar.beams),
+            body: if cfg.observation.measures_clearance() {
+                observation::body_ranges(&cfg.robot, cfg.lidar.mount_x, cfg.lidar.beams)
+            } else {
+                Vec::new()
+            },
+            clearances: Vec::with_capacity(cfg.lidar.beams),
             pose: task.start,
             odometry: Odometry::new(task.start, 0.0, &mut Xoshiro256PlusPlus::seed_from_u64(0)),
             delay: ActuationDelay::new(cfg.conditions.actuation_delay),
@@ -206,9 +216,22 @@ impl DeadEndEnv {
             self.cfg.conditions.beam_dropout,
             &mut self.conditions_rng,
         );
+        let scan = if self.body.is_empty() {
+            &self.ranges
+        } else {
+            self.clearances.clear();
+            // r − b(φ): a return inside the body's edge reads 0; NaN stays NaN (clip).
+            self.clearances.extend(
+                self.ranges
+                    .iter()
+                    .zip(&self.body)
+                    .map(|(&r, &b)| if r - b < 0.0 { 0.0 } else { r - b }),
+            );
+            &self.clearances
+        };
         observation::build(
             self.cfg.observation,
-            &self.ranges,
+            scan,
             &self.odometry.pose(),
             self.task.goal,
             self.prev,

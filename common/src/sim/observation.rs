@@ -7,7 +7,7 @@
 //! from the heading to the goal (wrapped to (−π, π]), and (v, ω) the previous step's
 //! commanded velocities. No normalisation, as in the paper's code.
 //!
-//! Four named on-board variants:
+//! Five named on-board variants:
 //! - [`Variant::Odometry`]: the same 45 numbers, but (v, ω) is the previous step's
 //!   *measured* motion (odometry), which reads zero after a blocked step where the
 //!   commanded one repeats the command that was blocked;
@@ -23,10 +23,15 @@
 //!   farthest's; the goal and (v, ω) keep their indices;
 //! - [`Variant::MinimaContact`]: the minima variant's 45 and the contact variant's 46th
 //!   number. Most failures at 2 cm are crashes, runs of blocked steps, which the count
-//!   lets the policy see.
+//!   lets the policy see;
+//! - [`Variant::Clearance`]: the minima variant with each range less the distance from
+//!   the sensor to the edge of the robot's footprint along its beam
+//!   ([`body_ranges`]): each bin's minimum is then how close the obstacle comes to the
+//!   body, not to the sensor. Within a bin near the footprint's corners `b` varies by
+//!   up to 2.3 cm, more than the 2 cm an extreme dead end leaves a side.
 
 use crate::geometry::{Pose, Vec2, wrap_angle};
-use crate::sim::kinematics::Twist;
+use crate::sim::kinematics::{RobotSpec, Twist};
 
 /// Width of every stored observation (wire records, replay, simulator output): the
 /// widest layout's length. A narrower layout leaves the slots past its
@@ -64,15 +69,18 @@ pub enum Variant {
     /// Minima's 45 and the episode's blocked steps over the collision limit.
     #[serde(rename = "minima-contact")]
     MinimaContact,
+    /// Minima's 45 with each range measured from the footprint's edge, not the sensor.
+    Clearance,
 }
 
 impl Variant {
-    pub const ALL: [Variant; 5] = [
+    pub const ALL: [Variant; 6] = [
         Variant::Paper,
         Variant::Odometry,
         Variant::Contact,
         Variant::Minima,
         Variant::MinimaContact,
+        Variant::Clearance,
     ];
 
     /// The layout's name in checkpoints (`trained_with.observation`).
@@ -83,13 +91,14 @@ impl Variant {
             Variant::Contact => "contact-46",
             Variant::Minima => "minima40-odometry-45",
             Variant::MinimaContact => "minima40-contact-46",
+            Variant::Clearance => "clearance40-odometry-45",
         }
     }
 
     /// How many of the [`OBS_DIM`] stored numbers the layout uses: a network's inputs.
     pub fn dim(self) -> usize {
         match self {
-            Variant::Paper | Variant::Odometry | Variant::Minima => PAPER_DIM,
+            Variant::Paper | Variant::Odometry | Variant::Minima | Variant::Clearance => PAPER_DIM,
             Variant::Contact | Variant::MinimaContact => PAPER_DIM + 1,
         }
     }
@@ -99,11 +108,16 @@ impl Variant {
         matches!(self, Variant::Contact | Variant::MinimaContact)
     }
 
+    /// Whether the scan is binned as clearances from the body ([`body_ranges`]).
+    pub fn measures_clearance(self) -> bool {
+        self == Variant::Clearance
+    }
+
     /// How the scan fills slots 0–39: the number of bins, and whether each bin's maximum
     /// follows the minima (the paper's 20 + 20) or the bins are minima only (40).
     fn scan_bins(self) -> (usize, bool) {
         match self {
-            Variant::Minima | Variant::MinimaContact => (MINIMA_BINS, false),
+            Variant::Minima | Variant::MinimaContact | Variant::Clearance => (MINIMA_BINS, false),
             Variant::Paper | Variant::Odometry | Variant::Contact => (LIDAR_BINS, true),
         }
     }
@@ -142,6 +156,34 @@ pub const MINIMA_BINS: usize = 2 * LIDAR_BINS;
 
 /// Clipping distance for ranges, m (paper: 4.0).
 pub const RANGE_CLIP: f32 = 4.0;
+
+/// Per beam (beam i at i · 2π / `beams` from the heading), the distance from a sensor
+/// `mount_x` ahead of the rear axle to the edge of the robot's footprint along the beam:
+/// `b(φ) = min((±L/2 − x_s) / cos φ, (W/2) / |sin φ|)` in the footprint's frame (0 where
+/// the sensor lies outside it). A range less `b` is the obstacle's distance from the body.
+pub fn body_ranges(robot: &RobotSpec, mount_x: f64, beams: usize) -> Vec<f32> {
+    let (hl, hw) = (robot.length / 2.0, robot.width / 2.0);
+    // The sensor in the footprint's frame (its centre is L/2 − rear overhang ahead).
+    let x = mount_x - (hl - robot.rear_overhang);
+    (0..beams)
+        .map(|i| {
+            let (s, c) = (i as f64 * std::f64::consts::TAU / beams as f64).sin_cos();
+            let along = if c > 1e-12 {
+                (hl - x) / c
+            } else if c < -1e-12 {
+                (-hl - x) / c
+            } else {
+                f64::INFINITY
+            };
+            let across = if s.abs() > 1e-12 {
+                hw / s.abs()
+            } else {
+                f64::INFINITY
+            };
+            along.min(across).max(0.0) as f32
+        })
+        .collect()
+}
 
 /// Goal bearing from a pose: (distance d, angle θ from heading to goal).
 pub fn goal_bearing(pose: &Pose, goal: Vec2) -> (f64, f64) {
@@ -226,6 +268,43 @@ mod tests {
             Variant::MinimaContact.scan_bins(),
             Variant::Minima.scan_bins()
         );
+        assert_eq!(Variant::Clearance.scan_bins(), Variant::Minima.scan_bins());
+        assert_eq!(Variant::Clearance.dim(), PAPER_DIM);
+        let measuring: Vec<_> = Variant::ALL
+            .into_iter()
+            .filter(|v| v.measures_clearance())
+            .collect();
+        assert_eq!(measuring, [Variant::Clearance]);
+    }
+
+    #[test]
+    fn body_ranges_reach_the_footprint_edge_along_each_beam() {
+        let robot = RobotSpec::default(); // 0.32 × 0.28, the sensor at its centre
+        let at_centre = robot.length / 2.0 - robot.rear_overhang;
+        let b = body_ranges(&robot, at_centre, 360);
+        let near = |got: f32, want: f64| (got as f64 - want).abs() < 1e-6;
+        assert!(
+            near(b[0], 0.16) && near(b[180], 0.16),
+            "{} {}",
+            b[0],
+            b[180]
+        );
+        assert!(
+            near(b[90], 0.14) && near(b[270], 0.14),
+            "{} {}",
+            b[90],
+            b[270]
+        );
+        // Beam 41° leaves through the front face, 42° through the side (corner at 41.2°).
+        let r = |d: f64| d.to_radians();
+        assert!(near(b[41], 0.16 / r(41.0).cos()), "{}", b[41]);
+        assert!(near(b[42], 0.14 / r(42.0).sin()), "{}", b[42]);
+        // A sensor 5 cm further forward is 5 cm nearer the front bumper, farther from the rear.
+        let forward = body_ranges(&robot, at_centre + 0.05, 360);
+        assert!(near(forward[0], 0.11) && near(forward[180], 0.21));
+        assert!(near(forward[90], 0.14));
+        // Outside the footprint the body lies behind the sensor's front beams: 0.
+        assert_eq!(body_ranges(&robot, at_centre + 0.3, 360)[0], 0.0);
     }
 
     #[test]

@@ -455,7 +455,7 @@ mod tests {
         assert_eq!(tight.evaluator.last_tier, Tier::Extreme);
         assert_eq!(tight.run_dir, PathBuf::from("runs/tight"));
         assert_eq!(tight.actors.pool.review, 0.3);
-        assert_eq!(tight.actors.env.observation, Variant::Minima);
+        assert_eq!(tight.actors.env.observation, Variant::Clearance);
         assert_eq!(tight.learner.threads, 1);
         assert_eq!(tight.budget.seconds, Some(2100.0));
         let mut same = tight.clone();

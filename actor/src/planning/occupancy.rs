@@ -325,6 +325,7 @@ impl OccupancyGrid {
 
     /// The distance field bilinearly interpolated between cell centres, m: continuous,
     /// so an optimiser sees its slope (TEB's obstacle term).
+    #[inline]
     pub fn distance_smooth(&self, p: Vec2) -> f64 {
         // The value alone, with the arithmetic of `distance_smooth_gradient`: TEB's
         // line search and finite differences call this, and need no slope.
@@ -338,6 +339,7 @@ impl OccupancyGrid {
     }
 
     /// The bilinear patch holding `p`, or `None` outside the cell centres' hull.
+    #[inline]
     fn patch(&self, p: Vec2) -> Option<Patch> {
         let fx = (p.x - self.origin.x) / self.resolution - 0.5;
         let fy = (p.y - self.origin.y) / self.resolution - 0.5;
@@ -378,6 +380,37 @@ impl OccupancyGrid {
         let gx = ((d10 - d00) * (1.0 - ty) + (d11 - d01) * ty) / self.resolution;
         let gy = (hi - lo) / self.resolution;
         (lo * (1.0 - ty) + hi * ty, Vec2::new(gx, gy))
+    }
+
+    /// A lower bound of [`distance_smooth`](Self::distance_smooth) over every point
+    /// within `reach` of `p`, where all of them lie in `p`'s bilinear patch (`None`
+    /// otherwise): TEB skips the probes of an obstacle term that cannot reach a wall.
+    #[inline]
+    pub fn distance_smooth_lower_bound(&self, p: Vec2, reach: f64) -> Option<f64> {
+        let patch = self.patch(p)?;
+        // Twice the reach in cells, so rounding in the probes' own arithmetic cannot
+        // carry one across the patch's edge.
+        let t = 2.0 * reach / self.resolution;
+        let inside = |u: f64| u >= t && u <= 1.0 - t;
+        if !(inside(patch.tx) && inside(patch.ty)) {
+            return None;
+        }
+        let Patch {
+            d00,
+            d10,
+            d01,
+            d11,
+            tx: _,
+            ty,
+        } = patch;
+        let (lo, hi) = patch.rows();
+        let value = lo * (1.0 - ty) + hi * ty;
+        // Per cell of travel the patch changes by at most its corners' largest step
+        // along each axis; and it never falls below its lowest corner (a convex mix).
+        let sx = (d10 - d00).abs().max((d11 - d01).abs());
+        let sy = (d01 - d00).abs().max((d11 - d10).abs());
+        let corners = d00.min(d10).min(d01).min(d11);
+        Some((value - (sx + sy) * t).max(corners))
     }
 
     /// Where `p` lies in its bilinear patch of [`distance_smooth`](Self::distance_smooth),
@@ -577,6 +610,49 @@ mod tests {
                 assert!((got - want).abs() < 1e-5, "cell {ix},{iy}: {got} vs {want}");
             }
         }
+    }
+
+    /// The lower bound holds at every point within its reach, on a grid whose
+    /// distances run from 0 to beyond its limit; and it is `None` only near a patch's
+    /// edge or outside the cell centres' hull.
+    #[test]
+    fn distance_lower_bound_holds_within_its_reach() {
+        let mut g = OccupancyGrid::new(Vec2::new(0.0, 0.0), Vec2::new(2.0, 1.5), 0.05);
+        g.mark(Vec2::new(0.52, 0.33));
+        g.mark(Vec2::new(1.61, 1.2));
+        g.refresh_distances();
+        let (mut bounded, mut tight) = (0, 0);
+        for k in 0..3000 {
+            // A low-discrepancy walk over the grid and a little beyond it.
+            let p = Vec2::new(
+                -0.1 + 2.2 * ((k as f64 * 0.618_034) % 1.0),
+                -0.1 + 1.7 * ((k as f64 * 0.414_214) % 1.0),
+            );
+            let reach = [1e-5, 1e-3, 0.01][k % 3];
+            let Some(bound) = g.distance_smooth_lower_bound(p, reach) else {
+                continue;
+            };
+            bounded += 1;
+            let here = g.distance_smooth(p);
+            assert!(bound <= here, "{p:?}: bound {bound} above the value {here}");
+            tight += usize::from(here - bound < 0.02);
+            for a in 0..16 {
+                let (s, c) = (a as f64 * std::f64::consts::PI / 8.0).sin_cos();
+                let q = p + Vec2::new(c * reach, s * reach);
+                let there = g.distance_smooth(q);
+                assert!(
+                    bound <= there,
+                    "{p:?} to {q:?}: bound {bound} above {there}"
+                );
+            }
+        }
+        // Most points are well inside a patch, and the bound is close to the value.
+        assert!(bounded > 2000, "{bounded}");
+        assert!(tight > bounded * 9 / 10, "{tight} of {bounded}");
+        assert_eq!(
+            g.distance_smooth_lower_bound(Vec2::new(-0.5, 0.5), 1e-5),
+            None
+        );
     }
 
     #[test]

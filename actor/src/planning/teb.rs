@@ -491,7 +491,7 @@ mod tests {
                 0.35,
             ),
         ];
-        let mut active = 0;
+        let (mut active, mut skipped, mut probed) = (0, 0, 0);
         for (start, goal, path, spacing, speed, v0) in cases {
             let band = Band::along(start, goal, path, spacing, speed);
             let n = band.poses.len();
@@ -519,6 +519,14 @@ mod tests {
                 obstacle_cd.iter().any(|g| g.abs() > 1e-3),
                 "the wall is pressed on"
             );
+            // Those that skip their probes as out of the wall's reach are some, not all.
+            skipped += (0..n - 2)
+                .filter(|&j| {
+                    let trig = x[3 * j + 2].sin_cos();
+                    problem.obstacle_out_of_reach(x[3 * j], x[3 * j + 1], trig, 1e-5)
+                })
+                .count();
+            probed += n - 2;
             let h = 1e-6;
             for k in 0..x.len() {
                 let (mut up, mut down) = (x.clone(), x.clone());
@@ -546,6 +554,10 @@ mod tests {
         }
         // Not a comparison of zeros.
         assert!(active > 20, "only {active} partials are non-zero");
+        assert!(
+            skipped > 0 && skipped < probed,
+            "{skipped} of {probed} poses out of reach"
+        );
     }
 
     /// The report says how far each optimisation got: never above where it started,

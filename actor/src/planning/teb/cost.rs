@@ -409,6 +409,10 @@ impl<'a> BandCost<'a> {
         for k in (0..self.first_interval()).step_by(3) {
             let (px, py, theta) = (x[k], x[k + 1], x[k + 2]);
             let trig = theta.sin_cos();
+            if self.obstacle_out_of_reach(px, py, trig, h) {
+                // Every probe's penalty is 0, so each difference is (0 − 0) / 2h = 0.
+                continue;
+            }
             let at = |px, py, trig| self.obstacle_penalty(self.clearance_at(px, py, trig));
             g[k] = (at(px + h, py, trig) - at(px - h, py, trig)) / (2.0 * h);
             g[k + 1] = (at(px, py + h, trig) - at(px, py - h, trig)) / (2.0 * h);
@@ -416,6 +420,27 @@ impl<'a> BandCost<'a> {
                 (at(px, py, (theta + h).sin_cos()) - at(px, py, (theta - h).sin_cos())) / (2.0 * h);
         }
         g
+    }
+
+    /// Whether no probe of [`obstacle_central_differences`](Self::obstacle_central_differences)
+    /// at (x, y) heading (sin θ, cos θ), steps of `h` in x, y and θ, comes within the
+    /// obstacle penalty's reach: a probe moves each footprint circle's centre by at
+    /// most h·max(1, |offset|).
+    pub(super) fn obstacle_out_of_reach(
+        &self,
+        px: f64,
+        py: f64,
+        (s, c): (f64, f64),
+        h: f64,
+    ) -> bool {
+        // A margin far above the probes' rounding, far below any clearance that matters.
+        let reach = self.teb.obstacle_reach() + 1e-9;
+        self.teb.circles.iter().all(|&off| {
+            let centre = Vec2::new(px, py) + Vec2::new(c * off - s * 0.0, s * off + c * 0.0);
+            self.grid
+                .distance_smooth_lower_bound(centre, h * off.abs().max(1.0))
+                .is_some_and(|d| d > reach)
+        })
     }
 
     /// [`Teb::clearance`] at (x, y) heading (sin θ, cos θ): the same arithmetic as

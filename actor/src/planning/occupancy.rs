@@ -646,8 +646,11 @@ mod tests {
                 );
             }
         }
-        // Most points are well inside a patch, and the bound is close to the value.
-        assert!(bounded > 2000, "{bounded}");
+        // About 80 % of the points lie inside the cell centres' hull; of those, a reach
+        // of 1e-5 keeps nearly all inside their patch, 1e-3 about 85 % and 0.01 only the
+        // inner fifth of each axis (about 4 %): some 1,500 bounded in all. The bound is
+        // close to the value.
+        assert!(bounded > 1200, "{bounded}");
         assert!(tight > bounded * 9 / 10, "{tight} of {bounded}");
         assert_eq!(
             g.distance_smooth_lower_bound(Vec2::new(-0.5, 0.5), 1e-5),

@@ -420,10 +420,10 @@ fn the_clearance_observation_measures_from_the_body_not_the_sensor() {
     }
 }
 
-/// The minima-contact variant is the minima variant's 45 numbers and the contact
-/// variant's count, on the same blocked steps.
+/// The minima-contact and clearance-contact variants are the minima and clearance
+/// variants' 45 numbers and the contact variant's count, on the same blocked steps.
 #[test]
-fn the_minima_contact_observation_is_minima_with_the_count() {
+fn the_contact_counting_scans_are_their_scans_with_the_count() {
     use deadend_common::sim::observation::{CONTACTS, PAPER_DIM, Variant};
     let run = |observation: Variant| {
         let mut env = facing_a_wall(EnvConfig {
@@ -434,14 +434,31 @@ fn the_minima_contact_observation_is_minima_with_the_count() {
         seen.extend((0..3).map(|_| env.step([1.0, 0.0]).obs));
         seen
     };
-    let (fine, contact) = (run(Variant::Minima), run(Variant::Contact));
-    let both = run(Variant::MinimaContact);
-    for k in 0..both.len() {
-        assert_eq!(both[k][..PAPER_DIM], fine[k][..PAPER_DIM], "step {k}");
-        assert_eq!(both[k][CONTACTS], contact[k][CONTACTS], "step {k}");
+    let contact = run(Variant::Contact);
+    for (scan, counting) in [
+        (Variant::Minima, Variant::MinimaContact),
+        (Variant::Clearance, Variant::ClearanceContact),
+    ] {
+        let (alone, both) = (run(scan), run(counting));
+        for k in 0..both.len() {
+            assert_eq!(
+                both[k][..PAPER_DIM],
+                alone[k][..PAPER_DIM],
+                "{counting:?} step {k}"
+            );
+            assert_eq!(
+                both[k][CONTACTS], contact[k][CONTACTS],
+                "{counting:?} step {k}"
+            );
+        }
+        assert_eq!(both[3][CONTACTS], 0.3, "three blocked steps of ten");
+        assert_eq!(counting.dim(), PAPER_DIM + 1);
     }
-    assert_eq!(both[3][CONTACTS], 0.3, "three blocked steps of ten");
-    assert_eq!(Variant::MinimaContact.dim(), PAPER_DIM + 1);
+    // The two scans differ, so the comparison above tells them apart.
+    assert_ne!(
+        run(Variant::Minima)[0][..40],
+        run(Variant::Clearance)[0][..40]
+    );
 }
 
 #[test]

@@ -7,7 +7,7 @@
 //! from the heading to the goal (wrapped to (−π, π]), and (v, ω) the previous step's
 //! commanded velocities. No normalisation, as in the paper's code.
 //!
-//! Five named on-board variants:
+//! Six named on-board variants:
 //! - [`Variant::Odometry`]: the same 45 numbers, but (v, ω) is the previous step's
 //!   *measured* motion (odometry), which reads zero after a blocked step where the
 //!   commanded one repeats the command that was blocked;
@@ -28,7 +28,10 @@
 //!   the sensor to the edge of the robot's footprint along its beam
 //!   ([`body_ranges`]): each bin's minimum is then how close the obstacle comes to the
 //!   body, not to the sensor. Within a bin near the footprint's corners `b` varies by
-//!   up to 2.3 cm, more than the 2 cm an extreme dead end leaves a side.
+//!   up to 2.3 cm, more than the 2 cm an extreme dead end leaves a side;
+//! - [`Variant::ClearanceContact`]: the clearance variant's 45 and the contact
+//!   variant's 46th number, for the paper's tiers, where the count is what lets a
+//!   deterministic policy leave a blocked state.
 
 use crate::geometry::{Pose, Vec2, wrap_angle};
 use crate::sim::kinematics::{RobotSpec, Twist};
@@ -71,16 +74,20 @@ pub enum Variant {
     MinimaContact,
     /// Minima's 45 with each range measured from the footprint's edge, not the sensor.
     Clearance,
+    /// Clearance's 45 and the episode's blocked steps over the collision limit.
+    #[serde(rename = "clearance-contact")]
+    ClearanceContact,
 }
 
 impl Variant {
-    pub const ALL: [Variant; 6] = [
+    pub const ALL: [Variant; 7] = [
         Variant::Paper,
         Variant::Odometry,
         Variant::Contact,
         Variant::Minima,
         Variant::MinimaContact,
         Variant::Clearance,
+        Variant::ClearanceContact,
     ];
 
     /// The layout's name in checkpoints (`trained_with.observation`).
@@ -92,6 +99,7 @@ impl Variant {
             Variant::Minima => "minima40-odometry-45",
             Variant::MinimaContact => "minima40-contact-46",
             Variant::Clearance => "clearance40-odometry-45",
+            Variant::ClearanceContact => "clearance40-contact-46",
         }
     }
 
@@ -99,25 +107,31 @@ impl Variant {
     pub fn dim(self) -> usize {
         match self {
             Variant::Paper | Variant::Odometry | Variant::Minima | Variant::Clearance => PAPER_DIM,
-            Variant::Contact | Variant::MinimaContact => PAPER_DIM + 1,
+            Variant::Contact | Variant::MinimaContact | Variant::ClearanceContact => PAPER_DIM + 1,
         }
     }
 
     /// Whether slot [`CONTACTS`] holds the episode's blocked steps over the limit.
     pub fn counts_contacts(self) -> bool {
-        matches!(self, Variant::Contact | Variant::MinimaContact)
+        matches!(
+            self,
+            Variant::Contact | Variant::MinimaContact | Variant::ClearanceContact
+        )
     }
 
     /// Whether the scan is binned as clearances from the body ([`body_ranges`]).
     pub fn measures_clearance(self) -> bool {
-        self == Variant::Clearance
+        matches!(self, Variant::Clearance | Variant::ClearanceContact)
     }
 
     /// How the scan fills slots 0–39: the number of bins, and whether each bin's maximum
     /// follows the minima (the paper's 20 + 20) or the bins are minima only (40).
     fn scan_bins(self) -> (usize, bool) {
         match self {
-            Variant::Minima | Variant::MinimaContact | Variant::Clearance => (MINIMA_BINS, false),
+            Variant::Minima
+            | Variant::MinimaContact
+            | Variant::Clearance
+            | Variant::ClearanceContact => (MINIMA_BINS, false),
             Variant::Paper | Variant::Odometry | Variant::Contact => (LIDAR_BINS, true),
         }
     }
@@ -263,7 +277,14 @@ mod tests {
             .into_iter()
             .filter(|v| v.counts_contacts())
             .collect();
-        assert_eq!(counting, [Variant::Contact, Variant::MinimaContact]);
+        assert_eq!(
+            counting,
+            [
+                Variant::Contact,
+                Variant::MinimaContact,
+                Variant::ClearanceContact
+            ]
+        );
         assert_eq!(
             Variant::MinimaContact.scan_bins(),
             Variant::Minima.scan_bins()
@@ -274,7 +295,12 @@ mod tests {
             .into_iter()
             .filter(|v| v.measures_clearance())
             .collect();
-        assert_eq!(measuring, [Variant::Clearance]);
+        assert_eq!(measuring, [Variant::Clearance, Variant::ClearanceContact]);
+        assert_eq!(Variant::ClearanceContact.dim(), OBS_DIM);
+        assert_eq!(
+            Variant::ClearanceContact.scan_bins(),
+            Variant::Clearance.scan_bins()
+        );
     }
 
     #[test]

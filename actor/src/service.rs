@@ -18,6 +18,7 @@ use crate::recorder::EnvZeroRecording;
 pub use crate::sender::LoopCost;
 use crate::sender::{AckWindow, BatchSender};
 use deadend_common::OBS_DIM;
+use deadend_common::net::log_every::LogEvery;
 use deadend_common::net::metrics_http::MetricsServer;
 use deadend_common::net::transport::{Backend, Publisher, Subscriber, Topic, Transport};
 use deadend_common::policy::{Policy, PolicyScratch, PolicyWeights};
@@ -125,6 +126,8 @@ struct Actor {
     acting_version: u64,
     /// The newest tier announcement followed: (incarnation, sequence).
     tier_seq: Option<(u64, u64)>,
+    /// A peer sending malformed messages sends them at its rate: one line per period.
+    bad_message_log: LogEvery,
     steps_done: u64,
     next_refresh: u64,
     /// Episodes that ended in the last step.
@@ -228,6 +231,7 @@ impl Actor {
             actions: vec![[0.0f32; 2]; n],
             acting_version: 0,
             tier_seq: None,
+            bad_message_log: LogEvery::default(),
             steps_done: 0,
             finished: Vec::new(),
             book,
@@ -273,18 +277,23 @@ impl Actor {
                         .bad_messages
                         .with_label_values(&["weights"])
                         .inc();
-                    tracing::warn!(
-                        obs = w.obs_dim,
-                        act = w.act_dim,
-                        "weights for another observation/action size"
-                    );
+                    if let Some(held) = self.bad_message_log.admit(Instant::now()) {
+                        tracing::warn!(
+                            obs = w.obs_dim,
+                            act = w.act_dim,
+                            earlier_not_logged = held,
+                            "weights for another observation/action size"
+                        );
+                    }
                 }
                 Err(e) => {
                     self.metrics
                         .bad_messages
                         .with_label_values(&["weights"])
                         .inc();
-                    tracing::warn!(error = %e, "bad weights message");
+                    if let Some(held) = self.bad_message_log.admit(Instant::now()) {
+                        tracing::warn!(error = %e, earlier_not_logged = held, "bad weights message");
+                    }
                 }
             }
         }
@@ -321,7 +330,9 @@ impl Actor {
                         .bad_messages
                         .with_label_values(&["curriculum"])
                         .inc();
-                    tracing::warn!(error = %e, "bad tier message");
+                    if let Some(held) = self.bad_message_log.admit(Instant::now()) {
+                        tracing::warn!(error = %e, earlier_not_logged = held, "bad tier message");
+                    }
                 }
             }
         }

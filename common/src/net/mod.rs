@@ -1,12 +1,14 @@
 //! What every role shares on the network side: the transports (iceoryx2 on one host,
 //! zenoh across hosts), the learner's replay client, the `/metrics` server, the
-//! checkpoint store and the lifecycle lines a supervisor reads. The transports, the
-//! client and the server need the `net` feature.
+//! checkpoint store, the lifecycle lines a supervisor reads and the rate limit on
+//! logging a peer's repeated faults. The transports, the client and the server need
+//! the `net` feature.
 
 #[cfg(feature = "net")]
 pub mod access;
 pub mod checkpoint_store;
 pub mod lifecycle;
+pub mod log_every;
 #[cfg(feature = "net")]
 pub mod metrics;
 #[cfg(feature = "net")]

@@ -12,6 +12,7 @@
 //! (n_s) ~ Multinomial(B, |s| / Σ|s|); importance weights use the global draw
 //! probability P(i) = (|s| / N) · p_s(i), w_i = (N · P(i))^−β / max_j w_j.
 
+use crate::net::log_every::LogEvery;
 use crate::net::transport::{Publisher, Subscriber, Topic, Transport, TransportError};
 use crate::wire::TransitionRecord;
 use crate::wire::credit::Credit;
@@ -92,6 +93,8 @@ struct ShardStream {
     lost_ahead: VecDeque<(u64, u64)>,
     /// When the shard last reported (a batch or a status message).
     heard: Option<Instant>,
+    /// A lossy route loses batch after batch: one line per period.
+    lost_log: LogEvery,
 }
 
 impl ShardStream {
@@ -102,12 +105,15 @@ impl ShardStream {
     /// Counts batches `[from, to)` as lost.
     fn lose(&mut self, from: u64, to: u64, stats: &mut ReplayClientStats) {
         if to > from {
-            tracing::info!(
-                shard = self.id,
-                from,
-                to,
-                "replay sample batches lost on the way"
-            );
+            if let Some(held) = self.lost_log.admit(Instant::now()) {
+                tracing::info!(
+                    shard = self.id,
+                    from,
+                    to,
+                    earlier_losses_not_logged = held,
+                    "replay sample batches lost on the way"
+                );
+            }
             stats.batches_lost += to - from;
             self.lost_ahead.push_back((from, to));
         }
@@ -152,6 +158,8 @@ pub struct ReplayClient {
     pending_counts: Option<Vec<usize>>,
     stats: ReplayClientStats,
     started: Instant,
+    /// A shard that stays silent has every batch redrawn: one line per period.
+    silent_log: LogEvery,
 }
 
 impl ReplayClient {
@@ -179,6 +187,7 @@ impl ReplayClient {
                 prioritized: false,
                 lost_ahead: VecDeque::new(),
                 heard: None,
+                lost_log: LogEvery::default(),
             });
         }
         Ok(Self {
@@ -188,6 +197,7 @@ impl ReplayClient {
             pending_counts: None,
             stats: ReplayClientStats::default(),
             started: Instant::now(),
+            silent_log: LogEvery::default(),
         })
     }
 
@@ -326,10 +336,13 @@ impl ReplayClient {
                         .is_none_or(|t| now.duration_since(t) >= self.cfg.shard_timeout)
             });
             if waits_on_silent {
-                tracing::info!(
-                    shard_sizes = ?self.shard_sizes(),
-                    "a replay shard fell silent: this batch is drawn again among the live"
-                );
+                if let Some(held) = self.silent_log.admit(now) {
+                    tracing::info!(
+                        shard_sizes = ?self.shard_sizes(),
+                        earlier_redraws_not_logged = held,
+                        "a replay shard fell silent: this batch is drawn again among the live"
+                    );
+                }
                 self.pending_counts = None;
                 self.stats.redraws += 1;
             }

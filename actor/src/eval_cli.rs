@@ -416,7 +416,8 @@ fn method_factory(
             let (robot, lidar) = (cfg.robot, cfg.lidar);
             Box::new(move || Box::new(TebMethod::new(tcfg, robot, lidar)))
         }
-        _ => Box::new(|| Box::new(SeedReplay::default())),
+        "seed-replay" => Box::new(|| Box::new(SeedReplay::default())),
+        other => unreachable!("--method {other:?} is checked against METHODS first"),
     }
 }
 
@@ -453,9 +454,20 @@ fn progress_bar(hidden: bool, len: u64) -> indicatif::ProgressBar {
     bar
 }
 
-/// Every method `--method` takes.
-const METHODS: &str = "sac, ftg, ftg-goal, hybrid-astar, hybrid-astar-oracle, teb, seed-replay, \
-     and for the tight tiers hybrid-astar-fine, hybrid-astar-oracle-fine, teb-fine";
+/// Every method `--method` takes (the last three for the tight tiers); `method_factory`
+/// builds each.
+const METHODS: [&str; 10] = [
+    "sac",
+    "ftg",
+    "ftg-goal",
+    "hybrid-astar",
+    "hybrid-astar-oracle",
+    "teb",
+    "seed-replay",
+    "hybrid-astar-fine",
+    "hybrid-astar-oracle-fine",
+    "teb-fine",
+];
 
 /// Runs the command line.
 pub fn main_with(cli: Cli) -> anyhow::Result<()> {
@@ -475,20 +487,11 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             .build_global()
             .context("thread pool")?;
     }
-    for m in &cli.method {
-        match m.as_str() {
-            "sac"
-            | "ftg"
-            | "ftg-goal"
-            | "seed-replay"
-            | "hybrid-astar"
-            | "hybrid-astar-oracle"
-            | "hybrid-astar-fine"
-            | "hybrid-astar-oracle-fine"
-            | "teb"
-            | "teb-fine" => {}
-            other => bail!("unknown method {other:?}: use one of {METHODS}"),
-        }
+    if let Some(other) = cli.method.iter().find(|m| !METHODS.contains(&m.as_str())) {
+        bail!(
+            "unknown method {other:?}: use one of {}",
+            METHODS.join(", ")
+        );
     }
     let weights = if cli.method.iter().any(|m| m == "sac") {
         Some(sac_weights(&cli, &out)?)

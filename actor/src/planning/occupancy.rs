@@ -41,6 +41,13 @@ impl Patch {
             self.d01 * (1.0 - tx) + self.d11 * tx,
         )
     }
+
+    /// The bilinear value at (t_x, t_y): `lo (1 − t_y) + hi t_y` of the rows.
+    #[inline]
+    fn value(&self) -> f64 {
+        let (lo, hi) = self.rows();
+        lo * (1.0 - self.ty) + hi * self.ty
+    }
 }
 
 /// An occupancy grid of square cells.
@@ -331,10 +338,7 @@ impl OccupancyGrid {
         // line search and finite differences call this, and need no slope.
         match self.patch(p) {
             None => self.distance_at(p),
-            Some(patch) => {
-                let (lo, hi) = patch.rows();
-                lo * (1.0 - patch.ty) + hi * patch.ty
-            }
+            Some(patch) => patch.value(),
         }
     }
 
@@ -379,7 +383,7 @@ impl OccupancyGrid {
         // ∂/∂x = ((d₁₀ − d₀₀)(1 − t_y) + (d₁₁ − d₀₁) t_y) / res, ∂/∂y = (hi − lo) / res.
         let gx = ((d10 - d00) * (1.0 - ty) + (d11 - d01) * ty) / self.resolution;
         let gy = (hi - lo) / self.resolution;
-        (lo * (1.0 - ty) + hi * ty, Vec2::new(gx, gy))
+        (patch.value(), Vec2::new(gx, gy))
     }
 
     /// A lower bound of [`distance_smooth`](Self::distance_smooth) over every point
@@ -395,16 +399,10 @@ impl OccupancyGrid {
         if !(inside(patch.tx) && inside(patch.ty)) {
             return None;
         }
+        let value = patch.value();
         let Patch {
-            d00,
-            d10,
-            d01,
-            d11,
-            tx: _,
-            ty,
+            d00, d10, d01, d11, ..
         } = patch;
-        let (lo, hi) = patch.rows();
-        let value = lo * (1.0 - ty) + hi * ty;
         // Per cell of travel the patch changes by at most its corners' largest step
         // along each axis; and it never falls below its lowest corner (a convex mix).
         let sx = (d10 - d00).abs().max((d11 - d01).abs());

@@ -19,6 +19,13 @@ fn below(x: f64, bound: f64, eps: f64) -> f64 {
     ((bound + eps) - x).max(0.0)
 }
 
+/// A footprint circle's centre `off` ahead of (x, y) at heading (sin θ, cos θ), with the
+/// arithmetic of `Pose::transform`'s rotation of (off, 0), so every term sees one centre.
+#[inline]
+fn circle_centre(px: f64, py: f64, (s, c): (f64, f64), off: f64) -> Vec2 {
+    Vec2::new(px, py) + Vec2::new(c * off - s * 0.0, s * off + c * 0.0)
+}
+
 /// The shortest interval an edge divides by, s.
 const MIN_DT: f64 = 0.01;
 
@@ -436,7 +443,7 @@ impl<'a> BandCost<'a> {
         // A margin far above the probes' rounding, far below any clearance that matters.
         let reach = self.teb.obstacle_reach() + 1e-9;
         self.teb.circles.iter().all(|&off| {
-            let centre = Vec2::new(px, py) + Vec2::new(c * off - s * 0.0, s * off + c * 0.0);
+            let centre = circle_centre(px, py, (s, c), off);
             self.grid
                 .distance_smooth_lower_bound(centre, h * off.abs().max(1.0))
                 .is_some_and(|d| d > reach)
@@ -450,7 +457,7 @@ impl<'a> BandCost<'a> {
             .circles
             .iter()
             .map(|&off| {
-                let centre = Vec2::new(px, py) + Vec2::new(c * off - s * 0.0, s * off + c * 0.0);
+                let centre = circle_centre(px, py, (s, c), off);
                 self.grid.distance_smooth(centre) - self.teb.circle_radius
             })
             .fold(f64::INFINITY, f64::min)

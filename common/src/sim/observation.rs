@@ -105,10 +105,8 @@ impl Variant {
 
     /// How many of the [`OBS_DIM`] stored numbers the layout uses: a network's inputs.
     pub fn dim(self) -> usize {
-        match self {
-            Variant::Paper | Variant::Odometry | Variant::Minima | Variant::Clearance => PAPER_DIM,
-            Variant::Contact | Variant::MinimaContact | Variant::ClearanceContact => PAPER_DIM + 1,
-        }
+        // The counting layouts add slot CONTACTS to the 45.
+        PAPER_DIM + usize::from(self.counts_contacts())
     }
 
     /// Whether slot [`CONTACTS`] holds the episode's blocked steps over the limit.

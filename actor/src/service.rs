@@ -126,8 +126,11 @@ struct Actor {
     acting_version: u64,
     /// The newest tier announcement followed: (incarnation, sequence).
     tier_seq: Option<(u64, u64)>,
-    /// A peer sending malformed messages sends them at its rate: one line per period.
-    bad_message_log: LogEvery,
+    /// A peer sending malformed messages sends them at its rate: one line per period,
+    /// one limiter per kind (as `bad_messages{kind}`), so a flood of one kind does not
+    /// hide the other's first line.
+    bad_weights_log: LogEvery,
+    bad_tier_log: LogEvery,
     steps_done: u64,
     next_refresh: u64,
     /// Episodes that ended in the last step.
@@ -231,7 +234,8 @@ impl Actor {
             actions: vec![[0.0f32; 2]; n],
             acting_version: 0,
             tier_seq: None,
-            bad_message_log: LogEvery::default(),
+            bad_weights_log: LogEvery::default(),
+            bad_tier_log: LogEvery::default(),
             steps_done: 0,
             finished: Vec::new(),
             book,
@@ -277,7 +281,7 @@ impl Actor {
                         .bad_messages
                         .with_label_values(&["weights"])
                         .inc();
-                    if let Some(held) = self.bad_message_log.admit(Instant::now()) {
+                    if let Some(held) = self.bad_weights_log.admit(Instant::now()) {
                         tracing::warn!(
                             obs = w.obs_dim,
                             act = w.act_dim,
@@ -291,7 +295,7 @@ impl Actor {
                         .bad_messages
                         .with_label_values(&["weights"])
                         .inc();
-                    if let Some(held) = self.bad_message_log.admit(Instant::now()) {
+                    if let Some(held) = self.bad_weights_log.admit(Instant::now()) {
                         tracing::warn!(error = %e, earlier_not_logged = held, "bad weights message");
                     }
                 }
@@ -330,7 +334,7 @@ impl Actor {
                         .bad_messages
                         .with_label_values(&["curriculum"])
                         .inc();
-                    if let Some(held) = self.bad_message_log.admit(Instant::now()) {
+                    if let Some(held) = self.bad_tier_log.admit(Instant::now()) {
                         tracing::warn!(error = %e, earlier_not_logged = held, "bad tier message");
                     }
                 }

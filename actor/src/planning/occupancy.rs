@@ -42,10 +42,17 @@ impl Patch {
         )
     }
 
-    /// The bilinear value at (t_x, t_y): `lo (1 − t_y) + hi t_y` of the rows.
+    /// The bilinear value at (t_x, t_y).
     #[inline]
     fn value(&self) -> f64 {
         let (lo, hi) = self.rows();
+        self.between_rows(lo, hi)
+    }
+
+    /// The value between the rows at t_y: `lo (1 − t_y) + hi t_y` (for a caller that
+    /// already holds the rows, as the gradient does).
+    #[inline]
+    fn between_rows(&self, lo: f64, hi: f64) -> f64 {
         lo * (1.0 - self.ty) + hi * self.ty
     }
 }
@@ -372,6 +379,7 @@ impl OccupancyGrid {
             return (self.distance_at(p), Vec2::new(0.0, 0.0));
         };
         let (lo, hi) = patch.rows();
+        let value = patch.between_rows(lo, hi);
         let Patch {
             d00,
             d10,
@@ -383,7 +391,7 @@ impl OccupancyGrid {
         // ∂/∂x = ((d₁₀ − d₀₀)(1 − t_y) + (d₁₁ − d₀₁) t_y) / res, ∂/∂y = (hi − lo) / res.
         let gx = ((d10 - d00) * (1.0 - ty) + (d11 - d01) * ty) / self.resolution;
         let gy = (hi - lo) / self.resolution;
-        (patch.value(), Vec2::new(gx, gy))
+        (value, Vec2::new(gx, gy))
     }
 
     /// A lower bound of [`distance_smooth`](Self::distance_smooth) over every point

@@ -47,7 +47,7 @@ pub struct Cli {
     /// grid-search global path), seed-replay; for the tight tiers of the sweep
     /// benchmark, hybrid-astar-fine and hybrid-astar-oracle-fine (0.025 m cells, no
     /// footprint margin) and teb-fine (no extra obstacle distance).
-    #[arg(long, value_delimiter = ',', required_unless_present_any = ["watch", "config", "select", "sweep_merge"])]
+    #[arg(long, value_delimiter = ',', required_unless_present_any = ["watch", "config", "select", "rank", "sweep_merge"])]
     #[serde(skip)]
     pub method: Vec<String>,
     /// For `sac`: a checkpoint folder (or a folder of step-N checkpoints: see
@@ -78,9 +78,10 @@ pub struct Cli {
     #[arg(long)]
     #[serde(skip)]
     pub seed: Option<u64>,
-    /// Output folder: trials.json, trials.csv, report.md (required but in watch and
-    /// select mode).
-    #[arg(long, required_unless_present_any = ["watch", "config", "select"])]
+    /// Output folder: trials.json, trials.csv, report.md (required but in watch,
+    /// select and rank mode; rank mode writes ranking.json and ranking.md there when
+    /// given).
+    #[arg(long, required_unless_present_any = ["watch", "config", "select", "rank"])]
     pub out: Option<PathBuf>,
     /// Print the paper's Table 1 beside ours.
     #[arg(long)]
@@ -183,12 +184,29 @@ pub struct Cli {
     #[arg(long, default_value_t = eval::select::DEFAULT_SEED)]
     #[serde(skip)]
     pub select_seed: u64,
+    /// Rank mode, across runs: score these checkpoints (each a checkpoint folder, such
+    /// as each run's selection choice or an exported policy) on one more slice of the
+    /// training stream, `--rank-instances` under `--rank-seed`, and print them best
+    /// first (success, then fewer collisions, then fewer steps). Writes nothing into
+    /// them (docs/eval.md).
+    #[arg(long, num_args = 1.., conflicts_with_all = ["watch", "config", "method", "checkpoint", "select", "sweep_merge"])]
+    #[serde(skip)]
+    pub rank: Vec<PathBuf>,
+    /// Rank mode: instances in the slice (laid out like benchmark generations of 180).
+    #[arg(long, default_value_t = eval::select::RANK_INSTANCES)]
+    #[serde(skip)]
+    pub rank_instances: usize,
+    /// Rank mode: master seed of the slice (training stream; neither the validation
+    /// seed nor the selection's, on which the candidates were chosen).
+    #[arg(long, default_value_t = eval::select::RANK_SEED)]
+    #[serde(skip)]
+    pub rank_seed: u64,
     /// Watch mode: instances in the validation slice, laid out like benchmark
     /// generations of 180 (default 900: large enough to tell checkpoints apart above
     /// 99 %).
     #[arg(long)]
     pub validation_instances: Option<usize>,
-    /// Watch and select modes: the slice covers every tier from easy through this one
+    /// Watch, select and rank modes: the slice covers every tier from easy through this one
     /// (default hard: the paper's three; extreme: all five, for a fleet whose
     /// curriculum goes on to it).
     #[arg(long, value_enum)]
@@ -204,14 +222,34 @@ pub struct Cli {
 
 fn select(cli: &Cli, dir: &std::path::Path) -> anyhow::Result<()> {
     anyhow::ensure!(
-        cli.select_instances >= 6,
-        "--select-instances {} is too few: at least 6 (one per tier × realization cell)",
-        cli.select_instances
-    );
-    anyhow::ensure!(
         cli.select_seed != WatchSettings::default().validation_seed,
         "--select-seed {} is the watch mode's validation seed: the selection slice must be another",
         cli.select_seed
+    );
+    let t0 = Instant::now();
+    let scenarios = training_slice(
+        cli,
+        "--select-instances",
+        cli.select_instances,
+        cli.select_seed,
+    )?;
+    let candidates = eval::select::select(dir, cli.select_top, &scenarios)?;
+    println!("{}", eval::select::table(&candidates, scenarios.len()));
+    tracing::info!(secs = t0.elapsed().as_secs_f64(), "selection done");
+    Ok(())
+}
+
+/// The select and rank modes' slice of the training stream: `instances` (given by
+/// `flag`) under master seed `seed`, generated on `--threads` workers.
+fn training_slice(
+    cli: &Cli,
+    flag: &str,
+    instances: usize,
+    seed: u64,
+) -> anyhow::Result<Vec<Scenario>> {
+    anyhow::ensure!(
+        instances >= 6,
+        "{flag} {instances} is too few: at least 6 (one per tier × realization cell)"
     );
     if let Some(n) = cli.threads {
         rayon::ThreadPoolBuilder::new()
@@ -219,12 +257,41 @@ fn select(cli: &Cli, dir: &std::path::Path) -> anyhow::Result<()> {
             .build_global()
             .context("thread pool")?;
     }
-    let t0 = Instant::now();
     let last = cli.validation_last_tier.unwrap_or(Tier::Hard);
-    let scenarios = eval::watch::validation_scenarios(cli.select_seed, cli.select_instances, last)?;
-    let candidates = eval::select::select(dir, cli.select_top, &scenarios)?;
-    println!("{}", eval::select::table(&candidates, scenarios.len()));
-    tracing::info!(secs = t0.elapsed().as_secs_f64(), "selection done");
+    eval::watch::validation_scenarios(seed, instances, last)
+}
+
+fn rank(cli: &Cli) -> anyhow::Result<()> {
+    for (used, by) in [
+        (
+            WatchSettings::default().validation_seed,
+            "the watch mode's validation seed",
+        ),
+        (eval::select::DEFAULT_SEED, "the selection's seed"),
+    ] {
+        anyhow::ensure!(
+            cli.rank_seed != used,
+            "--rank-seed {} is {by}: the candidates were chosen on that slice",
+            cli.rank_seed
+        );
+    }
+    let t0 = Instant::now();
+    let scenarios = training_slice(cli, "--rank-instances", cli.rank_instances, cli.rank_seed)?;
+    let ranked = eval::select::rank(&cli.rank, &scenarios)?;
+    let table = eval::select::rank_table(&ranked, scenarios.len());
+    println!("{table}");
+    if let Some(out) = &cli.out {
+        std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+        for (name, bytes) in [
+            ("ranking.json", serde_json::to_vec_pretty(&ranked)?),
+            ("ranking.md", table.into_bytes()),
+        ] {
+            let path = out.join(name);
+            std::fs::write(&path, bytes)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+        }
+    }
+    tracing::info!(secs = t0.elapsed().as_secs_f64(), "ranking done");
     Ok(())
 }
 
@@ -476,6 +543,9 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     }
     if let Some(dir) = &cli.select {
         return select(&cli, dir);
+    }
+    if !cli.rank.is_empty() {
+        return rank(&cli);
     }
     let out = cli.out.clone().context("--out FOLDER is required")?;
     if !cli.sweep_merge.is_empty() {

@@ -815,6 +815,95 @@ fn the_selection_scores_the_top_checkpoints_again_and_decides_best() {
     }
 }
 
+/// The ranking across runs scores checkpoints from anywhere (here random weights and
+/// the shipped policy, given worst first) on a slice of its own, puts the better first,
+/// writes its table into `--out` and nothing into the checkpoints. The seeds the
+/// candidates were chosen on, too small a slice and a folder that is no checkpoint are
+/// refused by name.
+#[test]
+fn the_ranking_across_runs_puts_the_better_checkpoint_first_and_writes_nothing_into_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let random = dir.path().join("run-a/step-000000100");
+    write_checkpoint(&random, &small_weights(), 100);
+    let pretrained = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/pretrained");
+    let metas_before: Vec<Vec<u8>> = [&random, &pretrained]
+        .iter()
+        .map(|p| std::fs::read(p.join("meta.json")).unwrap())
+        .collect();
+    let out = dir.path().join("ranking");
+    let stdout = run_ok(
+        eval_bin()
+            .arg("--rank")
+            .arg(&random)
+            .arg(&pretrained)
+            .args(["--rank-instances", "24", "--out"])
+            .arg(&out),
+    );
+    let ranked: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("ranking.json")).unwrap()).unwrap();
+    let rows = ranked.as_array().unwrap();
+    assert_eq!(rows.len(), 2, "{ranked}");
+    assert!(
+        rows[0]["checkpoint"]
+            .as_str()
+            .unwrap()
+            .ends_with("pretrained"),
+        "{ranked}"
+    );
+    assert_eq!(rows[0]["observation"], "contact-46");
+    assert_eq!(rows[1]["observation"], "paper-45");
+    let (first, second) = (
+        rows[0]["score"]["success_rate"].as_f64().unwrap(),
+        rows[1]["score"]["success_rate"].as_f64().unwrap(),
+    );
+    assert!(first > 0.8 && second < 0.5, "{ranked}");
+    assert!(
+        stdout.contains("| 1 |") && stdout.contains("24 instances"),
+        "{stdout}"
+    );
+    assert!(
+        std::fs::read_to_string(out.join("ranking.md"))
+            .unwrap()
+            .contains("contact-46")
+    );
+    let metas_after: Vec<Vec<u8>> = [&random, &pretrained]
+        .iter()
+        .map(|p| std::fs::read(p.join("meta.json")).unwrap())
+        .collect();
+    assert_eq!(
+        metas_before, metas_after,
+        "the ranking writes nothing into a checkpoint"
+    );
+
+    let not_a_checkpoint = dir.path().join("run-b");
+    std::fs::create_dir_all(&not_a_checkpoint).unwrap();
+    for (args, needle) in [
+        (vec!["--rank-seed", "7777"], "validation seed".to_string()),
+        (vec!["--rank-seed", "8888"], "selection's seed".to_string()),
+        (
+            vec!["--rank-instances", "3"],
+            "--rank-instances".to_string(),
+        ),
+        (vec![], not_a_checkpoint.display().to_string()),
+    ] {
+        let mut cmd = eval_bin();
+        cmd.arg("--rank").arg(&pretrained);
+        if args.is_empty() {
+            cmd.arg(&not_a_checkpoint);
+        }
+        let o = cmd
+            .args(&args)
+            .args(["--rank-instances", "6"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success() && err.contains(&needle),
+            "{args:?}: {err}"
+        );
+    }
+}
+
 /// The conditions sweep runs every method at every value of the conditions named, on
 /// the same instances, and writes the tables, the CSV and a PNG per condition. Seed
 /// replay drives its recorded commands without looking, so beam dropout cannot touch

@@ -4,6 +4,10 @@
 //! that score are scored again on a larger slice of the training stream under another
 //! master seed, and that score (`final_score` in `meta.json`) decides which checkpoint
 //! `best` names. The benchmark never chooses.
+//!
+//! Across runs, [`rank`] scores checkpoints that each run's selection already chose (or
+//! an exported policy) on a third, larger slice under a master seed of its own: every
+//! candidate was chosen on the first two, so those would flatter the luckiest.
 
 use super::watch::{Scored, score_checkpoint};
 use deadend_common::net::checkpoint_store::{self, EvalScore, eval_record, record_final};
@@ -17,6 +21,12 @@ pub const DEFAULT_INSTANCES: usize = 5_400;
 /// The selection slice's master seed: not the watch slice's 7777, so the two slices
 /// hold different instances.
 pub const DEFAULT_SEED: u64 = 8_888;
+
+/// Defaults of `deadend-eval --rank`: 18,000 instances (the 95 % interval of a success
+/// rate near 99.8 % is about ±0.07 points, against ±0.12 on the selection's 5,400),
+/// under a master seed neither the watch slice (7777) nor the selection (8888) uses.
+pub const RANK_INSTANCES: usize = 18_000;
+pub const RANK_SEED: u64 = 9_999;
 
 /// One candidate of the selection.
 #[derive(Debug, Clone, Serialize)]
@@ -103,6 +113,67 @@ pub fn select(dir: &Path, top: usize, scenarios: &[Scenario]) -> anyhow::Result<
     std::fs::write(&path, serde_json::to_vec_pretty(&out)?)
         .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
     Ok(out)
+}
+
+/// One checkpoint of a ranking across runs.
+#[derive(Debug, Clone, Serialize)]
+pub struct Ranked {
+    pub checkpoint: PathBuf,
+    pub updates: u64,
+    /// The observation layout its checkpoint names (and the slice fed it).
+    pub observation: &'static str,
+    pub score: ScoreRow,
+}
+
+/// Scores each checkpoint on `scenarios` and returns them best first (success, then
+/// fewer collisions, then fewer steps; equals keep the order given). Unlike
+/// [`select`], it writes nothing into the checkpoints: they belong to other runs.
+pub fn rank(checkpoints: &[PathBuf], scenarios: &[Scenario]) -> anyhow::Result<Vec<Ranked>> {
+    anyhow::ensure!(
+        !checkpoints.is_empty(),
+        "--rank needs at least one checkpoint"
+    );
+    let mut out = Vec::with_capacity(checkpoints.len());
+    for p in checkpoints {
+        let Scored { score, .. } = score_checkpoint(p, scenarios)?;
+        let observation = crate::methods::learned::trained_observation(p)?.layout();
+        let updates = checkpoint_store::read_meta(p)?["updates"]
+            .as_u64()
+            .unwrap_or(0);
+        tracing::info!(checkpoint = %p.display(), success = score.success_rate,
+            collisions = score.mean_collisions, "scored for the ranking");
+        out.push((
+            score,
+            Ranked {
+                checkpoint: p.clone(),
+                updates,
+                observation,
+                score: score.into(),
+            },
+        ));
+    }
+    out.sort_by(|a, b| better_first(&a.0, &b.0));
+    Ok(out.into_iter().map(|(_, r)| r).collect())
+}
+
+/// The ranking as a Markdown table, best first.
+pub fn rank_table(ranked: &[Ranked], instances: usize) -> String {
+    let mut s = format!(
+        "| rank | checkpoint | observation | updates | {instances} instances: success % | collisions | steps |\n|---|---|---|---|---|---|---|\n"
+    );
+    for (i, r) in ranked.iter().enumerate() {
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {:.2} | {:.3} | {:.1} |\n",
+            i + 1,
+            r.checkpoint.display(),
+            r.observation,
+            r.updates,
+            100.0 * r.score.success_rate,
+            r.score.mean_collisions,
+            r.score.mean_steps,
+        ));
+    }
+    s
 }
 
 /// Orders the better score first ([`EvalScore::at_least`]), equals as equal.

@@ -96,17 +96,18 @@ pub struct ActorsConfig {
     pub pool: PoolConfig,
     /// The simulator the actors train in (`[actors.env]`, `[actors.env.reward]`, ...;
     /// the simulator's defaults, reward `progress`, and the named on-board observation
-    /// variant `contact`, chosen on the validation slices: README "Training").
+    /// variant `clearance-contact`, chosen on the selection slices: README "Training").
     /// Evaluation uses the simulator's defaults whatever is set here, and feeds a
     /// policy the observation its checkpoint names. Keys given here are laid over these
-    /// defaults (not the simulator's), so `observation` stays `contact` unless named.
+    /// defaults (not the simulator's), so `observation` stays `clearance-contact` unless
+    /// named.
     #[serde(deserialize_with = "env_over_fleet_defaults")]
     pub env: EnvConfig,
 }
 
 fn fleet_env() -> EnvConfig {
     EnvConfig {
-        observation: deadend_common::sim::observation::Variant::Contact,
+        observation: deadend_common::sim::observation::Variant::ClearanceContact,
         ..EnvConfig::default()
     }
 }
@@ -494,13 +495,23 @@ mod tests {
         let load = |f: &str| -> FleetConfig {
             deadend_common::config::file::load(Some(&dir.join(f))).unwrap()
         };
-        let (local, delay) = (load("../local.toml"), load("a-delay-random.toml"));
-        assert_eq!(delay.actors.env.conditions.actuation_delay_max, 3);
-        let mut same = delay.clone();
-        same.actors.env.conditions = local.actors.env.conditions;
+        // The delay variant was trained on the contact defaults of then, which
+        // a-c7-contact.toml keeps: today's defaults but the observation.
+        let (local, contact) = (load("../local.toml"), load("a-c7-contact.toml"));
+        assert_eq!(contact.actors.env.observation, Variant::Contact);
+        let mut same = contact.clone();
+        same.actors.env.observation = local.actors.env.observation;
         assert_eq!(
             same, local,
-            "a-delay-random.toml differs from local.toml elsewhere"
+            "a-c7-contact.toml differs from local.toml elsewhere"
+        );
+        let delay = load("a-delay-random.toml");
+        assert_eq!(delay.actors.env.conditions.actuation_delay_max, 3);
+        let mut same = delay.clone();
+        same.actors.env.conditions = contact.actors.env.conditions;
+        assert_eq!(
+            same, contact,
+            "a-delay-random.toml differs from a-c7-contact.toml elsewhere"
         );
         let bad: FleetConfig = toml::from_str(
             "[actors.env.conditions]\nactuation_delay = 3\nactuation_delay_max = 2\n",
@@ -534,7 +545,7 @@ mod tests {
         // Other [actors.env] keys keep the fleet's observation; naming it changes it.
         let some: FleetConfig = toml::from_str("[actors.env]\nmax_steps = 300\n").unwrap();
         assert_eq!(some.actors.env.max_steps, 300);
-        assert_eq!(some.actors.env.observation, Variant::Contact);
+        assert_eq!(some.actors.env.observation, Variant::ClearanceContact);
         let paper: FleetConfig = toml::from_str("[actors.env]\nobservation = \"paper\"\n").unwrap();
         assert_eq!(paper.actors.env.observation, Variant::Paper);
         let bad: Result<FleetConfig, _> = toml::from_str("[shards]\nsampler = \"prioritised\"\n");

@@ -197,7 +197,10 @@ fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
     // Each role's config is in the run folder, and checkpoints say what they trained with.
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(ck.join("meta.json")).unwrap()).unwrap();
-    assert_eq!(meta["trained_with"]["observation"], "contact-46", "{meta}");
+    assert_eq!(
+        meta["trained_with"]["observation"], "clearance40-contact-46",
+        "{meta}"
+    );
     assert_eq!(meta["trained_with"]["reward"]["kind"], "progress", "{meta}");
     assert!(meta["trained_with"]["commit"].is_string(), "{meta}");
     // Every process ran with `--config` on its own file, which parses as its role's
@@ -212,7 +215,10 @@ fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
     assert_eq!(shard.transport.namespace, namespace);
     let l: learner::LearnerConfig = toml::from_str(&role("learner.toml")).unwrap();
     assert_eq!(l.shards, 2);
-    assert_eq!(l.trained_with["observation"].as_str(), Some("contact-46"));
+    assert_eq!(
+        l.trained_with["observation"].as_str(),
+        Some("clearance40-contact-46")
+    );
     assert_eq!(
         l.observation.dim(),
         46,

@@ -89,9 +89,7 @@ pub fn select(dir: &Path, top: usize, scenarios: &[Scenario]) -> anyhow::Result<
         record_final(&p, Some(&score))?;
         tracing::info!(checkpoint = %p.display(), validation = validation.success_rate,
             selection = score.success_rate, "scored for the selection");
-        let updates = checkpoint_store::read_meta(&p)?["updates"]
-            .as_u64()
-            .unwrap_or(0);
+        let updates = updates_of(&p)?;
         out.push((
             score,
             Candidate {
@@ -135,11 +133,10 @@ pub fn rank(checkpoints: &[PathBuf], scenarios: &[Scenario]) -> anyhow::Result<V
     );
     let mut out = Vec::with_capacity(checkpoints.len());
     for p in checkpoints {
-        let Scored { score, .. } = score_checkpoint(p, scenarios)?;
-        let observation = crate::methods::learned::trained_observation(p)?.layout();
-        let updates = checkpoint_store::read_meta(p)?["updates"]
-            .as_u64()
-            .unwrap_or(0);
+        let Scored {
+            score, observation, ..
+        } = score_checkpoint(p, scenarios)?;
+        let updates = updates_of(p)?;
         tracing::info!(checkpoint = %p.display(), success = score.success_rate,
             collisions = score.mean_collisions, "scored for the ranking");
         out.push((
@@ -147,7 +144,7 @@ pub fn rank(checkpoints: &[PathBuf], scenarios: &[Scenario]) -> anyhow::Result<V
             Ranked {
                 checkpoint: p.clone(),
                 updates,
-                observation,
+                observation: observation.layout(),
                 score: score.into(),
             },
         ));
@@ -174,6 +171,13 @@ pub fn rank_table(ranked: &[Ranked], instances: usize) -> String {
         ));
     }
     s
+}
+
+/// The learner updates a checkpoint's `meta.json` records (0 where it has none).
+fn updates_of(ckpt: &Path) -> anyhow::Result<u64> {
+    Ok(checkpoint_store::read_meta(ckpt)?["updates"]
+        .as_u64()
+        .unwrap_or(0))
 }
 
 /// Orders the better score first ([`EvalScore::at_least`]), equals as equal.

@@ -14,6 +14,7 @@ use deadend_common::net::checkpoint_store;
 use deadend_common::net::metrics::RoleMetrics;
 use deadend_common::net::metrics_http::MetricsServer;
 use deadend_common::sim::env::EnvConfig;
+use deadend_common::sim::observation::Variant;
 use deadend_common::world::generator::{GeneratorConfig, InstanceSpec, generate_all};
 use deadend_common::world::scenario::{Scenario, Tier};
 use deadend_common::world::seeds::Stream;
@@ -131,6 +132,7 @@ pub fn run(
             score: measured,
             trials,
             version: v,
+            ..
         } = match score_checkpoint(&ckpt, &cfg.scenarios) {
             Ok(s) => s,
             Err(e) => {
@@ -176,6 +178,8 @@ pub struct Scored {
     pub score: EvalScore,
     pub trials: usize,
     pub version: u64,
+    /// The observation fed it, the one its checkpoint names.
+    pub observation: Variant,
 }
 
 /// Runs a checkpoint's policy on `scenarios` in today's environment (with the
@@ -201,6 +205,7 @@ pub fn score_checkpoint(ckpt: &Path, scenarios: &[Scenario]) -> Result<Scored, L
         },
         trials: trials.len(),
         version,
+        observation,
     })
 }
 

@@ -442,14 +442,17 @@ fn the_shipped_policy_loads_and_escapes_a_benchmark_slice() {
     let w = load_policy(&dir).unwrap();
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("meta.json")).unwrap()).unwrap();
-    assert_eq!(meta["trained_with"]["observation"], "contact-46");
+    assert_eq!(
+        meta["trained_with"]["observation"],
+        "clearance40-contact-46"
+    );
     assert_eq!(w.obs_dim, 46);
     assert!(meta["eval_score"].as_f64().unwrap() > 0.9, "{meta}");
     // Fed the observation it was trained on, as deadend-eval does.
     let observation = deadend_actor::methods::learned::trained_observation(&dir).unwrap();
     assert_eq!(
         observation,
-        deadend_common::sim::observation::Variant::Contact
+        deadend_common::sim::observation::Variant::ClearanceContact
     );
     let cfg = EnvConfig {
         observation,
@@ -850,7 +853,7 @@ fn the_ranking_across_runs_puts_the_better_checkpoint_first_and_writes_nothing_i
             .ends_with("pretrained"),
         "{ranked}"
     );
-    assert_eq!(rows[0]["observation"], "contact-46");
+    assert_eq!(rows[0]["observation"], "clearance40-contact-46");
     assert_eq!(rows[1]["observation"], "paper-45");
     let (first, second) = (
         rows[0]["score"]["success_rate"].as_f64().unwrap(),
@@ -864,7 +867,7 @@ fn the_ranking_across_runs_puts_the_better_checkpoint_first_and_writes_nothing_i
     assert!(
         std::fs::read_to_string(out.join("ranking.md"))
             .unwrap()
-            .contains("contact-46")
+            .contains("clearance40-contact-46")
     );
     let metas_after: Vec<Vec<u8>> = [&random, &pretrained]
         .iter()

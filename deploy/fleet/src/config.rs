@@ -15,6 +15,11 @@ use std::path::PathBuf;
 /// every seed, with the same validation score at the end (README "Training").
 pub const FLEET_LR: f64 = 1e-3;
 
+/// The fleet's penalty for a blocked step under the `progress` reward: −5 against the
+/// kind's own −3, chosen on the selection slice at training seeds 0 and 1 of the
+/// `clearance-contact` defaults, with fewer collisions at every seed (README "Training").
+pub const FLEET_COLLISION: f64 = -5.0;
+
 /// When the run ends (whichever comes first; none set: at Ctrl-C only).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -95,8 +100,9 @@ pub struct ActorsConfig {
     /// replaced every 2,000 env steps).
     pub pool: PoolConfig,
     /// The simulator the actors train in (`[actors.env]`, `[actors.env.reward]`, ...;
-    /// the simulator's defaults, reward `progress`, and the named on-board observation
-    /// variant `clearance-contact`, chosen on the selection slices: README "Training").
+    /// the simulator's defaults, reward `progress` with a blocked step at −5
+    /// (`FLEET_COLLISION`, where no penalty is named), and the named on-board observation
+    /// variant `clearance-contact`, both chosen on the selection slices: README "Training").
     /// Evaluation uses the simulator's defaults whatever is set here, and feeds a
     /// policy the observation its checkpoint names. Keys given here are laid over these
     /// defaults (not the simulator's), so `observation` stays `clearance-contact` unless
@@ -112,12 +118,25 @@ fn fleet_env() -> EnvConfig {
     }
 }
 
+/// The fleet's collision penalty where the file names none and the reward is
+/// `progress`; the `paper` kind keeps its own (−100), so this is applied after the
+/// file's keys, never laid under them.
+fn with_fleet_collision(mut env: EnvConfig) -> EnvConfig {
+    use deadend_common::sim::reward::RewardKind;
+    if env.reward.kind == RewardKind::Progress && env.reward.collision.is_none() {
+        env.reward.collision = Some(FLEET_COLLISION);
+    }
+    env
+}
+
 fn env_over_fleet_defaults<'de, D: serde::Deserializer<'de>>(d: D) -> Result<EnvConfig, D::Error> {
     use serde::de::Error;
     let over = toml::Table::deserialize(d)?;
     let mut env = toml::Table::try_from(fleet_env()).map_err(D::Error::custom)?;
     deadend_common::config::file::merge(&mut env, over);
-    env.try_into().map_err(D::Error::custom)
+    env.try_into()
+        .map(with_fleet_collision)
+        .map_err(D::Error::custom)
 }
 
 impl Default for ActorsConfig {
@@ -130,7 +149,7 @@ impl Default for ActorsConfig {
             seed: 1,
             record_every: 500,
             pool: PoolConfig::default(),
-            env: fleet_env(),
+            env: with_fleet_collision(fleet_env()),
         }
     }
 }
@@ -459,7 +478,10 @@ mod tests {
         assert_eq!(tight.actors.env.observation, Variant::Clearance);
         assert_eq!(tight.learner.threads, 1);
         assert_eq!(tight.budget.seconds, Some(2100.0));
+        // Its runs were measured with the collision penalty of then, which it pins.
+        assert_eq!(tight.actors.env.reward.collision, Some(-3.0));
         let mut same = tight.clone();
+        same.actors.env.reward.collision = local.actors.env.reward.collision;
         same.curriculum.last = local.curriculum.last;
         same.evaluator.last_tier = local.evaluator.last_tier;
         same.run_dir = local.run_dir.clone();
@@ -496,15 +518,25 @@ mod tests {
             deadend_common::config::file::load(Some(&dir.join(f))).unwrap()
         };
         // The delay variant was trained on the contact defaults of then, which
-        // a-c7-contact.toml keeps: today's defaults but the observation.
+        // a-c7-contact.toml keeps: today's defaults but the observation and the
+        // collision penalty it pins.
         let (local, contact) = (load("../local.toml"), load("a-c7-contact.toml"));
         assert_eq!(contact.actors.env.observation, Variant::Contact);
+        assert_eq!(contact.actors.env.reward.collision, Some(-3.0));
         let mut same = contact.clone();
         same.actors.env.observation = local.actors.env.observation;
+        same.actors.env.reward.collision = local.actors.env.reward.collision;
         assert_eq!(
             same, local,
             "a-c7-contact.toml differs from local.toml elsewhere"
         );
+        // The collision ablation of the clearance-contact defaults changed one key,
+        // and its value is the default now; a-c7-clearctc.toml pins the one before.
+        let (coll5, clearctc) = (load("a-c8-coll5.toml"), load("a-c7-clearctc.toml"));
+        assert_eq!(coll5, local, "a-c8-coll5.toml differs from local.toml");
+        let mut same = clearctc.clone();
+        same.actors.env.reward.collision = Some(FLEET_COLLISION);
+        assert_eq!(same, coll5, "a-c7-clearctc.toml differs elsewhere");
         let delay = load("a-delay-random.toml");
         assert_eq!(delay.actors.env.conditions.actuation_delay_max, 3);
         let mut same = delay.clone();
@@ -548,6 +580,13 @@ mod tests {
         assert_eq!(some.actors.env.observation, Variant::ClearanceContact);
         let paper: FleetConfig = toml::from_str("[actors.env]\nobservation = \"paper\"\n").unwrap();
         assert_eq!(paper.actors.env.observation, Variant::Paper);
+        // The fleet's collision penalty applies to `progress` only: the paper's reward
+        // keeps its own, and a value in the file wins.
+        assert_eq!(file.actors.env.reward.collision, Some(FLEET_COLLISION));
+        let paper: FleetConfig = toml::from_str("[actors.env.reward]\nkind = \"paper\"\n").unwrap();
+        assert_eq!(paper.actors.env.reward.collision, None);
+        let own: FleetConfig = toml::from_str("[actors.env.reward]\ncollision = -1.0\n").unwrap();
+        assert_eq!(own.actors.env.reward.collision, Some(-1.0));
         let bad: Result<FleetConfig, _> = toml::from_str("[shards]\nsampler = \"prioritised\"\n");
         assert!(bad.unwrap_err().to_string().contains("prioritised"));
         // [learner.sac] is laid over the preset when the fleet starts: a typo is

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Makes the certificates of a fleet's mutual TLS over zenoh (README "Access", docs/hosts.md):
+# Makes the certificates of a fleet's mutual TLS over zenoh (docs/results.md "Access", docs/hosts.md):
 # a certificate authority and one certificate per role, each with the role as its common
 # name, which the router's access control matches against its rules.
 #

@@ -10,7 +10,7 @@
 #   deploy/run.sh                 train, then evaluate
 #   deploy/run.sh --quick         a few-minute training budget
 #   deploy/run.sh --pretrained    no training: evaluate the committed policy
-#                                 (deploy/pretrained/, README "Training")
+#                                 (deploy/pretrained/, docs/results.md "The shipped policy")
 # Other flags go to deadend-fleet, e.g. `--seed 1` or `--seconds 600`.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -49,8 +49,8 @@ else
     out="$run_dir/eval-benchmark"
     # The final choice: the checkpoints the evaluator's validation slice ranks highest,
     # scored again on a larger slice of the training stream (docs/eval.md).
-    target/release/deadend-eval --select "$checkpoint"
+    target/release/deadend-eval select "$checkpoint"
 fi
-target/release/deadend-eval --method sac,hybrid-astar,hybrid-astar-oracle,teb,ftg,ftg-goal,seed-replay \
+target/release/deadend-eval run --method sac,hybrid-astar,hybrid-astar-oracle,teb,ftg,ftg-goal,seed-replay \
     --checkpoint "$checkpoint" --pick best \
     --benchmark "$bench" --out "$out" --compare-paper --no-progress

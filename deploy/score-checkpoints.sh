@@ -19,7 +19,7 @@ for ckpt in "$run"/learner/step-*/; do
     [[ -f "$ckpt/meta.json" ]] || continue
     updates=$((10#${ckpt##*step-}))
     tmp=$(mktemp -d)
-    target/release/deadend-eval --method sac --checkpoint "$ckpt" --benchmark "$bench" \
+    target/release/deadend-eval run --method sac --checkpoint "$ckpt" --benchmark "$bench" \
         --out "$tmp" --no-progress > /dev/null 2>&1
     awk -F, -v u="$updates" 'NR > 1 { n++; s += $8; c += $12; if ($8 == 1) { ss += $11; k++ } }
         END { printf "{\"updates\":%d,\"success_rate\":%.6f,\"mean_collisions\":%.6f,\"mean_success_steps\":%.3f,\"trials\":%d}\n",

@@ -8,7 +8,25 @@ export PATH="$HOME/.cargo/bin:$PATH"
 # A fresh clone gains nothing from incremental caches; they cost about 1 GB of disk.
 if [[ -n "${CI:-}" ]]; then export CARGO_INCREMENTAL=0; fi
 df -h . | sed 's/^/disk before build: /'
+started=$(date +%s)
+stage() { echo "test.sh: $1 after $(( $(date +%s) - started )) s"; }
 cargo fmt --all -- --check
-cargo clippy --workspace --all-targets --locked -- -D warnings
-cargo test --workspace --locked
+# One build serves clippy and the tests: clippy-driver compiles the workspace's own
+# crates (every target: lib, bins, tests, benches, examples) with its lints and their
+# code, so the dependencies are compiled once rather than once checked for clippy and
+# once built for the tests. The warnings-as-errors flag reaches the workspace's crates
+# only (cargo-clippy passes it the same way), not the vendored or registry ones.
+export RUSTC_WORKSPACE_WRAPPER="$(command -v clippy-driver)"
+export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
+cargo test --workspace --all-targets --locked --no-run
+stage "clippy and the build"
+# cargo-nextest runs each test in its own process and keeps both cores busy across test
+# binaries (.config/nextest.toml); plain cargo test where it is not installed. The
+# workspace has no doctests (its code blocks are text), so nothing is skipped.
+if cargo nextest --version >/dev/null 2>&1; then
+    cargo nextest run --workspace --locked
+else
+    cargo test --workspace --locked
+fi
+stage "the tests"
 df -h . | sed 's/^/disk after tests: /'

@@ -106,7 +106,7 @@ fn generator(c: &mut Criterion) {
 /// the footprint at every pose of its seed trajectory (what the simulator and the
 /// generator's clearance check test). Box-box runs on parry2d-f64 (ours was 1.7× and 10×
 /// slower: this bench at commit f3e57e8 still has it); box-disc stays ours because it is
-/// faster than parry's, which the `_parry` rows show (README "Measured").
+/// faster than parry's, which the `_parry` rows show (docs/results.md "Measured").
 fn contact(c: &mut Criterion) {
     use deadend_common::geometry::OrientedBox;
     use parry2d_f64::math::{Isometry, Vector};

@@ -1,7 +1,7 @@
 //! What tests and benches of every crate share (feature `testkit`, a dev-dependency
 //! feature, so it never reaches a release binary): loopback endpoints on free ports,
 //! namespaces no other test run uses, role binaries started and awaited through their
-//! ready line, a transition record and a small deterministic policy.
+//! ready line, a transition record, a small deterministic policy, and [`wait_until`].
 
 use crate::policy::{Dense, PolicyWeights};
 use crate::wire::TransitionRecord;
@@ -19,6 +19,26 @@ pub fn free_port() -> u16 {
 /// A zenoh endpoint on loopback at a free port, `tcp/127.0.0.1:PORT`.
 pub fn free_endpoint() -> String {
     format!("tcp/127.0.0.1:{}", free_port())
+}
+
+/// Polls `done` every `every` until it holds or `timeout` has passed, and says whether
+/// it held: the one way a test waits for an event (never a fixed sleep), with its bound
+/// in time so that a test stops by itself.
+pub fn wait_until(
+    timeout: std::time::Duration,
+    every: std::time::Duration,
+    mut done: impl FnMut() -> bool,
+) -> bool {
+    let deadline = std::time::Instant::now() + timeout;
+    loop {
+        if done() {
+            return true;
+        }
+        if std::time::Instant::now() >= deadline {
+            return false;
+        }
+        std::thread::sleep(every);
+    }
 }
 
 /// A topic namespace unique to this process and moment, so concurrent test runs on one

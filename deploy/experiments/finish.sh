@@ -9,8 +9,8 @@ cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 name=${1:?usage: deploy/experiments/finish.sh NAME}
 dir=runs/exp/$name
 [[ -d "$dir/run/learner" ]] || { echo "no $dir/run/learner: run run-one.sh first" >&2; exit 2; }
-target/release/deadend-eval --select "$dir/run/learner" > "$dir/select.txt" 2>&1
-target/release/deadend-eval --method sac --checkpoint "$dir/run/learner" --pick best \
+target/release/deadend-eval select "$dir/run/learner" > "$dir/select.txt" 2>&1
+target/release/deadend-eval run --method sac --checkpoint "$dir/run/learner" --pick best \
     --benchmark runs/benchmark --out "$dir/bench-best" --no-progress > /dev/null 2>&1
 deploy/score-checkpoints.sh "$dir/run" > /dev/null
 grep -A8 '^| checkpoint' "$dir/select.txt"

@@ -1,10 +1,8 @@
 #![forbid(unsafe_code)]
 
-use clap::Parser;
-
 fn main() -> std::process::ExitCode {
     deadend_common::init_logging();
-    match deadend_actor::eval_cli::main_with(deadend_actor::eval_cli::Cli::parse()) {
+    match deadend_actor::eval_cli::main_with(deadend_actor::eval_cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("deadend-eval: error: {e:#}");

@@ -9,7 +9,7 @@ pub mod select;
 pub mod stats;
 pub mod sweep;
 pub mod sweep_merge;
-pub mod sweep_plot;
+pub mod sweep_report;
 pub mod watch;
 
 use crate::methods::{Method, Sensing, relative_point, relative_pose};

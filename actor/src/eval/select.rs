@@ -22,7 +22,7 @@ pub const DEFAULT_INSTANCES: usize = 5_400;
 /// hold different instances.
 pub const DEFAULT_SEED: u64 = 8_888;
 
-/// Defaults of `deadend-eval --rank`: 18,000 instances (the 95 % interval of a success
+/// Defaults of `deadend-eval rank`: 18,000 instances (the 95 % interval of a success
 /// rate near 99.8 % is about ±0.07 points, against ±0.12 on the selection's 5,400),
 /// under a master seed neither the watch slice (7777) nor the selection (8888) uses.
 pub const RANK_INSTANCES: usize = 18_000;
@@ -62,7 +62,7 @@ impl From<EvalScore> for ScoreRow {
 /// records each one's score as its `final_score` (and clears any older final score of
 /// the others), writes `dir/selection.json`, and returns the candidates, best first.
 pub fn select(dir: &Path, top: usize, scenarios: &[Scenario]) -> anyhow::Result<Vec<Candidate>> {
-    anyhow::ensure!(top >= 1, "--select-top must be at least 1");
+    anyhow::ensure!(top >= 1, "select --top must be at least 1");
     let mut ranked: Vec<(PathBuf, EvalScore)> = Vec::new();
     for p in checkpoint_store::list(dir)? {
         if let Some(s) = eval_record(&p)? {
@@ -129,7 +129,7 @@ pub struct Ranked {
 pub fn rank(checkpoints: &[PathBuf], scenarios: &[Scenario]) -> anyhow::Result<Vec<Ranked>> {
     anyhow::ensure!(
         !checkpoints.is_empty(),
-        "--rank needs at least one checkpoint"
+        "rank needs at least one checkpoint"
     );
     let mut out = Vec::with_capacity(checkpoints.len());
     for p in checkpoints {

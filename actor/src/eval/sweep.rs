@@ -4,19 +4,17 @@
 //! and as clearance shrinks: every method on each tier of the sweep benchmark
 //! (`deadend-world benchmark --sweep`), from easy's 13 cm per side to extreme's 2 cm.
 //! Per condition a table (success with its Wilson 95 % interval, collisions, steps) and
-//! a PNG ([`super::sweep_plot`]), one line per method; and the value at which each
+//! a PNG ([`super::sweep_report`]), one line per method; and the value at which each
 //! method's success first falls below 50 %. The default benchmark itself is never
 //! changed. Sweeps run apart are merged by [`super::sweep_merge`].
 
 use super::stats::wilson95;
 use super::{Trial, run_all};
 use crate::methods::Method;
-use anyhow::Context;
 use deadend_common::sim::env::EnvConfig;
 use deadend_common::world::scenario::{Scenario, Tier};
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
-use std::path::Path;
 
 /// A condition of the sweep and the values it takes (issue 13's grid).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
@@ -53,7 +51,7 @@ impl Condition {
         Condition::ActuationDelay,
         Condition::Clearance,
     ];
-    /// A real robot's conditions: what `--sweep-conditions` runs when it names none.
+    /// A real robot's conditions: what `deadend-eval sweep` runs when it names none.
     pub const ROBOT: [Condition; 4] = [
         Condition::LidarNoise,
         Condition::BeamDropout,
@@ -338,44 +336,6 @@ pub fn markdown(points: &[SweepPoint]) -> String {
         s.push('\n');
     }
     s
-}
-
-/// Writes `sweep-trials.json`, `sweep.csv` (one row per point), `sweep.md` and one
-/// PNG per condition into `out`; returns the Markdown.
-pub fn write(trials: &[SweepTrial], out: &Path) -> anyhow::Result<String> {
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let pts = points(trials);
-    std::fs::write(
-        out.join("sweep-trials.json"),
-        serde_json::to_vec_pretty(trials)?,
-    )?;
-    let mut csv = String::from(
-        "condition,value,method,trials,successes,success_rate,wilson_low,wilson_high,mean_collisions,mean_steps\n",
-    );
-    for p in &pts {
-        csv.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{}\n",
-            p.condition.name(),
-            p.value,
-            p.method,
-            p.trials,
-            p.successes,
-            p.success_rate,
-            p.wilson.0,
-            p.wilson.1,
-            p.mean_collisions,
-            p.mean_steps
-        ));
-    }
-    std::fs::write(out.join("sweep.csv"), csv)?;
-    let md = markdown(&pts);
-    std::fs::write(out.join("sweep.md"), &md)?;
-    for c in Condition::ALL {
-        if pts.iter().any(|p| p.condition == c) {
-            super::sweep_plot::draw(&pts, c, &out.join(format!("sweep-{}.png", c.name())))?;
-        }
-    }
-    Ok(md)
 }
 
 #[cfg(test)]

@@ -1,12 +1,12 @@
 //! Sweeps merged: one method run again alone replaces its points in an earlier sweep, and
 //! a second policy's sweep sits beside the planners' under a name of its own
-//! (`deadend-eval --sweep-merge PATH[@FROM=TO,...] ...`).
+//! (`deadend-eval merge PATH[@FROM=TO,...] ...`).
 
-use super::sweep::{self, Condition, SweepTrial, points};
+use super::sweep::{Condition, SweepTrial, points};
 use anyhow::Context;
 use std::path::Path;
 
-/// `--sweep-merge`: reads each sweep (`PATH[@FROM=TO,...]`), renames its methods,
+/// `deadend-eval merge`: reads each sweep (`PATH[@FROM=TO,...]`), renames its methods,
 /// merges them in order and writes the result into `out`.
 pub fn run(args: &[String], out: &Path) -> anyhow::Result<()> {
     let mut sweeps = Vec::new();
@@ -36,7 +36,7 @@ pub fn run(args: &[String], out: &Path) -> anyhow::Result<()> {
         tracing::warn!(condition = c.name(), value = v, method = %m,
             "this point's instances differ from the first method's at the same point");
     }
-    let mut md = sweep::write(&trials, out)?;
+    let mut md = super::sweep_report::write(&trials, out)?;
     md.push_str(&format!(
         "\nMerged from {} sweeps: {}.\n",
         args.len(),
@@ -116,7 +116,7 @@ pub fn unmatched_instances(trials: &[SweepTrial]) -> Vec<(Condition, f64, String
 mod tests {
     use super::*;
     use crate::eval::Trial;
-    use crate::eval::sweep::write;
+    use crate::eval::sweep_report::write;
 
     fn trial(c: Condition, value: f64, method: &str, scenario: &str, success: bool) -> SweepTrial {
         SweepTrial {

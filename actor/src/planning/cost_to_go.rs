@@ -108,6 +108,17 @@ impl CostToGo {
     }
 }
 
+impl OccupancyGrid {
+    /// Cost-to-go, m, from every cell to `goal` over 8-connected cells whose distance
+    /// to the nearest obstacle is at least `clearance` (+∞: unreachable). The goal
+    /// cell itself is always a source. ([`CostToGo`] searches only as far as needed.)
+    pub fn cost_to_go(&self, goal: Vec2, clearance: f64) -> Vec<f32> {
+        let mut search = CostToGo::new(self, goal, clearance);
+        search.finish(self);
+        search.into_cost()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

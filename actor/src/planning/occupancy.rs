@@ -6,7 +6,6 @@
 //! Unknown space counts as free (Nav2's `track_unknown_space: false`): the planner
 //! plans through what it has not seen and replans when new returns block its path.
 
-use super::cost_to_go::CostToGo;
 use deadend_common::geometry::{OrientedBox, Pose, Vec2};
 
 /// The 8-connected neighbourhood of a cell.
@@ -443,15 +442,6 @@ impl OccupancyGrid {
         } else {
             self.footprint_free(fp, margin)
         }
-    }
-
-    /// Cost-to-go, m, from every cell to `goal` over 8-connected cells whose distance
-    /// to the nearest obstacle is at least `clearance` (+∞: unreachable). The goal
-    /// cell itself is always a source. ([`CostToGo`] searches only as far as needed.)
-    pub fn cost_to_go(&self, goal: Vec2, clearance: f64) -> Vec<f32> {
-        let mut search = CostToGo::new(self, goal, clearance);
-        search.finish(self);
-        search.into_cost()
     }
 
     /// The distance field at cell index `k` (see [`distance_at`](Self::distance_at)).

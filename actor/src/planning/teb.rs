@@ -84,22 +84,20 @@ pub struct BandGradients {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum TebGradient {
-    /// Central differences over each parameter's own terms: the default until
-    /// 2026-12-21, 5.0× slower than `AnalyticEdges` (README "TEB's speed").
+    // The default until 2026-12-21; the study: docs/experiments/2026-12-16-teb-speed.md.
+    /// Central differences over each parameter's own terms (5.0× slower than analytic-edges).
     CentralDifferences,
-    /// Written out term by term: 9.6× faster on the benchmark than central
-    /// differences, but stuck more often: 82.2 % against 87.3 % (README "TEB's speed").
+    // 9.6× faster on the benchmark than central differences, 82.2 % against 87.3 %.
+    /// Every term written out: the fastest, but stuck more often.
     Analytic,
-    /// Central differences with each interval's direction of motion (the sign of its
-    /// chord along the heading) held at the point differentiated: the objective's
-    /// derivative where it is smooth, as `Analytic` writes it, so the difference
-    /// from `CentralDifferences` is what the finite step sees of that sign's jumps.
-    /// For the gradient audit (README "Where the two gradients part").
+    // The objective's derivative where it is smooth, as `Analytic` writes it, so the
+    // difference from `CentralDifferences` is what the finite step sees of the sign's
+    // jumps (docs/experiments/2026-12-16-teb-speed.md "Where the two gradients part").
+    /// Central differences with each interval's direction of motion held: for the gradient audit.
     CentralDifferencesFixedDirection,
-    /// The edges' gradient written out, the obstacle terms' by central differences:
-    /// the obstacle term is where the objective has its kinks (README "Where the two
-    /// gradients part"). The default: 5.0× faster than central differences with the
-    /// same success within its interval (87.44 against 87.33 % on the benchmark).
+    // The obstacle term is where the objective has its kinks; 5.0× faster than central
+    // differences with the same success within its interval (87.44 against 87.33 %).
+    /// The edges' gradient written out, the obstacle terms' by central differences.
     #[default]
     AnalyticEdges,
 }

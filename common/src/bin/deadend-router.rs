@@ -1,5 +1,7 @@
 //! `deadend-router`: the zenoh router of a fleet across hosts (docs/hosts.md).
 
+#![forbid(unsafe_code)]
+
 use clap::Parser;
 use deadend_common::config::router::{RouterConfig, RouterFlags};
 

@@ -58,7 +58,7 @@ impl WatchSettings {
     pub fn validate(&self) -> Result<(), ConfigError> {
         let bad = |m: &str| Err(ConfigError::new("evaluator", m));
         if self.dir.is_none() {
-            return bad("dir (the checkpoint folder to watch, --watch DIR) is required");
+            return bad("dir (the checkpoint folder to watch: deadend-eval watch DIR) is required");
         }
         if self.validation_instances == 0 {
             return bad("validation_instances must be ≥ 1");

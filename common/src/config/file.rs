@@ -1,6 +1,7 @@
 //! Reading a role's settings: the built-in defaults (or a preset), `--config FILE` over
-//! them, the command line over both. A bad file or flag is refused with the file and
-//! the key named.
+//! them, the command line over both. A fleet file may extend a base file
+//! (`extends = "../local.toml"`, [`load_extending`]). A bad file or flag is refused
+//! with the file and the key named.
 
 use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};
@@ -19,6 +20,8 @@ pub enum ConfigFileError {
     },
     #[error("invalid command-line setting: {0}")]
     Flags(String),
+    #[error("invalid config {path}: {message}")]
+    Extends { path: PathBuf, message: String },
 }
 
 /// The config in `path`, or the defaults when there is none.
@@ -120,6 +123,84 @@ pub fn merge(base: &mut toml::Table, over: toml::Table) {
     }
 }
 
+/// The deepest chain of `extends` a config may have: a longer one is almost surely a
+/// mistake, and a cycle is refused before it gets there.
+const MAX_EXTENDS_DEPTH: usize = 16;
+
+/// The TOML table of the file at `path` laid over the files it `extends`: a string (one
+/// base) or a list (bases in order, each over the one before), each path relative to
+/// the file that names it. Tables merge key by key as in [`merge`]; `extends` itself is
+/// removed. A missing base, a cycle or a chain deeper than 16 is refused by name.
+pub fn read_extending(path: &Path) -> Result<toml::Table, ConfigFileError> {
+    read_chain(path, &mut Vec::new())
+}
+
+fn read_chain(path: &Path, seen: &mut Vec<PathBuf>) -> Result<toml::Table, ConfigFileError> {
+    let bad = |message: String| ConfigFileError::Extends {
+        path: path.to_path_buf(),
+        message,
+    };
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigFileError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut table: toml::Table = toml::from_str(&text).map_err(|e| ConfigFileError::Parse {
+        path: path.to_path_buf(),
+        source: Box::new(e),
+    })?;
+    let Some(extends) = table.remove("extends") else {
+        return Ok(table);
+    };
+    let canonical = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
+    if seen.contains(&canonical) {
+        return Err(bad("`extends` comes back to this file (a cycle)".into()));
+    }
+    if seen.len() >= MAX_EXTENDS_DEPTH {
+        return Err(bad(format!(
+            "more than {MAX_EXTENDS_DEPTH} files deep in `extends`"
+        )));
+    }
+    let bases: Vec<String> = match extends {
+        toml::Value::String(s) => vec![s],
+        toml::Value::Array(list) => list
+            .into_iter()
+            .map(|v| match v {
+                toml::Value::String(s) => Ok(s),
+                other => Err(bad(format!("`extends` lists {other}, not a path"))),
+            })
+            .collect::<Result<_, _>>()?,
+        other => {
+            return Err(bad(format!(
+                "`extends` is {other}, not a path or a list of paths"
+            )));
+        }
+    };
+    let dir = path.parent().unwrap_or(Path::new(""));
+    seen.push(canonical);
+    let mut merged = toml::Table::new();
+    for base in bases {
+        merge(&mut merged, read_chain(&dir.join(base), seen)?);
+    }
+    seen.pop();
+    merge(&mut merged, table);
+    Ok(merged)
+}
+
+/// The config in the files of `paths`, each laid over the one before, with their
+/// `extends` chains resolved ([`read_extending`]); the last file's path names any
+/// mistake. Unknown keys are refused by name.
+pub fn load_extending<T: DeserializeOwned>(paths: &[PathBuf]) -> Result<T, ConfigFileError> {
+    let mut merged = toml::Table::new();
+    for p in paths {
+        merge(&mut merged, read_extending(p)?);
+    }
+    let last = paths.last().cloned().unwrap_or_default();
+    merged.try_into().map_err(|e| ConfigFileError::Parse {
+        path: last,
+        source: Box::new(e),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -215,5 +296,81 @@ mod tests {
         merge(&mut base, over);
         let got: std::collections::BTreeMap<String, Tagged> = base.try_into().unwrap();
         assert_eq!(got["s"], Tagged::Plain);
+    }
+
+    #[test]
+    fn a_file_extends_its_base_and_changes_only_what_it_names() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        std::fs::create_dir(d.join("exp")).unwrap();
+        std::fs::write(
+            d.join("base.toml"),
+            "name = \"base\"\n[inner]\na = 1\nb = [2, 3]\n",
+        )
+        .unwrap();
+        std::fs::write(
+            d.join("exp/one.toml"),
+            "extends = \"../base.toml\"\n[inner]\na = 7\n",
+        )
+        .unwrap();
+        let got: Outer = load_extending(&[d.join("exp/one.toml")]).unwrap();
+        assert_eq!(
+            got,
+            Outer {
+                name: "base".into(),
+                inner: Inner {
+                    a: 7,
+                    b: vec![2, 3]
+                }
+            }
+        );
+        // A second file laid over the first, as a repeated --config does.
+        std::fs::write(d.join("two.toml"), "name = \"two\"\n").unwrap();
+        let got: Outer = load_extending(&[d.join("exp/one.toml"), d.join("two.toml")]).unwrap();
+        assert_eq!((got.name.as_str(), got.inner.a), ("two", 7));
+        // A list of bases: each over the one before.
+        std::fs::write(
+            d.join("list.toml"),
+            "extends = [\"base.toml\", \"two.toml\"]\n",
+        )
+        .unwrap();
+        let got: Outer = load_extending(&[d.join("list.toml")]).unwrap();
+        assert_eq!((got.name.as_str(), got.inner.a), ("two", 1));
+    }
+
+    #[test]
+    fn a_broken_chain_is_refused_by_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        std::fs::write(d.join("a.toml"), "extends = \"b.toml\"\n").unwrap();
+        std::fs::write(d.join("b.toml"), "extends = \"a.toml\"\n").unwrap();
+        let e = load_extending::<Outer>(&[d.join("a.toml")])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("cycle"), "{e}");
+        std::fs::write(d.join("c.toml"), "extends = \"missing.toml\"\n").unwrap();
+        let e = load_extending::<Outer>(&[d.join("c.toml")])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("missing.toml"), "{e}");
+        std::fs::write(d.join("n.toml"), "extends = 3\n").unwrap();
+        let e = load_extending::<Outer>(&[d.join("n.toml")])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("n.toml") && e.contains("not a path"), "{e}");
+        std::fs::write(
+            d.join("base.toml"),
+            "name = \"b\"\n[inner]\na = 1\nb = []\n",
+        )
+        .unwrap();
+        std::fs::write(
+            d.join("typo.toml"),
+            "extends = \"base.toml\"\n[inner]\nc = 1\n",
+        )
+        .unwrap();
+        let e = load_extending::<Outer>(&[d.join("typo.toml")])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("typo.toml") && e.contains('c'), "{e}");
     }
 }

@@ -18,7 +18,7 @@ pub struct RouterConfig {
     /// Mutual TLS (none: plain TCP). With it the router listens on `tls/` endpoints,
     /// accepts only peers whose certificate the fleet's authority signed, and lets each
     /// role, read from its certificate's common name, publish and receive only its own
-    /// topics (`deadend_common::net::access`, README "Access").
+    /// topics (`deadend_common::net::access`, docs/results.md "Access").
     pub tls: Option<ZenohTls>,
 }
 

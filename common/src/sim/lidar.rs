@@ -8,14 +8,15 @@
 //! Ray casting works obstacle by obstacle rather than beam by beam: each wall face that
 //! faces the sensor, and each cylinder, covers a small arc of beams; only those beams
 //! are intersected exactly. The field keeps every wall face as flat columns
-//! ([`WallFaces`]), so "which faces does the sensor see" and "at which bearing is each
+//! ([`WallFaces`](super::wall_faces::WallFaces)), so "which faces does the sensor see" and "at which bearing is each
 //! corner" are two branch-free f32 passes that vectorise; a polynomial atan2 only
 //! picks each arc (padded by a slack), so the reported ranges are exact f64
 //! intersections. Noise comes from [`QuantileNormal`], four draws per 64 random bits.
 
-use crate::geometry::{OrientedBox, Pose, Vec2};
+use crate::geometry::{Pose, Vec2};
 use crate::sim::gaussian::QuantileNormal;
 use crate::sim::obstacles::ObstacleField;
+use crate::sim::wall_faces::WallFaces;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
@@ -341,77 +342,6 @@ fn fast_angle_f32(x: f32, y: f32) -> f32 {
 fn wrap_positive(a: f64) -> f64 {
     let w = a.rem_euclid(TAU);
     if w >= TAU { 0.0 } else { w }
-}
-
-/// Every face of every wall box as flat columns, world frame: face 4b + k runs from
-/// corner k of box b to corner k + 1 (corners counter-clockwise from rear-right), so
-/// its outward normal is the edge turned clockwise.
-#[derive(Debug, Clone, Default)]
-pub(crate) struct WallFaces {
-    /// Start corner and edge vector, f64, for the exact intersections.
-    px: Vec<f64>,
-    py: Vec<f64>,
-    ex: Vec<f64>,
-    ey: Vec<f64>,
-    /// The mean corner: the f32 columns below are relative to it.
-    centre: Vec2,
-    /// Start corner − centre.
-    rx: Vec<f32>,
-    ry: Vec<f32>,
-    /// Outward unit normal and n · (p − centre): the face's line is n · (x − centre) = nd.
-    nx: Vec<f32>,
-    ny: Vec<f32>,
-    nd: Vec<f32>,
-}
-
-impl WallFaces {
-    pub(crate) fn new(boxes: impl IntoIterator<Item = OrientedBox>) -> Self {
-        let corners: Vec<[Vec2; 4]> = boxes.into_iter().map(|b| b.corners()).collect();
-        let mut faces = Self::default();
-        let count = (corners.len() * 4).max(1) as f64;
-        let sum = corners
-            .iter()
-            .flatten()
-            .fold(Vec2::new(0.0, 0.0), |a, &c| a + c);
-        faces.centre = sum.scale(1.0 / count);
-        for c in &corners {
-            for k in 0..4 {
-                let (p, q) = (c[k], c[(k + 1) % 4]);
-                let e = q - p;
-                let len = e.norm();
-                // Counter-clockwise corners: the outside lies to the right of each edge.
-                let normal = if len > 0.0 {
-                    Vec2::new(e.y / len, -e.x / len)
-                } else {
-                    Vec2::new(0.0, 0.0)
-                };
-                let r = p - faces.centre;
-                faces.px.push(p.x);
-                faces.py.push(p.y);
-                faces.ex.push(e.x);
-                faces.ey.push(e.y);
-                faces.rx.push(r.x as f32);
-                faces.ry.push(r.y as f32);
-                faces.nx.push(normal.x as f32);
-                faces.ny.push(normal.y as f32);
-                // A degenerate face is never seen (n · o = 0 is not > 1).
-                faces
-                    .nd
-                    .push(if len > 0.0 { normal.dot(r) as f32 } else { 1.0 });
-            }
-        }
-        faces
-    }
-
-    fn len(&self) -> usize {
-        self.px.len()
-    }
-
-    /// The face that starts where face `f` ends (same box).
-    #[inline(always)]
-    fn next(f: usize) -> usize {
-        (f & !3) | ((f + 1) & 3)
-    }
 }
 
 /// Angle of `p` in [0, 2π) to within 2e-5 rad: a minimax atan polynomial on the octant.

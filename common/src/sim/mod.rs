@@ -13,3 +13,4 @@ pub mod obstacles;
 pub mod pendulum;
 pub mod reward;
 pub mod vec_env;
+pub(crate) mod wall_faces;

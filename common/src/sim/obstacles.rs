@@ -2,7 +2,7 @@
 //! compiled form the simulator queries for collisions and ray casts.
 
 use crate::geometry::{OrientedBox, Vec2};
-use crate::sim::lidar::WallFaces;
+use crate::sim::wall_faces::WallFaces;
 use parry2d_f64::math::{Isometry, Vector};
 use parry2d_f64::query;
 use parry2d_f64::shape::Cuboid;

@@ -1,11 +1,11 @@
 //! Reward functions, chosen by name. `paper` is the paper's:
 //! r = 500·1[goal] − 100·1[collision] − 500·1[crash] + |v| + |ω| + v·cos θ.
 //! Its shaping pays up to ≈ 5.6 per step, so 500 steps of circling out-earn the goal.
-//! `progress` (the default, chosen by measurement: README "Training") replaces the
+//! `progress` (the default, chosen by measurement: docs/experiments/README.md) replaces the
 //! shaping with the decrease of goal distance, which telescopes over an episode (a
 //! closed loop earns nothing), a small per-step cost, and terminal terms scaled to it:
 //! r = 10·1[goal] − 3·1[collision] − 5·1[crash] + 10·(d_{t−1} − d_t) − 0.05
-//! (collision −3 rather than −1: fewer collisions on the validation slice, README).
+//! (collision −3 rather than −1: fewer collisions on the validation slice, docs/experiments/README.md).
 //! The terminal terms left unset take the chosen kind's values.
 
 use serde::{Deserialize, Serialize};

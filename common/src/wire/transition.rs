@@ -19,7 +19,9 @@ pub const BATCH_MAGIC: [u8; 8] = *b"DEADTRNS";
 pub const SCHEMA_VERSION: u16 = 3;
 
 /// One transition (s, a, r, s', terminated, truncated) with its provenance.
-#[derive(Debug, Clone, Copy, PartialEq)]
+// Pod: the derive checks at compile time that the layout has no implicit padding and
+// only plain-old-data fields, which is what makes the memory image the wire image.
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
 pub struct TransitionRecord {
     /// Episode number within the actor (offset 0).
@@ -242,10 +244,8 @@ impl TransitionRecord {
         {
             let mut clean = *self;
             clean._pad = [0; 6];
-            // SAFETY: repr(C), no implicit padding (asserted size), plain-old-data fields;
-            // on little-endian targets the memory image is the wire image.
-            let image: &[u8; RECORD_SIZE] = unsafe { &*(&clean as *const Self).cast() };
-            out.copy_from_slice(image);
+            // On little-endian targets the memory image is the wire image.
+            out.copy_from_slice(bytemuck::bytes_of(&clean));
         }
         #[cfg(not(target_endian = "little"))]
         {
@@ -282,9 +282,8 @@ impl TransitionRecord {
         assert_eq!(bytes.len(), RECORD_SIZE);
         #[cfg(target_endian = "little")]
         {
-            // SAFETY: every bit pattern is a valid TransitionRecord (integers, floats and
-            // bytes only); the read is unaligned because message buffers need not be.
-            let mut r: Self = unsafe { std::ptr::read_unaligned(bytes.as_ptr().cast()) };
+            // Unaligned, because message buffers need not be.
+            let mut r: Self = bytemuck::pod_read_unaligned(bytes);
             r._pad = [0; 6];
             r
         }
@@ -438,10 +437,7 @@ mod tests {
         r.write_le(&mut enc);
         assert_eq!(enc.len(), RECORD_SIZE);
         if cfg!(target_endian = "little") {
-            // SAFETY: TransitionRecord is repr(C), Copy, without implicit padding.
-            let raw =
-                unsafe { std::slice::from_raw_parts(&r as *const _ as *const u8, RECORD_SIZE) };
-            assert_eq!(raw, &enc[..]);
+            assert_eq!(bytemuck::bytes_of(&r), &enc[..]);
         }
         assert_eq!(TransitionRecord::read_le(&enc), r);
         assert_eq!(TransitionRecord::read_le_fields(&enc), r);

@@ -12,12 +12,12 @@ use std::path::PathBuf;
 
 /// The fleet's Adam learning rate on the default preset (actor, critics and α): 1e-3
 /// against the preset's 3e-4 it reached 95 % and 98 % on the benchmark by minute 3.7 in
-/// every seed, with the same validation score at the end (README "Training").
+/// every seed, with the same validation score at the end (docs/experiments/README.md).
 pub const FLEET_LR: f64 = 1e-3;
 
 /// The fleet's penalty for a blocked step under the `progress` reward: −5 against the
 /// kind's own −3, chosen on the selection slice at training seeds 0 and 1 of the
-/// `clearance-contact` defaults, with fewer collisions at every seed (README "Training").
+/// `clearance-contact` defaults, with fewer collisions at every seed (docs/experiments/README.md).
 pub const FLEET_COLLISION: f64 = -5.0;
 
 /// When the run ends (whichever comes first; none set: at Ctrl-C only).
@@ -46,7 +46,7 @@ pub struct ShardsConfig {
     pub min_size: u64,
     /// Samples per inserted transition the rate limiter keeps (8: the learner's ~150
     /// updates/s × 256 samples pace the actors to about 4,700 env steps/s; 32 and 64
-    /// learn more slowly per minute, README "Training").
+    /// learn more slowly per minute, docs/experiments/README.md).
     pub samples_per_insert: f64,
     /// Allowed drift from that ratio, samples (25,600).
     pub error_buffer: f64,
@@ -54,7 +54,7 @@ pub struct ShardsConfig {
     pub checkpoint_interval_s: f64,
     /// Each shard logs every stored batch before acknowledging it (false), so a shard
     /// killed with kill -9 comes back with everything it had acknowledged; without the
-    /// log it loses what came in since its last checkpoint. README "Faults".
+    /// log it loses what came in since its last checkpoint. docs/results.md "Faults".
     pub write_ahead_log: bool,
     /// Seconds between fsyncs of that log (1.0; 0: every batch).
     pub fsync_interval_s: f64,
@@ -102,7 +102,7 @@ pub struct ActorsConfig {
     /// The simulator the actors train in (`[actors.env]`, `[actors.env.reward]`, ...;
     /// the simulator's defaults, reward `progress` with a blocked step at −5
     /// (`FLEET_COLLISION`, where no penalty is named), and the named on-board observation
-    /// variant `clearance-contact`, both chosen on the selection slices: README "Training").
+    /// variant `clearance-contact`, both chosen on the selection slices: docs/experiments/README.md).
     /// Evaluation uses the simulator's defaults whatever is set here, and feeds a
     /// policy the observation its checkpoint names. Keys given here are laid over these
     /// defaults (not the simulator's), so `observation` stays `clearance-contact` unless
@@ -225,7 +225,7 @@ pub struct EvaluatorSection {
     /// Niceness the evaluator process runs with above the fleet's own, 0–19 (0). Scoring
     /// an early checkpoint takes a core for up to 35 s; a higher value makes it wait
     /// for spare CPU instead of competing with the learner and actors (on this 2-core
-    /// machine 10 gave 1 % more updates in 5 minutes, within the noise: README).
+    /// machine 10 gave 1 % more updates in 5 minutes, within the noise: docs/experiments/README.md).
     pub nice: i32,
 }
 
@@ -423,7 +423,7 @@ impl FleetConfig {
         // The fleet multiplies in bf16 unless told otherwise (the learner binary's own
         // default stays f32), and on the default preset learns at 1e-3 rather than
         // CleanRL's 3e-4 (the paper's preset keeps the paper's): both chosen by
-        // measurement, README "Training".
+        // measurement, docs/experiments/README.md.
         let preset = self.learner.preset.sac();
         let base = SacConfig {
             matmul: deadend_common::config::learner::MatmulPrecision::Bf16,
@@ -439,6 +439,22 @@ impl FleetConfig {
         table
             .try_into()
             .map_err(|e: toml::de::Error| FleetConfigError(format!("learner.sac: {}", e.message())))
+    }
+
+    /// This config with `[learner.sac]` written out whole (every SAC hyperparameter the
+    /// learner will train with, the preset's and the fleet's included), so that the file
+    /// `--print-config` prints and the run folder keeps pins them all.
+    pub fn resolved(&self) -> Result<FleetConfig, FleetConfigError> {
+        let sac = self.sac_config()?;
+        let mut out = self.clone();
+        let mut table = toml::Table::try_from(sac)
+            .map_err(|e| FleetConfigError(format!("learner.sac: {e}")))?;
+        // The learner section's own keys set these (role_specs), whatever sac says.
+        for key in ["threads", "device", "publish_every", "seed"] {
+            table.remove(key);
+        }
+        out.learner.sac = table;
+        Ok(out)
     }
 
     /// Applies `seed`, if set, to every section's seed.
@@ -464,37 +480,41 @@ mod tests {
     use super::*;
     use deadend_common::sim::observation::Variant;
 
-    #[test]
-    fn the_tight_fleet_file_differs_from_the_default_only_where_it_says() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-        let load = |f: &str| -> FleetConfig {
-            deadend_common::config::file::load(Some(&dir.join(f))).unwrap()
-        };
-        let (local, tight) = (load("local.toml"), load("tight.toml"));
-        assert_eq!(tight.curriculum.last, Tier::Extreme);
-        assert_eq!(tight.evaluator.last_tier, Tier::Extreme);
-        assert_eq!(tight.run_dir, PathBuf::from("runs/tight"));
-        assert_eq!(tight.actors.pool.review, 0.3);
-        assert_eq!(tight.actors.env.observation, Variant::Clearance);
-        assert_eq!(tight.learner.threads, 1);
-        assert_eq!(tight.budget.seconds, Some(2100.0));
-        // Its runs were measured with the collision penalty of then, which it pins.
-        assert_eq!(tight.actors.env.reward.collision, Some(-3.0));
-        let mut same = tight.clone();
-        same.actors.env.reward.collision = local.actors.env.reward.collision;
-        same.curriculum.last = local.curriculum.last;
-        same.evaluator.last_tier = local.evaluator.last_tier;
-        same.run_dir = local.run_dir.clone();
-        same.actors.pool.review = local.actors.pool.review;
-        same.actors.env.observation = local.actors.env.observation;
-        same.learner.threads = local.learner.threads;
-        same.budget.seconds = local.budget.seconds;
-        assert_eq!(same, local);
-        tight.validate().unwrap();
+    /// Loads a fleet file as `deadend-fleet --config` does, through its `extends`.
+    fn load_file(path: &std::path::Path) -> FleetConfig {
+        deadend_common::config::file::load_extending(&[path.to_path_buf()])
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
     }
 
     #[test]
-    fn every_experiment_fleet_file_loads_and_the_delay_variant_changes_one_key() {
+    fn the_tight_fleet_file_extends_the_default_with_its_own_keys() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let tight = load_file(&dir.join("tight.toml"));
+        assert_eq!(tight.curriculum.last, Tier::Extreme);
+        assert_eq!(tight.evaluator.last_tier, Tier::Extreme);
+        assert_eq!(tight.run_dir, PathBuf::from("runs/tight"));
+        assert_eq!(tight.actors.env.observation, Variant::Clearance);
+        assert_eq!(tight.budget.seconds, Some(2100.0));
+        tight.validate().unwrap();
+    }
+
+    /// A run folder's `config.toml` (the resolved config) runs the same fleet again:
+    /// read back, it resolves to itself, with the same SAC hyperparameters.
+    #[test]
+    fn a_resolved_config_read_back_is_the_same_run() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        for f in ["local.toml", "tight.toml", "experiments/a-2x1024.toml"] {
+            let cfg = load_file(&dir.join(f));
+            let resolved = cfg.resolved().unwrap();
+            let text = toml::to_string_pretty(&resolved).unwrap();
+            let again: FleetConfig = toml::from_str(&text).unwrap();
+            assert_eq!(again.resolved().unwrap(), resolved, "{f}");
+            assert_eq!(again.sac_config().unwrap(), cfg.sac_config().unwrap(), "{f}");
+        }
+    }
+
+    #[test]
+    fn every_experiment_file_is_an_overlay_that_loads_and_validates() {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
         let mut files: Vec<_> = std::fs::read_dir(&dir)
             .unwrap()
@@ -509,42 +529,17 @@ mod tests {
             dir.display()
         );
         for f in &files {
-            let cfg: FleetConfig = deadend_common::config::file::load(Some(f))
-                .unwrap_or_else(|e| panic!("{}: {e}", f.display()));
-            cfg.validate()
+            let text = std::fs::read_to_string(f).unwrap();
+            let table: toml::Table = toml::from_str(&text).unwrap();
+            assert!(
+                table.contains_key("extends"),
+                "{}: an experiment names its base (`extends`) and the keys it changes",
+                f.display()
+            );
+            load_file(f)
+                .validate()
                 .unwrap_or_else(|e| panic!("{}: {e}", f.display()));
         }
-        let load = |f: &str| -> FleetConfig {
-            deadend_common::config::file::load(Some(&dir.join(f))).unwrap()
-        };
-        // The delay variant was trained on the contact defaults of then, which
-        // a-c7-contact.toml keeps: today's defaults but the observation and the
-        // collision penalty it pins.
-        let (local, contact) = (load("../local.toml"), load("a-c7-contact.toml"));
-        assert_eq!(contact.actors.env.observation, Variant::Contact);
-        assert_eq!(contact.actors.env.reward.collision, Some(-3.0));
-        let mut same = contact.clone();
-        same.actors.env.observation = local.actors.env.observation;
-        same.actors.env.reward.collision = local.actors.env.reward.collision;
-        assert_eq!(
-            same, local,
-            "a-c7-contact.toml differs from local.toml elsewhere"
-        );
-        // The collision ablation of the clearance-contact defaults changed one key,
-        // and its value is the default now; a-c7-clearctc.toml pins the one before.
-        let (coll5, clearctc) = (load("a-c8-coll5.toml"), load("a-c7-clearctc.toml"));
-        assert_eq!(coll5, local, "a-c8-coll5.toml differs from local.toml");
-        let mut same = clearctc.clone();
-        same.actors.env.reward.collision = Some(FLEET_COLLISION);
-        assert_eq!(same, coll5, "a-c7-clearctc.toml differs elsewhere");
-        let delay = load("a-delay-random.toml");
-        assert_eq!(delay.actors.env.conditions.actuation_delay_max, 3);
-        let mut same = delay.clone();
-        same.actors.env.conditions = contact.actors.env.conditions;
-        assert_eq!(
-            same, contact,
-            "a-delay-random.toml differs from a-c7-contact.toml elsewhere"
-        );
         let bad: FleetConfig = toml::from_str(
             "[actors.env.conditions]\nactuation_delay = 3\nactuation_delay_max = 2\n",
         )

@@ -10,6 +10,7 @@
 //!          └──────── until the budget ◀───┘
 //!
 //! RUN_DIR/config.toml        the resolved fleet config     /roles/*.toml  role configs
+//!        /commit.txt         the commit of each start      (re-run: --config RUN_DIR/config.toml)
 //!        /logs/NAME.log      each process's output
 //!        /learner/step-N/    learner checkpoints           /shard-I/  shard checkpoints
 //!        /episodes/*.mcap    recorded episodes             /progress.jsonl, /summary.json
@@ -20,6 +21,7 @@ use crate::coordinator::Coordinator;
 use crate::process::{RoleSpec, Supervised};
 use crate::progress::{ProgressSampler, bar_message};
 use crate::role_specs::RoleSpecs;
+use crate::roles::{Roles, Slot};
 use crate::run_folder;
 pub use crate::summary::{FleetSummary, StepCost, summary_table};
 use anyhow::{Context, bail};
@@ -63,62 +65,6 @@ struct Outcome {
     clean: bool,
 }
 
-/// The running processes, one field per role; across hosts, only this host's.
-pub(crate) struct Roles {
-    pub(crate) router: Option<Supervised>,
-    pub(crate) shards: Vec<Supervised>,
-    pub(crate) learner: Option<Supervised>,
-    pub(crate) evaluator: Option<Supervised>,
-    /// Actor processes, with their ids in `actor_ids`.
-    pub(crate) actors: Vec<Supervised>,
-    pub(crate) actor_ids: Vec<u32>,
-}
-
-/// One process of [`Roles`], for the supervisor's walk over them.
-#[derive(Debug, Clone, Copy)]
-enum Slot {
-    Router,
-    Shard(usize),
-    Learner,
-    Evaluator,
-    Actor(usize),
-}
-
-impl Roles {
-    fn all(&self) -> impl Iterator<Item = &Supervised> {
-        self.router
-            .iter()
-            .chain(self.shards.iter())
-            .chain(self.learner.iter())
-            .chain(self.evaluator.iter())
-            .chain(self.actors.iter())
-    }
-
-    fn slots(&self) -> Vec<Slot> {
-        let mut v = Vec::new();
-        v.extend(self.router.as_ref().map(|_| Slot::Router));
-        v.extend((0..self.shards.len()).map(Slot::Shard));
-        v.extend(self.learner.as_ref().map(|_| Slot::Learner));
-        v.extend(self.evaluator.as_ref().map(|_| Slot::Evaluator));
-        v.extend((0..self.actors.len()).map(Slot::Actor));
-        v
-    }
-
-    fn get(&mut self, slot: Slot) -> &mut Supervised {
-        match slot {
-            Slot::Router => self.router.as_mut().expect("slot of a running role"),
-            Slot::Shard(i) => &mut self.shards[i],
-            Slot::Learner => self.learner.as_mut().expect("slot of a running role"),
-            Slot::Evaluator => self.evaluator.as_mut().expect("slot of a running role"),
-            Slot::Actor(i) => &mut self.actors[i],
-        }
-    }
-
-    fn restarts(&self) -> u32 {
-        self.all().map(|r| r.restarts).sum()
-    }
-}
-
 /// A running fleet between the steps of its loop.
 struct Fleet {
     cfg: FleetConfig,
@@ -148,12 +94,13 @@ impl Fleet {
         std::fs::create_dir_all(&logs)
             .with_context(|| format!("cannot create {}", logs.display()))?;
         let namespace = cfg.namespace();
-        let mut resolved = cfg.clone();
+        let mut resolved = cfg.resolved()?;
         resolved.namespace = Some(namespace.clone());
         std::fs::write(
             run_dir.join("config.toml"),
             toml::to_string_pretty(&resolved)?,
         )?;
+        run_folder::record_commit(&run_dir)?;
         // A run folder that already holds learner checkpoints is a resume: the learner
         // continues from its newest, the curriculum from its saved tier, and the actors
         // act with the policy at once instead of repeating the random warm-up.

@@ -71,7 +71,7 @@ pub struct NetworkConfig {
     pub hosts: Vec<Host>,
     /// Folder of `deploy/certs.sh`'s files (none: plain TCP). With it every link is
     /// mutual TLS, each process shows its role's certificate, and the router lets each
-    /// role publish and receive only its own topics (README "Access"); `router` is then
+    /// role publish and receive only its own topics (docs/results.md "Access"); `router` is then
     /// a `tls/HOST:PORT` endpoint.
     #[serde(default)]
     pub certificates: Option<std::path::PathBuf>,

@@ -10,5 +10,6 @@ pub mod plot;
 pub mod process;
 mod progress;
 pub mod role_specs;
+mod roles;
 pub mod run_folder;
 pub mod summary;

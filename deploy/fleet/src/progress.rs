@@ -2,7 +2,7 @@
 //! `/metrics`, appended to `progress.jsonl` and shown on the live bar.
 
 use crate::coordinator::FleetEpisodes;
-use crate::fleet::Roles;
+use crate::roles::Roles;
 use deadend_common::net::metrics::names::{actor, eval, learner, replay};
 use deadend_common::net::metrics_http::{metric_sum, scrape};
 use serde::Serialize;

@@ -365,7 +365,7 @@ impl RoleSpecs {
         let path = write_config(&self.roles_dir, "evaluator", &self.evaluator_config())?;
         Ok(Some(RoleSpec {
             nice: self.cfg.evaluator.nice,
-            ..self.spec("evaluator".into(), bin, &[], path)
+            ..self.spec("evaluator".into(), bin, &["watch"], path)
         }))
     }
 }

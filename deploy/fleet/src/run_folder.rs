@@ -27,6 +27,24 @@ pub fn saved_tier(run_dir: &Path) -> anyhow::Result<Option<deadend_common::world
     Ok(Some(tier))
 }
 
+/// Appends the source this start ran from to `RUN_DIR/commit.txt`: the time and the
+/// commit ([`commit`]), one line per start (a resume adds a line), so that
+/// `deadend-fleet --config RUN_DIR/config.toml` runs it again from the same source.
+pub fn record_commit(run_dir: &Path) -> anyhow::Result<()> {
+    use std::io::Write;
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let path = run_dir.join("commit.txt");
+    std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&path)
+        .and_then(|mut f| writeln!(f, "{secs} {}", commit()))
+        .with_context(|| format!("cannot write {}", path.display()))
+}
+
 pub fn save_tier(run_dir: &Path, tier: &str) -> anyhow::Result<()> {
     let body = serde_json::json!({ "tier": tier });
     deadend_common::atomic_file::write_atomic(

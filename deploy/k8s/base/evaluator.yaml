@@ -20,6 +20,7 @@ spec:
           image: deadend-roles
           command: ["/usr/local/bin/deadend-eval"]
           args:
+            - watch
             - --config=/etc/deadend/evaluator.toml
             - --metrics-addr=$(POD_IP):9100
           env:

@@ -2,6 +2,8 @@
 //! (the proof that the learner learns); `probe` proves libtorch loads and reports the
 //! device.
 
+#![forbid(unsafe_code)]
+
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use deadend_common::net::lifecycle::{self, LearnerEvent, LearnerReady, LearnerStopped};

@@ -2,6 +2,8 @@
 //! whose roles run as separate pods (deploy/k8s). `deadend-fleet` runs the same
 //! coordinator inside itself.
 
+#![forbid(unsafe_code)]
+
 use clap::Parser;
 use deadend_common::config::coordinator::CoordinatorConfig;
 use deadend_common::net::lifecycle::{Event, Up, announce};

@@ -1,5 +1,7 @@
 //! `deadend-fleet --config deploy/local.toml [--quick]`: see deploy/fleet/src/fleet.rs.
 
+#![forbid(unsafe_code)]
+
 use clap::Parser;
 use deadend_fleet::config::FleetConfig;
 use std::path::PathBuf;
@@ -11,9 +13,10 @@ use std::path::PathBuf;
 #[derive(Debug, Parser)]
 #[command(name = "deadend-fleet", version)]
 struct Cli {
-    /// Fleet file (see deploy/local.toml, every key documented there).
+    /// Fleet file (deploy/local.toml documents every key); repeat it to lay each file
+    /// over the one before. A file may name its own base with `extends = "PATH"`.
     #[arg(long, default_value = "deploy/local.toml")]
-    config: PathBuf,
+    config: Vec<PathBuf>,
     /// A few-minute budget: 200,000 env steps or 240 s, whichever first.
     #[arg(long)]
     quick: bool,
@@ -45,6 +48,10 @@ struct Cli {
     /// start nothing. The fleet file needs `namespace` and `[network] router`.
     #[arg(long, value_name = "DIR")]
     render_pod_roles: Option<PathBuf>,
+    /// Print the fleet config fully resolved (its bases, the other flags and every
+    /// default filled in) as TOML, and start nothing.
+    #[arg(long)]
+    print_config: bool,
 }
 
 fn main() -> std::process::ExitCode {
@@ -59,7 +66,7 @@ fn main() -> std::process::ExitCode {
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
-    let mut cfg: FleetConfig = deadend_common::config::file::load(Some(&cli.config))?;
+    let mut cfg: FleetConfig = deadend_common::config::file::load_extending(&cli.config)?;
     if cli.quick {
         cfg.budget.env_steps = Some(200_000);
         cfg.budget.seconds = Some(240.0);
@@ -80,6 +87,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         cfg.bin_dir = Some(d);
     }
     cfg.this_host = cli.host;
+    if cli.print_config {
+        print!("{}", toml::to_string_pretty(&cfg.resolved()?)?);
+        return Ok(());
+    }
     if let Some(dir) = &cli.render_pod_roles {
         for p in deadend_fleet::role_specs::RoleSpecs::render_pod_roles(&cfg, dir)? {
             println!("{}", p.display());

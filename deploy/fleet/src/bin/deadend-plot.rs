@@ -1,6 +1,8 @@
 //! `deadend-plot RUN_DIR...` and `deadend-plot --compare PNG RUN_DIR[=LABEL]...`: see
 //! deploy/fleet/src/plot.rs.
 
+#![forbid(unsafe_code)]
+
 use clap::Parser;
 use std::path::PathBuf;
 

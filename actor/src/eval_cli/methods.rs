@@ -1,0 +1,218 @@
+//! What `deadend-eval`'s modes share: the methods by name, the learned policy, the
+//! benchmark instances and the simulator under a robot's conditions.
+
+use super::args::{ConditionArgs, InstanceArgs, PolicyArgs};
+use crate::methods::Method;
+use crate::methods::ftg::{FollowTheGap, FtgConfig};
+use crate::methods::hybrid_astar::{HybridAStarMethod, HybridAStarMethodConfig};
+use crate::methods::learned::{LearnedPolicy, checkpoint_folder, load_policy, trained_observation};
+use crate::methods::seed_replay::SeedReplay;
+use crate::methods::teb::{TebMethod, TebMethodConfig};
+use crate::planning::teb::TebGradient;
+use anyhow::{Context, bail};
+use deadend_common::policy::PolicyWeights;
+use deadend_common::sim::conditions::RobotConditions;
+use deadend_common::sim::env::EnvConfig;
+use deadend_common::sim::observation::Variant;
+use deadend_common::world::generator::{
+    BENCHMARK_GENERATIONS, BENCHMARK_PER_CELL, GeneratorConfig, benchmark_specs, generate_all,
+};
+use deadend_common::world::scenario::Scenario;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// Every method `--method` takes (the last three for the tight tiers); `method_factory`
+/// builds each.
+pub const METHODS: [&str; 10] = [
+    "sac",
+    "ftg",
+    "ftg-goal",
+    "hybrid-astar",
+    "hybrid-astar-oracle",
+    "teb",
+    "seed-replay",
+    "hybrid-astar-fine",
+    "hybrid-astar-oracle-fine",
+    "teb-fine",
+];
+
+/// Refuses a method name `METHODS` does not hold, naming them all.
+pub fn check_methods(methods: &[String]) -> anyhow::Result<()> {
+    if let Some(other) = methods.iter().find(|m| !METHODS.contains(&m.as_str())) {
+        bail!(
+            "unknown method {other:?}: use one of {}",
+            METHODS.join(", ")
+        );
+    }
+    Ok(())
+}
+
+/// The benchmark instances the flags name.
+pub fn load_benchmark(a: &InstanceArgs) -> anyhow::Result<Vec<Scenario>> {
+    let per_cell = a.per_cell.unwrap_or(BENCHMARK_PER_CELL);
+    // Position within its tier × realization cell, from the index within the generation.
+    let keep = |index: u64| ((index & 0xFFFF_FFFF) as usize) % BENCHMARK_PER_CELL < per_cell;
+    let scenarios: Vec<Scenario> = match (&a.benchmark, a.seed) {
+        (Some(dir), _) => {
+            let mut all = Vec::new();
+            for f in deadend_common::world::world_cli::scenario_files(dir)? {
+                let set = deadend_common::world::scenario_io::load(&f)
+                    .with_context(|| format!("cannot load {}", f.display()))?;
+                all.extend(set.scenarios.into_iter().filter(|s| keep(s.index)));
+            }
+            all
+        }
+        (None, Some(seed)) => {
+            let specs: Vec<_> = (0..BENCHMARK_GENERATIONS)
+                .flat_map(|g| benchmark_specs(seed, g))
+                .filter(|s| keep(s.index))
+                .collect();
+            generate_all(&specs, &GeneratorConfig::default())?
+        }
+        (None, None) => bail!("name the instances: --benchmark DIR or --seed S"),
+    };
+    if scenarios.is_empty() {
+        bail!("no benchmark instances to evaluate");
+    }
+    Ok(scenarios)
+}
+
+/// The policy under `--checkpoint` and the observation it was trained on; a pulled one
+/// is kept under `out/checkpoint`.
+pub fn sac_weights(a: &PolicyArgs, out: &Path) -> anyhow::Result<(PolicyWeights, Variant)> {
+    let what = a
+        .checkpoint
+        .as_deref()
+        .context("--method sac needs --checkpoint PATH|latest|best|step/N")?;
+    let path = PathBuf::from(what);
+    let folder = if path.exists() {
+        checkpoint_folder(&path, a.pick)?
+    } else {
+        let endpoint = a.connect.as_ref().with_context(|| {
+            format!("--checkpoint {what}: no such folder; to pull it from a learner give --connect tcp/HOST:PORT")
+        })?;
+        use deadend_common::net::transport::{
+            Backend, Transport, TransportConfig, ZenohConfig, ZenohMode,
+        };
+        let t = Transport::open(&TransportConfig {
+            backend: Backend::Zenoh,
+            namespace: a.namespace.clone(),
+            zenoh: ZenohConfig {
+                mode: ZenohMode::Client,
+                connect: vec![endpoint.clone()],
+                ..Default::default()
+            },
+            ..Default::default()
+        })?;
+        let dest = out.join("checkpoint");
+        deadend_common::net::checkpoint_store::pull(&t, what, &dest, Duration::from_secs(30))?
+            .with_context(|| format!("the learner at {endpoint} has no checkpoint {what}"))?
+    };
+    let w = load_policy(&folder)?;
+    let observation = trained_observation(&folder)?;
+    tracing::info!(folder = %folder.display(), version = w.version, observation = observation.layout(), "policy loaded");
+    Ok((w, observation))
+}
+
+/// The simulator under the conditions `--lidar-noise`, `--beam-dropout`,
+/// `--odometry-drift` and `--actuation-delay` name (today's without them).
+pub fn conditioned_env(a: &ConditionArgs) -> anyhow::Result<EnvConfig> {
+    let mut cfg = EnvConfig::default();
+    if let Some(sigma) = a.lidar_noise {
+        if !(0.0..=1.0).contains(&sigma) {
+            bail!("--lidar-noise {sigma}: must be a standard deviation in [0, 1] m");
+        }
+        cfg.lidar.noise_std = sigma;
+    }
+    cfg.conditions = RobotConditions {
+        beam_dropout: a.beam_dropout,
+        odometry_drift: a.odometry_drift,
+        actuation_delay: a.actuation_delay,
+        actuation_delay_max: 0,
+    };
+    cfg.conditions.validate().map_err(|e| {
+        anyhow::anyhow!(
+            "--{}",
+            e.trim_start_matches("conditions.").replacen('_', "-", 1)
+        )
+    })?;
+    Ok(cfg)
+}
+
+/// Builds one instance of a method for each worker.
+pub type MethodFactory = Box<dyn Fn() -> Box<dyn Method> + Sync>;
+
+/// The factory of method `m` (a name `--method` takes) in environment `cfg`; `sac`
+/// needs `weights`.
+pub fn method_factory(
+    m: &str,
+    cfg: &EnvConfig,
+    weights: Option<&PolicyWeights>,
+    teb_gradient: TebGradient,
+) -> MethodFactory {
+    match m {
+        "sac" => {
+            let w = weights.expect("sac's weights are loaded first").clone();
+            Box::new(move || {
+                Box::new(LearnedPolicy::new(w.clone()).expect("validated weights"))
+                    as Box<dyn Method>
+            })
+        }
+        "ftg" => Box::new(|| Box::new(FollowTheGap::new(FtgConfig::default()))),
+        "ftg-goal" => Box::new(|| {
+            Box::new(FollowTheGap::new(FtgConfig {
+                goal_aware: true,
+                ..FtgConfig::default()
+            }))
+        }),
+        "hybrid-astar"
+        | "hybrid-astar-oracle"
+        | "hybrid-astar-fine"
+        | "hybrid-astar-oracle-fine" => {
+            let defaults = HybridAStarMethodConfig::default();
+            let hcfg = HybridAStarMethodConfig {
+                oracle_map: m.starts_with("hybrid-astar-oracle"),
+                search: if m.ends_with("-fine") {
+                    fine_hybrid_astar(defaults.search, &cfg.robot)
+                } else {
+                    defaults.search
+                },
+                ..defaults
+            };
+            let (robot, lidar) = (cfg.robot, cfg.lidar);
+            Box::new(move || Box::new(HybridAStarMethod::new(hcfg, robot, lidar)))
+        }
+        "teb" | "teb-fine" => {
+            let mut tcfg = TebMethodConfig::default();
+            tcfg.teb.gradient = teb_gradient;
+            if m == "teb-fine" {
+                // The tight tiers leave 2–4 cm a side: no extra clearance kept.
+                tcfg.teb.min_obstacle_dist = 0.0;
+                tcfg.teb.penalty_epsilon = 0.005;
+            }
+            let (robot, lidar) = (cfg.robot, cfg.lidar);
+            Box::new(move || Box::new(TebMethod::new(tcfg, robot, lidar)))
+        }
+        "seed-replay" => Box::new(|| Box::new(SeedReplay::default())),
+        other => unreachable!("--method {other:?} is checked against METHODS first"),
+    }
+}
+
+/// Hybrid A* for the tight tiers (`-fine`): its default 0.05 m cells and 0.02 m
+/// footprint margin take up to 0.045 m of a side, more than tight's 0.04 and extreme's
+/// 0.02 leave; half the cell, no margin, and the 2-D heuristic's clearance and the
+/// expansion budget scaled to match.
+fn fine_hybrid_astar(
+    search: crate::planning::hybrid_astar::HybridAStarConfig,
+    robot: &deadend_common::sim::kinematics::RobotSpec,
+) -> crate::planning::hybrid_astar::HybridAStarConfig {
+    let resolution = 0.025;
+    crate::planning::hybrid_astar::HybridAStarConfig {
+        resolution,
+        footprint_margin: 0.0,
+        // The robot's half width less half a cell diagonal (0.122 m for the JetAcker).
+        heuristic_clearance: robot.width / 2.0 - resolution * std::f64::consts::FRAC_1_SQRT_2,
+        max_expansions: 4 * search.max_expansions,
+        ..search
+    }
+}

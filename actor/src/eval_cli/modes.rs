@@ -1,0 +1,318 @@
+//! `deadend-eval`'s modes, one function each, from their parsed arguments.
+
+use super::args::{
+    MergeArgs, OutputArgs, PolicyArgs, RankArgs, RunArgs, SelectArgs, SliceArgs, SweepArgs,
+    TablesArgs, WatchArgs,
+};
+use super::methods::{
+    MethodFactory, check_methods, conditioned_env, load_benchmark, method_factory, sac_weights,
+};
+use crate::eval::sweep::Condition;
+use crate::eval::{self, Trial, report};
+use anyhow::Context;
+use deadend_common::config::evaluator::WatchSettings;
+use deadend_common::net::lifecycle::{self, EvaluatorEvent, EvaluatorReady, EvaluatorStopped};
+use deadend_common::policy::PolicyWeights;
+use deadend_common::sim::env::EnvConfig;
+use deadend_common::sim::observation::Variant;
+use deadend_common::world::scenario::Scenario;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+fn thread_pool(threads: Option<usize>) -> anyhow::Result<()> {
+    if let Some(n) = threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("thread pool")?;
+    }
+    Ok(())
+}
+
+fn progress_bar(hidden: bool, len: u64) -> indicatif::ProgressBar {
+    let bar = if hidden {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(len)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{prefix:>12} [{bar:30}] {pos}/{len} {elapsed}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar
+}
+
+/// What `run` and `sweep` share before they start: the thread pool, the methods
+/// checked, the policy loaded, the instances, the output folder and the environment
+/// (every method under the flags' conditions; the learned policy's observation is the
+/// one its checkpoint was trained on).
+struct Prepared {
+    weights: Option<(PolicyWeights, Variant)>,
+    scenarios: Vec<Scenario>,
+    cfg: EnvConfig,
+}
+
+fn prepare(
+    methods: &[String],
+    policy: &PolicyArgs,
+    instances: &super::args::InstanceArgs,
+    conditions: &super::args::ConditionArgs,
+    output: &OutputArgs,
+) -> anyhow::Result<Prepared> {
+    thread_pool(output.threads)?;
+    check_methods(methods)?;
+    let out = &output.out;
+    let weights = if methods.iter().any(|m| m == "sac") {
+        Some(sac_weights(policy, out)?)
+    } else {
+        None
+    };
+    let scenarios = load_benchmark(instances)?;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let cfg = EnvConfig {
+        observation: weights.as_ref().map_or(Variant::Paper, |w| w.1),
+        ..conditioned_env(conditions)?
+    };
+    Ok(Prepared {
+        weights,
+        scenarios,
+        cfg,
+    })
+}
+
+/// `run`: every method on the instances; trials.json, trials.csv, report.md.
+pub fn run(a: &RunArgs) -> anyhow::Result<()> {
+    let methods = &a.methods.method;
+    let p = prepare(methods, &a.policy, &a.instances, &a.conditions, &a.output)?;
+    let out = &a.output.out;
+    let mut trials: Vec<Trial> = Vec::new();
+    let mut timing = Vec::new();
+    for m in methods {
+        let make = method_factory(
+            m,
+            &p.cfg,
+            p.weights.as_ref().map(|w| &w.0),
+            a.methods.teb_gradient,
+        );
+        let bar = progress_bar(a.output.no_progress, p.scenarios.len() as u64);
+        bar.set_prefix(m.clone());
+        let t0 = Instant::now();
+        let got = eval::run_all(m, make.as_ref(), &p.scenarios, &p.cfg, &|| bar.inc(1));
+        bar.finish_and_clear();
+        let secs = t0.elapsed().as_secs_f64();
+        tracing::info!(method = %m, trials = got.len(), secs, "evaluated");
+        if a.draw_failures > 0 {
+            let dir = out.join("failures");
+            let drawn = eval::failures::draw(
+                &got,
+                &p.scenarios,
+                make().as_mut(),
+                &p.cfg,
+                a.draw_failures,
+                &dir,
+            )
+            .with_context(|| format!("cannot draw failures into {}", dir.display()))?;
+            tracing::info!(method = %m, drawn = drawn.len(), dir = %dir.display(), "failures drawn");
+        }
+        if let Some(which) = a.record {
+            let dir = out.join("episodes");
+            let files =
+                eval::failures::record(&got, &p.scenarios, make().as_mut(), &p.cfg, which, &dir)
+                    .with_context(|| format!("cannot record trials into {}", dir.display()))?;
+            tracing::info!(method = %m, recorded = files.len(), dir = %dir.display(), "trials recorded");
+        }
+        timing.push((m.clone(), got.len(), secs));
+        trials.extend(got);
+    }
+    let mut md = report::markdown(&trials, a.compare_paper);
+    md.push_str("\nWall time per method: ");
+    md.push_str(
+        &timing
+            .iter()
+            .map(|(m, n, s)| format!("{m} {n} trials in {s:.1} s"))
+            .collect::<Vec<_>>()
+            .join(", "),
+    );
+    md.push('\n');
+    std::fs::write(out.join("trials.json"), serde_json::to_vec_pretty(&trials)?)?;
+    std::fs::write(out.join("trials.csv"), report::csv(&trials))?;
+    std::fs::write(out.join("report.md"), &md)?;
+    println!("{md}");
+    Ok(())
+}
+
+/// `sweep`: the conditions one at a time, every method on the same instances.
+pub fn sweep(a: &SweepArgs) -> anyhow::Result<()> {
+    let methods = &a.methods.method;
+    let p = prepare(methods, &a.policy, &a.instances, &a.conditions, &a.output)?;
+    let conditions = if a.sweep.is_empty() {
+        Condition::ROBOT.to_vec()
+    } else {
+        a.sweep.clone()
+    };
+    let makers: Vec<(String, MethodFactory)> = methods
+        .iter()
+        .map(|m| {
+            let w = p.weights.as_ref().map(|w| &w.0);
+            (
+                m.clone(),
+                method_factory(m, &p.cfg, w, a.methods.teb_gradient),
+            )
+        })
+        .collect();
+    let refs: Vec<eval::sweep::MethodMaker<'_>> = makers
+        .iter()
+        .map(|(m, f)| (m.as_str(), f.as_ref()))
+        .collect();
+    let runs: usize = conditions
+        .iter()
+        .flat_map(|c| {
+            c.values()
+                .iter()
+                .map(|v| c.instances(*v, &p.scenarios).len())
+        })
+        .sum();
+    let bar = progress_bar(a.output.no_progress, (runs * refs.len()) as u64);
+    bar.set_prefix("sweep");
+    let t0 = Instant::now();
+    let trials = eval::sweep::run(&refs, &p.scenarios, &p.cfg, &conditions, &|| bar.inc(1));
+    bar.finish_and_clear();
+    let out = &a.output.out;
+    let mut md = eval::sweep_report::write(&trials, out)?;
+    md.push_str(&format!(
+        "\nWall time: {:.1} s for {} trials.\n",
+        t0.elapsed().as_secs_f64(),
+        trials.len()
+    ));
+    std::fs::write(out.join("sweep.md"), &md)?;
+    println!("{md}");
+    Ok(())
+}
+
+/// `merge`: sweeps run apart, in order.
+pub fn merge(a: &MergeArgs) -> anyhow::Result<()> {
+    eval::sweep_merge::run(&a.sweeps, &a.out)
+}
+
+/// `tables`: a sweep's tables from its CSV, on stdout.
+pub fn tables(a: &TablesArgs) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(&a.csv)
+        .with_context(|| format!("cannot read {}", a.csv.display()))?;
+    let md = eval::sweep_report::markdown_from_csv(&text)
+        .with_context(|| a.csv.display().to_string())?;
+    print!("{md}");
+    Ok(())
+}
+
+/// `watch`: the fleet's long-lived evaluator.
+pub fn watch(a: &WatchArgs) -> anyhow::Result<()> {
+    let settings: WatchSettings = deadend_common::config::file::load_layered(
+        &WatchSettings::default(),
+        a.config.as_deref(),
+        a,
+    )?;
+    settings.validate()?;
+    let stop = lifecycle::stop_on_signals().context("cannot install signal handler")?;
+    // One thread by default: the watcher shares the machine with the learner and the
+    // actors.
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(settings.threads)
+        .build_global()
+        .context("cannot set up the evaluation thread")?;
+    let scenarios = eval::watch::validation_scenarios(
+        settings.validation_seed,
+        settings.validation_instances,
+        settings.validation_last_tier,
+    )?;
+    let n = scenarios.len();
+    let summary = eval::watch::run(
+        eval::watch::WatchConfig {
+            dir: settings.dir.clone().expect("validated"),
+            scenarios,
+            interval: Duration::from_secs_f64(settings.interval_s.max(0.05)),
+            out: settings.out.clone(),
+            metrics_addr: settings.metrics_addr.clone(),
+            pull: settings.pull.clone(),
+        },
+        stop,
+        Some(Box::new(move |metrics| {
+            lifecycle::announce(&EvaluatorEvent::Ready(EvaluatorReady {
+                metrics,
+                instances: n,
+            }));
+        })),
+    )?;
+    lifecycle::announce(&EvaluatorEvent::Stopped(EvaluatorStopped {
+        evaluated: summary.evaluated.len(),
+        best: summary.evaluated.iter().map(|e| e.1).fold(0.0, f64::max),
+    }));
+    Ok(())
+}
+
+/// The select and rank modes' slice of the training stream: `instances` (given by
+/// `flag`) under master seed `seed`.
+fn training_slice(
+    slice: &SliceArgs,
+    flag: &str,
+    instances: usize,
+    seed: u64,
+) -> anyhow::Result<Vec<Scenario>> {
+    anyhow::ensure!(
+        instances >= 6,
+        "{flag} {instances} is too few: at least 6 (one per tier × realization cell)"
+    );
+    thread_pool(slice.threads)?;
+    eval::watch::validation_scenarios(seed, instances, slice.last_tier)
+}
+
+/// `select`: a run's top checkpoints scored again; the choice recorded in them.
+pub fn select(a: &SelectArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        a.seed != WatchSettings::default().validation_seed,
+        "--seed {} is the watch mode's validation seed: the selection slice must be another",
+        a.seed
+    );
+    let t0 = Instant::now();
+    let scenarios = training_slice(&a.slice, "--instances", a.instances, a.seed)?;
+    let candidates = eval::select::select(&a.dir, a.top, &scenarios)?;
+    println!("{}", eval::select::table(&candidates, scenarios.len()));
+    tracing::info!(secs = t0.elapsed().as_secs_f64(), "selection done");
+    Ok(())
+}
+
+/// `rank`: checkpoints of several runs on one more slice, best first.
+pub fn rank(a: &RankArgs) -> anyhow::Result<()> {
+    for (used, by) in [
+        (
+            WatchSettings::default().validation_seed,
+            "the watch mode's validation seed",
+        ),
+        (eval::select::DEFAULT_SEED, "the selection's seed"),
+    ] {
+        anyhow::ensure!(
+            a.seed != used,
+            "--seed {} is {by}: the candidates were chosen on that slice",
+            a.seed
+        );
+    }
+    let t0 = Instant::now();
+    let scenarios = training_slice(&a.slice, "--instances", a.instances, a.seed)?;
+    let ranked = eval::select::rank(&a.checkpoints, &scenarios)?;
+    let table = eval::select::rank_table(&ranked, scenarios.len());
+    println!("{table}");
+    if let Some(out) = &a.out {
+        write_ranking(out, &serde_json::to_vec_pretty(&ranked)?, table.as_bytes())?;
+    }
+    tracing::info!(secs = t0.elapsed().as_secs_f64(), "ranking done");
+    Ok(())
+}
+
+fn write_ranking(out: &Path, json: &[u8], md: &[u8]) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    for (name, bytes) in [("ranking.json", json), ("ranking.md", md)] {
+        let path = out.join(name);
+        std::fs::write(&path, bytes).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,11 @@
+//! The integration tests of `learner`, one binary of modules (one link instead of one
+//! per file; the test runner still runs each test in its own process).
+
+mod checkpoint;
+mod checkpoint_faults;
+mod learnability;
+mod lr_schedule;
+mod pendulum;
+mod policy_parity;
+mod probe_binary;
+mod train_service;

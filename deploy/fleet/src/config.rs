@@ -509,7 +509,11 @@ mod tests {
             let text = toml::to_string_pretty(&resolved).unwrap();
             let again: FleetConfig = toml::from_str(&text).unwrap();
             assert_eq!(again.resolved().unwrap(), resolved, "{f}");
-            assert_eq!(again.sac_config().unwrap(), cfg.sac_config().unwrap(), "{f}");
+            assert_eq!(
+                again.sac_config().unwrap(),
+                cfg.sac_config().unwrap(),
+                "{f}"
+            );
         }
     }
 

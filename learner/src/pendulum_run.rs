@@ -26,10 +26,17 @@ pub struct PendulumRun {
     pub seed: u64,
 }
 
+/// The proof run's learning rate on the default preset: CleanRL's 3e-4, with which its
+/// figures were measured (the dead-end preset's own is 1e-3).
+pub const PENDULUM_LR: f64 = 3e-4;
+
 impl Default for PendulumRun {
     fn default() -> Self {
         Self {
-            sac: SacConfig::default(),
+            sac: SacConfig {
+                lr: PENDULUM_LR,
+                ..SacConfig::default()
+            },
             steps: 20_000,
             learning_starts: 1_000,
             eval_every: 2_000,

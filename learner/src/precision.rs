@@ -14,9 +14,20 @@ use tch::{Kind, Tensor};
 
 /// The precision to use on `device`: bf16 on a CPU only where it has bf16 units (AMX or
 /// AVX-512 BF16, from /proc/cpuinfo); elsewhere libtorch would emulate it, slower than
-/// f32, so the learner says so and multiplies in f32.
+/// f32, so the learner multiplies in f32 (and says so when bf16 was asked by name).
+/// `auto` is bf16 on CUDA and on such CPUs, f32 elsewhere.
 pub fn effective(asked: MatmulPrecision, device: tch::Device) -> MatmulPrecision {
-    if asked == MatmulPrecision::Bf16 && device == tch::Device::Cpu && !cpu_has_bf16() {
+    let native = device != tch::Device::Cpu || cpu_has_bf16();
+    if asked == MatmulPrecision::Auto {
+        let chosen = if native {
+            MatmulPrecision::Bf16
+        } else {
+            MatmulPrecision::F32
+        };
+        tracing::info!(?chosen, ?device, "matmul = auto");
+        return chosen;
+    }
+    if asked == MatmulPrecision::Bf16 && !native {
         tracing::warn!(
             "matmul = bf16 asked, but this CPU has no bf16 units (AMX, AVX-512 BF16): using f32"
         );

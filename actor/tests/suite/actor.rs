@@ -62,6 +62,8 @@ fn actor_feeds_its_shard_follows_weights_and_tier_and_records_mcap() {
             every: 2,
         },
         transport: transport_cfg.clone(),
+        // The test policy takes the paper's 45 inputs (testkit::small_policy).
+        env: deadend_common::sim::env::EnvConfig::default(),
         ..Default::default()
     };
     let stop = Arc::new(AtomicBool::new(false));

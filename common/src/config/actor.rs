@@ -16,15 +16,33 @@ use std::path::PathBuf;
 pub struct RecordConfig {
     /// Folder for `actor-A-episode-N.mcap` files (none: no recording).
     pub dir: Option<PathBuf>,
-    /// Record env 0's every K-th episode (100).
+    /// Record env 0's every K-th episode (500).
     pub every: u64,
 }
+
+/// What actors train in unless told otherwise: the simulator's defaults with the
+/// on-board observation `clearance-contact` and the `progress` reward's blocked step at
+/// −5 (the kind's own is −3), both chosen on the selection slices at three seeds
+/// (docs/experiments/2026-12-21-clearance-contact-observation.md, 2026-12-22-collision-5.md).
+/// Evaluation keeps the simulator's own defaults and feeds a policy the observation its
+/// checkpoint names.
+pub fn training_env() -> EnvConfig {
+    let mut env = EnvConfig {
+        observation: crate::sim::observation::Variant::ClearanceContact,
+        ..EnvConfig::default()
+    };
+    env.reward.collision = Some(TRAINING_COLLISION);
+    env
+}
+
+/// The blocked-step penalty actors train with under the `progress` reward.
+pub const TRAINING_COLLISION: f64 = -5.0;
 
 impl Default for RecordConfig {
     fn default() -> Self {
         Self {
             dir: None,
-            every: 100,
+            every: 500,
         }
     }
 }
@@ -64,6 +82,7 @@ pub struct ActorConfig {
     pub max_steps: Option<u64>,
     pub pool: PoolConfig,
     pub record: RecordConfig,
+    /// The simulator it trains in ([`training_env`]: `clearance-contact`, blocked step −5).
     pub env: EnvConfig,
     pub generator: GeneratorConfig,
     pub transport: TransportConfig,
@@ -87,7 +106,7 @@ impl Default for ActorConfig {
             max_steps: None,
             pool: PoolConfig::default(),
             record: RecordConfig::default(),
-            env: EnvConfig::default(),
+            env: training_env(),
             generator: GeneratorConfig::default(),
             transport: TransportConfig::default(),
             metrics_addr: DEFAULT_METRICS_ADDR.into(),

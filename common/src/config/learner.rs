@@ -25,18 +25,22 @@ pub enum DeviceChoice {
 #[serde(rename_all = "lowercase")]
 pub enum MatmulPrecision {
     /// Single precision throughout.
-    #[default]
     F32,
     /// bfloat16 operands, f32 accumulation and f32 master weights, optimizer and loss:
     /// on CPUs with AMX (or CUDA) a 256×256×256 product runs about 4 times faster.
     Bf16,
+    /// bf16 where the device multiplies it natively (CUDA, or a CPU with AVX-512 BF16,
+    /// which every AMX CPU has), f32 elsewhere, where libtorch would emulate bf16 more
+    /// slowly than f32 (the learner decides at start and logs its choice).
+    #[default]
+    Auto,
 }
 
 /// A named starting point for the SAC hyperparameters.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Preset {
-    /// 2×256, batch 256, lr 3e-4: what trains on this CPU.
+    /// 2×256, batch 256, lr 1e-3: what trains on this CPU.
     #[default]
     Default,
     /// The paper's: 2×1024, batch 40, lr 1e-4.
@@ -60,7 +64,8 @@ pub struct SacConfig {
     pub hidden: Vec<i64>,
     /// Transitions per update (256; paper 40).
     pub batch_size: usize,
-    /// Adam learning rate of actor, critics and α (3e-4; paper 1e-4).
+    /// Adam learning rate of actor, critics and α (1e-3, chosen on validation over
+    /// CleanRL's 3e-4, docs/experiments/2026-12-16-learning-rate-1e-3.md; paper 1e-4).
     pub lr: f64,
     /// The learning rate reached after `lr_decay_updates`, linearly from `lr` and held
     /// there (none: `lr` throughout; CleanRL and the paper: no decay).
@@ -84,13 +89,13 @@ pub struct SacConfig {
     pub target_network_frequency: u64,
     /// Updates between weight broadcasts to actors (10).
     pub publish_every: u64,
-    /// libtorch intra-op threads on the CPU (1: the actors need the other core; 0: the
-    /// learner times each count from 1 up to min(cores, 2) on its updates, keeps the
-    /// fastest and times them again every 3,000 updates, `learner/src/thread_tuning.rs`).
+    /// libtorch intra-op threads on the CPU (0: the learner times each count from 1 up
+    /// to min(cores, 2) on its updates, keeps the fastest and times them again every
+    /// 3,000 updates, `learner/src/thread_tuning.rs`; in-process runs take 1; N: N).
     pub threads: i32,
     pub device: DeviceChoice,
-    /// Number format of the hidden layers' matrix products (`f32`; `bf16`: bfloat16
-    /// operands with f32 master weights, for CPUs with AMX; the paper: f32).
+    /// Number format of the hidden layers' matrix products (`auto`: bf16 where the
+    /// device has it natively, else f32; `bf16`; `f32`; the paper: f32).
     pub matmul: MatmulPrecision,
     /// Seed of libtorch's RNG (initial weights and actor noise) (0).
     pub seed: u64,
@@ -101,7 +106,7 @@ impl Default for SacConfig {
         Self {
             hidden: vec![256, 256],
             batch_size: 256,
-            lr: 3e-4,
+            lr: 1e-3,
             lr_final: None,
             lr_decay_updates: 0,
             gamma: 0.99,
@@ -112,9 +117,9 @@ impl Default for SacConfig {
             policy_frequency: 1,
             target_network_frequency: 1,
             publish_every: 10,
-            threads: 1,
+            threads: 0,
             device: DeviceChoice::Auto,
-            matmul: MatmulPrecision::F32,
+            matmul: MatmulPrecision::Auto,
             seed: 0,
         }
     }
@@ -161,11 +166,12 @@ impl SacConfig {
 pub struct LearnerCheckpointConfig {
     /// Folder of `step-N/` checkpoints (none: no checkpoints).
     pub dir: Option<PathBuf>,
-    /// Updates between checkpoints (10,000; 0: only on shutdown).
+    /// Updates between checkpoints (0: by time only, and on shutdown).
     pub every_updates: u64,
-    /// Seconds between checkpoints besides `every_updates` (0: off).
+    /// Seconds between checkpoints besides `every_updates` (60: one a minute, for the
+    /// time-to-target curve; 0: off).
     pub every_seconds: f64,
-    /// Checkpoints kept besides the best (3; 0: all).
+    /// Checkpoints kept besides the best (0: all, about 4 MB each for 2×256).
     pub keep_last: usize,
     /// Serve the checkpoints on a zenoh queryable (`NAMESPACE/checkpoints/latest`,
     /// `.../best`, `.../step/N`) with these endpoints, e.g. listen on
@@ -181,9 +187,9 @@ impl Default for LearnerCheckpointConfig {
     fn default() -> Self {
         Self {
             dir: None,
-            every_updates: 10_000,
-            every_seconds: 0.0,
-            keep_last: 3,
+            every_updates: 0,
+            every_seconds: 60.0,
+            keep_last: 0,
             serve: None,
             resume_newest: false,
         }
@@ -207,7 +213,8 @@ pub struct LearnerConfig {
     pub max_updates: Option<u64>,
     /// `/metrics` address ("127.0.0.1:0").
     pub metrics_addr: String,
-    /// The observation layout the actors send (`paper`; `odometry`, `contact`): the
+    /// The observation layout the actors send (`clearance-contact`, as the actors'
+    /// default; `paper`, `odometry`, `contact`, ...): the
     /// networks take its `dim()` inputs of each stored observation.
     pub observation: Variant,
     /// What this run trains with (observation layout, reward, commit, ...), copied into
@@ -226,7 +233,7 @@ impl Default for LearnerConfig {
             resume: None,
             max_updates: None,
             metrics_addr: DEFAULT_METRICS_ADDR.into(),
-            observation: Variant::Paper,
+            observation: Variant::ClearanceContact,
             trained_with: toml::Table::new(),
         }
     }
@@ -291,7 +298,7 @@ mod tests {
         assert!((c.lr_at(500) - 5.5e-4).abs() < 1e-12, "{}", c.lr_at(500));
         assert!((c.lr_at(1_000) - 1e-4).abs() < 1e-12);
         assert!((c.lr_at(50_000) - 1e-4).abs() < 1e-12);
-        assert_eq!(SacConfig::default().lr_at(10_000), 3e-4);
+        assert_eq!(SacConfig::default().lr_at(10_000), 1e-3);
     }
 
     #[test]

@@ -52,7 +52,7 @@ pub struct ServiceConfig {
     /// Where `/metrics` is served ("127.0.0.1:0": loopback, a free port, announced on
     /// stdout).
     pub metrics_addr: String,
-    /// Seed of the sampling RNG (0).
+    /// Seed of the sampling RNG (1000; a fleet's shard I uses this + I).
     pub seed: u64,
     /// Transition batches taken in per loop turn before the learner is served (64), so
     /// a flood of inserts never starves sampling.
@@ -68,7 +68,7 @@ impl Default for ServiceConfig {
             transport: TransportConfig::default(),
             checkpoint: CheckpointConfig::default(),
             metrics_addr: DEFAULT_METRICS_ADDR.into(),
-            seed: 0,
+            seed: 1000,
             max_batches_per_turn: 64,
         }
     }
@@ -223,7 +223,7 @@ pub enum SamplerKind {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RateLimiterConfig {
-    /// Inserts before the first sample (1000).
+    /// Inserts before the first sample (5,000; at most the capacity).
     pub min_size_to_sample: u64,
     /// Target samples per insert, counting items, not batches (spi; 8.0 = batch 256 per
     /// 32 inserted transitions).
@@ -235,7 +235,7 @@ pub struct RateLimiterConfig {
 impl Default for RateLimiterConfig {
     fn default() -> Self {
         Self {
-            min_size_to_sample: 1000,
+            min_size_to_sample: 5_000,
             samples_per_insert: 8.0,
             error_buffer: 25_600.0,
         }

@@ -102,23 +102,30 @@ pub fn scrape(addr: SocketAddr) -> std::io::Result<String> {
     }
 }
 
-/// The values of the samples of `name` whose labels include every `k="v"` pair of
-/// `labels` (comma-separated, may be empty), from Prometheus text.
-fn samples<'a>(text: &'a str, name: &'a str, labels: &'a str) -> impl Iterator<Item = f64> + 'a {
-    let wanted: Vec<&str> = labels.split(',').filter(|l| !l.is_empty()).collect();
-    text.lines()
-        .filter(|l| !l.starts_with('#'))
-        .filter_map(move |line| {
-            let (series, value) = line.rsplit_once(' ')?;
-            let (metric, got) = match series.split_once('{') {
-                Some((m, rest)) => (m, rest.trim_end_matches('}')),
-                None => (series, ""),
-            };
-            let have: Vec<&str> = got.split(',').collect();
-            (metric == name && wanted.iter().all(|w| have.contains(w)))
-                .then(|| value.parse().ok())
-                .flatten()
-        })
+/// The values of the counter, gauge and untyped samples of `name` whose labels include
+/// every `k="v"` pair of `labels` (comma-separated, may be empty), from Prometheus text
+/// (parsed by `prometheus-parse`; text it cannot read has no samples).
+fn samples(text: &str, name: &str, labels: &str) -> impl Iterator<Item = f64> {
+    use prometheus_parse::{Scrape, Value};
+    let wanted: Vec<(String, String)> = labels
+        .split(',')
+        .filter_map(|kv| kv.split_once('='))
+        .map(|(k, v)| (k.trim().to_string(), v.trim().trim_matches('"').to_string()))
+        .collect();
+    let scrape = Scrape::parse(text.lines().map(|l| Ok(l.to_string())));
+    let samples = scrape.map(|s| s.samples).unwrap_or_default();
+    let name = name.to_string();
+    samples.into_iter().filter_map(move |s| {
+        let value = match s.value {
+            Value::Counter(v) | Value::Gauge(v) | Value::Untyped(v) => v,
+            _ => return None,
+        };
+        (s.metric == name
+            && wanted
+                .iter()
+                .all(|(k, v)| s.labels.get(k) == Some(v.as_str())))
+        .then_some(value)
+    })
 }
 
 /// The value of the first sample of `name` whose labels include every `k="v"` pair of

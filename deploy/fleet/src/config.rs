@@ -1,24 +1,20 @@
-//! The fleet file (`deploy/local.toml`): what to start and when to stop. Every default
-//! is the value shown; the role binaries keep their own defaults for the rest.
+//! The fleet file (`deploy/local.toml`): what to start and when to stop. The fleet adds
+//! no defaults of its own to the roles: every section's default is its role's
+//! (`common/src/config/`), so a role run by hand behaves as it does in the fleet (a test
+//! in `role_specs` holds this); only what belongs to the fleet itself (how many
+//! processes, budgets, supervision) is defined here.
 
-use deadend_common::config::learner::{DeviceChoice, Preset, SacConfig};
+use deadend_common::config::actor::ActorConfig;
+use deadend_common::config::evaluator::WatchSettings;
+use deadend_common::config::learner::{DeviceChoice, LearnerCheckpointConfig, Preset, SacConfig};
 use deadend_common::config::replay::SamplerKind;
+use deadend_common::config::replay::ServiceConfig;
 use deadend_common::curriculum::CurriculumConfig;
 use deadend_common::pool::PoolConfig;
 use deadend_common::sim::env::EnvConfig;
 use deadend_common::world::scenario::Tier;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
-
-/// The fleet's Adam learning rate on the default preset (actor, critics and α): 1e-3
-/// against the preset's 3e-4 it reached 95 % and 98 % on the benchmark by minute 3.7 in
-/// every seed, with the same validation score at the end (docs/experiments/README.md).
-pub const FLEET_LR: f64 = 1e-3;
-
-/// The fleet's penalty for a blocked step under the `progress` reward: −5 against the
-/// kind's own −3, chosen on the selection slice at training seeds 0 and 1 of the
-/// `clearance-contact` defaults, with fewer collisions at every seed (docs/experiments/README.md).
-pub const FLEET_COLLISION: f64 = -5.0;
 
 /// When the run ends (whichever comes first; none set: at Ctrl-C only).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -64,17 +60,19 @@ pub struct ShardsConfig {
 
 impl Default for ShardsConfig {
     fn default() -> Self {
+        let shard = ServiceConfig::default();
+        let limiter = shard.storage.rate_limiter;
         Self {
             count: 2,
-            capacity: 1_000_000,
+            capacity: shard.storage.capacity,
             sampler: SamplerKind::Uniform,
-            min_size: 5_000,
-            samples_per_insert: 8.0,
-            error_buffer: 25_600.0,
-            checkpoint_interval_s: 300.0,
-            write_ahead_log: false,
-            fsync_interval_s: 1.0,
-            seed: 1000,
+            min_size: limiter.min_size_to_sample,
+            samples_per_insert: limiter.samples_per_insert,
+            error_buffer: limiter.error_buffer,
+            checkpoint_interval_s: shard.checkpoint.interval_s,
+            write_ahead_log: shard.checkpoint.write_ahead_log,
+            fsync_interval_s: shard.checkpoint.fsync_interval_s,
+            seed: shard.seed,
         }
     }
 }
@@ -100,56 +98,36 @@ pub struct ActorsConfig {
     /// replaced every 2,000 env steps).
     pub pool: PoolConfig,
     /// The simulator the actors train in (`[actors.env]`, `[actors.env.reward]`, ...;
-    /// the simulator's defaults, reward `progress` with a blocked step at −5
-    /// (`FLEET_COLLISION`, where no penalty is named), and the named on-board observation
-    /// variant `clearance-contact`, both chosen on the selection slices: docs/experiments/README.md).
-    /// Evaluation uses the simulator's defaults whatever is set here, and feeds a
-    /// policy the observation its checkpoint names. Keys given here are laid over these
-    /// defaults (not the simulator's), so `observation` stays `clearance-contact` unless
-    /// named.
-    #[serde(deserialize_with = "env_over_fleet_defaults")]
+    /// the actor's own default, `deadend_common::config::actor::training_env`:
+    /// `clearance-contact`, blocked step −5). Evaluation uses the simulator's defaults
+    /// whatever is set here, and feeds a policy the observation its checkpoint names.
+    /// Keys given here are laid over the actor's default (not the simulator's), so
+    /// `observation` stays `clearance-contact` unless named; a reward of another `kind`
+    /// replaces the reward table whole, so `paper` keeps its own penalties.
+    #[serde(deserialize_with = "env_over_actor_defaults")]
     pub env: EnvConfig,
 }
 
-fn fleet_env() -> EnvConfig {
-    EnvConfig {
-        observation: deadend_common::sim::observation::Variant::ClearanceContact,
-        ..EnvConfig::default()
-    }
-}
-
-/// The fleet's collision penalty where the file names none and the reward is
-/// `progress`; the `paper` kind keeps its own (−100), so this is applied after the
-/// file's keys, never laid under them.
-fn with_fleet_collision(mut env: EnvConfig) -> EnvConfig {
-    use deadend_common::sim::reward::RewardKind;
-    if env.reward.kind == RewardKind::Progress && env.reward.collision.is_none() {
-        env.reward.collision = Some(FLEET_COLLISION);
-    }
-    env
-}
-
-fn env_over_fleet_defaults<'de, D: serde::Deserializer<'de>>(d: D) -> Result<EnvConfig, D::Error> {
+fn env_over_actor_defaults<'de, D: serde::Deserializer<'de>>(d: D) -> Result<EnvConfig, D::Error> {
     use serde::de::Error;
     let over = toml::Table::deserialize(d)?;
-    let mut env = toml::Table::try_from(fleet_env()).map_err(D::Error::custom)?;
+    let mut env = toml::Table::try_from(ActorConfig::default().env).map_err(D::Error::custom)?;
     deadend_common::config::file::merge(&mut env, over);
-    env.try_into()
-        .map(with_fleet_collision)
-        .map_err(D::Error::custom)
+    env.try_into().map_err(D::Error::custom)
 }
 
 impl Default for ActorsConfig {
     fn default() -> Self {
+        let actor = ActorConfig::default();
         Self {
             count: 2,
-            envs: 16,
-            warmup_steps: 5_000,
-            deterministic_envs: 0,
-            seed: 1,
-            record_every: 500,
-            pool: PoolConfig::default(),
-            env: with_fleet_collision(fleet_env()),
+            envs: actor.envs,
+            warmup_steps: actor.warmup_steps,
+            deterministic_envs: actor.deterministic_envs,
+            seed: actor.seed,
+            record_every: actor.record.every,
+            pool: actor.pool,
+            env: actor.env,
         }
     }
 }
@@ -181,24 +159,22 @@ pub struct LearnerSection {
     pub keep_last: usize,
     /// SAC hyperparameters laid over the preset's (`[learner.sac]`, for example
     /// `hidden = [1024, 1024]` or `lr = 3e-4`; empty). Keys are SacConfig's
-    /// (docs/learner.md); a wrong one stops the learner with its name. The fleet's
-    /// base differs from the preset in `matmul = "bf16"` (bfloat16 products on AMX;
-    /// `"f32"` here restores the preset's) and, for the default preset, `lr = 1e-3`
-    /// (`FLEET_LR`; `3e-4` here restores the preset's).
+    /// (docs/learner.md); a wrong one stops the learner with its name.
     pub sac: toml::Table,
 }
 
 impl Default for LearnerSection {
     fn default() -> Self {
+        let (sac, ckpt) = (SacConfig::default(), LearnerCheckpointConfig::default());
         Self {
             preset: Preset::Default,
-            threads: 0,
-            device: DeviceChoice::Auto,
-            publish_every: 10,
-            checkpoint_every: 0,
-            seed: 0,
-            checkpoint_every_s: 60.0,
-            keep_last: 0,
+            threads: sac.threads as u32,
+            device: sac.device,
+            publish_every: sac.publish_every,
+            checkpoint_every: ckpt.every_updates,
+            seed: sac.seed,
+            checkpoint_every_s: ckpt.every_seconds,
+            keep_last: ckpt.keep_last,
             sac: toml::Table::new(),
         }
     }
@@ -231,12 +207,13 @@ pub struct EvaluatorSection {
 
 impl Default for EvaluatorSection {
     fn default() -> Self {
+        let w = WatchSettings::default();
         Self {
             enabled: true,
-            instances: 900,
-            validation_seed: 7777,
-            last_tier: Tier::Hard,
-            interval_s: 5.0,
+            instances: w.validation_instances,
+            validation_seed: w.validation_seed,
+            last_tier: w.validation_last_tier,
+            interval_s: w.interval_s,
             nice: 0,
         }
     }
@@ -420,20 +397,8 @@ impl FleetConfig {
     /// The learner's SAC values: the preset with `[learner.sac]` over it. A key SacConfig
     /// does not have is refused by name.
     pub fn sac_config(&self) -> Result<SacConfig, FleetConfigError> {
-        // The fleet multiplies in bf16 unless told otherwise (the learner binary's own
-        // default stays f32), and on the default preset learns at 1e-3 rather than
-        // CleanRL's 3e-4 (the paper's preset keeps the paper's): both chosen by
-        // measurement, docs/experiments/README.md.
-        let preset = self.learner.preset.sac();
-        let base = SacConfig {
-            matmul: deadend_common::config::learner::MatmulPrecision::Bf16,
-            lr: if self.learner.preset == Preset::Default {
-                FLEET_LR
-            } else {
-                preset.lr
-            },
-            ..preset
-        };
+        // The preset's values, as `deadend-learner train --preset` takes them.
+        let base = self.learner.preset.sac();
         let mut table = toml::Table::try_from(base).expect("a SacConfig serialises to a table");
         deadend_common::config::file::merge(&mut table, self.learner.sac.clone());
         table
@@ -581,7 +546,10 @@ mod tests {
         assert_eq!(paper.actors.env.observation, Variant::Paper);
         // The fleet's collision penalty applies to `progress` only: the paper's reward
         // keeps its own, and a value in the file wins.
-        assert_eq!(file.actors.env.reward.collision, Some(FLEET_COLLISION));
+        assert_eq!(
+            file.actors.env.reward.collision,
+            Some(deadend_common::config::actor::TRAINING_COLLISION)
+        );
         let paper: FleetConfig = toml::from_str("[actors.env.reward]\nkind = \"paper\"\n").unwrap();
         assert_eq!(paper.actors.env.reward.collision, None);
         let own: FleetConfig = toml::from_str("[actors.env.reward]\ncollision = -1.0\n").unwrap();
@@ -597,9 +565,9 @@ mod tests {
             toml::from_str("[learner]\npreset = \"paper\"\n[learner.sac]\nlr = 1e-3\n").unwrap();
         let sac = ok.sac_config().unwrap();
         assert_eq!((sac.lr, sac.hidden.as_slice()), (1e-3, &[1024, 1024][..]));
-        // The fleet's learning rate: 1e-3 on the default preset, the paper's on its own,
-        // and a file's value over either.
-        assert_eq!(FleetConfig::default().sac_config().unwrap().lr, FLEET_LR);
+        // The preset's learning rate: 1e-3 on the default preset, the paper's on its
+        // own, and a file's value over either.
+        assert_eq!(FleetConfig::default().sac_config().unwrap().lr, 1e-3);
         let paper: FleetConfig = toml::from_str("[learner]\npreset = \"paper\"\n").unwrap();
         assert_eq!(paper.sac_config().unwrap().lr, 1e-4);
         let slow: FleetConfig = toml::from_str("[learner.sac]\nlr = 3e-4\n").unwrap();

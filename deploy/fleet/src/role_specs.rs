@@ -369,3 +369,99 @@ impl RoleSpecs {
         }))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The keys of `got` whose values differ from `default`'s (or that only one has).
+    fn differing(got: &impl serde::Serialize, default: &impl serde::Serialize) -> Vec<String> {
+        fn walk(at: &str, a: &toml::Table, b: &toml::Table, out: &mut Vec<String>) {
+            let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+            for k in keys {
+                let path = if at.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{at}.{k}")
+                };
+                match (a.get(k), b.get(k)) {
+                    (Some(toml::Value::Table(x)), Some(toml::Value::Table(y))) => {
+                        walk(&path, x, y, out)
+                    }
+                    (x, y) if x != y => out.push(path),
+                    _ => {}
+                }
+            }
+        }
+        let (a, b) = (
+            toml::Table::try_from(got).unwrap(),
+            toml::Table::try_from(default).unwrap(),
+        );
+        let mut out = Vec::new();
+        walk("", &a, &b, &mut out);
+        out
+    }
+
+    /// Holds `got` to its binary's defaults but for the keys the fleet sets because it
+    /// runs the roles together: where they meet, where they write, which one each is.
+    fn holds(
+        role: &str,
+        got: &impl serde::Serialize,
+        default: &impl serde::Serialize,
+        wiring: &[&str],
+    ) -> Vec<String> {
+        let extra: Vec<String> = differing(got, default)
+            .into_iter()
+            .filter(|k| {
+                !wiring
+                    .iter()
+                    .any(|w| k == w || k.starts_with(&format!("{w}.")))
+            })
+            .collect();
+        extra.into_iter().map(|k| format!("{role}: {k}")).collect()
+    }
+
+    /// One source of defaults: a fleet file that sets nothing runs every role as its
+    /// binary runs by hand, but for the wiring.
+    #[test]
+    fn an_empty_fleet_file_gives_each_role_its_binarys_defaults() {
+        let cfg: FleetConfig = toml::from_str("").unwrap();
+        let specs = RoleSpecs {
+            cfg,
+            namespace: "ns".into(),
+            roles_dir: "roles".into(),
+            bin_dir: "bin".into(),
+            pods: false,
+        };
+        let wiring = ["transport", "metrics_addr", "shards"];
+        let mut extra = holds(
+            "replay",
+            &specs.shard_config(0),
+            &ServiceConfig::default(),
+            &[&wiring[..], &["checkpoint.dir"]].concat(),
+        );
+        extra.extend(holds(
+            "learner",
+            &specs.learner_config().unwrap(),
+            &LearnerConfig::default(),
+            &[&wiring[..], &["checkpoint.dir", "trained_with"]].concat(),
+        ));
+        extra.extend(holds(
+            "actor",
+            &specs.actor_config(0, Tier::Easy, false),
+            &ActorConfig::default(),
+            &[&wiring[..], &["record.dir"]].concat(),
+        ));
+        extra.extend(holds(
+            "eval",
+            &specs.evaluator_config(),
+            &WatchSettings::default(),
+            &[&wiring[..], &["dir", "out"]].concat(),
+        ));
+        assert!(
+            extra.is_empty(),
+            "the fleet's role files differ from the binaries' own defaults in {extra:?}: a \
+             default belongs in common/src/config/, not in the fleet"
+        );
+    }
+}

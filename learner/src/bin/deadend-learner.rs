@@ -180,6 +180,9 @@ fn main() -> Result<()> {
             })?;
             sac.threads = threads;
             sac.seed = seed;
+            if preset == "default" {
+                sac.lr = deadend_learner::pendulum_run::PENDULUM_LR;
+            }
             let run = deadend_learner::pendulum_run::PendulumRun {
                 sac,
                 steps,

@@ -12,6 +12,7 @@ fn sac_learns_pendulum_short() {
             device: DeviceChoice::Cpu,
             threads: 1,
             seed: 1,
+            lr: deadend_learner::pendulum_run::PENDULUM_LR,
             ..Default::default()
         },
         steps: 5_000,

@@ -306,7 +306,7 @@ fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
         &mut shard,
         &mut weights,
         metrics,
-        45,
+        46, // the default observation, clearance-contact
     );
     assert!(scraped, "metrics were never checked");
     assert_eq!(last.updates, 60);
@@ -335,7 +335,7 @@ fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
         &mut shard,
         &mut weights,
         metrics,
-        45,
+        46, // the default observation, clearance-contact
     );
     assert_eq!(last.updates, 80);
     assert_eq!(last.policy_version, 8, "versions continue after resume");
@@ -345,7 +345,8 @@ fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
         shard.priority_updates.is_empty(),
         "uniform replay got priorities"
     );
-    // Resuming 45-input networks for the 46-wide contact layout is refused, by name.
+    // Resuming the default layout's 46-input networks for the paper's 45-wide one is
+    // refused, by name.
     let out = Command::new(env!("CARGO_BIN_EXE_deadend-learner"))
         .args([
             "train",
@@ -355,16 +356,13 @@ fn learner_trains_from_the_wire_broadcasts_weights_checkpoints_and_resumes() {
             &ns,
             "--observation",
         ])
-        .args(["contact", "--resume"])
+        .args(["paper", "--resume"])
         .arg(dir.path())
         .output()
         .unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains("45 inputs") && err.contains("contact-46"),
-        "{err}"
-    );
+    assert!(err.contains("46 inputs") && err.contains("45"), "{err}");
 }
 
 #[test]
@@ -417,7 +415,7 @@ fn threads_0_times_each_count_on_the_first_updates_and_keeps_one() {
         &mut shard,
         &mut weights,
         metrics,
-        45,
+        46, // the default observation, clearance-contact
     );
     assert_eq!(last.updates, 700);
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());

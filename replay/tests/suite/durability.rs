@@ -205,6 +205,10 @@ fn a_full_disk_fails_checkpoints_cleanly_and_the_last_good_one_stays() {
     );
     let mut back = deadend_replay::ReplayShard::new(&deadend_replay::ShardConfig {
         capacity: 2000,
+        rate_limiter: deadend_common::config::replay::RateLimiterConfig {
+            min_size_to_sample: 100,
+            ..Default::default()
+        },
         ..Default::default()
     })
     .unwrap();

@@ -356,7 +356,7 @@ fn configs_that_could_deadlock_or_do_not_fit_are_refused_at_start() {
     let (code, err) = run(&["--shard", "2", "--shards", "2"]);
     assert_eq!(code, Some(2));
     assert!(err.contains("shard 2 is out of range"), "{err}");
-    let (code, err) = run(&["--capacity", "10", "--batch-size", "64"]);
+    let (code, err) = run(&["--capacity", "10", "--batch-size", "64", "--min-size", "5"]);
     assert_eq!(code, Some(2));
     assert!(err.contains("batch_size"), "{err}");
 }
@@ -581,6 +581,8 @@ fn a_bad_config_file_is_named_and_nothing_starts() {
         path.to_str().unwrap(),
         "--capacity",
         "600",
+        "--min-size",
+        "100",
     ])
     .unwrap();
     let cfg = cli.config().unwrap();
@@ -594,7 +596,14 @@ fn periodic_checkpoints_are_written_while_the_shard_runs() {
     let ns = format!("periodic-{}", std::process::id());
     let dir = tempfile::tempdir().unwrap();
     let mut s = start_shard_with(
-        &["--checkpoint-interval", "0.2", "--capacity", "1000"],
+        &[
+            "--checkpoint-interval",
+            "0.2",
+            "--capacity",
+            "1000",
+            "--min-size",
+            "100",
+        ],
         &ns,
         dir.path(),
     );
@@ -612,6 +621,10 @@ fn periodic_checkpoints_are_written_while_the_shard_runs() {
     // Read while the shard keeps running: a complete, restorable checkpoint.
     let mut copy = deadend_replay::ReplayShard::new(&deadend_replay::ShardConfig {
         capacity: 1000,
+        rate_limiter: deadend_common::config::replay::RateLimiterConfig {
+            min_size_to_sample: 100,
+            ..Default::default()
+        },
         ..Default::default()
     })
     .unwrap();

@@ -12,13 +12,15 @@ started=$(date +%s)
 stage() { echo "test.sh: $1 after $(( $(date +%s) - started )) s"; }
 cargo fmt --all -- --check
 # One build serves clippy and the tests: clippy-driver compiles the workspace's own
-# crates (every target: lib, bins, tests, benches, examples) with its lints and their
-# code, so the dependencies are compiled once rather than once checked for clippy and
-# once built for the tests. The warnings-as-errors flag reaches the workspace's crates
-# only (cargo-clippy passes it the same way), not the vendored or registry ones.
+# crates (libs, the binaries the tests run, tests, benches, examples) with its lints and
+# their code, so the dependencies are compiled once rather than once checked for clippy
+# and once built for the tests. The warnings-as-errors flag reaches the workspace's
+# crates only (cargo-clippy passes it the same way), not the vendored or registry ones.
+# --tests rather than --all-targets: the binaries whose main only parses flags have no
+# test harness to link (`test = false`).
 export RUSTC_WORKSPACE_WRAPPER="$(command -v clippy-driver)"
 export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
-cargo test --workspace --all-targets --locked --no-run
+cargo test --workspace --lib --tests --benches --examples --locked --no-run
 stage "clippy and the build"
 # cargo-nextest runs each test in its own process and keeps both cores busy across test
 # binaries (.config/nextest.toml); plain cargo test where it is not installed. The

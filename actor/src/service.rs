@@ -108,6 +108,18 @@ struct LoopClock {
     cost: LoopCost,
 }
 
+impl LoopClock {
+    fn starting_now() -> Self {
+        Self {
+            sim: 0.0,
+            policy: 0.0,
+            scenarios: 0.0,
+            since: Instant::now(),
+            cost: LoopCost::default(),
+        }
+    }
+}
+
 /// One actor's state between steps of its loop.
 struct Actor {
     cfg: ActorConfig,
@@ -147,6 +159,30 @@ struct Actor {
     _transport: Transport,
 }
 
+/// The actor's way to its shard: transition batches out, and over zenoh the shard's
+/// acknowledgements back (its send window); iceoryx2 needs none.
+fn batch_sender(
+    cfg: &ActorConfig,
+    transport: &Transport,
+    shard: u32,
+) -> anyhow::Result<BatchSender> {
+    let acks = match cfg.transport.backend {
+        Backend::Zenoh => Some(AckWindow::new(
+            transport.subscriber(Topic::Acks(shard))?,
+            cfg.actor_id,
+            shard,
+            cfg.ack_window,
+        )),
+        Backend::Ipc => None,
+    };
+    Ok(BatchSender::new(
+        transport.publisher(Topic::Transitions(shard))?,
+        acks,
+        cfg.batch_size,
+        Duration::from_secs_f64(cfg.send_wait_max_s.max(0.0)),
+    ))
+}
+
 impl Actor {
     /// Draws the training pool, opens the ports, serves `/metrics` and resets the envs.
     fn start(cfg: ActorConfig, ready: Option<ReadyHook>) -> anyhow::Result<Self> {
@@ -165,21 +201,7 @@ impl Actor {
         );
         let transport = Transport::open(&cfg.transport)?;
         let shard = id % cfg.shards;
-        let acks = match cfg.transport.backend {
-            Backend::Zenoh => Some(AckWindow::new(
-                transport.subscriber(Topic::Acks(shard))?,
-                id,
-                shard,
-                cfg.ack_window,
-            )),
-            Backend::Ipc => None,
-        };
-        let sender = BatchSender::new(
-            transport.publisher(Topic::Transitions(shard))?,
-            acks,
-            cfg.batch_size,
-            Duration::from_secs_f64(cfg.send_wait_max_s.max(0.0)),
-        );
+        let sender = batch_sender(&cfg, &transport, shard)?;
         let weights_in = transport.subscriber(Topic::Weights)?;
         let tier_in = transport.subscriber(Topic::Curriculum)?;
         let episodes_out = transport.publisher(Topic::Episodes)?;
@@ -240,13 +262,7 @@ impl Actor {
             finished: Vec::new(),
             book,
             recording,
-            clock: LoopClock {
-                sim: 0.0,
-                policy: 0.0,
-                scenarios: 0.0,
-                since: Instant::now(),
-                cost: LoopCost::default(),
-            },
+            clock: LoopClock::starting_now(),
             sender,
             weights_in,
             tier_in,

@@ -170,39 +170,68 @@ struct Learner {
     _transport: Transport,
 }
 
+/// The SAC state and policy version to start from: `resume`'s checkpoint (a folder, or
+/// the newest in it), after a restart the newest one that loads, or fresh networks.
+fn load_or_create(cfg: &LearnerConfig) -> anyhow::Result<(Sac, u64)> {
+    let resumed = match (&cfg.resume, &cfg.checkpoint.dir) {
+        (Some(p), _) => {
+            let p = if p.join("meta.json").exists() {
+                p.clone()
+            } else {
+                checkpoint::latest(p).with_context(|| format!("--resume {}", p.display()))?
+            };
+            let (sac, meta) = checkpoint::load(&p, cfg.sac.device)
+                .with_context(|| format!("cannot resume from {}", p.display()))?;
+            Some((p, sac, meta))
+        }
+        // After a restart: the newest checkpoint that loads (a damaged one is
+        // skipped and named in the log).
+        (None, Some(dir)) if cfg.checkpoint.resume_newest => {
+            checkpoint::load_newest(dir, cfg.sac.device)
+                .with_context(|| format!("no checkpoint in {} loads", dir.display()))?
+        }
+        (None, _) => None,
+    };
+    Ok(match resumed {
+        Some((p, sac, meta)) => {
+            tracing::info!(path = %p.display(), updates = meta.updates, "resumed");
+            (sac, meta.policy_version)
+        }
+        None => (
+            Sac::new(cfg.sac.clone(), cfg.observation.dim(), ACTION_DIM),
+            0,
+        ),
+    })
+}
+
+/// The checkpoint queryable (`checkpoint.serve`), on a zenoh session of its own whatever
+/// carries the data.
+fn serve_checkpoints(
+    cfg: &LearnerConfig,
+) -> anyhow::Result<Option<(Transport, deadend_common::net::transport::QueryServer)>> {
+    // A separate zenoh session for checkpoint pulls, whatever carries the data.
+    Ok(match (&cfg.checkpoint.serve, &cfg.checkpoint.dir) {
+        (Some(z), Some(dir)) => {
+            let t = Transport::open(&TransportConfig {
+                backend: deadend_common::net::transport::Backend::Zenoh,
+                zenoh: z.clone(),
+                ..cfg.transport.clone()
+            })?;
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+            let server = deadend_common::net::checkpoint_store::serve(&t, dir.clone())?;
+            Some((t, server))
+        }
+        (Some(_), None) => anyhow::bail!("checkpoint.serve needs checkpoint.dir"),
+        _ => None,
+    })
+}
+
 impl Learner {
     /// Loads or creates the SAC state, opens the shards' streams and the weights topic,
     /// serves checkpoints and `/metrics`, and broadcasts the first weights.
     fn start(cfg: LearnerConfig, ready: Option<ReadyHook>) -> anyhow::Result<Self> {
-        let resumed = match (&cfg.resume, &cfg.checkpoint.dir) {
-            (Some(p), _) => {
-                let p = if p.join("meta.json").exists() {
-                    p.clone()
-                } else {
-                    checkpoint::latest(p).with_context(|| format!("--resume {}", p.display()))?
-                };
-                let (sac, meta) = checkpoint::load(&p, cfg.sac.device)
-                    .with_context(|| format!("cannot resume from {}", p.display()))?;
-                Some((p, sac, meta))
-            }
-            // After a restart: the newest checkpoint that loads (a damaged one is
-            // skipped and named in the log).
-            (None, Some(dir)) if cfg.checkpoint.resume_newest => {
-                checkpoint::load_newest(dir, cfg.sac.device)
-                    .with_context(|| format!("no checkpoint in {} loads", dir.display()))?
-            }
-            (None, _) => None,
-        };
-        let (mut sac, version) = match resumed {
-            Some((p, sac, meta)) => {
-                tracing::info!(path = %p.display(), updates = meta.updates, "resumed");
-                (sac, meta.policy_version)
-            }
-            None => (
-                Sac::new(cfg.sac.clone(), cfg.observation.dim(), ACTION_DIM),
-                0,
-            ),
-        };
+        let (mut sac, version) = load_or_create(&cfg)?;
         // The thread count belongs to the machine, not the run: a resumed learner takes
         // this config's, not its checkpoint's.
         sac.cfg.threads = cfg.sac.threads;
@@ -229,22 +258,7 @@ impl Learner {
             },
         )?;
         let weights_out = transport.publisher(Topic::Weights)?;
-        // A separate zenoh session for checkpoint pulls, whatever carries the data.
-        let checkpoint_server = match (&cfg.checkpoint.serve, &cfg.checkpoint.dir) {
-            (Some(z), Some(dir)) => {
-                let t = Transport::open(&TransportConfig {
-                    backend: deadend_common::net::transport::Backend::Zenoh,
-                    zenoh: z.clone(),
-                    ..cfg.transport.clone()
-                })?;
-                std::fs::create_dir_all(dir)
-                    .with_context(|| format!("cannot create {}", dir.display()))?;
-                let server = deadend_common::net::checkpoint_store::serve(&t, dir.clone())?;
-                Some((t, server))
-            }
-            (Some(_), None) => anyhow::bail!("checkpoint.serve needs checkpoint.dir"),
-            _ => None,
-        };
+        let checkpoint_server = serve_checkpoints(&cfg)?;
         let metrics = LearnerMetrics::new()?;
         let server = MetricsServer::start(&cfg.metrics_addr, metrics.registry.clone())?;
         tracing::info!(device = ?sac.device, threads, trial = tuner.is_some(), metrics = %server.addr(), "learner up");

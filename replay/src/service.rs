@@ -81,6 +81,31 @@ struct Shard {
     probs: Vec<f64>,
 }
 
+/// A non-zero number unlikely to repeat across restarts: this incarnation's epoch.
+fn fresh_epoch() -> u64 {
+    loop {
+        let e = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() as u64)
+            .unwrap_or(1)
+            ^ ((std::process::id() as u64) << 32);
+        if e != 0 {
+            return e;
+        }
+    }
+}
+
+/// After `idle_turns` turns with nothing to do: from yielding to 200 µs naps, and to
+/// 1 ms naps after a second of quiet, so an idle shard costs next to no CPU.
+fn back_off(idle_turns: u32) {
+    match idle_turns {
+        0 => {}
+        1..32 => std::thread::yield_now(),
+        32..5000 => std::thread::sleep(Duration::from_micros(200)),
+        _ => std::thread::sleep(Duration::from_millis(1)),
+    }
+}
+
 /// Runs a shard until `stop` is set, then checkpoints and returns.
 pub fn run(
     cfg: ServiceConfig,
@@ -95,17 +120,7 @@ pub fn run(
     metrics.capacity.set(cfg.storage.capacity as i64);
     metrics.size.set(store.len() as i64);
     let server = MetricsServer::start(&cfg.metrics_addr, metrics.registry.clone())?;
-    let epoch = loop {
-        // Any non-zero value unlikely to repeat across restarts.
-        let e = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_nanos() as u64)
-            .unwrap_or(1)
-            ^ ((std::process::id() as u64) << 32);
-        if e != 0 {
-            break e;
-        }
-    };
+    let epoch = fresh_epoch();
     let mut shard = Shard {
         transitions: transport.subscriber(Topic::Transitions(cfg.shard))?,
         samples: transport.publisher(Topic::Samples(cfg.shard))?,
@@ -150,20 +165,12 @@ pub fn run(
     while !stop.load(Ordering::Relaxed) {
         let busy = shard.turn()?;
         shard.durability.turn(&shard.store, &shard.metrics);
-        if busy {
-            idle_turns = 0;
+        idle_turns = if busy {
+            0
         } else {
-            // Nothing to do: back off from yielding to 200 µs naps, and to 1 ms naps
-            // after a second of quiet, so an idle shard costs next to no CPU.
-            idle_turns = idle_turns.saturating_add(1);
-            if idle_turns < 32 {
-                std::thread::yield_now();
-            } else if idle_turns < 5000 {
-                std::thread::sleep(Duration::from_micros(200));
-            } else {
-                std::thread::sleep(Duration::from_millis(1));
-            }
-        }
+            idle_turns.saturating_add(1)
+        };
+        back_off(idle_turns);
     }
     shard
         .durability

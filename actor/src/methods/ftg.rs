@@ -113,6 +113,53 @@ fn min_in_cone(r: &[f64], centre: f64, half: f64) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// `r` with the safety bubble around the closest return in view (`order`; the lowest
+/// beam among equals) cut to 0: every beam within the angle `radius` subtends there.
+fn with_bubble(r: &[f64], order: &[usize], radius: f64) -> Vec<f64> {
+    let n = r.len();
+    let mut free = r.to_vec();
+    if let Some(&closest) = order
+        .iter()
+        .min_by(|&&a, &&b| r[a].total_cmp(&r[b]).then(a.cmp(&b)))
+    {
+        let d = r[closest].max(1e-3);
+        let half = (radius / d).min(1.0).asin().max(TAU / n as f64);
+        let centre = bearing(closest, n);
+        for (i, f) in free.iter_mut().enumerate() {
+            if deadend_common::geometry::wrap_angle(bearing(i, n) - centre).abs() <= half {
+                *f = 0.0;
+            }
+        }
+    }
+    free
+}
+
+/// The widest gap: the longest run of in-view beams (`order`, by bearing) whose free
+/// range exceeds `gap_range`, as (first, last) positions in `order`; the earlier on ties.
+fn widest_gap(order: &[usize], free: &[f64], gap_range: f64) -> Option<(usize, usize)> {
+    let mut best: Option<(usize, usize)> = None;
+    let mut start = None;
+    for (k, &i) in order.iter().enumerate() {
+        let open = free[i] > gap_range;
+        match (open, start) {
+            (true, None) => start = Some(k),
+            (false, Some(a)) => {
+                if best.is_none_or(|(x, y)| k - a > y + 1 - x) {
+                    best = Some((a, k - 1));
+                }
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(a) = start
+        && best.is_none_or(|(x, y)| order.len() - a > y + 1 - x)
+    {
+        best = Some((a, order.len() - 1));
+    }
+    best
+}
+
 impl Method for FollowTheGap {
     fn reset(&mut self, _scenario: &Scenario) {
         self.reversing = 0;
@@ -146,43 +193,8 @@ impl Method for FollowTheGap {
             self.fov_beams = n;
         }
         let order = &self.fov_order;
-        // Safety bubble around the closest return in view (the lowest beam among equals).
-        let mut free: Vec<f64> = r.clone();
-        if let Some(&closest) = order
-            .iter()
-            .min_by(|&&a, &&b| r[a].total_cmp(&r[b]).then(a.cmp(&b)))
-        {
-            let d = r[closest].max(1e-3);
-            let half = (c.bubble_radius / d).min(1.0).asin().max(TAU / n as f64);
-            let centre = bearing(closest, n);
-            for (i, f) in free.iter_mut().enumerate() {
-                if deadend_common::geometry::wrap_angle(bearing(i, n) - centre).abs() <= half {
-                    *f = 0.0;
-                }
-            }
-        }
-        // Gaps: runs of in-view beams (ordered by bearing) beyond gap_range.
-        let mut best: Option<(usize, usize)> = None; // (start, end) positions in `order`
-        let mut start = None;
-        for (k, &i) in order.iter().enumerate() {
-            let open = free[i] > c.gap_range;
-            match (open, start) {
-                (true, None) => start = Some(k),
-                (false, Some(a)) => {
-                    if best.is_none_or(|(x, y)| k - a > y + 1 - x) {
-                        best = Some((a, k - 1));
-                    }
-                    start = None;
-                }
-                _ => {}
-            }
-        }
-        if let Some(a) = start
-            && best.is_none_or(|(x, y)| order.len() - a > y + 1 - x)
-        {
-            best = Some((a, order.len() - 1));
-        }
-        let gap_bearing = best.map(|(a, b)| {
+        let free = with_bubble(r, order, c.bubble_radius);
+        let gap_bearing = widest_gap(order, &free, c.gap_range).map(|(a, b)| {
             let (x, y) = (bearing(order[a], n), bearing(order[b], n));
             (x + y) / 2.0
         });

@@ -256,17 +256,7 @@ impl HybridAStar {
                     {
                         continue;
                     }
-                    let mut step = ds;
-                    if steer != 0.0 {
-                        step *= cfg.non_straight_penalty;
-                    }
-                    if dir < 0 {
-                        step *= cfg.reverse_penalty;
-                    }
-                    if n.dir != 0 && n.dir != dir {
-                        step += cfg.change_penalty;
-                    }
-                    let g = n.g + step;
+                    let g = n.g + self.step_cost(ds, steer, dir, n.dir);
                     if best_g.get(&ek).is_some_and(|&b| b <= g) {
                         continue;
                     }
@@ -286,6 +276,24 @@ impl HybridAStar {
             }
         }
         Err(PlanError::Exhausted(stats.expansions))
+    }
+
+    /// The cost of one primitive of length `ds`: steering and reversing cost their
+    /// penalty factors, and a change of direction from the parent's its penalty.
+    #[inline]
+    fn step_cost(&self, ds: f64, steer: f64, dir: i8, parent_dir: i8) -> f64 {
+        let cfg = &self.cfg;
+        let mut step = ds;
+        if steer != 0.0 {
+            step *= cfg.non_straight_penalty;
+        }
+        if dir < 0 {
+            step *= cfg.reverse_penalty;
+        }
+        if parent_dir != 0 && parent_dir != dir {
+            step += cfg.change_penalty;
+        }
+        step
     }
 
     /// A collision-free Reeds–Shepp path from `from` to the goal at one of the goal

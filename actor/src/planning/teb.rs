@@ -449,6 +449,25 @@ mod tests {
         assert!(cmd[0] < -0.05, "should back up: {cmd:?}");
     }
 
+    /// The obstacle terms' differences share each heading's sine and cosine between a
+    /// position's probes, and give the same numbers as differencing the obstacle term
+    /// pose by pose; and the wall is pressed on somewhere.
+    fn obstacle_differences_are_pose_by_pose(problem: &BandCost<'_>, x: &[f64], n: usize) {
+        let obstacle_cd = problem.obstacle_central_differences(x);
+        for (k, g) in obstacle_cd.iter().enumerate().take(3 * (n - 2)) {
+            let (mut up, mut down) = (x.to_vec(), x.to_vec());
+            up[k] += 1e-5;
+            down[k] -= 1e-5;
+            let j = k / 3 + 1;
+            let plain = (problem.obstacle(&up, j) - problem.obstacle(&down, j)) / 2e-5;
+            assert_eq!(plain.to_bits(), g.to_bits(), "parameter {k}");
+        }
+        assert!(
+            obstacle_cd.iter().any(|g| g.abs() > 1e-3),
+            "the wall is pressed on"
+        );
+    }
+
     /// Every gradient (the sparse central differences, also with the directions held,
     /// the analytic one, and the analytic edges with differenced obstacle terms) equals
     /// central differences of the whole objective, on
@@ -501,22 +520,7 @@ mod tests {
             // directions changes no probe.
             assert_eq!(problem.central_differences(&x, true), sparse);
             let analytic_edges = problem.analytic_edges(&x);
-            // The obstacle terms' differences share each heading's sine and cosine
-            // between a position's probes, and give the same numbers as differencing
-            // the obstacle term pose by pose.
-            let obstacle_cd = problem.obstacle_central_differences(&x);
-            for (k, g) in obstacle_cd.iter().enumerate().take(3 * (n - 2)) {
-                let (mut up, mut down) = (x.clone(), x.clone());
-                up[k] += 1e-5;
-                down[k] -= 1e-5;
-                let j = k / 3 + 1;
-                let plain = (problem.obstacle(&up, j) - problem.obstacle(&down, j)) / 2e-5;
-                assert_eq!(plain.to_bits(), g.to_bits(), "parameter {k}");
-            }
-            assert!(
-                obstacle_cd.iter().any(|g| g.abs() > 1e-3),
-                "the wall is pressed on"
-            );
+            obstacle_differences_are_pose_by_pose(&problem, &x, n);
             // Those that skip their probes as out of the wall's reach are some, not all.
             skipped += (0..n - 2)
                 .filter(|&j| {

@@ -99,6 +99,11 @@ impl Lidar {
 
     /// Casts every beam from the sensor on a robot at `pose` and writes ranges into
     /// `out` (resized to the beam count). `rng` draws the noise when σ > 0.
+    // One function of about 125 lines on purpose, the one exception to the project's
+    // 100-line rule: it is the simulator's hot loop (a hard wall instance's env step,
+    // 3.36 µs and about 33,000 instructions a scan: `cargo bench -p deadend-common
+    // --bench sim -- env_step`, docs/results.md "Measured"), whose passes share their
+    // column buffers and branch-free f32 loops. A split has not been measured yet.
     pub fn scan_into<R: Rng>(
         &mut self,
         field: &ObstacleField,

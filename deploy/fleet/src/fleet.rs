@@ -84,6 +84,43 @@ struct Fleet {
     saved_tier: String,
 }
 
+/// The run folder's own files before anything starts: `logs/`, the resolved config
+/// (`config.toml`, under this run's namespace) and the commit of this start; returns
+/// that resolved config.
+fn prepare_run_folder(cfg: &FleetConfig, namespace: &str) -> anyhow::Result<FleetConfig> {
+    let run_dir = &cfg.run_dir;
+    let logs = run_dir.join("logs");
+    std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
+    let mut resolved = cfg.resolved()?;
+    resolved.namespace = Some(namespace.to_string());
+    std::fs::write(
+        run_dir.join("config.toml"),
+        toml::to_string_pretty(&resolved)?,
+    )?;
+    run_folder::record_commit(run_dir)?;
+    Ok(resolved)
+}
+
+/// The live progress bar over the env-step budget (a spinner without one), or a hidden
+/// one with `--no-progress`.
+fn progress_bar(show: bool, env_steps: Option<u64>) -> indicatif::ProgressBar {
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    let b = match env_steps {
+        Some(n) => indicatif::ProgressBar::new(n),
+        None => indicatif::ProgressBar::new_spinner(),
+    };
+    b.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {pos}/{len} env steps  {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    b
+}
+
 impl Fleet {
     /// Prepares the run folder and starts every role in order, each once it is ready.
     fn start(mut cfg: FleetConfig, show_progress: bool) -> anyhow::Result<Self> {
@@ -91,16 +128,8 @@ impl Fleet {
         cfg.derive_seeds();
         let run_dir = cfg.run_dir.clone();
         let logs = run_dir.join("logs");
-        std::fs::create_dir_all(&logs)
-            .with_context(|| format!("cannot create {}", logs.display()))?;
         let namespace = cfg.namespace();
-        let mut resolved = cfg.resolved()?;
-        resolved.namespace = Some(namespace.clone());
-        std::fs::write(
-            run_dir.join("config.toml"),
-            toml::to_string_pretty(&resolved)?,
-        )?;
-        run_folder::record_commit(&run_dir)?;
+        let resolved = prepare_run_folder(&cfg, &namespace)?;
         // A run folder that already holds learner checkpoints is a resume: the learner
         // continues from its newest, the curriculum from its saved tier, and the actors
         // act with the policy at once instead of repeating the random warm-up.
@@ -167,22 +196,7 @@ impl Fleet {
         let targets_path = run_dir.join("prometheus-targets.json");
         run_folder::write_targets(roles.all(), &targets_path)?;
 
-        let bar = if show_progress {
-            let b = match cfg.budget.env_steps {
-                Some(n) => indicatif::ProgressBar::new(n),
-                None => indicatif::ProgressBar::new_spinner(),
-            };
-            b.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{elapsed_precise} [{bar:30}] {pos}/{len} env steps  {msg}",
-                )
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-                .progress_chars("=> "),
-            );
-            b
-        } else {
-            indicatif::ProgressBar::hidden()
-        };
+        let bar = progress_bar(show_progress, cfg.budget.env_steps);
         let interval = Duration::from_secs_f64(cfg.progress_interval_s);
         let progress = ProgressSampler::open(&run_dir, resuming, roles.actors.len(), interval)?;
         Ok(Self {

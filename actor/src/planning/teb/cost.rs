@@ -237,6 +237,52 @@ impl<'a> BandCost<'a> {
 
     /// Adds ∂edge(i)/∂x to `g`, term by term as [`edge`](Self::edge) writes them
     /// (each w·h² contributes 2w·h·∂h; a hinge at 0 contributes nothing).
+    /// The kinematic terms' gradient of edge (a, b), `d = b − a`: added to ∂/∂d
+    /// (`gd`) and to ∂/∂θ_a, ∂/∂θ_b (`gtheta`), in the order the whole edge's
+    /// gradient always added them (so the sums are the same to the bit).
+    #[inline(always)]
+    fn kinematics_gradient(
+        &self,
+        d: Vec2,
+        dtheta: f64,
+        ((sa, ca), (sb, cb)): ((f64, f64), (f64, f64)),
+        (gdx, gdy): (&mut f64, &mut f64),
+        (ga2, gb2): (&mut f64, &mut f64),
+    ) {
+        let c = &self.teb.cfg;
+        let dist = d.norm();
+        // nh = (c_a + c_b) d_y − (s_a + s_b) d_x.
+        let nh = (ca + cb) * d.y - (sa + sb) * d.x;
+        let k = 2.0 * c.weight_kinematics_nh * nh;
+        *gdx -= k * (sa + sb);
+        *gdy += k * (ca + cb);
+        *ga2 -= k * (sa * d.y + ca * d.x);
+        *gb2 -= k * (sb * d.y + cb * d.x);
+        // along = d_x c_a + d_y s_a, penalised below 0.
+        let along = d.x * ca + d.y * sa;
+        let k = -2.0 * c.weight_kinematics_forward_drive * below(along, 0.0, 0.0);
+        *gdx += k * ca;
+        *gdy += k * sa;
+        *ga2 += k * (d.y * ca - d.x * sa);
+        // r = |d| / |Δθ|: ∂r/∂d = d / (|d| |Δθ|), ∂r/∂Δθ = −r / Δθ.
+        if dtheta.abs() > 1e-6 {
+            let r = dist / dtheta.abs();
+            let k = -2.0
+                * c.weight_kinematics_turning_radius
+                * below(r, self.teb.min_turning_radius, c.penalty_epsilon);
+            if k != 0.0 {
+                if dist > 0.0 {
+                    let s = k / (dist * dtheta.abs());
+                    *gdx += s * d.x;
+                    *gdy += s * d.y;
+                }
+                let k_dtheta = -k * r / dtheta;
+                *ga2 -= k_dtheta;
+                *gb2 += k_dtheta;
+            }
+        }
+    }
+
     fn edge_gradient(&self, x: &[f64], i: usize, trig: &[(f64, f64)], g: &mut [f64]) {
         let c = &self.teb.cfg;
         let eps = c.penalty_epsilon;
@@ -248,42 +294,16 @@ impl<'a> BandCost<'a> {
         let mut g_dt = -2e4 * below(x[t0 + i], MIN_DT, 0.0);
         let mut g_prev_dt = 0.0;
         let d = b.position() - a.position();
-        let dist = d.norm();
         let dtheta = wrap_angle(b.theta - a.theta);
-        let (sa, ca) = trig[i];
-        let (sb, cb) = trig[i + 1];
         // ∂/∂d, then a's position gets −∂/∂d and b's +∂/∂d.
         let (mut gdx, mut gdy) = (0.0, 0.0);
-        // nh = (c_a + c_b) d_y − (s_a + s_b) d_x.
-        let nh = (ca + cb) * d.y - (sa + sb) * d.x;
-        let k = 2.0 * c.weight_kinematics_nh * nh;
-        gdx -= k * (sa + sb);
-        gdy += k * (ca + cb);
-        ga[2] -= k * (sa * d.y + ca * d.x);
-        gb[2] -= k * (sb * d.y + cb * d.x);
-        // along = d_x c_a + d_y s_a, penalised below 0.
-        let along = d.x * ca + d.y * sa;
-        let k = -2.0 * c.weight_kinematics_forward_drive * below(along, 0.0, 0.0);
-        gdx += k * ca;
-        gdy += k * sa;
-        ga[2] += k * (d.y * ca - d.x * sa);
-        // r = |d| / |Δθ|: ∂r/∂d = d / (|d| |Δθ|), ∂r/∂Δθ = −r / Δθ.
-        if dtheta.abs() > 1e-6 {
-            let r = dist / dtheta.abs();
-            let k = -2.0
-                * c.weight_kinematics_turning_radius
-                * below(r, self.teb.min_turning_radius, eps);
-            if k != 0.0 {
-                if dist > 0.0 {
-                    let s = k / (dist * dtheta.abs());
-                    gdx += s * d.x;
-                    gdy += s * d.y;
-                }
-                let k_dtheta = -k * r / dtheta;
-                ga[2] -= k_dtheta;
-                gb[2] += k_dtheta;
-            }
-        }
+        self.kinematics_gradient(
+            d,
+            dtheta,
+            (trig[i], trig[i + 1]),
+            (&mut gdx, &mut gdy),
+            (&mut ga[2], &mut gb[2]),
+        );
         // Velocity limits: ∂cost/∂v and ∂cost/∂ω.
         let m = self.motion_partials(x, i, trig);
         let mut g_v = 2.0

@@ -46,6 +46,15 @@ pub fn render(s: &Scenario) -> String {
         out,
         r#"<g transform="scale(1,-1)" stroke-linejoin="round">"#
     );
+    draw_scene(&mut out, s);
+    draw_seed_path(&mut out, s);
+    draw_poses(&mut out, s);
+    let _ = writeln!(out, "</g>\n</svg>");
+    out
+}
+
+/// The envelope, the exit, the walls and the posts.
+fn draw_scene(out: &mut String, s: &Scenario) {
     for ring in &s.envelope {
         let pts: Vec<(f64, f64)> = ring.iter().map(|p| (p.x, p.y)).collect();
         let _ = writeln!(
@@ -74,7 +83,10 @@ pub fn render(s: &Scenario) -> String {
             c.x, c.y, c.radius
         );
     }
-    // Seed path, one polyline per run of constant direction.
+}
+
+/// The seed path, one polyline per run of constant direction (reverse dashed).
+fn draw_seed_path(out: &mut String, s: &Scenario) {
     let traj = &s.seed_trajectory;
     let mut k = 0;
     while k < s.controls.len() {
@@ -96,6 +108,11 @@ pub fn render(s: &Scenario) -> String {
         );
         k = j;
     }
+}
+
+/// The start footprint with its heading, the seed path's end and the goal.
+fn draw_poses(out: &mut String, s: &Scenario) {
+    let traj = &s.seed_trajectory;
     let start = s.robot.footprint(&s.start);
     let _ = writeln!(
         out,
@@ -119,6 +136,4 @@ pub fn render(s: &Scenario) -> String {
         r##"<circle cx="{:.4}" cy="{:.4}" r="0.2" fill="none" stroke="#d62728" stroke-width="0.008" stroke-dasharray="0.02 0.02"/>"##,
         s.goal.x, s.goal.y
     );
-    let _ = writeln!(out, "</g>\n</svg>");
-    out
 }

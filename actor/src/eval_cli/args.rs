@@ -116,8 +116,10 @@ pub struct OutputArgs {
     pub no_progress: bool,
 }
 
+/// What `run` and `sweep` share: which methods, which policy, which instances, under
+/// which conditions, and where the trials go.
 #[derive(Debug, Args)]
-pub struct RunArgs {
+pub struct TrialArgs {
     #[command(flatten)]
     pub methods: MethodArgs,
     #[command(flatten)]
@@ -128,6 +130,12 @@ pub struct RunArgs {
     pub conditions: ConditionArgs,
     #[command(flatten)]
     pub output: OutputArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub trials: TrialArgs,
     /// Print the paper's Table 1 beside ours.
     #[arg(long)]
     pub compare_paper: bool,
@@ -147,15 +155,7 @@ pub struct SweepArgs {
     #[arg(value_enum, value_delimiter = ',')]
     pub sweep: Vec<Condition>,
     #[command(flatten)]
-    pub methods: MethodArgs,
-    #[command(flatten)]
-    pub policy: PolicyArgs,
-    #[command(flatten)]
-    pub instances: InstanceArgs,
-    #[command(flatten)]
-    pub conditions: ConditionArgs,
-    #[command(flatten)]
-    pub output: OutputArgs,
+    pub trials: TrialArgs,
 }
 
 /// Serialised as a `WatchSettings` table, so the flags lay over `--config` key by key.
@@ -427,8 +427,8 @@ mod tests {
         else {
             panic!("not run")
         };
-        assert_eq!(r.methods.method, ["sac", "ftg"]);
-        assert_eq!(r.instances.per_cell, Some(1));
+        assert_eq!(r.trials.methods.method, ["sac", "ftg"]);
+        assert_eq!(r.trials.instances.per_cell, Some(1));
     }
 
     #[test]

@@ -1,8 +1,8 @@
 //! `deadend-eval`'s modes, one function each, from their parsed arguments.
 
 use super::args::{
-    MergeArgs, OutputArgs, PolicyArgs, RankArgs, RunArgs, SelectArgs, SliceArgs, SweepArgs,
-    TablesArgs, WatchArgs,
+    MergeArgs, RankArgs, RunArgs, SelectArgs, SliceArgs, SweepArgs, TablesArgs, TrialArgs,
+    WatchArgs,
 };
 use super::methods::{
     MethodFactory, check_methods, conditioned_env, load_benchmark, method_factory, sac_weights,
@@ -53,26 +53,21 @@ struct Prepared {
     cfg: EnvConfig,
 }
 
-fn prepare(
-    methods: &[String],
-    policy: &PolicyArgs,
-    instances: &super::args::InstanceArgs,
-    conditions: &super::args::ConditionArgs,
-    output: &OutputArgs,
-) -> anyhow::Result<Prepared> {
-    thread_pool(output.threads)?;
+fn prepare(a: &TrialArgs) -> anyhow::Result<Prepared> {
+    thread_pool(a.output.threads)?;
+    let methods = &a.methods.method;
     check_methods(methods)?;
-    let out = &output.out;
+    let out = &a.output.out;
     let weights = if methods.iter().any(|m| m == "sac") {
-        Some(sac_weights(policy, out)?)
+        Some(sac_weights(&a.policy, out)?)
     } else {
         None
     };
-    let scenarios = load_benchmark(instances)?;
+    let scenarios = load_benchmark(&a.instances)?;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let cfg = EnvConfig {
         observation: weights.as_ref().map_or(Variant::Paper, |w| w.1),
-        ..conditioned_env(conditions)?
+        ..conditioned_env(&a.conditions)?
     };
     Ok(Prepared {
         weights,
@@ -83,9 +78,10 @@ fn prepare(
 
 /// `run`: every method on the instances; trials.json, trials.csv, report.md.
 pub fn run(a: &RunArgs) -> anyhow::Result<()> {
-    let methods = &a.methods.method;
-    let p = prepare(methods, &a.policy, &a.instances, &a.conditions, &a.output)?;
-    let out = &a.output.out;
+    let t = &a.trials;
+    let methods = &t.methods.method;
+    let p = prepare(t)?;
+    let out = &t.output.out;
     let mut trials: Vec<Trial> = Vec::new();
     let mut timing = Vec::new();
     for m in methods {
@@ -93,9 +89,9 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
             m,
             &p.cfg,
             p.weights.as_ref().map(|w| &w.0),
-            a.methods.teb_gradient,
+            t.methods.teb_gradient,
         );
-        let bar = progress_bar(a.output.no_progress, p.scenarios.len() as u64);
+        let bar = progress_bar(t.output.no_progress, p.scenarios.len() as u64);
         bar.set_prefix(m.clone());
         let t0 = Instant::now();
         let got = eval::run_all(m, make.as_ref(), &p.scenarios, &p.cfg, &|| bar.inc(1));
@@ -144,8 +140,9 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
 
 /// `sweep`: the conditions one at a time, every method on the same instances.
 pub fn sweep(a: &SweepArgs) -> anyhow::Result<()> {
-    let methods = &a.methods.method;
-    let p = prepare(methods, &a.policy, &a.instances, &a.conditions, &a.output)?;
+    let t = &a.trials;
+    let methods = &t.methods.method;
+    let p = prepare(t)?;
     let conditions = if a.sweep.is_empty() {
         Condition::ROBOT.to_vec()
     } else {
@@ -157,7 +154,7 @@ pub fn sweep(a: &SweepArgs) -> anyhow::Result<()> {
             let w = p.weights.as_ref().map(|w| &w.0);
             (
                 m.clone(),
-                method_factory(m, &p.cfg, w, a.methods.teb_gradient),
+                method_factory(m, &p.cfg, w, t.methods.teb_gradient),
             )
         })
         .collect();
@@ -173,12 +170,12 @@ pub fn sweep(a: &SweepArgs) -> anyhow::Result<()> {
                 .map(|v| c.instances(*v, &p.scenarios).len())
         })
         .sum();
-    let bar = progress_bar(a.output.no_progress, (runs * refs.len()) as u64);
+    let bar = progress_bar(t.output.no_progress, (runs * refs.len()) as u64);
     bar.set_prefix("sweep");
     let t0 = Instant::now();
     let trials = eval::sweep::run(&refs, &p.scenarios, &p.cfg, &conditions, &|| bar.inc(1));
     bar.finish_and_clear();
-    let out = &a.output.out;
+    let out = &t.output.out;
     let mut md = eval::sweep_report::write(&trials, out)?;
     md.push_str(&format!(
         "\nWall time: {:.1} s for {} trials.\n",

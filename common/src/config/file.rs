@@ -24,19 +24,31 @@ pub enum ConfigFileError {
     Extends { path: PathBuf, message: String },
 }
 
+fn read_text(path: &Path) -> Result<String, ConfigFileError> {
+    std::fs::read_to_string(path).map_err(|source| ConfigFileError::Read {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+fn invalid(path: &Path, e: toml::de::Error) -> ConfigFileError {
+    ConfigFileError::Parse {
+        path: path.to_path_buf(),
+        source: Box::new(e),
+    }
+}
+
+/// The TOML table in `path`, its read and syntax errors named with the path.
+fn read_table(path: &Path) -> Result<toml::Table, ConfigFileError> {
+    toml::from_str(&read_text(path)?).map_err(|e| invalid(path, e))
+}
+
 /// The config in `path`, or the defaults when there is none.
 pub fn load<T: DeserializeOwned + Default>(path: Option<&Path>) -> Result<T, ConfigFileError> {
     let Some(path) = path else {
         return Ok(T::default());
     };
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigFileError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    toml::from_str(&text).map_err(|e| ConfigFileError::Parse {
-        path: path.to_path_buf(),
-        source: Box::new(e),
-    })
+    toml::from_str(&read_text(path)?).map_err(|e| invalid(path, e))
 }
 
 /// The config in `path` laid over `base` (a preset): tables merge key by key, any other
@@ -62,18 +74,9 @@ pub fn load_layered<T: DeserializeOwned + serde::Serialize>(
     path: Option<&Path>,
     flags: &impl serde::Serialize,
 ) -> Result<T, ConfigFileError> {
-    let invalid = |path: &Path, e: toml::de::Error| ConfigFileError::Parse {
-        path: path.to_path_buf(),
-        source: Box::new(e),
-    };
     let mut merged = toml::Table::try_from(base).expect("a config serialises to a TOML table");
     if let Some(path) = path {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigFileError::Read {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let file: toml::Table = toml::from_str(&text).map_err(|e| invalid(path, e))?;
-        merge(&mut merged, file);
+        merge(&mut merged, read_table(path)?);
         // Parsed here too, so that the file's own mistakes are reported with its path.
         merged
             .clone()
@@ -140,14 +143,7 @@ fn read_chain(path: &Path, seen: &mut Vec<PathBuf>) -> Result<toml::Table, Confi
         path: path.to_path_buf(),
         message,
     };
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigFileError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let mut table: toml::Table = toml::from_str(&text).map_err(|e| ConfigFileError::Parse {
-        path: path.to_path_buf(),
-        source: Box::new(e),
-    })?;
+    let mut table = read_table(path)?;
     let Some(extends) = table.remove("extends") else {
         return Ok(table);
     };
@@ -195,10 +191,7 @@ pub fn load_extending<T: DeserializeOwned>(paths: &[PathBuf]) -> Result<T, Confi
         merge(&mut merged, read_extending(p)?);
     }
     let last = paths.last().cloned().unwrap_or_default();
-    merged.try_into().map_err(|e| ConfigFileError::Parse {
-        path: last,
-        source: Box::new(e),
-    })
+    merged.try_into().map_err(|e| invalid(&last, e))
 }
 
 #[cfg(test)]

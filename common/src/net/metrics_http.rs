@@ -102,42 +102,60 @@ pub fn scrape(addr: SocketAddr) -> std::io::Result<String> {
     }
 }
 
-/// The values of the counter, gauge and untyped samples of `name` whose labels include
-/// every `k="v"` pair of `labels` (comma-separated, may be empty), from Prometheus text
-/// (parsed by `prometheus-parse`; text it cannot read has no samples).
-fn samples(text: &str, name: &str, labels: &str) -> impl Iterator<Item = f64> {
-    use prometheus_parse::{Scrape, Value};
-    let wanted: Vec<(String, String)> = labels
-        .split(',')
-        .filter_map(|kv| kv.split_once('='))
-        .map(|(k, v)| (k.trim().to_string(), v.trim().trim_matches('"').to_string()))
-        .collect();
-    let scrape = Scrape::parse(text.lines().map(|l| Ok(l.to_string())));
-    let samples = scrape.map(|s| s.samples).unwrap_or_default();
-    let name = name.to_string();
-    samples.into_iter().filter_map(move |s| {
-        let value = match s.value {
-            Value::Counter(v) | Value::Gauge(v) | Value::Untyped(v) => v,
-            _ => return None,
-        };
-        (s.metric == name
-            && wanted
-                .iter()
-                .all(|(k, v)| s.labels.get(k) == Some(v.as_str())))
-        .then_some(value)
-    })
+/// Prometheus text read once (by `prometheus-parse`; text it cannot read has no
+/// samples), to ask for many series: counter, gauge and untyped samples by name and
+/// labels.
+pub struct MetricsText(Vec<prometheus_parse::Sample>);
+
+impl MetricsText {
+    pub fn parse(text: &str) -> Self {
+        let scrape = prometheus_parse::Scrape::parse(text.lines().map(|l| Ok(l.to_string())));
+        Self(scrape.map(|s| s.samples).unwrap_or_default())
+    }
+
+    /// The values of the samples of `name` whose labels include every `k="v"` pair of
+    /// `labels` (comma-separated, may be empty).
+    fn samples<'a>(&'a self, name: &'a str, labels: &str) -> impl Iterator<Item = f64> + 'a {
+        use prometheus_parse::Value;
+        let wanted: Vec<(String, String)> = labels
+            .split(',')
+            .filter_map(|kv| kv.split_once('='))
+            .map(|(k, v)| (k.trim().to_string(), v.trim().trim_matches('"').to_string()))
+            .collect();
+        self.0.iter().filter_map(move |s| {
+            let value = match s.value {
+                Value::Counter(v) | Value::Gauge(v) | Value::Untyped(v) => v,
+                _ => return None,
+            };
+            (s.metric == name
+                && wanted
+                    .iter()
+                    .all(|(k, v)| s.labels.get(k) == Some(v.as_str())))
+            .then_some(value)
+        })
+    }
+
+    /// The first matching sample's value.
+    pub fn value(&self, name: &str, labels: &str) -> Option<f64> {
+        self.samples(name, labels).next()
+    }
+
+    /// The sum over every matching sample (0 when none matches).
+    pub fn sum(&self, name: &str, labels: &str) -> f64 {
+        self.samples(name, labels).sum()
+    }
 }
 
 /// The value of the first sample of `name` whose labels include every `k="v"` pair of
 /// `labels` (comma-separated, may be empty), from Prometheus text; for tests and tools.
 pub fn metric_value(text: &str, name: &str, labels: &str) -> Option<f64> {
-    samples(text, name, labels).next()
+    MetricsText::parse(text).value(name, labels)
 }
 
 /// The sum over every sample of `name` that carries `labels` (0 when none does): a
 /// counter summed over its label sets, as the fleet launcher reads its processes.
 pub fn metric_sum(text: &str, name: &str, labels: &str) -> f64 {
-    samples(text, name, labels).sum()
+    MetricsText::parse(text).sum(name, labels)
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@
 use crate::coordinator::FleetEpisodes;
 use crate::roles::Roles;
 use deadend_common::net::metrics::names::{actor, eval, learner, replay};
-use deadend_common::net::metrics_http::{metric_sum, scrape};
+use deadend_common::net::metrics_http::{MetricsText, scrape};
 use serde::Serialize;
 use std::io::Write;
 use std::path::Path;
@@ -132,19 +132,19 @@ impl ProgressSampler {
             let Some(text) = actor.metrics.and_then(|m| scrape(m).ok()) else {
                 continue;
             };
+            let text = MetricsText::parse(&text);
             for (k, part) in ["sim", "policy", "scenarios", "send", "other"]
                 .iter()
                 .enumerate()
             {
-                actor_seconds[k] +=
-                    metric_sum(&text, actor::SECONDS.name, &format!("part=\"{part}\""));
+                actor_seconds[k] += text.sum(actor::SECONDS.name, &format!("part=\"{part}\""));
             }
-            let steps = metric_sum(&text, actor::ENV_STEPS.name, "") as u64;
+            let steps = text.sum(actor::ENV_STEPS.name, "") as u64;
             if steps < self.steps_last[i] {
                 self.steps_base[i] += self.steps_last[i];
             }
             self.steps_last[i] = steps;
-            versions.push(metric_sum(&text, actor::POLICY_VERSION.name, "") as u64);
+            versions.push(text.sum(actor::POLICY_VERSION.name, "") as u64);
         }
         let env_steps: u64 = self
             .steps_base
@@ -156,7 +156,7 @@ impl ProgressSampler {
             .shards
             .iter()
             .filter_map(|s| s.metrics.and_then(|m| scrape(m).ok()))
-            .map(|t| metric_sum(&t, replay::INSERTS.name, "") as u64)
+            .map(|t| MetricsText::parse(&t).sum(replay::INSERTS.name, "") as u64)
             .sum();
         let lt = roles
             .learner
@@ -164,8 +164,10 @@ impl ProgressSampler {
             .and_then(|l| l.metrics)
             .and_then(|m| scrape(m).ok())
             .unwrap_or_default();
-        let updates = metric_sum(&lt, learner::UPDATES.name, "") as u64;
-        if !lt.is_empty() && self.updates_base.is_none() {
+        let scraped_learner = !lt.is_empty();
+        let lt = MetricsText::parse(&lt);
+        let updates = lt.sum(learner::UPDATES.name, "") as u64;
+        if scraped_learner && self.updates_base.is_none() {
             self.updates_base = Some(updates);
         }
         let et = roles
@@ -174,6 +176,7 @@ impl ProgressSampler {
             .and_then(|e| e.metrics)
             .and_then(|m| scrape(m).ok())
             .unwrap_or_default();
+        let et = MetricsText::parse(&et);
         let dt = self.prev.0.elapsed().as_secs_f64();
         self.last = Progress {
             t: self.t_off + self.elapsed(),
@@ -182,7 +185,7 @@ impl ProgressSampler {
             stored,
             updates,
             updates_per_second: updates.saturating_sub(self.prev.2) as f64 / dt,
-            policy_version: metric_sum(&lt, learner::POLICY_VERSION.name, "") as u64,
+            policy_version: lt.sum(learner::POLICY_VERSION.name, "") as u64,
             actor_version_min: versions.iter().copied().min().unwrap_or(0),
             actor_version_max: versions.iter().copied().max().unwrap_or(0),
             episodes: ep.episodes,
@@ -193,13 +196,13 @@ impl ProgressSampler {
             recent_collisions: ep.recent_collisions,
             tier: ep.tier.name().into(),
             restarts,
-            evaluated: metric_sum(&et, eval::CHECKPOINTS.name, "") as u64,
-            eval_score: metric_sum(&et, eval::SUCCESS_RATE.name, ""),
-            eval_best: metric_sum(&et, eval::BEST_SUCCESS_RATE.name, ""),
-            alpha: metric_sum(&lt, learner::ALPHA.name, ""),
-            mean_q: metric_sum(&lt, learner::MEAN_Q.name, ""),
-            critic_loss: metric_sum(&lt, learner::CRITIC_LOSS.name, ""),
-            actor_loss: metric_sum(&lt, learner::ACTOR_LOSS.name, ""),
+            evaluated: et.sum(eval::CHECKPOINTS.name, "") as u64,
+            eval_score: et.sum(eval::SUCCESS_RATE.name, ""),
+            eval_best: et.sum(eval::BEST_SUCCESS_RATE.name, ""),
+            alpha: lt.sum(learner::ALPHA.name, ""),
+            mean_q: lt.sum(learner::MEAN_Q.name, ""),
+            critic_loss: lt.sum(learner::CRITIC_LOSS.name, ""),
+            actor_loss: lt.sum(learner::ACTOR_LOSS.name, ""),
             actor_seconds,
             actor_steps_live: self.steps_last.iter().sum(),
         };

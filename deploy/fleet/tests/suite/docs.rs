@@ -55,31 +55,29 @@ fn slug(heading: &str) -> String {
         .collect()
 }
 
-fn headings(md: &str) -> Vec<String> {
+/// The lines of a Markdown text outside code fences.
+fn unfenced(md: &str) -> impl Iterator<Item = &str> {
     let mut fenced = false;
-    let mut out = Vec::new();
-    for line in md.lines() {
+    md.lines().filter(move |line| {
         if line.trim_start().starts_with("```") {
             fenced = !fenced;
-        } else if !fenced && line.starts_with('#') {
-            out.push(line.trim_start_matches('#').trim().to_string());
+            return false;
         }
-    }
-    out
+        !fenced
+    })
+}
+
+fn headings(md: &str) -> Vec<String> {
+    unfenced(md)
+        .filter(|line| line.starts_with('#'))
+        .map(|line| line.trim_start_matches('#').trim().to_string())
+        .collect()
 }
 
 /// `](target)` link targets of a Markdown text, outside code fences.
 fn links(md: &str) -> Vec<String> {
-    let mut fenced = false;
     let mut out = Vec::new();
-    for line in md.lines() {
-        if line.trim_start().starts_with("```") {
-            fenced = !fenced;
-            continue;
-        }
-        if fenced {
-            continue;
-        }
+    for line in unfenced(md) {
         let mut rest = line;
         while let Some(i) = rest.find("](") {
             rest = &rest[i + 2..];

@@ -8,6 +8,7 @@ pub mod report;
 pub mod select;
 pub mod stats;
 pub mod sweep;
+pub mod sweep_condition;
 pub mod sweep_merge;
 pub mod sweep_report;
 pub mod watch;

@@ -9,8 +9,9 @@
 //! an exported policy) on a third, larger slice under a master seed of its own: every
 //! candidate was chosen on the first two, so those would flatter the luckiest.
 
-use super::watch::{Scored, score_checkpoint};
+use super::watch::{Scored, score_checkpoint, score_checkpoint_under};
 use deadend_common::net::checkpoint_store::{self, EvalScore, eval_record, record_final};
+use deadend_common::sim::conditions::RobotConditions;
 use deadend_common::world::scenario::Scenario;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -120,13 +121,28 @@ pub struct Ranked {
     pub updates: u64,
     /// The observation layout its checkpoint names (and the slice fed it).
     pub observation: &'static str,
+    /// What the ranking orders by: the ideal robot's score, or with a robot's
+    /// conditions the worse of that and theirs.
     pub score: ScoreRow,
+    /// The ideal robot's and, when ranked for a robot, that robot's.
+    pub ideal: ScoreRow,
+    pub robot: Option<ScoreRow>,
 }
 
-/// Scores each checkpoint on `scenarios` and returns them best first (success, then
-/// fewer collisions, then fewer steps; equals keep the order given). Unlike
-/// [`select`], it writes nothing into the checkpoints: they belong to other runs.
-pub fn rank(checkpoints: &[PathBuf], scenarios: &[Scenario]) -> anyhow::Result<Vec<Ranked>> {
+/// The worse of two scores (the first of equals).
+fn worse(a: EvalScore, b: EvalScore) -> EvalScore {
+    if b.at_least(&a) { a } else { b }
+}
+
+/// Scores each checkpoint on `scenarios` (on the ideal robot and, with `robot`, under
+/// those conditions too, keeping the worse) and returns them best first (success, then
+/// fewer collisions, then fewer steps; equals keep the order given). Unlike [`select`],
+/// it writes nothing into the checkpoints: they belong to other runs.
+pub fn rank(
+    checkpoints: &[PathBuf],
+    scenarios: &[Scenario],
+    robot: Option<&RobotConditions>,
+) -> anyhow::Result<Vec<Ranked>> {
     anyhow::ensure!(
         !checkpoints.is_empty(),
         "rank needs at least one checkpoint"
@@ -134,8 +150,15 @@ pub fn rank(checkpoints: &[PathBuf], scenarios: &[Scenario]) -> anyhow::Result<V
     let mut out = Vec::with_capacity(checkpoints.len());
     for p in checkpoints {
         let Scored {
-            score, observation, ..
+            score: ideal,
+            observation,
+            ..
         } = score_checkpoint(p, scenarios)?;
+        let robot_score = match robot {
+            Some(c) => Some(score_checkpoint_under(p, scenarios, c)?.score),
+            None => None,
+        };
+        let score = robot_score.map_or(ideal, |r| worse(ideal, r));
         let updates = updates_of(p)?;
         tracing::info!(checkpoint = %p.display(), success = score.success_rate,
             collisions = score.mean_collisions, "scored for the ranking");
@@ -146,6 +169,8 @@ pub fn rank(checkpoints: &[PathBuf], scenarios: &[Scenario]) -> anyhow::Result<V
                 updates,
                 observation: observation.layout(),
                 score: score.into(),
+                ideal: ideal.into(),
+                robot: robot_score.map(Into::into),
             },
         ));
     }
@@ -155,12 +180,19 @@ pub fn rank(checkpoints: &[PathBuf], scenarios: &[Scenario]) -> anyhow::Result<V
 
 /// The ranking as a Markdown table, best first.
 pub fn rank_table(ranked: &[Ranked], instances: usize) -> String {
+    let for_robot = ranked.iter().any(|r| r.robot.is_some());
     let mut s = format!(
-        "| rank | checkpoint | observation | updates | {instances} instances: success % | collisions | steps |\n|---|---|---|---|---|---|---|\n"
+        "| rank | checkpoint | observation | updates | {instances} instances: success % | collisions | steps |{}\n|---|---|---|---|---|---|---|{}\n",
+        if for_robot {
+            " ideal % | robot % |"
+        } else {
+            ""
+        },
+        if for_robot { "---|---|" } else { "" }
     );
     for (i, r) in ranked.iter().enumerate() {
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {:.2} | {:.3} | {:.1} |\n",
+            "| {} | {} | {} | {} | {:.2} | {:.3} | {:.1} |",
             i + 1,
             r.checkpoint.display(),
             r.observation,
@@ -169,6 +201,14 @@ pub fn rank_table(ranked: &[Ranked], instances: usize) -> String {
             r.score.mean_collisions,
             r.score.mean_steps,
         ));
+        if let Some(robot) = &r.robot {
+            s.push_str(&format!(
+                " {:.2} | {:.2} |",
+                100.0 * r.ideal.success_rate,
+                100.0 * robot.success_rate
+            ));
+        }
+        s.push('\n');
     }
     s
 }

@@ -1,6 +1,8 @@
 //! Where each method breaks as a real robot's conditions worsen: every method on one
-//! fixed slice of the benchmark under one condition at a time (LiDAR noise, beam
-//! dropout, odometry drift, actuation delay), the others at the simulator's defaults;
+//! fixed slice of the benchmark under one condition at a time ([`Condition`]: sensing,
+//! latency, actuators, body, timing, or the `robot` profile whole), the others as the
+//! base conditions set them; instances whose seed path no longer fits a mismatched true
+//! body are left out and listed apart;
 //! and as clearance shrinks: every method on each tier of the sweep benchmark
 //! (`deadend-world benchmark --sweep`), from easy's 13 cm per side to extreme's 2 cm.
 //! Per condition a table (success with its Wilson 95 % interval, collisions, steps) and
@@ -12,129 +14,11 @@ use super::stats::wilson95;
 use super::{Trial, run_all};
 use crate::methods::Method;
 use deadend_common::sim::env::EnvConfig;
-use deadend_common::world::scenario::{Scenario, Tier};
+use deadend_common::world::scenario::Scenario;
+use deadend_common::world::verify::seed_path_fits;
 use serde::{Deserialize, Serialize};
-use std::borrow::Cow;
 
-/// A condition of the sweep and the values it takes (issue 13's grid).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Condition {
-    /// LiDAR range noise σ, m: 0.01 (the simulator's), 0.02, 0.03, 0.05.
-    LidarNoise,
-    /// Probability that a beam returns nothing: 0, 5, 20 %.
-    BeamDropout,
-    /// Odometry error per metre travelled: 0, 1, 3 %.
-    OdometryDrift,
-    /// Control periods between a command and its effect: 0, 1, 2, 3.
-    ActuationDelay,
-    /// Room around the robot per side, m, one value per tier (easy 0.13, medium 0.105,
-    /// hard 0.08, tight 0.04, extreme 0.02): each value runs that tier's instances.
-    Clearance,
-}
-
-/// Clearance per side of each tier in [`Tier::ALL`] with the generator's defaults
-/// (a test holds it to `GeneratorConfig::tier_clearance`).
-const TIER_CLEARANCE: [f64; 5] = [0.13, 0.105, 0.08, 0.04, 0.02];
-
-/// The tier whose clearance per side is `v`.
-fn tier_at(v: f64) -> Option<Tier> {
-    let k = TIER_CLEARANCE.iter().position(|c| *c == v)?;
-    Some(Tier::ALL[k])
-}
-
-impl Condition {
-    pub const ALL: [Condition; 5] = [
-        Condition::LidarNoise,
-        Condition::BeamDropout,
-        Condition::OdometryDrift,
-        Condition::ActuationDelay,
-        Condition::Clearance,
-    ];
-    /// A real robot's conditions: what `deadend-eval sweep` runs when it names none.
-    pub const ROBOT: [Condition; 4] = [
-        Condition::LidarNoise,
-        Condition::BeamDropout,
-        Condition::OdometryDrift,
-        Condition::ActuationDelay,
-    ];
-
-    /// The values swept, in the condition's own unit (the first is the default).
-    pub fn values(self) -> &'static [f64] {
-        match self {
-            Condition::LidarNoise => &[0.01, 0.02, 0.03, 0.05],
-            Condition::BeamDropout => &[0.0, 0.05, 0.20],
-            Condition::OdometryDrift => &[0.0, 0.01, 0.03],
-            Condition::ActuationDelay => &[0.0, 1.0, 2.0, 3.0],
-            Condition::Clearance => &TIER_CLEARANCE,
-        }
-    }
-
-    /// The instances a value runs on: a tier's for clearance, all of them otherwise
-    /// (borrowed: the robot conditions copy nothing).
-    pub fn instances(self, v: f64, scenarios: &[Scenario]) -> Cow<'_, [Scenario]> {
-        match self {
-            Condition::Clearance => {
-                let tier = tier_at(v);
-                Cow::Owned(
-                    scenarios
-                        .iter()
-                        .filter(|s| Some(s.tier) == tier)
-                        .cloned()
-                        .collect(),
-                )
-            }
-            _ => Cow::Borrowed(scenarios),
-        }
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Condition::LidarNoise => "lidar-noise",
-            Condition::BeamDropout => "beam-dropout",
-            Condition::OdometryDrift => "odometry-drift",
-            Condition::ActuationDelay => "actuation-delay",
-            Condition::Clearance => "clearance",
-        }
-    }
-
-    /// The axis label of the plots and tables.
-    pub fn label(self) -> &'static str {
-        match self {
-            Condition::LidarNoise => "LiDAR noise σ, m",
-            Condition::BeamDropout => "beam dropout, %",
-            Condition::OdometryDrift => "odometry drift, % of distance",
-            Condition::ActuationDelay => "actuation delay, control steps",
-            Condition::Clearance => "clearance per side, m (tier)",
-        }
-    }
-
-    /// A value as the label's unit shows it.
-    pub fn show(self, v: f64) -> String {
-        match self {
-            Condition::LidarNoise => format!("{v:.2}"),
-            Condition::BeamDropout | Condition::OdometryDrift => format!("{:.0}", 100.0 * v),
-            Condition::ActuationDelay => format!("{v:.0}"),
-            Condition::Clearance => {
-                format!("{v:.3} ({})", tier_at(v).map_or("?", Tier::name))
-            }
-        }
-    }
-
-    /// `base` with this condition set to `v` (the others as they are).
-    pub fn apply(self, v: f64, base: &EnvConfig) -> EnvConfig {
-        let mut cfg = *base;
-        match self {
-            Condition::LidarNoise => cfg.lidar.noise_std = v,
-            Condition::BeamDropout => cfg.conditions.beam_dropout = v,
-            Condition::OdometryDrift => cfg.conditions.odometry_drift = v,
-            Condition::ActuationDelay => cfg.conditions.actuation_delay = v as u32,
-            // The instances change, not the environment.
-            Condition::Clearance => {}
-        }
-        cfg
-    }
-}
+pub use super::sweep_condition::Condition;
 
 /// One trial of the sweep: the condition, its value and the trial.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -164,20 +48,56 @@ pub struct SweepPoint {
 /// A method's name and how to build one instance of it per worker.
 pub type MethodMaker<'a> = (&'a str, &'a (dyn Fn() -> Box<dyn Method> + Sync));
 
+/// Instances a sweep point left out: their seed path no longer proves them escapable for
+/// the true robot at this value (a body mismatch), so no method is scored on them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Uncertified {
+    pub condition: Condition,
+    pub value: f64,
+    pub of: usize,
+    pub ids: Vec<String>,
+}
+
+/// What a sweep ran, and what it left out.
+#[derive(Debug, Clone, Default)]
+pub struct SweepRun {
+    pub trials: Vec<SweepTrial>,
+    pub uncertified: Vec<Uncertified>,
+}
+
 /// Runs every method on `scenarios` at every value of every condition in `conditions`,
-/// `base` otherwise. `done` is called after each trial.
+/// `base` otherwise, on the instances whose seed path still fits the true robot there
+/// ([`seed_path_fits`]). `done` is called after each trial.
 pub fn run(
     methods: &[MethodMaker<'_>],
     scenarios: &[Scenario],
     base: &EnvConfig,
     conditions: &[Condition],
     done: &(dyn Fn() + Sync),
-) -> Vec<SweepTrial> {
-    let mut out = Vec::new();
+) -> SweepRun {
+    let mut out = SweepRun::default();
     for &c in conditions {
         for &v in c.values() {
             let cfg = c.apply(v, base);
-            let at = c.instances(v, scenarios);
+            let all = c.instances(v, scenarios);
+            let (at, left): (Vec<&Scenario>, Vec<&Scenario>) =
+                all.iter().partition(|s| seed_path_fits(s, &cfg));
+            if !left.is_empty() {
+                tracing::warn!(
+                    condition = c.name(),
+                    value = v,
+                    left_out = left.len(),
+                    of = all.len(),
+                    "instances no longer certified for the true robot"
+                );
+                out.uncertified.push(Uncertified {
+                    condition: c,
+                    value: v,
+                    of: all.len(),
+                    ids: left.iter().map(|s| s.id.clone()).collect(),
+                });
+            }
+            let at: Vec<Scenario> = at.into_iter().cloned().collect();
             if at.is_empty() {
                 continue;
             }
@@ -186,15 +106,36 @@ pub fn run(
                 let trials = run_all(name, *make, &at, &cfg, done);
                 tracing::info!(condition = c.name(), value = v, method = %name,
                     secs = t0.elapsed().as_secs_f64(), "sweep point");
-                out.extend(trials.into_iter().map(|trial| SweepTrial {
-                    condition: c,
-                    value: v,
-                    trial,
-                }));
+                out.trials
+                    .extend(trials.into_iter().map(|trial| SweepTrial {
+                        condition: c,
+                        value: v,
+                        trial,
+                    }));
             }
         }
     }
     out
+}
+
+/// The note under a sweep's tables on the instances it left out (empty without any).
+pub fn uncertified_markdown(left: &[Uncertified]) -> String {
+    if left.is_empty() {
+        return String::new();
+    }
+    let mut s = String::from(
+        "\n### Left out: no longer certified for the true robot\n\n| condition | value | left out |\n|---|---|---|\n",
+    );
+    for u in left {
+        s.push_str(&format!(
+            "| {} | {} | {} of {} |\n",
+            u.condition.label(),
+            u.condition.show(u.value),
+            u.ids.len(),
+            u.of
+        ));
+    }
+    s
 }
 
 /// The points of `trials`, in the order they were run.
@@ -341,7 +282,6 @@ pub fn markdown(points: &[SweepPoint]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use deadend_common::world::generator::GeneratorConfig;
 
     fn point(c: Condition, value: f64, method: &str, successes: usize) -> SweepPoint {
         SweepPoint {
@@ -354,47 +294,6 @@ mod tests {
             wilson: wilson95(successes as u64, 10),
             mean_collisions: 0.0,
             mean_steps: 20.0,
-        }
-    }
-
-    #[test]
-    fn clearance_values_are_the_tiers_and_pick_their_instances() {
-        let cfg = GeneratorConfig::default();
-        for (k, tier) in Tier::ALL.into_iter().enumerate() {
-            let (side, _) = cfg.tier_clearance(tier);
-            assert!((side - TIER_CLEARANCE[k]).abs() < 1e-9, "{tier:?}: {side}");
-        }
-        let specs = deadend_common::world::generator::benchmark_specs(1, 0);
-        let scenarios =
-            deadend_common::world::generator::generate_all(&[specs[0], specs[120]], &cfg).unwrap();
-        let hard = Condition::Clearance.instances(0.08, &scenarios);
-        assert!(!hard.is_empty() && hard.iter().all(|s| s.tier == Tier::Hard));
-        assert!(Condition::Clearance.instances(0.02, &scenarios).is_empty());
-        assert_eq!(
-            Condition::LidarNoise.instances(0.02, &scenarios).len(),
-            scenarios.len()
-        );
-        assert_eq!(Condition::Clearance.show(0.04), "0.040 (tight)");
-    }
-
-    #[test]
-    fn each_condition_sets_only_its_own_field() {
-        let base = EnvConfig::default();
-        for c in Condition::ROBOT {
-            let v = *c.values().last().unwrap();
-            let cfg = c.apply(v, &base);
-            let changed = [
-                cfg.lidar.noise_std != base.lidar.noise_std,
-                cfg.conditions.beam_dropout != base.conditions.beam_dropout,
-                cfg.conditions.odometry_drift != base.conditions.odometry_drift,
-                cfg.conditions.actuation_delay != base.conditions.actuation_delay,
-            ];
-            assert_eq!(changed.iter().filter(|x| **x).count(), 1, "{c:?}");
-            // The first value of each is the simulator's default.
-            let first = c.apply(c.values()[0], &base);
-            assert_eq!(first.lidar.noise_std, base.lidar.noise_std, "{c:?}");
-            assert_eq!(first.conditions, base.conditions, "{c:?}");
-            cfg.conditions.validate().unwrap();
         }
     }
 

@@ -146,10 +146,7 @@ pub fn draw(points: &[SweepPoint], c: Condition, out: &Path) -> anyhow::Result<(
     let x0 = values.iter().copied().fold(f64::INFINITY, f64::min);
     let x1 = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let pad = (x1 - x0).max(1e-9) * 0.05;
-    let scale = |v: f64| match c {
-        Condition::BeamDropout | Condition::OdometryDrift => 100.0 * v,
-        _ => v,
-    };
+    let scale = |v: f64| c.plotted(v);
     let (x0, x1) = (scale(x0 - pad), scale(x1 + pad));
     // The key gets its own column: inside a panel it hid the lines at tight clearance.
     let root = BitMapBackend::new(out, (1250, 1100)).into_drawing_area();

@@ -13,6 +13,7 @@ use crate::methods::learned::{LearnedPolicy, LoadError, load_policy, trained_obs
 use deadend_common::net::checkpoint_store;
 use deadend_common::net::metrics::RoleMetrics;
 use deadend_common::net::metrics_http::MetricsServer;
+use deadend_common::sim::conditions::RobotConditions;
 use deadend_common::sim::env::EnvConfig;
 use deadend_common::sim::observation::Variant;
 use deadend_common::world::generator::{GeneratorConfig, InstanceSpec, generate_all};
@@ -185,6 +186,16 @@ pub struct Scored {
 /// Runs a checkpoint's policy on `scenarios` in today's environment (with the
 /// observation it was trained on), across the current thread pool.
 pub fn score_checkpoint(ckpt: &Path, scenarios: &[Scenario]) -> Result<Scored, LoadError> {
+    score_checkpoint_under(ckpt, scenarios, &RobotConditions::default())
+}
+
+/// [`score_checkpoint`] under `conditions` (every method's environment, the policy fed
+/// the observation its checkpoint names).
+pub fn score_checkpoint_under(
+    ckpt: &Path,
+    scenarios: &[Scenario],
+    conditions: &RobotConditions,
+) -> Result<Scored, LoadError> {
     let weights = load_policy(ckpt)?;
     let observation = trained_observation(ckpt)?;
     let version = weights.version;
@@ -193,6 +204,7 @@ pub fn score_checkpoint(ckpt: &Path, scenarios: &[Scenario]) -> Result<Scored, L
     };
     let env = EnvConfig {
         observation,
+        conditions: *conditions,
         ..EnvConfig::default()
     };
     let trials: Vec<Trial> = run_all("sac", &make, scenarios, &env, &|| {});

@@ -85,21 +85,48 @@ pub struct InstanceArgs {
     pub per_cell: Option<usize>,
 }
 
-/// A real robot's conditions, applied to every method alike (docs/simulator.md).
+/// A real robot's conditions, applied to every method alike (docs/simulator.md): a
+/// profile or file first, then each flag over it.
 #[derive(Debug, Args)]
 pub struct ConditionArgs {
+    /// The conditions of a named profile (`robot`: every condition at a JetAcker-class
+    /// robot's values; `ideal`: none) or of a TOML file with the same keys as a fleet
+    /// file's `[actors.env.conditions]` (deploy/conditions/robot.toml is one).
+    #[arg(long, value_name = "PROFILE|FILE")]
+    pub conditions: Option<String>,
     /// LiDAR range noise σ in metres (default: the simulator's 0.01).
     #[arg(long)]
     pub lidar_noise: Option<f64>,
     /// Probability that a LiDAR beam returns nothing.
-    #[arg(long, default_value_t = 0.0)]
-    pub beam_dropout: f64,
+    #[arg(long)]
+    pub beam_dropout: Option<f64>,
     /// Odometry error per metre travelled, as a fraction (0.01 = 1 %).
-    #[arg(long, default_value_t = 0.0)]
-    pub odometry_drift: f64,
+    #[arg(long)]
+    pub odometry_drift: Option<f64>,
     /// Control periods between a command and its effect.
-    #[arg(long, default_value_t = 0)]
-    pub actuation_delay: u32,
+    #[arg(long)]
+    pub actuation_delay: Option<u32>,
+    /// Fastest the steering angle turns, rad/s (0: at once; a hobby servo 2.15).
+    #[arg(long)]
+    pub steering_slew: Option<f64>,
+    /// Control periods the steering command acts after the speed command.
+    #[arg(long)]
+    pub steering_lag: Option<u32>,
+    /// Largest change of speed, m/s² (0: none).
+    #[arg(long)]
+    pub accel_limit: Option<f64>,
+    /// True wheelbase and width larger, and steering smaller, than assumed, as a fraction.
+    #[arg(long)]
+    pub body_mismatch: Option<f64>,
+    /// The LiDAR turned from where it is assumed, degrees counter-clockwise.
+    #[arg(long)]
+    pub lidar_mount_yaw: Option<f64>,
+    /// The LiDAR shifted left of where it is assumed, metres.
+    #[arg(long)]
+    pub lidar_mount_offset: Option<f64>,
+    /// σ of each control period's length, seconds.
+    #[arg(long)]
+    pub dt_jitter: Option<f64>,
 }
 
 /// What every run over instances shares: output, threads, progress.
@@ -239,6 +266,10 @@ pub struct RankArgs {
     /// Master seed of the ranking slice (neither the validation nor the selection seed).
     #[arg(long, alias = "rank-seed", default_value_t = crate::eval::select::RANK_SEED)]
     pub seed: u64,
+    /// Rank for a robot: each checkpoint's score is the worse of the ideal robot's and
+    /// this profile's or file's (`robot`, or a TOML file of conditions).
+    #[arg(long, value_name = "PROFILE|FILE")]
+    pub conditions: Option<String>,
     /// Write ranking.json and ranking.md into this folder.
     #[arg(long)]
     pub out: Option<PathBuf>,

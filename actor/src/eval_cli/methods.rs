@@ -11,7 +11,7 @@ use crate::methods::teb::{TebMethod, TebMethodConfig};
 use crate::planning::teb::TebGradient;
 use anyhow::{Context, bail};
 use deadend_common::policy::PolicyWeights;
-use deadend_common::sim::conditions::RobotConditions;
+use deadend_common::sim::conditions::{PROFILES, RobotConditions};
 use deadend_common::sim::env::EnvConfig;
 use deadend_common::sim::observation::Variant;
 use deadend_common::world::generator::{
@@ -114,29 +114,73 @@ pub fn sac_weights(a: &PolicyArgs, out: &Path) -> anyhow::Result<(PolicyWeights,
     Ok((w, observation))
 }
 
-/// The simulator under the conditions `--lidar-noise`, `--beam-dropout`,
-/// `--odometry-drift` and `--actuation-delay` name (today's without them).
+/// The simulator under the conditions `--conditions` and the condition flags name
+/// (today's without them): the profile or file first, each flag over it.
 pub fn conditioned_env(a: &ConditionArgs) -> anyhow::Result<EnvConfig> {
     let mut cfg = EnvConfig::default();
+    let mut c = match &a.conditions {
+        None => RobotConditions::default(),
+        Some(name) => conditions_named(name)?,
+    };
     if let Some(sigma) = a.lidar_noise {
-        if !(0.0..=1.0).contains(&sigma) {
-            bail!("--lidar-noise {sigma}: must be a standard deviation in [0, 1] m");
+        c.lidar_noise = Some(sigma);
+    }
+    let set = |slot: &mut f64, v: Option<f64>| {
+        if let Some(v) = v {
+            *slot = v;
         }
+    };
+    set(&mut c.beam_dropout, a.beam_dropout);
+    set(&mut c.odometry_drift, a.odometry_drift);
+    set(&mut c.steering_slew, a.steering_slew);
+    set(&mut c.accel_limit, a.accel_limit);
+    set(&mut c.body_mismatch, a.body_mismatch);
+    set(&mut c.lidar_mount_yaw_deg, a.lidar_mount_yaw);
+    set(&mut c.lidar_mount_offset, a.lidar_mount_offset);
+    set(&mut c.dt_jitter, a.dt_jitter);
+    c.actuation_delay = a.actuation_delay.unwrap_or(c.actuation_delay);
+    c.steering_lag = a.steering_lag.unwrap_or(c.steering_lag);
+    c.validate().map_err(|e| {
+        // `conditions.beam_dropout = 2: …` reads as the flag `--beam-dropout`.
+        let (key, rest) = e
+            .trim_start_matches("conditions.")
+            .split_once(' ')
+            .unwrap_or((&e, ""));
+        let flag = key.trim_end_matches("_deg").replace('_', "-");
+        anyhow::anyhow!("--{flag} {rest}")
+    })?;
+    // The LiDAR's own σ carries the noise, so every method and the sweep see one value.
+    if let Some(sigma) = c.lidar_noise.take() {
         cfg.lidar.noise_std = sigma;
     }
-    cfg.conditions = RobotConditions {
-        beam_dropout: a.beam_dropout,
-        odometry_drift: a.odometry_drift,
-        actuation_delay: a.actuation_delay,
-        actuation_delay_max: 0,
-    };
-    cfg.conditions.validate().map_err(|e| {
-        anyhow::anyhow!(
-            "--{}",
-            e.trim_start_matches("conditions.").replacen('_', "-", 1)
-        )
-    })?;
+    cfg.conditions = c;
     Ok(cfg)
+}
+
+/// The conditions `--conditions NAME` names: a profile, else a file of them.
+pub fn conditions_named(name: &str) -> anyhow::Result<RobotConditions> {
+    let c = match RobotConditions::profile(name) {
+        Some(p) => p,
+        None => read_conditions(Path::new(name)).with_context(|| {
+            format!(
+                "--conditions {name}: not a profile ({}) nor a readable conditions file",
+                PROFILES.join(", ")
+            )
+        })?,
+    };
+    c.validate()
+        .map_err(|e| anyhow::anyhow!("--conditions {name}: {e}"))?;
+    if c.randomise {
+        bail!(
+            "--conditions {name}: randomise is for training; an evaluation runs fixed conditions"
+        );
+    }
+    Ok(c)
+}
+
+/// Conditions from a TOML file with the keys of [`RobotConditions`].
+fn read_conditions(path: &Path) -> anyhow::Result<RobotConditions> {
+    Ok(deadend_common::config::file::load(Some(path))?)
 }
 
 /// Builds one instance of a method for each worker.
@@ -214,5 +258,55 @@ fn fine_hybrid_astar(
         heuristic_clearance: robot.width / 2.0 - resolution * std::f64::consts::FRAC_1_SQRT_2,
         max_expansions: 4 * search.max_expansions,
         ..search
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_robot_profile_file_is_the_built_in_profile() {
+        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/conditions/robot.toml");
+        assert_eq!(
+            conditions_named(file.to_str().unwrap()).unwrap(),
+            RobotConditions::robot()
+        );
+        assert!(conditions_named("ideal").unwrap().is_ideal());
+    }
+
+    #[test]
+    fn bad_conditions_are_refused_by_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let bad = |text: &str| {
+            let f = dir.path().join("c.toml");
+            std::fs::write(&f, text).unwrap();
+            format!("{:#}", conditions_named(f.to_str().unwrap()).unwrap_err())
+        };
+        assert!(bad("steering_slew = -2.0\n").contains("steering_slew"));
+        assert!(bad("servo_speed = 2.0\n").contains("servo_speed"));
+        assert!(bad("randomise = true\n").contains("randomise is for training"));
+        let e = format!("{:#}", conditions_named("no-such-profile").unwrap_err());
+        assert!(e.contains("ideal, robot"), "{e}");
+        // A flag over a profile: the flag wins, the rest stay the profile's.
+        let args = ConditionArgs {
+            conditions: Some("robot".into()),
+            lidar_noise: None,
+            beam_dropout: None,
+            odometry_drift: None,
+            actuation_delay: Some(0),
+            steering_slew: None,
+            steering_lag: None,
+            accel_limit: None,
+            body_mismatch: None,
+            lidar_mount_yaw: None,
+            lidar_mount_offset: None,
+            dt_jitter: None,
+        };
+        let cfg = conditioned_env(&args).unwrap();
+        assert_eq!(cfg.conditions.actuation_delay, 0);
+        assert_eq!(cfg.conditions.steering_lag, 1);
+        assert_eq!(cfg.lidar.noise_std, 0.02, "the profile's σ is the LiDAR's");
+        assert_eq!(cfg.conditions.lidar_noise, None);
     }
 }

@@ -173,10 +173,18 @@ pub fn sweep(a: &SweepArgs) -> anyhow::Result<()> {
     let bar = progress_bar(t.output.no_progress, (runs * refs.len()) as u64);
     bar.set_prefix("sweep");
     let t0 = Instant::now();
-    let trials = eval::sweep::run(&refs, &p.scenarios, &p.cfg, &conditions, &|| bar.inc(1));
+    let run = eval::sweep::run(&refs, &p.scenarios, &p.cfg, &conditions, &|| bar.inc(1));
     bar.finish_and_clear();
+    let trials = run.trials;
     let out = &t.output.out;
     let mut md = eval::sweep_report::write(&trials, out)?;
+    md.push_str(&eval::sweep::uncertified_markdown(&run.uncertified));
+    if !run.uncertified.is_empty() {
+        std::fs::write(
+            out.join("uncertified.json"),
+            serde_json::to_string_pretty(&run.uncertified)?,
+        )?;
+    }
     md.push_str(&format!(
         "\nWall time: {:.1} s for {} trials.\n",
         t0.elapsed().as_secs_f64(),
@@ -295,7 +303,12 @@ pub fn rank(a: &RankArgs) -> anyhow::Result<()> {
     }
     let t0 = Instant::now();
     let scenarios = training_slice(&a.slice, "--instances", a.instances, a.seed)?;
-    let ranked = eval::select::rank(&a.checkpoints, &scenarios)?;
+    let robot = a
+        .conditions
+        .as_deref()
+        .map(super::methods::conditions_named)
+        .transpose()?;
+    let ranked = eval::select::rank(&a.checkpoints, &scenarios, robot.as_ref())?;
     let table = eval::select::rank_table(&ranked, scenarios.len());
     println!("{table}");
     if let Some(out) = &a.out {

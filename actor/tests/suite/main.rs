@@ -3,3 +3,4 @@
 
 mod actor;
 mod eval;
+mod shipped_digest;

@@ -1,15 +1,20 @@
-//! What a real robot adds to a perfect simulator: LiDAR beams that return nothing,
-//! odometry that drifts with the distance travelled, and commands that take effect some
-//! control periods late. All are off by default, so the default benchmark, training and
+//! What a real robot adds to a perfect simulator: LiDAR beams that return nothing, range
+//! noise and a mount a little off, odometry that drifts with the distance travelled,
+//! commands that take effect some control periods late, actuators that take time
+//! ([`super::actuator`]), a body a few per cent off the assumed one, and control periods
+//! of uneven length. All are off by default, so the default benchmark, training and
 //! evaluation are the ideal simulator's, byte for byte; an evaluation names the ones it
-//! sweeps (range noise is the LiDAR's own `noise_std`).
+//! sweeps, or a profile ([`RobotConditions::robot`]).
 
 use crate::geometry::{Pose, wrap_angle};
+use crate::sim::kinematics::RobotSpec;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
-use std::collections::VecDeque;
 
-/// The conditions of one episode; every default is the value shown.
+/// The conditions of one episode; every default is the value shown. The robot splits in
+/// two here: the *assumed* robot ([`EnvConfig::robot`](super::env::EnvConfig), which
+/// the observation and the planners are built for) and the *true* robot the simulator
+/// moves ([`RobotConditions::true_robot`] and the actuator settings below).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RobotConditions {
@@ -26,42 +31,125 @@ pub struct RobotConditions {
     /// draws its delay uniformly from `actuation_delay..=actuation_delay_max` (0: the
     /// delay is `actuation_delay` in every episode).
     pub actuation_delay_max: u32,
+    /// The LiDAR's range noise σ, m, in place of the LiDAR's own `noise_std` (unset).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lidar_noise: Option<f64>,
+    /// Fastest the steering angle turns toward its command, rad/s (0: at once). A hobby
+    /// servo: 2.15, its 0.645 rad of travel in 0.3 s.
+    pub steering_slew: f64,
+    /// Control periods the steering command waits after the speed command takes effect
+    /// (0): a servo behind its own driver acts on the previous period's angle.
+    pub steering_lag: u32,
+    /// Largest change of speed, m/s² (0: none): |v_t − v_{t−1}| ≤ a·dt.
+    pub accel_limit: f64,
+    /// The true robot's wheelbase and width larger, and its steering angle at full
+    /// command smaller, by this fraction than the assumed robot's (0; 0.03 = 3 %).
+    pub body_mismatch: f64,
+    /// The LiDAR turned this far counter-clockwise from where it is assumed, degrees (0).
+    pub lidar_mount_yaw_deg: f64,
+    /// The LiDAR this far to the left of where it is assumed, m (0).
+    pub lidar_mount_offset: f64,
+    /// σ of each control period's length, s (0): each step lasts dt + σ·N(0, 1), kept
+    /// within [dt/2, 3dt/2]; the policy still acts at every step.
+    pub dt_jitter: f64,
+    /// Domain randomisation for training (false): each episode draws its conditions, all
+    /// off with probability `ideal_share`, otherwise each one on its own uniformly
+    /// between off and the value set here (whole periods for the delay and the lag).
+    pub randomise: bool,
+    /// The share of randomised episodes that run the ideal robot (0).
+    pub ideal_share: f64,
 }
 
 /// The largest actuation delay accepted, control periods (5 s at 10 Hz).
 pub const MAX_ACTUATION_DELAY: u32 = 50;
 
+/// A named set of conditions (`--conditions NAME`): `ideal` (all off) or `robot`.
+pub const PROFILES: [&str; 2] = ["ideal", "robot"];
+
 impl RobotConditions {
+    /// A JetAcker-class robot: every condition at once, at the values in
+    /// docs/simulator.md "The robot profile" (`deploy/conditions/robot.toml` holds the
+    /// same values as a file to copy).
+    pub fn robot() -> Self {
+        Self {
+            beam_dropout: 0.05,
+            odometry_drift: 0.01,
+            actuation_delay: 2,
+            lidar_noise: Some(0.02),
+            steering_slew: 2.15,
+            steering_lag: 1,
+            accel_limit: 1.0,
+            body_mismatch: 0.03,
+            lidar_mount_yaw_deg: 2.0,
+            lidar_mount_offset: 0.01,
+            dt_jitter: 0.01,
+            ..Self::default()
+        }
+    }
+
+    /// The profile called `name`, if there is one.
+    pub fn profile(name: &str) -> Option<Self> {
+        match name {
+            "ideal" => Some(Self::default()),
+            "robot" => Some(Self::robot()),
+            _ => None,
+        }
+    }
+
     /// Whether every condition is off (the ideal simulator).
     pub fn is_ideal(&self) -> bool {
         *self == Self::default()
     }
 
+    /// Whether the actuators follow commands at once (no slew, lag or acceleration limit).
+    pub fn instant_actuators(&self) -> bool {
+        self.steering_slew == 0.0 && self.steering_lag == 0 && self.accel_limit == 0.0
+    }
+
+    /// The robot the simulator moves, given the one assumed: wheelbase and width ×(1 + m),
+    /// steering angle at full command ×(1 − m), for m = `body_mismatch`.
+    pub fn true_robot(&self, assumed: &RobotSpec) -> RobotSpec {
+        let m = self.body_mismatch;
+        if m == 0.0 {
+            return *assumed;
+        }
+        RobotSpec {
+            wheelbase: assumed.wheelbase * (1.0 + m),
+            width: assumed.width * (1.0 + m),
+            max_steer: assumed.max_steer * (1.0 - m),
+            ..*assumed
+        }
+    }
+
     /// Refuses values no robot has, naming the field and the accepted range.
     pub fn validate(&self) -> Result<(), String> {
-        if !(0.0..=1.0).contains(&self.beam_dropout) {
-            return Err(format!(
-                "conditions.beam_dropout = {}: must be a probability in [0, 1]",
-                self.beam_dropout
-            ));
-        }
-        if !(0.0..=0.5).contains(&self.odometry_drift) {
-            return Err(format!(
-                "conditions.odometry_drift = {}: must be a fraction of the distance in [0, 0.5]",
-                self.odometry_drift
-            ));
-        }
-        if self.actuation_delay > MAX_ACTUATION_DELAY {
-            return Err(format!(
-                "conditions.actuation_delay = {}: at most {MAX_ACTUATION_DELAY} control periods",
-                self.actuation_delay
-            ));
-        }
-        if self.actuation_delay_max > MAX_ACTUATION_DELAY {
-            return Err(format!(
-                "conditions.actuation_delay_max = {}: at most {MAX_ACTUATION_DELAY} control periods",
-                self.actuation_delay_max
-            ));
+        let range = |name: &str, v: f64, lo: f64, hi: f64, what: &str| {
+            if (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(format!(
+                    "conditions.{name} = {v}: must be {what} in [{lo}, {hi}]"
+                ))
+            }
+        };
+        range("beam_dropout", self.beam_dropout, 0.0, 1.0, "a probability")?;
+        range(
+            "odometry_drift",
+            self.odometry_drift,
+            0.0,
+            0.5,
+            "a fraction of the distance",
+        )?;
+        for (name, v) in [
+            ("actuation_delay", self.actuation_delay),
+            ("actuation_delay_max", self.actuation_delay_max),
+            ("steering_lag", self.steering_lag),
+        ] {
+            if v > MAX_ACTUATION_DELAY {
+                return Err(format!(
+                    "conditions.{name} = {v}: at most {MAX_ACTUATION_DELAY} control periods"
+                ));
+            }
         }
         if self.actuation_delay_max != 0 && self.actuation_delay_max < self.actuation_delay {
             return Err(format!(
@@ -69,6 +157,46 @@ impl RobotConditions {
                 self.actuation_delay_max, self.actuation_delay
             ));
         }
+        if let Some(s) = self.lidar_noise {
+            range("lidar_noise", s, 0.0, 1.0, "a standard deviation in metres")?;
+        }
+        range(
+            "steering_slew",
+            self.steering_slew,
+            0.0,
+            100.0,
+            "a rate in rad/s (0: instant)",
+        )?;
+        range(
+            "accel_limit",
+            self.accel_limit,
+            0.0,
+            100.0,
+            "an acceleration in m/s² (0: none)",
+        )?;
+        range("body_mismatch", self.body_mismatch, -0.2, 0.2, "a fraction")?;
+        range(
+            "lidar_mount_yaw_deg",
+            self.lidar_mount_yaw_deg,
+            -30.0,
+            30.0,
+            "an angle in degrees",
+        )?;
+        range(
+            "lidar_mount_offset",
+            self.lidar_mount_offset,
+            -0.1,
+            0.1,
+            "a distance in metres",
+        )?;
+        range(
+            "dt_jitter",
+            self.dt_jitter,
+            0.0,
+            0.05,
+            "a standard deviation in seconds",
+        )?;
+        range("ideal_share", self.ideal_share, 0.0, 1.0, "a probability")?;
         Ok(())
     }
 
@@ -81,6 +209,53 @@ impl RobotConditions {
         } else {
             self.actuation_delay
         }
+    }
+
+    /// This episode's conditions: these, or with `randomise` a draw (see there). Draws
+    /// nothing unless `randomise`, so fixed conditions leave `rng`'s stream as it was.
+    pub fn draw<R: Rng>(&self, rng: &mut R) -> Self {
+        if !self.randomise {
+            return *self;
+        }
+        let fixed = Self {
+            randomise: false,
+            ideal_share: 0.0,
+            ..*self
+        };
+        if rng.random::<f64>() < self.ideal_share {
+            return Self::default();
+        }
+        let mut u = |x: f64| x * rng.random::<f64>();
+        let lidar_noise = fixed.lidar_noise.map(&mut u);
+        let mut out = Self {
+            beam_dropout: u(fixed.beam_dropout),
+            odometry_drift: u(fixed.odometry_drift),
+            lidar_noise,
+            steering_slew: 0.0,
+            accel_limit: 0.0,
+            body_mismatch: u(fixed.body_mismatch),
+            lidar_mount_yaw_deg: u(fixed.lidar_mount_yaw_deg),
+            lidar_mount_offset: u(fixed.lidar_mount_offset),
+            dt_jitter: u(fixed.dt_jitter),
+            ..fixed
+        };
+        // A slew or acceleration limit is milder the larger it is: draw its inverse, the
+        // time a full swing takes, as a fraction t of the value set's; under 1/20 of it
+        // the swing ends within a period anyway, so the actuator is instant.
+        let slower = |limit: f64, t: f64| if t < 0.05 { 0.0 } else { limit / t };
+        if fixed.steering_slew > 0.0 {
+            let t = rng.random::<f64>();
+            out.steering_slew = slower(fixed.steering_slew, t);
+        }
+        if fixed.accel_limit > 0.0 {
+            let t = rng.random::<f64>();
+            out.accel_limit = slower(fixed.accel_limit, t);
+        }
+        out.actuation_delay =
+            rng.random_range(0..=fixed.actuation_delay.max(fixed.actuation_delay_max));
+        out.actuation_delay_max = 0;
+        out.steering_lag = rng.random_range(0..=fixed.steering_lag);
+        out
     }
 }
 
@@ -153,32 +328,6 @@ impl Odometry {
     }
 }
 
-/// Commands waiting to take effect: `delay` periods late, zero before the first.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct ActuationDelay {
-    pending: VecDeque<[f32; 2]>,
-    delay: usize,
-}
-
-impl ActuationDelay {
-    pub fn new(delay: u32) -> Self {
-        let delay = delay as usize;
-        Self {
-            pending: std::iter::repeat_n([0.0; 2], delay).collect(),
-            delay,
-        }
-    }
-
-    /// Queues `command` and returns the one that acts now.
-    pub fn push(&mut self, command: [f32; 2]) -> [f32; 2] {
-        if self.delay == 0 {
-            return command;
-        }
-        self.pending.push_back(command);
-        self.pending.pop_front().expect("delay ≥ 1 commands queued")
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -221,15 +370,6 @@ mod tests {
         drop_beams(&mut r, 0.2, &mut rng);
         let dropped = r.iter().filter(|x| x.is_infinite()).count() as f64 / r.len() as f64;
         assert!((dropped - 0.2).abs() < 0.005, "{dropped}");
-    }
-
-    #[test]
-    fn a_delayed_command_acts_that_many_periods_late() {
-        let mut d = ActuationDelay::new(2);
-        let out: Vec<_> = (1..=4).map(|i| d.push([i as f32, 0.0])[0]).collect();
-        assert_eq!(out, [0.0, 0.0, 1.0, 2.0]);
-        let mut none = ActuationDelay::new(0);
-        assert_eq!(none.push([0.5, -0.5]), [0.5, -0.5]);
     }
 
     #[test]

@@ -7,8 +7,10 @@
 //! episode as a crash. Reaching within `goal_radius` of the goal ends it as a success.
 //! Both are *terminated*; running out of `max_steps` is *truncated*.
 
-use crate::geometry::{Pose, Vec2};
-use crate::sim::conditions::{ActuationDelay, Odometry, RobotConditions, drop_beams};
+use crate::geometry::{Pose, Vec2, wrap_angle};
+use crate::sim::actuator::{ActuationDelay, Actuator};
+use crate::sim::conditions::{Odometry, RobotConditions, drop_beams};
+use crate::sim::gaussian::StandardNormal32;
 use crate::sim::kinematics::{Command, RobotSpec, Twist};
 use crate::sim::lidar::{Lidar, LidarSpec};
 use crate::sim::observation::{self, OBS_DIM, Variant};
@@ -43,9 +45,11 @@ pub struct EnvConfig {
     /// bin minima of 9° for the paper's 20 minima and 20 maxima of 18°). Evaluators take
     /// it from the checkpoint; it changes no dynamics.
     pub observation: Variant,
-    /// Dropped beams, odometry drift and actuation delay (all off; evaluation settings,
-    /// see [`RobotConditions`]). The policy and the planners see the drifting odometry;
-    /// reward, collisions and the goal use the true pose.
+    /// A real robot's conditions (all off; see [`RobotConditions`]). `robot` above is
+    /// the robot assumed, which the observation and the planners are built for; these
+    /// make the true one. The policy and the planners see the drifting odometry and the
+    /// scan from the true mount; reward, collisions and the goal use the true pose and
+    /// body.
     pub conditions: RobotConditions,
 }
 
@@ -119,6 +123,15 @@ pub struct DeadEndEnv {
     /// Draws dropped beams and the odometry error: a stream of its own, so the LiDAR
     /// noise of an episode is the same with conditions on or off.
     conditions_rng: Xoshiro256PlusPlus,
+    /// Draws each control period's length under `dt_jitter`: a stream of its own, so
+    /// jitter leaves the dropped beams and the odometry error as they were.
+    dynamics_rng: Xoshiro256PlusPlus,
+    normal: StandardNormal32,
+    /// This episode's conditions (a draw of `cfg.conditions` when they randomise).
+    episode: RobotConditions,
+    /// The robot the simulator moves: the assumed `cfg.robot` unless the body mismatches.
+    true_robot: RobotSpec,
+    actuator: Actuator,
     ranges: Vec<f32>,
     /// [`observation::body_ranges`] for the clearance variant (empty for the others).
     body: Vec<f32>,
@@ -128,6 +141,8 @@ pub struct DeadEndEnv {
     odometry: Odometry,
     delay: ActuationDelay,
     prev: Twist,
+    /// The (sanitised) commands sent one and two periods ago, for the commands variant.
+    sent: [[f32; 2]; 2],
     collisions: u32,
     steps: u32,
     done: bool,
@@ -139,6 +154,11 @@ impl DeadEndEnv {
             lidar: Lidar::new(cfg.lidar),
             rng: Xoshiro256PlusPlus::seed_from_u64(0),
             conditions_rng: Xoshiro256PlusPlus::seed_from_u64(0),
+            dynamics_rng: Xoshiro256PlusPlus::seed_from_u64(0),
+            normal: StandardNormal32::default(),
+            episode: cfg.conditions,
+            true_robot: cfg.conditions.true_robot(&cfg.robot),
+            actuator: Actuator::new(cfg.conditions.true_robot(&cfg.robot), &cfg.conditions),
             ranges: Vec::with_capacity(cfg.lidar.beams),
             body: if cfg.observation.measures_clearance() {
                 observation::body_ranges(&cfg.robot, cfg.lidar.mount_x, cfg.lidar.beams)
@@ -150,6 +170,7 @@ impl DeadEndEnv {
             odometry: Odometry::new(task.start, 0.0, &mut Xoshiro256PlusPlus::seed_from_u64(0)),
             delay: ActuationDelay::new(cfg.conditions.actuation_delay),
             prev: Twist::default(),
+            sent: [[0.0; 2]; 2],
             collisions: 0,
             steps: 0,
             done: false,
@@ -191,12 +212,20 @@ impl DeadEndEnv {
     pub fn reset(&mut self, seed: u64) -> [f32; OBS_DIM] {
         self.rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         self.conditions_rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0xC0D1_7105);
+        self.dynamics_rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0xD7_1177E4);
         self.pose = self.task.start;
-        let c = self.cfg.conditions;
+        // Draws nothing unless the conditions randomise, so fixed ones keep the stream.
+        let c = self.cfg.conditions.draw(&mut self.conditions_rng);
+        self.episode = c;
         self.odometry = Odometry::new(self.pose, c.odometry_drift, &mut self.conditions_rng);
         // Drawn after the odometry error, so randomising the delay leaves that unchanged.
         self.delay = ActuationDelay::new(c.draw_actuation_delay(&mut self.conditions_rng));
+        self.true_robot = c.true_robot(&self.cfg.robot);
+        self.actuator = Actuator::new(self.true_robot, &c);
+        self.lidar
+            .set_noise_std(c.lidar_noise.unwrap_or(self.cfg.lidar.noise_std));
         self.prev = Twist::default();
+        self.sent = [[0.0; 2]; 2];
         self.collisions = 0;
         self.steps = 0;
         self.done = false;
@@ -205,15 +234,12 @@ impl DeadEndEnv {
 
     fn observe(&mut self) -> [f32; OBS_DIM] {
         let mut obs = [0.0f32; OBS_DIM];
-        self.lidar.scan_into(
-            &self.task.field,
-            &self.pose,
-            &mut self.rng,
-            &mut self.ranges,
-        );
+        let sensor = self.sensor_pose();
+        self.lidar
+            .scan_into(&self.task.field, &sensor, &mut self.rng, &mut self.ranges);
         drop_beams(
             &mut self.ranges,
-            self.cfg.conditions.beam_dropout,
+            self.episode.beam_dropout,
             &mut self.conditions_rng,
         );
         let scan = if self.body.is_empty() {
@@ -237,6 +263,10 @@ impl DeadEndEnv {
             self.prev,
             &mut obs,
         );
+        if self.cfg.observation.recalls_commands() {
+            let [last, before] = self.sent;
+            obs[observation::COMMANDS].copy_from_slice(&[last[0], last[1], before[0], before[1]]);
+        }
         if self.cfg.observation.counts_contacts() {
             // k / K: the blocked steps so far over the limit that ends the episode.
             obs[observation::CONTACTS] =
@@ -245,14 +275,46 @@ impl DeadEndEnv {
         obs
     }
 
-    /// Whether moving from `from` under `twist` for one period touches an obstacle.
-    fn blocked(&self, from: &Pose, twist: Twist) -> bool {
-        let robot = &self.cfg.robot;
+    /// Where the scan is cast from: a pose whose LiDAR, mounted `lidar.mount_x` ahead as
+    /// assumed, sits where the true one does (turned by the mount's yaw, shifted by its
+    /// offset); the robot's own pose when the mount is as assumed.
+    fn sensor_pose(&self) -> Pose {
+        let c = &self.episode;
+        if c.lidar_mount_yaw_deg == 0.0 && c.lidar_mount_offset == 0.0 {
+            return self.pose;
+        }
+        let mx = self.cfg.lidar.mount_x;
+        let at = self.pose.transform(Vec2::new(mx, c.lidar_mount_offset));
+        let theta = self.pose.theta + c.lidar_mount_yaw_deg.to_radians();
+        Pose::new(
+            at.x - mx * theta.cos(),
+            at.y - mx * theta.sin(),
+            wrap_angle(theta),
+        )
+    }
+
+    /// This control period's length: dt, or under jitter a draw of dt + σ·N(0, 1) kept
+    /// within [dt/2, 3dt/2].
+    fn period(&mut self) -> f64 {
+        let dt = self.true_robot.dt;
+        let sigma = self.episode.dt_jitter;
+        if sigma > 0.0 {
+            let z = f64::from(self.normal.sample(&mut self.dynamics_rng));
+            (dt + sigma * z).clamp(0.5 * dt, 1.5 * dt)
+        } else {
+            dt
+        }
+    }
+
+    /// Whether the true body moving from `from` under `twist` for `dt` s touches an
+    /// obstacle.
+    fn blocked(&self, from: &Pose, twist: Twist, dt: f64) -> bool {
+        let robot = &self.true_robot;
         let reach = (robot.length - robot.rear_overhang).hypot(robot.width / 2.0);
-        let travel = (twist.v.abs() + twist.omega.abs() * reach) * robot.dt;
+        let travel = (twist.v.abs() + twist.omega.abs() * reach) * dt;
         let n = ((travel / self.cfg.collision_substep).ceil() as usize).max(1);
         (1..=n).any(|j| {
-            let p = robot.integrate(from, twist, robot.dt * j as f64 / n as f64);
+            let p = robot.integrate(from, twist, dt * j as f64 / n as f64);
             self.task.field.collides(&robot.footprint(&p))
         })
     }
@@ -262,19 +324,22 @@ impl DeadEndEnv {
     /// builds and returns a zero-reward terminal outcome otherwise.
     pub fn step(&mut self, action: [f32; 2]) -> StepOutcome {
         debug_assert!(!self.done, "step() on a finished episode: call reset()");
-        let robot = self.cfg.robot;
+        let sent = Command::new(action[0] as f64, action[1] as f64).sanitized();
+        self.sent = [[sent.v as f32, sent.steer as f32], self.sent[0]];
         let action = self.delay.push(action);
         let cmd = Command::new(action[0] as f64, action[1] as f64).sanitized();
-        let twist = robot.twist(cmd);
+        let dt = self.period();
+        let twist = self.actuator.act(cmd, dt);
         let (d_before, _) = observation::goal_bearing(&self.pose, self.task.goal);
         let collided = if self.done {
             false
-        } else if self.blocked(&self.pose, twist) {
+        } else if self.blocked(&self.pose, twist, dt) {
             self.collisions += 1;
+            self.actuator.stopped();
             true
         } else {
             let before = self.pose;
-            self.pose = robot.integrate(&self.pose, twist, robot.dt);
+            self.pose = self.true_robot.integrate(&self.pose, twist, dt);
             self.odometry.advance(&before, &self.pose);
             false
         };

@@ -97,6 +97,11 @@ impl Lidar {
         &self.spec
     }
 
+    /// Changes the range noise σ, m, for the scans to come.
+    pub fn set_noise_std(&mut self, sigma: f64) {
+        self.spec.noise_std = sigma;
+    }
+
     /// Casts every beam from the sensor on a robot at `pose` and writes ranges into
     /// `out` (resized to the beam count). `rng` draws the noise when σ > 0.
     // One function of about 125 lines on purpose, the one exception to the project's

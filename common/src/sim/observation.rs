@@ -31,7 +31,12 @@
 //!   up to 2.3 cm, more than the 2 cm an extreme dead end leaves a side;
 //! - [`Variant::ClearanceContact`]: the clearance variant's 45 and the contact
 //!   variant's 46th number, for the paper's tiers, where the count is what lets a
-//!   deterministic policy leave a blocked state.
+//!   deterministic policy leave a blocked state;
+//! - [`Variant::ClearanceCommands`]: clearance-contact's, with the scan in 36 bins of
+//!   10° and the four slots freed holding the commands (v̂, δ̂) the policy sent one and
+//!   two periods ago ([`COMMANDS`]). A robot whose commands act late, or whose steering
+//!   lags its speed, is still executing them; the measured motion shows only what has
+//!   acted. The goal, motion and count keep their indices.
 
 use crate::geometry::{Pose, Vec2, wrap_angle};
 use crate::sim::kinematics::{RobotSpec, Twist};
@@ -77,10 +82,13 @@ pub enum Variant {
     /// Clearance's 45 and the episode's blocked steps over the collision limit.
     #[serde(rename = "clearance-contact")]
     ClearanceContact,
+    /// Clearance-contact's with 36 bins of 10° and the last two commands sent.
+    #[serde(rename = "clearance-commands")]
+    ClearanceCommands,
 }
 
 impl Variant {
-    pub const ALL: [Variant; 7] = [
+    pub const ALL: [Variant; 8] = [
         Variant::Paper,
         Variant::Odometry,
         Variant::Contact,
@@ -88,6 +96,7 @@ impl Variant {
         Variant::MinimaContact,
         Variant::Clearance,
         Variant::ClearanceContact,
+        Variant::ClearanceCommands,
     ];
 
     /// The layout's name in checkpoints (`trained_with.observation`).
@@ -100,6 +109,7 @@ impl Variant {
             Variant::MinimaContact => "minima40-contact-46",
             Variant::Clearance => "clearance40-odometry-45",
             Variant::ClearanceContact => "clearance40-contact-46",
+            Variant::ClearanceCommands => "clearance36-commands2-contact-46",
         }
     }
 
@@ -113,13 +123,24 @@ impl Variant {
     pub fn counts_contacts(self) -> bool {
         matches!(
             self,
-            Variant::Contact | Variant::MinimaContact | Variant::ClearanceContact
+            Variant::Contact
+                | Variant::MinimaContact
+                | Variant::ClearanceContact
+                | Variant::ClearanceCommands
         )
+    }
+
+    /// Whether slots [`COMMANDS`] hold the last two commands sent.
+    pub fn recalls_commands(self) -> bool {
+        self == Variant::ClearanceCommands
     }
 
     /// Whether the scan is binned as clearances from the body ([`body_ranges`]).
     pub fn measures_clearance(self) -> bool {
-        matches!(self, Variant::Clearance | Variant::ClearanceContact)
+        matches!(
+            self,
+            Variant::Clearance | Variant::ClearanceContact | Variant::ClearanceCommands
+        )
     }
 
     /// How the scan fills slots 0–39: the number of bins, and whether each bin's maximum
@@ -131,6 +152,7 @@ impl Variant {
             | Variant::Clearance
             | Variant::ClearanceContact => (MINIMA_BINS, false),
             Variant::Paper | Variant::Odometry | Variant::Contact => (LIDAR_BINS, true),
+            Variant::ClearanceCommands => (COMMAND_BINS, false),
         }
     }
 
@@ -165,6 +187,10 @@ pub const CONTACTS: usize = PAPER_DIM;
 /// The minima variant's LiDAR bins: twice the paper's, filling the slots of its minima
 /// and maxima.
 pub const MINIMA_BINS: usize = 2 * LIDAR_BINS;
+/// The commands variant's LiDAR bins (10° each), leaving four of the 40 scan slots.
+pub const COMMAND_BINS: usize = 36;
+/// Slots of the commands variant's (v̂, δ̂) sent one period ago, then two periods ago.
+pub const COMMANDS: std::ops::Range<usize> = COMMAND_BINS..MINIMA_BINS;
 
 /// Clipping distance for ranges, m (paper: 4.0).
 pub const RANGE_CLIP: f32 = 4.0;
@@ -205,7 +231,7 @@ pub fn goal_bearing(pose: &Pose, goal: Vec2) -> (f64, f64) {
 
 /// Writes a layout's 45 numbers for a scan, pose, goal and previous twist into `out`
 /// (the slots past them are left as they are). `ranges.len()` must be a multiple of 40
-/// (360 beams: bins of 18, or of 9 for the minima layouts).
+/// (360 beams: bins of 18, 9 for the minima layouts, 10 for the commands one).
 pub fn build(
     variant: Variant,
     ranges: &[f32],
@@ -280,7 +306,8 @@ mod tests {
             [
                 Variant::Contact,
                 Variant::MinimaContact,
-                Variant::ClearanceContact
+                Variant::ClearanceContact,
+                Variant::ClearanceCommands
             ]
         );
         assert_eq!(
@@ -293,7 +320,16 @@ mod tests {
             .into_iter()
             .filter(|v| v.measures_clearance())
             .collect();
-        assert_eq!(measuring, [Variant::Clearance, Variant::ClearanceContact]);
+        assert_eq!(
+            measuring,
+            [
+                Variant::Clearance,
+                Variant::ClearanceContact,
+                Variant::ClearanceCommands
+            ]
+        );
+        assert_eq!(Variant::ClearanceCommands.dim(), OBS_DIM);
+        assert_eq!(Variant::ClearanceCommands.scan_bins(), (36, false));
         assert_eq!(Variant::ClearanceContact.dim(), OBS_DIM);
         assert_eq!(
             Variant::ClearanceContact.scan_bins(),

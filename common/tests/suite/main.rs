@@ -7,6 +7,7 @@ mod generator;
 mod python_interop;
 #[cfg(feature = "net")]
 mod replay_client;
+mod robot_conditions;
 mod simulator;
 #[cfg(feature = "net")]
 mod transport;

@@ -714,7 +714,7 @@ fn lidar_matches_brute_force_on_generated_instances() {
 }
 
 /// A 10 m square room, so every beam has a return, with the goal 3 m ahead of the start.
-fn square_room_task() -> Arc<Task> {
+pub(crate) fn square_room_task() -> Arc<Task> {
     let c = [(-5.0, -5.0), (5.0, -5.0), (5.0, 5.0), (-5.0, 5.0)].map(|(x, y)| Vec2::new(x, y));
     let room = Obstacles {
         walls: (0..4).map(|i| wall(c[i], c[(i + 1) % 4], 0.05)).collect(),

@@ -215,6 +215,11 @@ impl Actor {
         }
 
         let mut venv = VecEnv::new(pool.tasks(), n, cfg.env, cfg.seed ^ ((id as u64) << 32));
+        let c = &cfg.env.conditions;
+        if c.randomise && (c.ramp_steps > 0 || c.ramp_start_steps > 0) {
+            // The ramp starts at the ideal robot, from the first episode on.
+            venv.set_randomise_scale(c.ramp_scale(0));
+        }
         let obs = venv.reset().to_vec();
         // The action noise: the same mix as the envs' LiDAR seeds, at an episode number no
         // env reaches, so the streams never coincide.
@@ -420,6 +425,11 @@ impl Actor {
     fn step_and_ship(&mut self, stop: &AtomicBool) -> anyhow::Result<()> {
         let n = self.cfg.envs;
         let t_sim = Instant::now();
+        let c = &self.cfg.env.conditions;
+        if c.randomise && (c.ramp_steps > 0 || c.ramp_start_steps > 0) {
+            // Episodes that start in this step draw from the ramp's ranges so far.
+            self.venv.set_randomise_scale(c.ramp_scale(self.steps_done));
+        }
         let step = self.venv.step(&self.actions);
         self.clock.sim += t_sim.elapsed().as_secs_f64();
         for i in 0..n {

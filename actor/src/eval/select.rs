@@ -59,10 +59,36 @@ impl From<EvalScore> for ScoreRow {
     }
 }
 
-/// Scores the `top` checkpoints of `dir` by their validation score on `scenarios`,
+/// A checkpoint's score on `scenarios`: the ideal robot's, or with `robot` the worse of
+/// that and the score under those conditions.
+fn score_for(
+    ckpt: &Path,
+    scenarios: &[Scenario],
+    robot: Option<&RobotConditions>,
+) -> anyhow::Result<Scored> {
+    let ideal = score_checkpoint(ckpt, scenarios)?;
+    Ok(match robot {
+        Some(c) => {
+            let under = score_checkpoint_under(ckpt, scenarios, c)?;
+            Scored {
+                score: ideal.score.worse(under.score),
+                ..ideal
+            }
+        }
+        None => ideal,
+    })
+}
+
+/// Scores the `top` checkpoints of `dir` by their validation score on `scenarios`
+/// (with `robot`, the worse of the ideal robot's and that robot's score),
 /// records each one's score as its `final_score` (and clears any older final score of
 /// the others), writes `dir/selection.json`, and returns the candidates, best first.
-pub fn select(dir: &Path, top: usize, scenarios: &[Scenario]) -> anyhow::Result<Vec<Candidate>> {
+pub fn select(
+    dir: &Path,
+    top: usize,
+    scenarios: &[Scenario],
+    robot: Option<&RobotConditions>,
+) -> anyhow::Result<Vec<Candidate>> {
     anyhow::ensure!(top >= 1, "select --top must be at least 1");
     let mut ranked: Vec<(PathBuf, EvalScore)> = Vec::new();
     for p in checkpoint_store::list(dir)? {
@@ -86,7 +112,7 @@ pub fn select(dir: &Path, top: usize, scenarios: &[Scenario]) -> anyhow::Result<
     ranked.truncate(top);
     let mut out = Vec::with_capacity(ranked.len());
     for (p, validation) in ranked {
-        let Scored { score, .. } = score_checkpoint(&p, scenarios)?;
+        let Scored { score, .. } = score_for(&p, scenarios, robot)?;
         record_final(&p, Some(&score))?;
         tracing::info!(checkpoint = %p.display(), validation = validation.success_rate,
             selection = score.success_rate, "scored for the selection");
@@ -129,11 +155,6 @@ pub struct Ranked {
     pub robot: Option<ScoreRow>,
 }
 
-/// The worse of two scores (the first of equals).
-fn worse(a: EvalScore, b: EvalScore) -> EvalScore {
-    if b.at_least(&a) { a } else { b }
-}
-
 /// Scores each checkpoint on `scenarios` (on the ideal robot and, with `robot`, under
 /// those conditions too, keeping the worse) and returns them best first (success, then
 /// fewer collisions, then fewer steps; equals keep the order given). Unlike [`select`],
@@ -158,7 +179,7 @@ pub fn rank(
             Some(c) => Some(score_checkpoint_under(p, scenarios, c)?.score),
             None => None,
         };
-        let score = robot_score.map_or(ideal, |r| worse(ideal, r));
+        let score = robot_score.map_or(ideal, |r| ideal.worse(r));
         let updates = updates_of(p)?;
         tracing::info!(checkpoint = %p.display(), success = score.success_rate,
             collisions = score.mean_collisions, "scored for the ranking");

@@ -69,6 +69,9 @@ pub struct WatchConfig {
     pub metrics_addr: String,
     /// Pull checkpoints from a learner over zenoh into `dir` (across hosts).
     pub pull: Option<deadend_common::net::transport::TransportConfig>,
+    /// Select for a robot: score each checkpoint under these conditions too, and record
+    /// the worse of the two scores.
+    pub robot: Option<RobotConditions>,
 }
 
 /// What the watcher did.
@@ -129,12 +132,14 @@ pub fn run(
         };
         last = Some(ckpt.clone());
         let t0 = Instant::now();
-        let Scored {
-            score: measured,
-            trials,
-            version: v,
-            ..
-        } = match score_checkpoint(&ckpt, &cfg.scenarios) {
+        let scored = score_checkpoint(&ckpt, &cfg.scenarios).and_then(|ideal| {
+            let under = match &cfg.robot {
+                Some(c) => Some(score_checkpoint_under(&ckpt, &cfg.scenarios, c)?.score),
+                None => None,
+            };
+            Ok((ideal, under))
+        });
+        let (ideal, under) = match scored {
             Ok(s) => s,
             Err(e) => {
                 // Pruned under our feet, or half-written: the next one will do.
@@ -142,6 +147,10 @@ pub fn run(
                 continue;
             }
         };
+        let Scored {
+            trials, version: v, ..
+        } = ideal;
+        let measured = under.map_or(ideal.score, |r| ideal.score.worse(r));
         let rate = measured.success_rate;
         let secs = t0.elapsed().as_secs_f64();
         if let Err(e) = record_eval(&ckpt, &measured) {
@@ -160,7 +169,9 @@ pub fn run(
         count.inc();
         let line = serde_json::json!({"checkpoint": ckpt, "updates": step, "policy_version": v,
             "success_rate": rate, "mean_collisions": measured.mean_collisions,
-            "mean_steps": measured.mean_steps, "trials": trials, "seconds": secs});
+            "mean_steps": measured.mean_steps, "trials": trials, "seconds": secs,
+            "ideal_success_rate": ideal.score.success_rate,
+            "robot_success_rate": under.map(|r| r.success_rate)});
         use std::io::Write;
         let mut f = std::fs::OpenOptions::new()
             .create(true)

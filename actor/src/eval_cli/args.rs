@@ -251,6 +251,11 @@ pub struct SelectArgs {
     /// Master seed of the selection slice (not the validation seed).
     #[arg(long, alias = "select-seed", default_value_t = crate::eval::select::DEFAULT_SEED)]
     pub seed: u64,
+    /// Select for a robot: score each candidate by the worse of the ideal robot's score
+    /// and this profile's or file's (default: the `[evaluator.robot]` the run recorded;
+    /// `ideal` for the ideal robot alone).
+    #[arg(long, value_name = "PROFILE|FILE")]
+    pub conditions: Option<String>,
     #[command(flatten)]
     pub slice: SliceArgs,
 }

@@ -13,6 +13,7 @@ use anyhow::Context;
 use deadend_common::config::evaluator::WatchSettings;
 use deadend_common::net::lifecycle::{self, EvaluatorEvent, EvaluatorReady, EvaluatorStopped};
 use deadend_common::policy::PolicyWeights;
+use deadend_common::sim::conditions::RobotConditions;
 use deadend_common::sim::env::EnvConfig;
 use deadend_common::sim::observation::Variant;
 use deadend_common::world::scenario::Scenario;
@@ -239,6 +240,7 @@ pub fn watch(a: &WatchArgs) -> anyhow::Result<()> {
             out: settings.out.clone(),
             metrics_addr: settings.metrics_addr.clone(),
             pull: settings.pull.clone(),
+            robot: settings.robot,
         },
         stop,
         Some(Box::new(move |metrics| {
@@ -280,10 +282,33 @@ pub fn select(a: &SelectArgs) -> anyhow::Result<()> {
     );
     let t0 = Instant::now();
     let scenarios = training_slice(&a.slice, "--instances", a.instances, a.seed)?;
-    let candidates = eval::select::select(&a.dir, a.top, &scenarios)?;
+    let robot = match &a.conditions {
+        Some(name) => Some(super::methods::conditions_named(name)?).filter(|c| !c.is_ideal()),
+        None => recorded_robot(&a.dir)?,
+    };
+    if let Some(c) = &robot {
+        tracing::info!(conditions = ?c, "selecting for a robot: the worse of ideal and these");
+    }
+    let candidates = eval::select::select(&a.dir, a.top, &scenarios, robot.as_ref())?;
     println!("{}", eval::select::table(&candidates, scenarios.len()));
     tracing::info!(secs = t0.elapsed().as_secs_f64(), "selection done");
     Ok(())
+}
+
+/// The robot a run's evaluator selected for (`[evaluator.robot]` of the fleet file its
+/// newest checkpoint records), if any.
+fn recorded_robot(dir: &std::path::Path) -> anyhow::Result<Option<RobotConditions>> {
+    let Ok(newest) = deadend_common::net::checkpoint_store::latest(dir) else {
+        return Ok(None);
+    };
+    let meta = deadend_common::net::checkpoint_store::read_meta(&newest)?;
+    let robot = &meta["trained_with"]["fleet"]["evaluator"]["robot"];
+    if robot.is_null() {
+        return Ok(None);
+    }
+    let c: RobotConditions = serde_json::from_value(robot.clone())
+        .with_context(|| format!("{}: trained_with.fleet.evaluator.robot", newest.display()))?;
+    Ok(Some(c))
 }
 
 /// `rank`: checkpoints of several runs on one more slice, best first.

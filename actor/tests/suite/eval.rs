@@ -1109,3 +1109,54 @@ fn the_clearance_sweep_runs_each_tier_of_the_sweep_benchmark() {
     let png = std::fs::read(out.join("sweep-clearance.png")).unwrap();
     assert!(png.starts_with(b"\x89PNG"));
 }
+
+/// Ranked for a robot, a checkpoint's score is the worse of the ideal robot's and the
+/// robot's on the same slice, both shown; a selection for a robot records that worse
+/// score as the final one.
+#[test]
+fn ranking_and_selecting_for_a_robot_keep_the_worse_of_ideal_and_robot() {
+    let dir = tempfile::tempdir().unwrap();
+    let pretrained = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/pretrained");
+    let out = dir.path().join("ranking");
+    let stdout = run_ok(
+        eval_bin()
+            .arg("rank")
+            .arg(&pretrained)
+            .args(["--instances", "30", "--conditions", "robot", "--out"])
+            .arg(&out),
+    );
+    assert!(stdout.contains("ideal % | robot % |"), "{stdout}");
+    let ranked: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("ranking.json")).unwrap()).unwrap();
+    let row = &ranked[0];
+    let rate = |k: &str| row[k]["success_rate"].as_f64().unwrap();
+    assert_eq!(rate("score"), rate("ideal").min(rate("robot")), "{row}");
+    assert!(
+        rate("robot") < rate("ideal"),
+        "the profile is harder: {row}"
+    );
+
+    // The selection, on a run folder holding a copy of the shipped policy.
+    let run = dir.path().join("learner");
+    let ckpt = run.join("step-000000100");
+    std::fs::create_dir_all(&ckpt).unwrap();
+    for f in ["model.safetensors", "meta.json"] {
+        std::fs::copy(pretrained.join(f), ckpt.join(f)).unwrap();
+    }
+    let select = |conditions: &str| {
+        run_ok(eval_bin().arg("select").arg(&run).args([
+            "--instances",
+            "30",
+            "--top",
+            "1",
+            "--conditions",
+            conditions,
+        ]));
+        let meta: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(ckpt.join("meta.json")).unwrap())
+                .unwrap();
+        meta["final_score"].as_f64().unwrap()
+    };
+    let (ideal, robot) = (select("ideal"), select("robot"));
+    assert!(robot < ideal, "ideal {ideal}, robot {robot}");
+}

@@ -4,6 +4,7 @@
 
 use super::transport::TransportConfig;
 use super::{ConfigError, DEFAULT_METRICS_ADDR};
+use crate::sim::conditions::RobotConditions;
 use crate::world::scenario::Tier;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -35,6 +36,12 @@ pub struct WatchSettings {
     /// this transport (its namespace and endpoints; the backend is zenoh whatever is
     /// set) into `dir`, instead of reading the learner's folder (none: read `dir`).
     pub pull: Option<TransportConfig>,
+    /// Select for a robot: score each checkpoint under these conditions too (the keys of
+    /// `[actors.env.conditions]`, fixed: no `randomise`), and record the worse of the
+    /// ideal robot's score and theirs, which `best` then ranks by (none: the ideal
+    /// robot's alone).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robot: Option<RobotConditions>,
 }
 
 impl Default for WatchSettings {
@@ -49,6 +56,7 @@ impl Default for WatchSettings {
             threads: 1,
             metrics_addr: DEFAULT_METRICS_ADDR.into(),
             pull: None,
+            robot: None,
         }
     }
 }
@@ -68,6 +76,14 @@ impl WatchSettings {
         }
         if self.threads == 0 {
             return bad("threads must be ≥ 1");
+        }
+        if let Some(r) = &self.robot {
+            if let Err(e) = r.validate() {
+                return bad(&format!("robot: {e}"));
+            }
+            if r.randomise {
+                return bad("robot.randomise: a robot to select for has fixed conditions");
+            }
         }
         Ok(())
     }

@@ -92,6 +92,12 @@ impl EvalScore {
         let key = |s: &EvalScore| (s.success_rate, -s.mean_collisions, -s.mean_steps);
         key(self).partial_cmp(&key(other)) != Some(std::cmp::Ordering::Less)
     }
+
+    /// The worse of two scores (`self` among equals): what a checkpoint scored on two
+    /// robots is worth to a user who puts it on either.
+    pub fn worse(self, other: EvalScore) -> EvalScore {
+        if other.at_least(&self) { self } else { other }
+    }
 }
 
 /// The `eval_score` in a checkpoint's `meta.json`, if it has one.

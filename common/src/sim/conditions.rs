@@ -54,10 +54,17 @@ pub struct RobotConditions {
     pub dt_jitter: f64,
     /// Domain randomisation for training (false): each episode draws its conditions, all
     /// off with probability `ideal_share`, otherwise each one on its own uniformly
-    /// between off and the value set here (whole periods for the delay and the lag).
+    /// between off and the value set here (whole periods for the delay and the lag; the
+    /// LiDAR's σ between its own and `lidar_noise`).
     pub randomise: bool,
     /// The share of randomised episodes that run the ideal robot (0).
     pub ideal_share: f64,
+    /// With `randomise`, each actor's draws grow with its own env steps n: every range
+    /// is scaled by (n − `ramp_start_steps`) / `ramp_steps`, kept in [0, 1], so
+    /// training first learns the ideal robot (both 0: the full ranges from the start;
+    /// an actor that restarts ramps again from its own start).
+    pub ramp_start_steps: u64,
+    pub ramp_steps: u64,
 }
 
 /// The largest actuation delay accepted, control periods (5 s at 10 Hz).
@@ -211,21 +218,42 @@ impl RobotConditions {
         }
     }
 
+    /// The scale of the randomised ranges after `steps` env steps of one actor.
+    pub fn ramp_scale(&self, steps: u64) -> f64 {
+        if self.ramp_steps == 0 {
+            return if steps >= self.ramp_start_steps {
+                1.0
+            } else {
+                0.0
+            };
+        }
+        (steps.saturating_sub(self.ramp_start_steps) as f64 / self.ramp_steps as f64).min(1.0)
+    }
+
     /// This episode's conditions: these, or with `randomise` a draw (see there). Draws
     /// nothing unless `randomise`, so fixed conditions leave `rng`'s stream as it was.
     pub fn draw<R: Rng>(&self, rng: &mut R) -> Self {
+        self.draw_scaled(rng, 1.0)
+    }
+
+    /// [`Self::draw`] with every randomised range scaled by `scale` in [0, 1] (the
+    /// ramp: [`Self::ramp_scale`]).
+    pub fn draw_scaled<R: Rng>(&self, rng: &mut R, scale: f64) -> Self {
         if !self.randomise {
             return *self;
         }
+        let k = scale.clamp(0.0, 1.0);
         let fixed = Self {
             randomise: false,
             ideal_share: 0.0,
+            ramp_start_steps: 0,
+            ramp_steps: 0,
             ..*self
         };
         if rng.random::<f64>() < self.ideal_share {
             return Self::default();
         }
-        let mut u = |x: f64| x * rng.random::<f64>();
+        let mut u = |x: f64| k * x * rng.random::<f64>();
         let lidar_noise = fixed.lidar_noise.map(&mut u);
         let mut out = Self {
             beam_dropout: u(fixed.beam_dropout),
@@ -244,17 +272,18 @@ impl RobotConditions {
         // the swing ends within a period anyway, so the actuator is instant.
         let slower = |limit: f64, t: f64| if t < 0.05 { 0.0 } else { limit / t };
         if fixed.steering_slew > 0.0 {
-            let t = rng.random::<f64>();
+            let t = k * rng.random::<f64>();
             out.steering_slew = slower(fixed.steering_slew, t);
         }
         if fixed.accel_limit > 0.0 {
-            let t = rng.random::<f64>();
+            let t = k * rng.random::<f64>();
             out.accel_limit = slower(fixed.accel_limit, t);
         }
-        out.actuation_delay =
-            rng.random_range(0..=fixed.actuation_delay.max(fixed.actuation_delay_max));
+        let periods = |max: u32| (k * f64::from(max)).round() as u32;
+        let delay = periods(fixed.actuation_delay.max(fixed.actuation_delay_max));
+        out.actuation_delay = rng.random_range(0..=delay);
         out.actuation_delay_max = 0;
-        out.steering_lag = rng.random_range(0..=fixed.steering_lag);
+        out.steering_lag = rng.random_range(0..=periods(fixed.steering_lag));
         out
     }
 }

@@ -129,6 +129,8 @@ pub struct DeadEndEnv {
     normal: StandardNormal32,
     /// This episode's conditions (a draw of `cfg.conditions` when they randomise).
     episode: RobotConditions,
+    /// The randomised ranges' scale for the next draws ([`RobotConditions::ramp_scale`]).
+    randomise_scale: f64,
     /// The robot the simulator moves: the assumed `cfg.robot` unless the body mismatches.
     true_robot: RobotSpec,
     actuator: Actuator,
@@ -157,6 +159,7 @@ impl DeadEndEnv {
             dynamics_rng: Xoshiro256PlusPlus::seed_from_u64(0),
             normal: StandardNormal32::default(),
             episode: cfg.conditions,
+            randomise_scale: 1.0,
             true_robot: cfg.conditions.true_robot(&cfg.robot),
             actuator: Actuator::new(cfg.conditions.true_robot(&cfg.robot), &cfg.conditions),
             ranges: Vec::with_capacity(cfg.lidar.beams),
@@ -202,6 +205,11 @@ impl DeadEndEnv {
         &self.ranges
     }
 
+    /// Scales the ranges randomised conditions draw from, from the next episode on.
+    pub fn set_randomise_scale(&mut self, scale: f64) {
+        self.randomise_scale = scale;
+    }
+
     /// Swaps in another task; the next `reset` starts it.
     pub fn set_task(&mut self, task: Arc<Task>) {
         self.task = task;
@@ -215,15 +223,24 @@ impl DeadEndEnv {
         self.dynamics_rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0xD7_1177E4);
         self.pose = self.task.start;
         // Draws nothing unless the conditions randomise, so fixed ones keep the stream.
-        let c = self.cfg.conditions.draw(&mut self.conditions_rng);
+        let c = self
+            .cfg
+            .conditions
+            .draw_scaled(&mut self.conditions_rng, self.randomise_scale);
         self.episode = c;
         self.odometry = Odometry::new(self.pose, c.odometry_drift, &mut self.conditions_rng);
         // Drawn after the odometry error, so randomising the delay leaves that unchanged.
         self.delay = ActuationDelay::new(c.draw_actuation_delay(&mut self.conditions_rng));
         self.true_robot = c.true_robot(&self.cfg.robot);
         self.actuator = Actuator::new(self.true_robot, &c);
-        self.lidar
-            .set_noise_std(c.lidar_noise.unwrap_or(self.cfg.lidar.noise_std));
+        let own = self.cfg.lidar.noise_std;
+        let sigma = match c.lidar_noise {
+            // A randomised σ ranges from the LiDAR's own up to the value set.
+            Some(s) if self.cfg.conditions.randomise => s.max(own),
+            Some(s) => s,
+            None => own,
+        };
+        self.lidar.set_noise_std(sigma);
         self.prev = Twist::default();
         self.sent = [[0.0; 2]; 2];
         self.collisions = 0;

@@ -93,6 +93,13 @@ impl VecEnv {
 
     /// Replaces the task list (must be non-empty); each env keeps its current episode
     /// and draws its next one from the new list by the same rule.
+    /// Scales every env's randomised condition ranges from its next episode on.
+    pub fn set_randomise_scale(&mut self, scale: f64) {
+        for e in &mut self.envs {
+            e.set_randomise_scale(scale);
+        }
+    }
+
     pub fn set_tasks(&mut self, tasks: Vec<Arc<Task>>) {
         assert!(!tasks.is_empty(), "VecEnv needs at least one task");
         self.tasks = tasks;

@@ -290,3 +290,32 @@ fn the_commands_observation_recalls_the_last_two_commands_sent_even_when_delayed
     assert_eq!(o[GOAL_DISTANCE..OBS_DIM], p[GOAL_DISTANCE..OBS_DIM]);
     assert!(o[..36].iter().all(|r| (0.0..=4.0).contains(r)));
 }
+
+#[test]
+fn a_ramp_starts_at_the_ideal_robot_and_reaches_the_full_ranges() {
+    let c = RobotConditions {
+        randomise: true,
+        ramp_start_steps: 100,
+        ramp_steps: 200,
+        ..RobotConditions::robot()
+    };
+    assert_eq!(c.ramp_scale(0), 0.0);
+    assert_eq!(c.ramp_scale(200), 0.5);
+    assert_eq!(c.ramp_scale(10_000), 1.0);
+    use rand::SeedableRng;
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(2);
+    for _ in 0..200 {
+        assert!(
+            c.draw_scaled(&mut rng, 0.0).is_ideal() || {
+                let d = c.draw_scaled(&mut rng, 0.0);
+                d.actuation_delay == 0 && d.steering_lag == 0 && d.body_mismatch == 0.0
+            }
+        );
+        let half = c.draw_scaled(&mut rng, 0.5);
+        assert!(half.actuation_delay <= 1 && half.body_mismatch <= 0.015);
+    }
+    let full: Vec<u32> = (0..400)
+        .map(|_| c.draw_scaled(&mut rng, 1.0).actuation_delay)
+        .collect();
+    assert!(full.contains(&2));
+}

@@ -11,6 +11,7 @@ use deadend_common::config::replay::SamplerKind;
 use deadend_common::config::replay::ServiceConfig;
 use deadend_common::curriculum::CurriculumConfig;
 use deadend_common::pool::PoolConfig;
+use deadend_common::sim::conditions::RobotConditions;
 use deadend_common::sim::env::EnvConfig;
 use deadend_common::world::scenario::Tier;
 use serde::{Deserialize, Serialize};
@@ -203,6 +204,11 @@ pub struct EvaluatorSection {
     /// for spare CPU instead of competing with the learner and actors (on this 2-core
     /// machine 10 gave 1 % more updates in 5 minutes, within the noise: docs/experiments/README.md).
     pub nice: i32,
+    /// Select for a robot: the evaluator scores each checkpoint under these conditions
+    /// too (`[evaluator.robot]`, the keys of `[actors.env.conditions]`) and records the
+    /// worse of the two scores, which `best` ranks by (none: the ideal robot's alone).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robot: Option<RobotConditions>,
 }
 
 impl Default for EvaluatorSection {
@@ -215,6 +221,7 @@ impl Default for EvaluatorSection {
             last_tier: w.validation_last_tier,
             interval_s: w.interval_s,
             nice: 0,
+            robot: w.robot,
         }
     }
 }
@@ -333,6 +340,19 @@ impl FleetConfig {
         }
         if !(0..=19).contains(&self.evaluator.nice) {
             return bad("evaluator.nice must be in 0..=19 (0: as the fleet, 19: lowest priority)");
+        }
+        if let Some(r) = &self.evaluator.robot {
+            r.validate().map_err(|e| {
+                FleetConfigError(format!(
+                    "evaluator.robot.{}",
+                    e.trim_start_matches("conditions.")
+                ))
+            })?;
+            if r.randomise {
+                return bad(
+                    "evaluator.robot.randomise: a robot to select for has fixed conditions",
+                );
+            }
         }
         if self.progress_interval_s.is_nan() || self.progress_interval_s <= 0.0 {
             return bad("progress_interval_s must be > 0");
@@ -508,6 +528,20 @@ mod tests {
             load_file(f)
                 .validate()
                 .unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        }
+        for (text, key) in [
+            (
+                "[evaluator.robot]\nsteering_lag = 99\n",
+                "evaluator.robot.steering_lag",
+            ),
+            (
+                "[evaluator.robot]\nrandomise = true\n",
+                "evaluator.robot.randomise",
+            ),
+        ] {
+            let bad: FleetConfig = toml::from_str(text).unwrap();
+            let e = bad.validate().unwrap_err().to_string();
+            assert!(e.contains(key), "{e}");
         }
         let bad: FleetConfig = toml::from_str(
             "[actors.env.conditions]\nactuation_delay = 3\nactuation_delay_max = 2\n",

@@ -353,6 +353,7 @@ impl RoleSpecs {
             interval_s: e.interval_s,
             metrics_addr: self.metrics_addr(),
             pull: pulls.then(|| self.transport("evaluator")),
+            robot: e.robot,
             ..WatchSettings::default()
         }
     }

@@ -172,7 +172,9 @@ fn actor_feeds_its_shard_follows_weights_and_tier_and_records_mcap() {
     );
     // Records are grouped by env within a step, so compare the step-wise maxima.
     let peak = *before.iter().max().unwrap();
-    let drops = after
+    // From the last record before the restart: under load the actor may take the new
+    // weights before the first batch after it, so the drop can straddle the boundary.
+    let drops = versions[restart.saturating_sub(1)..]
         .windows(2)
         .filter(|w| w[1] < w[0] && w[1] != 0)
         .count();

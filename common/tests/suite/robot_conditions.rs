@@ -319,3 +319,28 @@ fn a_ramp_starts_at_the_ideal_robot_and_reaches_the_full_ranges() {
         .collect();
     assert!(full.contains(&2));
 }
+
+#[test]
+fn a_seed_path_stops_proving_an_extreme_instance_for_a_much_wider_true_body() {
+    use deadend_common::world::generator::{GeneratorConfig, benchmark_specs_of, generate_all};
+    use deadend_common::world::scenario::Tier;
+    use deadend_common::world::verify::seed_path_fits;
+    let specs: Vec<_> = benchmark_specs_of(20_251_213, 0, &Tier::ALL)
+        .into_iter()
+        .filter(|s| s.tier == Tier::Extreme)
+        .take(3)
+        .collect();
+    let scenarios = generate_all(&specs, &GeneratorConfig::default()).unwrap();
+    let with = |m: f64| EnvConfig {
+        conditions: RobotConditions {
+            body_mismatch: m,
+            ..Default::default()
+        },
+        ..EnvConfig::default()
+    };
+    for s in &scenarios {
+        assert!(seed_path_fits(s, &with(0.0)), "{}", s.id);
+        // 20 % wider is 5.6 cm, more than the 2 cm a side an extreme dead end leaves.
+        assert!(!seed_path_fits(s, &with(0.2)), "{}", s.id);
+    }
+}

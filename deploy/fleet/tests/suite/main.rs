@@ -8,6 +8,7 @@ mod faults;
 mod fleet_kill;
 mod hosts;
 mod k8s;
+mod lockfile;
 mod netns;
 mod prometheus;
 mod stall;

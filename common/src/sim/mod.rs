@@ -1,8 +1,7 @@
 //! The simulator: Ackermann kinematics, obstacles and collisions, the 360° LiDAR, the
-//! paper's 45-D observation and rewards, one dead-end episode ([`env`]) under a real robot's [`conditions`]
-//! and [`actuator`]s, and many stepped
-//! together ([`vec_env`]); the Gaussian noise they draw; and Pendulum-v1, the learner's
-//! proof problem.
+//! paper's 45-D observation and rewards, one dead-end episode ([`env`]) under a real
+//! robot's [`conditions`] and [`actuator`]s, many stepped together ([`vec_env`]); the
+//! Gaussian noise they draw; and Pendulum-v1, the learner's proof problem.
 
 pub mod actuator;
 pub mod conditions;

@@ -216,7 +216,7 @@ impl Actor {
 
         let mut venv = VecEnv::new(pool.tasks(), n, cfg.env, cfg.seed ^ ((id as u64) << 32));
         let c = &cfg.env.conditions;
-        if c.randomise && (c.ramp_steps > 0 || c.ramp_start_steps > 0) {
+        if c.ramps() {
             // The ramp starts at the ideal robot, from the first episode on.
             venv.set_randomise_scale(c.ramp_scale(0));
         }
@@ -426,7 +426,7 @@ impl Actor {
         let n = self.cfg.envs;
         let t_sim = Instant::now();
         let c = &self.cfg.env.conditions;
-        if c.randomise && (c.ramp_steps > 0 || c.ramp_start_steps > 0) {
+        if c.ramps() {
             // Episodes that start in this step draw from the ramp's ranges so far.
             self.venv.set_randomise_scale(c.ramp_scale(self.steps_done));
         }

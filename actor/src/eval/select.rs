@@ -9,7 +9,7 @@
 //! an exported policy) on a third, larger slice under a master seed of its own: every
 //! candidate was chosen on the first two, so those would flatter the luckiest.
 
-use super::watch::{Scored, score_checkpoint, score_checkpoint_under};
+use super::watch::score_for_robot;
 use deadend_common::net::checkpoint_store::{self, EvalScore, eval_record, record_final};
 use deadend_common::sim::conditions::RobotConditions;
 use deadend_common::world::scenario::Scenario;
@@ -59,26 +59,6 @@ impl From<EvalScore> for ScoreRow {
     }
 }
 
-/// A checkpoint's score on `scenarios`: the ideal robot's, or with `robot` the worse of
-/// that and the score under those conditions.
-fn score_for(
-    ckpt: &Path,
-    scenarios: &[Scenario],
-    robot: Option<&RobotConditions>,
-) -> anyhow::Result<Scored> {
-    let ideal = score_checkpoint(ckpt, scenarios)?;
-    Ok(match robot {
-        Some(c) => {
-            let under = score_checkpoint_under(ckpt, scenarios, c)?;
-            Scored {
-                score: ideal.score.worse(under.score),
-                ..ideal
-            }
-        }
-        None => ideal,
-    })
-}
-
 /// Scores the `top` checkpoints of `dir` by their validation score on `scenarios`
 /// (with `robot`, the worse of the ideal robot's and that robot's score),
 /// records each one's score as its `final_score` (and clears any older final score of
@@ -112,7 +92,7 @@ pub fn select(
     ranked.truncate(top);
     let mut out = Vec::with_capacity(ranked.len());
     for (p, validation) in ranked {
-        let Scored { score, .. } = score_for(&p, scenarios, robot)?;
+        let score = score_for_robot(&p, scenarios, robot)?.worth();
         record_final(&p, Some(&score))?;
         tracing::info!(checkpoint = %p.display(), validation = validation.success_rate,
             selection = score.success_rate, "scored for the selection");
@@ -170,16 +150,8 @@ pub fn rank(
     );
     let mut out = Vec::with_capacity(checkpoints.len());
     for p in checkpoints {
-        let Scored {
-            score: ideal,
-            observation,
-            ..
-        } = score_checkpoint(p, scenarios)?;
-        let robot_score = match robot {
-            Some(c) => Some(score_checkpoint_under(p, scenarios, c)?.score),
-            None => None,
-        };
-        let score = robot_score.map_or(ideal, |r| ideal.worse(r));
+        let scored = score_for_robot(p, scenarios, robot)?;
+        let score = scored.worth();
         let updates = updates_of(p)?;
         tracing::info!(checkpoint = %p.display(), success = score.success_rate,
             collisions = score.mean_collisions, "scored for the ranking");
@@ -188,10 +160,10 @@ pub fn rank(
             Ranked {
                 checkpoint: p.clone(),
                 updates,
-                observation: observation.layout(),
+                observation: scored.ideal.observation.layout(),
                 score: score.into(),
-                ideal: ideal.into(),
-                robot: robot_score.map(Into::into),
+                ideal: scored.ideal.score.into(),
+                robot: scored.robot.map(Into::into),
             },
         ));
     }

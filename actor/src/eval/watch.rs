@@ -132,14 +132,7 @@ pub fn run(
         };
         last = Some(ckpt.clone());
         let t0 = Instant::now();
-        let scored = score_checkpoint(&ckpt, &cfg.scenarios).and_then(|ideal| {
-            let under = match &cfg.robot {
-                Some(c) => Some(score_checkpoint_under(&ckpt, &cfg.scenarios, c)?.score),
-                None => None,
-            };
-            Ok((ideal, under))
-        });
-        let (ideal, under) = match scored {
+        let scored = match score_for_robot(&ckpt, &cfg.scenarios, cfg.robot.as_ref()) {
             Ok(s) => s,
             Err(e) => {
                 // Pruned under our feet, or half-written: the next one will do.
@@ -149,8 +142,8 @@ pub fn run(
         };
         let Scored {
             trials, version: v, ..
-        } = ideal;
-        let measured = under.map_or(ideal.score, |r| ideal.score.worse(r));
+        } = scored.ideal;
+        let measured = scored.worth();
         let rate = measured.success_rate;
         let secs = t0.elapsed().as_secs_f64();
         if let Err(e) = record_eval(&ckpt, &measured) {
@@ -170,8 +163,8 @@ pub fn run(
         let line = serde_json::json!({"checkpoint": ckpt, "updates": step, "policy_version": v,
             "success_rate": rate, "mean_collisions": measured.mean_collisions,
             "mean_steps": measured.mean_steps, "trials": trials, "seconds": secs,
-            "ideal_success_rate": ideal.score.success_rate,
-            "robot_success_rate": under.map(|r| r.success_rate)});
+            "ideal_success_rate": scored.ideal.score.success_rate,
+            "robot_success_rate": scored.robot.map(|r| r.success_rate)});
         use std::io::Write;
         let mut f = std::fs::OpenOptions::new()
             .create(true)
@@ -198,6 +191,36 @@ pub struct Scored {
 /// observation it was trained on), across the current thread pool.
 pub fn score_checkpoint(ckpt: &Path, scenarios: &[Scenario]) -> Result<Scored, LoadError> {
     score_checkpoint_under(ckpt, scenarios, &RobotConditions::default())
+}
+
+/// A checkpoint scored on the ideal robot and, when selecting for a robot, under its
+/// conditions too.
+#[derive(Debug, Clone, Copy)]
+pub struct ScoredForRobot {
+    pub ideal: Scored,
+    pub robot: Option<EvalScore>,
+}
+
+impl ScoredForRobot {
+    /// What it is worth: the worse of the two (the ideal robot's alone without a robot).
+    pub fn worth(&self) -> EvalScore {
+        self.robot
+            .map_or(self.ideal.score, |r| self.ideal.score.worse(r))
+    }
+}
+
+/// [`score_checkpoint`], and with `robot` [`score_checkpoint_under`] those conditions.
+pub fn score_for_robot(
+    ckpt: &Path,
+    scenarios: &[Scenario],
+    robot: Option<&RobotConditions>,
+) -> Result<ScoredForRobot, LoadError> {
+    let ideal = score_checkpoint(ckpt, scenarios)?;
+    let robot = match robot {
+        Some(c) => Some(score_checkpoint_under(ckpt, scenarios, c)?.score),
+        None => None,
+    };
+    Ok(ScoredForRobot { ideal, robot })
 }
 
 /// [`score_checkpoint`] under `conditions` (every method's environment, the policy fed

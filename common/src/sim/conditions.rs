@@ -218,6 +218,11 @@ impl RobotConditions {
         }
     }
 
+    /// Whether randomised ranges ramp in with an actor's steps ([`Self::ramp_scale`]).
+    pub fn ramps(&self) -> bool {
+        self.randomise && (self.ramp_steps > 0 || self.ramp_start_steps > 0)
+    }
+
     /// The scale of the randomised ranges after `steps` env steps of one actor.
     pub fn ramp_scale(&self, steps: u64) -> f64 {
         if self.ramp_steps == 0 {

@@ -25,7 +25,7 @@ done
 bash deploy/setup.sh
 export PATH="$HOME/.cargo/bin:$PATH"
 cargo build --release --locked -p deadend-common -p deadend-replay -p deadend-learner \
-    -p deadend-actor -p deadend-fleet --bins
+    -p deadend-actor -p deadend-eval -p deadend-fleet --bins
 bench=runs/benchmark
 world=target/release/deadend-world
 "$world" benchmark --out "$bench" --svg --svg-limit 4 --sdf

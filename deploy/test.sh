@@ -20,7 +20,9 @@ cargo fmt --all -- --check
 # test harness to link (`test = false`).
 export RUSTC_WORKSPACE_WRAPPER="$(command -v clippy-driver)"
 export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
-cargo test --workspace --lib --tests --benches --examples --locked --no-run
+# In CI the build also writes its timing report (target/cargo-timings/), what a shorter
+# build starts from.
+cargo test --workspace --lib --tests --benches --examples --locked --no-run ${CI:+--timings}
 stage "clippy and the build"
 # cargo-nextest runs each test in its own process and keeps both cores busy across test
 # binaries (.config/nextest.toml); plain cargo test where it is not installed. The

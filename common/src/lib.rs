@@ -5,7 +5,7 @@
 //! The folders are the layers, each using only those above it:
 //!
 //! ```text
-//! geometry, atomic_file                  plain helpers
+//! geometry, atomic_file, failpoint       plain helpers
 //! config/ every role's settings (data)
 //! sim/    the simulator                   world/  the dead ends (generator, exports)
 //! policy  the actor network in pure Rust  pool, curriculum  what training draws and when
@@ -20,6 +20,7 @@
 pub mod atomic_file;
 pub mod config;
 pub mod curriculum;
+pub mod failpoint;
 pub mod geometry;
 pub mod net;
 pub mod policy;

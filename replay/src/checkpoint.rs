@@ -10,10 +10,15 @@ use deadend_common::wire::{RECORD_SIZE, TransitionRecord};
 use std::fs;
 use std::path::{Path, PathBuf};
 
-// 2: records of 416 bytes (observations 46 wide).
-const MAGIC: [u8; 8] = *b"DEADRPL2";
+// 3: the first write-ahead log segment the checkpoint does not hold, after the header
+// of 2 (records of 416 bytes, observations 46 wide), which is still read.
+const MAGIC: [u8; 8] = *b"DEADRPL3";
+const MAGIC_V2: [u8; 8] = *b"DEADRPL2";
 /// Bytes before the records.
-pub(crate) const HEADER_LEN: usize = 8 + 6 * 8 + 1 + 8;
+pub(crate) const HEADER_LEN: usize = HEADER_LEN_V2 + 8;
+const HEADER_LEN_V2: usize = 8 + 6 * 8 + 1 + 8;
+/// Where the header holds the first log segment not in the checkpoint.
+const WAL_FROM_AT: usize = HEADER_LEN_V2;
 
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
@@ -43,7 +48,9 @@ pub enum CheckpointError {
 }
 
 /// The header both writers put first: magic, capacity, len, next slot, inserted,
-/// limiter inserts and samples, the priorities flag and the largest priority.
+/// limiter inserts and samples, the priorities flag, the largest priority, and the
+/// first write-ahead log segment the checkpoint does not hold (0: it holds none of
+/// them; see [`set_wal_from`]).
 pub(crate) fn header(shard: &ReplayShard, priorities: Option<&(Vec<f64>, f64)>) -> Vec<u8> {
     let (records, _, next_slot, inserted) = shard.ring().parts();
     let mut out = Vec::with_capacity(HEADER_LEN);
@@ -56,16 +63,31 @@ pub(crate) fn header(shard: &ReplayShard, priorities: Option<&(Vec<f64>, f64)>) 
     out.extend_from_slice(&shard.limiter().samples().to_le_bytes());
     out.push(priorities.is_some() as u8);
     out.extend_from_slice(&priorities.map_or(0.0, |p| p.1).to_le_bytes());
+    out.extend_from_slice(&0u64.to_le_bytes());
     debug_assert_eq!(out.len(), HEADER_LEN);
     out
 }
 
+/// Records in a checkpoint's bytes (header first, checksum not yet appended) that it
+/// holds every batch of the log's segments before `segment`: a restore replays only the
+/// segments from `segment` on, so a crash between the checkpoint and those segments'
+/// removal replays nothing twice.
+pub(crate) fn set_wal_from(file: &mut [u8], segment: u64) {
+    file[WAL_FROM_AT..WAL_FROM_AT + 8].copy_from_slice(&segment.to_le_bytes());
+}
+
 /// Serialises a shard's contents in one go (the shard waits meanwhile; a running
-/// service uses [`crate::snapshot`] instead).
+/// service uses [`crate::snapshot`] instead), holding none of a log's segments.
 pub fn encode(shard: &ReplayShard) -> Vec<u8> {
+    encode_covering(shard, 0)
+}
+
+/// [`encode`], holding every log segment before `wal_from`.
+pub fn encode_covering(shard: &ReplayShard, wal_from: u64) -> Vec<u8> {
     let (records, keys, _, _) = shard.ring().parts();
     let pri = shard.sampler().priorities(records.len());
     let mut out = header(shard, pri.as_ref());
+    set_wal_from(&mut out, wal_from);
     out.reserve(records.len() * (RECORD_SIZE + 16) + 4);
     for r in records {
         r.write_le(&mut out);
@@ -85,16 +107,26 @@ pub fn encode(shard: &ReplayShard) -> Vec<u8> {
 
 /// Writes a checkpoint atomically.
 pub fn save(shard: &ReplayShard, path: &Path) -> Result<(), CheckpointError> {
-    deadend_common::atomic_file::write_atomic(path, &encode(shard)).map_err(|source| {
-        CheckpointError::Io {
-            path: path.into(),
-            source,
-        }
+    save_covering(shard, path, 0)
+}
+
+/// Writes a checkpoint atomically that holds every log segment before `wal_from`.
+pub fn save_covering(
+    shard: &ReplayShard,
+    path: &Path,
+    wal_from: u64,
+) -> Result<(), CheckpointError> {
+    let bytes = encode_covering(shard, wal_from);
+    deadend_common::atomic_file::write_atomic(path, &bytes).map_err(|source| CheckpointError::Io {
+        path: path.into(),
+        source,
     })
 }
 
-/// Reads a checkpoint into `shard` (whose configuration must match its capacity).
-pub fn restore(shard: &mut ReplayShard, path: &Path) -> Result<(), CheckpointError> {
+/// Reads a checkpoint into `shard` (whose configuration must match its capacity);
+/// returns the first write-ahead log segment it does not hold (0 for a checkpoint of
+/// format 2, which did not record it: replay every segment, as then).
+pub fn restore(shard: &mut ReplayShard, path: &Path) -> Result<u64, CheckpointError> {
     let bytes = fs::read(path).map_err(|source| CheckpointError::Io {
         path: path.into(),
         source,
@@ -103,11 +135,14 @@ pub fn restore(shard: &mut ReplayShard, path: &Path) -> Result<(), CheckpointErr
         path: path.into(),
         detail: detail.into(),
     };
-    if bytes.len() < HEADER_LEN + 4 {
+    let header_len = match bytes.get(..8) {
+        Some(m) if m == MAGIC => HEADER_LEN,
+        Some(m) if m == MAGIC_V2 => HEADER_LEN_V2,
+        Some(_) => return Err(CheckpointError::BadMagic { path: path.into() }),
+        None => return Err(corrupt("shorter than a header")),
+    };
+    if bytes.len() < header_len + 4 {
         return Err(corrupt("shorter than a header"));
-    }
-    if bytes[..8] != MAGIC {
-        return Err(CheckpointError::BadMagic { path: path.into() });
     }
     let (body, tail) = bytes.split_at(bytes.len() - 4);
     let stored = u32::from_le_bytes(tail.try_into().unwrap());
@@ -139,7 +174,12 @@ pub fn restore(shard: &mut ReplayShard, path: &Path) -> Result<(), CheckpointErr
     let (lim_inserts, lim_samples) = (u64_at(40), u64_at(48));
     let has_pri = body[56] == 1;
     let max_pri = f64_at(body, 57);
-    let mut o = HEADER_LEN;
+    let wal_from = if header_len == HEADER_LEN {
+        u64_at(WAL_FROM_AT)
+    } else {
+        0
+    };
+    let mut o = header_len;
     let need = len * (RECORD_SIZE + 8) + if has_pri { len * 8 } else { 0 };
     if body.len() != o + need || len > capacity as usize || next_slot >= capacity as usize {
         return Err(corrupt("sizes do not add up"));
@@ -177,5 +217,5 @@ pub fn restore(shard: &mut ReplayShard, path: &Path) -> Result<(), CheckpointErr
         lim_inserts,
         lim_samples,
     );
-    Ok(())
+    Ok(wal_from)
 }

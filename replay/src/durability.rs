@@ -9,6 +9,11 @@
 //!  stop:    new segment ─▶ checkpoint in one go ─▶ drop older segments
 //! ```
 //!
+//! Each checkpoint records the first segment it does not hold, and a restore replays
+//! only the segments from there: a crash after a checkpoint is in place but before the
+//! older segments are removed replays nothing twice (the failpoint
+//! `replay.before-wal-drop` crashes a shard in that window for the tests).
+//!
 //! A periodic checkpoint or a log write that fails is logged and counted and the shard
 //! goes on (the previous checkpoint file stays; an unlogged batch is not acknowledged).
 //! The checkpoint on shutdown must succeed, or the shard exits with the error.
@@ -44,9 +49,10 @@ impl Durability {
         store: &mut ReplayShard,
     ) -> anyhow::Result<(Self, usize)> {
         let path = cfg.checkpoint_path();
+        let mut wal_from = 0;
         if let Some(path) = &path {
             if path.exists() {
-                checkpoint::restore(store, path)
+                wal_from = checkpoint::restore(store, path)
                     .with_context(|| format!("cannot restore shard {}", cfg.shard))?;
                 tracing::info!(path = %path.display(), transitions = store.len(), "restored checkpoint");
             }
@@ -57,7 +63,7 @@ impl Durability {
         let wal = match cfg.wal_dir() {
             Some(dir) => {
                 let before = store.len();
-                let stats = wal::replay(&dir, |batch| {
+                let stats = wal::replay(&dir, wal_from, |batch| {
                     let _ = store.insert_batch(batch);
                 })?;
                 if stats.segments > 0 {
@@ -69,7 +75,16 @@ impl Durability {
                     );
                 }
                 let fsync = Duration::from_secs_f64(cfg.checkpoint.fsync_interval_s);
-                Some(WriteAheadLog::open(&dir, fsync)?)
+                let mut log = WriteAheadLog::open(&dir, fsync, wal_from)?;
+                if stats.covered > 0 {
+                    // The last run stopped between its checkpoint and their removal.
+                    let removed = log.truncate_before(wal_from)?;
+                    tracing::info!(
+                        segments = removed,
+                        "removed write-ahead log segments the checkpoint already holds"
+                    );
+                }
+                Some(log)
             }
             None => None,
         };
@@ -131,7 +146,11 @@ impl Durability {
                 return;
             }
         };
-        self.in_progress = Some((BackgroundCheckpoint::begin(store, path), keep_from));
+        let mut bg = BackgroundCheckpoint::begin(store, path);
+        if let Some(k) = keep_from {
+            bg.cover_wal_before(k);
+        }
+        self.in_progress = Some((bg, keep_from));
     }
 
     fn advance(&mut self, store: &ReplayShard, metrics: &ShardMetrics) {
@@ -145,7 +164,10 @@ impl Durability {
             Progress::Restarted => {
                 if let Some(w) = self.wal.as_mut() {
                     match w.rotate() {
-                        Ok(k) => *keep_from = Some(k),
+                        Ok(k) => {
+                            *keep_from = Some(k);
+                            bg.cover_wal_before(k);
+                        }
                         Err(e) => {
                             self.in_progress = None;
                             metrics.checkpoint_failures.inc();
@@ -181,10 +203,12 @@ impl Durability {
     }
 
     fn drop_segments_before(&mut self, keep_from: Option<u64>) {
-        if let (Some(w), Some(k)) = (self.wal.as_mut(), keep_from)
-            && let Err(e) = w.truncate_before(k)
-        {
-            tracing::warn!(error = %e, "cannot remove old write-ahead log segments: a restart before the next checkpoint replays them on top of this one (duplicate transitions)");
+        let (Some(w), Some(k)) = (self.wal.as_mut(), keep_from) else {
+            return;
+        };
+        deadend_common::failpoint::hit("replay.before-wal-drop");
+        if let Err(e) = w.truncate_before(k) {
+            tracing::warn!(error = %e, "cannot remove old write-ahead log segments (the checkpoint records that it holds them: a restart skips them)");
         }
     }
 
@@ -202,7 +226,8 @@ impl Durability {
         }
         let keep_from = self.wal.as_mut().map(|w| w.rotate()).transpose()?;
         let start = Instant::now();
-        checkpoint::save(store, &path).context("the checkpoint on shutdown failed")?;
+        checkpoint::save_covering(store, &path, keep_from.unwrap_or(0))
+            .context("the checkpoint on shutdown failed")?;
         let secs = start.elapsed().as_secs_f64();
         metrics.checkpoint_seconds.observe(secs);
         metrics.last_checkpoint_seconds.set(secs);

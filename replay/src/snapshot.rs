@@ -16,7 +16,7 @@
 //!                           └ inserts overwrite from here, behind the copy
 //! ```
 
-use crate::checkpoint::{CheckpointError, HEADER_LEN, header};
+use crate::checkpoint::{CheckpointError, HEADER_LEN, header, set_wal_from};
 use crate::shard::ReplayShard;
 use deadend_common::wire::RECORD_SIZE;
 use std::path::{Path, PathBuf};
@@ -116,6 +116,11 @@ impl Snapshot {
         self.len == 0
     }
 
+    /// Records that the checkpoint holds every write-ahead log segment before `segment`.
+    pub fn set_wal_from(&mut self, segment: u64) {
+        set_wal_from(&mut self.bytes, segment);
+    }
+
     /// The file's bytes, checksum appended. Panics if records are still to copy.
     pub fn into_file_bytes(mut self) -> Vec<u8> {
         assert!(self.is_complete(), "snapshot taken before it was complete");
@@ -164,6 +169,8 @@ enum Stage {
 /// a thread of its own while the shard goes on.
 pub struct BackgroundCheckpoint {
     path: PathBuf,
+    /// The first write-ahead log segment the checkpoint does not hold (0: none held).
+    wal_from: u64,
     stage: Stage,
     started: Instant,
     longest_pause: Duration,
@@ -176,11 +183,19 @@ impl BackgroundCheckpoint {
         let snapshot = Snapshot::begin(shard);
         Self {
             path: path.to_path_buf(),
+            wal_from: 0,
             stage: Stage::Copying(snapshot),
             started: t,
             longest_pause: t.elapsed(),
             restarts: 0,
         }
+    }
+
+    /// Records in the file that it holds every write-ahead log segment before
+    /// `segment` (set it again after [`Progress::Restarted`]: the snapshot is then of a
+    /// later moment).
+    pub fn cover_wal_before(&mut self, segment: u64) {
+        self.wal_from = segment;
     }
 
     /// One turn's share of the work: a chunk of records, or a look at the writer.
@@ -193,6 +208,7 @@ impl BackgroundCheckpoint {
                 match step {
                     Ok(false) => self.stage = Stage::Copying(snap),
                     Ok(true) => {
+                        snap.set_wal_from(self.wal_from);
                         let path = self.path.clone();
                         let n = snap.len();
                         let spawned = std::thread::Builder::new()

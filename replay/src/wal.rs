@@ -8,9 +8,10 @@
 //!  DIR/wal/wal-000000000008.log   ← appends go here
 //! ```
 //!
-//! A checkpoint begins by starting a new segment, and once its file is in place the
-//! segments before it are deleted: on start a shard restores its checkpoint and replays
-//! the segments that remain, oldest first. A frame cut short by a crash, or one whose
+//! A checkpoint begins by starting a new segment, records that segment's index in its
+//! file, and once the file is in place the segments before it are deleted: on start a
+//! shard restores its checkpoint and replays the segments from that index on, oldest
+//! first (any older one left by a crash before the deletion is skipped, then removed). A frame cut short by a crash, or one whose
 //! checksum fails, ends its segment's replay and is counted.
 
 use std::fs::{self, File, OpenOptions};
@@ -43,6 +44,8 @@ fn err(path: &Path) -> impl FnOnce(io::Error) -> WalError + '_ {
 pub struct ReplayStats {
     pub segments: usize,
     pub batches: u64,
+    /// Segments before the replay's first, skipped: the checkpoint holds them.
+    pub covered: usize,
     /// Frames cut short or failing their checksum (each ends its segment).
     pub damaged: usize,
 }
@@ -80,10 +83,19 @@ fn segments(dir: &Path) -> Result<Vec<u64>, WalError> {
     Ok(out)
 }
 
-/// Hands every intact batch in `dir`'s segments to `insert`, oldest first.
-pub fn replay(dir: &Path, mut insert: impl FnMut(&[u8])) -> Result<ReplayStats, WalError> {
+/// Hands every intact batch in `dir`'s segments from index `from` on to `insert`,
+/// oldest first.
+pub fn replay(
+    dir: &Path,
+    from: u64,
+    mut insert: impl FnMut(&[u8]),
+) -> Result<ReplayStats, WalError> {
     let mut stats = ReplayStats::default();
     for index in segments(dir)? {
+        if index < from {
+            stats.covered += 1;
+            continue;
+        }
         let path = segment_path(dir, index);
         let bytes = fs::read(&path).map_err(err(&path))?;
         stats.segments += 1;
@@ -116,11 +128,12 @@ pub fn replay(dir: &Path, mut insert: impl FnMut(&[u8])) -> Result<ReplayStats, 
 }
 
 impl WriteAheadLog {
-    /// Opens `dir` for appends in a new segment after those already there (replay them
-    /// first).
-    pub fn open(dir: &Path, fsync_interval: Duration) -> Result<Self, WalError> {
+    /// Opens `dir` for appends in a new segment after those already there and at
+    /// least at `at_least` (the checkpoint's first segment not held: replay first), so
+    /// a segment index is never used twice.
+    pub fn open(dir: &Path, fsync_interval: Duration, at_least: u64) -> Result<Self, WalError> {
         fs::create_dir_all(dir).map_err(err(dir))?;
-        let next = segments(dir)?.last().map_or(0, |i| i + 1);
+        let next = segments(dir)?.last().map_or(0, |i| i + 1).max(at_least);
         let path = segment_path(dir, next);
         let file = Self::create(&path)?;
         Ok(Self {
@@ -216,19 +229,19 @@ mod tests {
 
     fn all(dir: &Path) -> (Vec<Vec<u8>>, ReplayStats) {
         let mut got = Vec::new();
-        let stats = replay(dir, |b| got.push(b.to_vec())).unwrap();
+        let stats = replay(dir, 0, |b| got.push(b.to_vec())).unwrap();
         (got, stats)
     }
 
     #[test]
     fn batches_come_back_in_order_across_segments_and_reopens() {
         let dir = tempfile::tempdir().unwrap();
-        let mut wal = WriteAheadLog::open(dir.path(), Duration::from_secs(1)).unwrap();
+        let mut wal = WriteAheadLog::open(dir.path(), Duration::from_secs(1), 0).unwrap();
         wal.append(b"one").unwrap();
         wal.rotate().unwrap();
         wal.append(b"two").unwrap();
         drop(wal);
-        let mut wal = WriteAheadLog::open(dir.path(), Duration::ZERO).unwrap();
+        let mut wal = WriteAheadLog::open(dir.path(), Duration::ZERO, 0).unwrap();
         wal.append(b"three").unwrap();
         let (got, stats) = all(dir.path());
         assert_eq!(got, [b"one".to_vec(), b"two".to_vec(), b"three".to_vec()]);
@@ -238,7 +251,7 @@ mod tests {
     #[test]
     fn a_frame_cut_short_or_damaged_ends_its_segment_only() {
         let dir = tempfile::tempdir().unwrap();
-        let mut wal = WriteAheadLog::open(dir.path(), Duration::ZERO).unwrap();
+        let mut wal = WriteAheadLog::open(dir.path(), Duration::ZERO, 0).unwrap();
         wal.append(b"kept").unwrap();
         wal.append(b"torn by the crash").unwrap();
         wal.rotate().unwrap();
@@ -272,12 +285,34 @@ mod tests {
     #[test]
     fn truncation_removes_only_segments_a_checkpoint_holds() {
         let dir = tempfile::tempdir().unwrap();
-        let mut wal = WriteAheadLog::open(dir.path(), Duration::ZERO).unwrap();
+        let mut wal = WriteAheadLog::open(dir.path(), Duration::ZERO, 0).unwrap();
         wal.append(b"before").unwrap();
         let keep = wal.rotate().unwrap();
         wal.append(b"after").unwrap();
         assert_eq!(wal.truncate_before(keep).unwrap(), 1);
         assert_eq!(all(dir.path()).0, [b"after".to_vec()]);
         assert!(wal.bytes() > 0);
+    }
+
+    #[test]
+    fn a_replay_from_a_checkpoints_segment_skips_those_it_holds() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut wal = WriteAheadLog::open(dir.path(), Duration::ZERO, 0).unwrap();
+        wal.append(b"held by the checkpoint").unwrap();
+        let from = wal.rotate().unwrap();
+        wal.append(b"after it").unwrap();
+        drop(wal);
+        let mut got = Vec::new();
+        let stats = replay(dir.path(), from, |b| got.push(b.to_vec())).unwrap();
+        assert_eq!(got, [b"after it".to_vec()]);
+        assert_eq!((stats.segments, stats.covered), (1, 1));
+        // Every segment gone (a folder emptied by hand): the next index is still past
+        // the checkpoint's, so what comes next is not skipped on the next start.
+        fs::remove_dir_all(dir.path()).unwrap();
+        let mut wal = WriteAheadLog::open(dir.path(), Duration::ZERO, from + 5).unwrap();
+        wal.append(b"new").unwrap();
+        let mut got = Vec::new();
+        replay(dir.path(), from + 5, |b| got.push(b.to_vec())).unwrap();
+        assert_eq!(got, [b"new".to_vec()]);
     }
 }

@@ -2,5 +2,3 @@
 //! per file; the test runner still runs each test in its own process).
 
 mod actor;
-mod eval;
-mod shipped_digest;

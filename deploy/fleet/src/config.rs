@@ -428,7 +428,7 @@ impl FleetConfig {
 
     /// This config with `[learner.sac]` written out whole (every SAC hyperparameter the
     /// learner will train with, the preset's and the fleet's included), so that the file
-    /// `--print-config` prints and the run folder keeps pins them all.
+    /// `deadend-fleet print-config` prints and the run folder keeps pins them all.
     pub fn resolved(&self) -> Result<FleetConfig, FleetConfigError> {
         let sac = self.sac_config()?;
         let mut out = self.clone();

@@ -19,16 +19,24 @@ const ACTOR: u32 = 5;
 const BATCHES: u32 = 40;
 const PER_BATCH: u32 = 50;
 
-fn start(ns: &str, dir: &Path, wal: bool) -> RoleProcess<ShardReady> {
+fn shard_command(ns: &str, dir: &Path, wal: bool, checkpoint_interval: &str) -> Command {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_deadend-replay"));
     cmd.args(["--capacity", "100000", "--min-size", "100"])
         .args(["--backend", "ipc", "--namespace", ns])
-        .args(["--checkpoint-interval", "0", "--checkpoint-dir"])
+        .args([
+            "--checkpoint-interval",
+            checkpoint_interval,
+            "--checkpoint-dir",
+        ])
         .arg(dir);
     if wal {
         cmd.arg("--write-ahead-log");
     }
-    spawn_role::<ShardReady>(&mut cmd).drain_stdout()
+    cmd
+}
+
+fn start(ns: &str, dir: &Path, wal: bool) -> RoleProcess<ShardReady> {
+    spawn_role::<ShardReady>(&mut shard_command(ns, dir, wal, "0")).drain_stdout()
 }
 
 /// Sends the batches; returns the newest sequence number the shard acknowledged.
@@ -214,4 +222,75 @@ fn a_full_disk_fails_checkpoints_cleanly_and_the_last_good_one_stays() {
     .unwrap();
     deadend_replay::checkpoint::restore(&mut back, &disk.join("shard-0.ckpt")).unwrap();
     assert_eq!(back.len(), 1000, "the last good checkpoint restores");
+}
+
+/// The crash window between a checkpoint and the removal of the log segments it holds:
+/// a failpoint aborts the shard just after its first periodic checkpoint is in place,
+/// before it removes a segment. On the restart the checkpoint says which segments it
+/// holds, so they are not replayed on top of it: every acknowledged transition is back
+/// exactly once (before the checkpoint recorded it, they all came back twice).
+#[test]
+fn a_crash_between_the_checkpoint_and_the_log_removal_replays_nothing_twice() {
+    let ns = format!("durable-window-{}", std::process::id());
+    let dir = tempfile::tempdir().unwrap();
+    // Its first periodic checkpoint comes 3 s after the start, after the batches.
+    let mut cmd = shard_command(&ns, dir.path(), true, "3");
+    cmd.env(deadend_common::failpoint::ENV, "replay.before-wal-drop");
+    let mut shard = spawn_role::<ShardReady>(&mut cmd).drain_stdout();
+    let acked = send_and_collect_acks(&ns).expect("the shard acknowledged the batches");
+    let acknowledged = (acked + 1) * PER_BATCH;
+    assert_eq!(
+        acknowledged,
+        BATCHES * PER_BATCH,
+        "every batch was acknowledged"
+    );
+    let mut status = None;
+    let stopped = deadend_common::testkit::wait_until(
+        Duration::from_secs(20),
+        Duration::from_millis(50),
+        || {
+            status = shard.child.try_wait().unwrap();
+            status.is_some()
+        },
+    );
+    assert!(stopped, "the failpoint did not stop the shard within 20 s");
+    assert!(
+        !status.unwrap().success(),
+        "the shard aborted at the failpoint"
+    );
+    let ckpt = dir.path().join("shard-0.ckpt");
+    assert!(
+        ckpt.exists(),
+        "the checkpoint was in place before the abort"
+    );
+    let wal = dir.path().join("wal-0");
+    let segments = || {
+        let mut names: Vec<_> = std::fs::read_dir(&wal)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        names.sort();
+        names
+    };
+    let before = segments();
+    assert!(
+        before.len() >= 2,
+        "the segments the checkpoint holds are still there"
+    );
+    let mut again = start(&ns, dir.path(), true);
+    let restored = again.ready.restored;
+    let _ = again.child.kill();
+    let _ = again.child.wait();
+    eprintln!(
+        "crash after the checkpoint, before the log's removal: {acknowledged} acknowledged, {restored} back"
+    );
+    assert_eq!(
+        restored, acknowledged as usize,
+        "no transition lost, none twice"
+    );
+    assert!(
+        !segments().contains(&before[0]),
+        "the segment the checkpoint holds was removed on the restart: {:?}",
+        segments()
+    );
 }

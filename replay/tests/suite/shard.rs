@@ -341,7 +341,7 @@ fn corrupt_checkpoints_are_refused_and_the_shard_keeps_what_it_held() {
             }
             // A flip the format cannot see (a record's value, still valid): the shard
             // took a consistent checkpoint; start again from the five records.
-            Ok(()) => {
+            Ok(_) => {
                 held = ReplayShard::new(&cfg).unwrap();
                 for i in 0..5 {
                     held.insert(rec(100 + i));
@@ -356,4 +356,32 @@ fn corrupt_checkpoints_are_refused_and_the_shard_keeps_what_it_held() {
     std::fs::write(&path, &valid).unwrap();
     checkpoint::restore(&mut held, &path).unwrap();
     assert_eq!(held.len(), 20);
+}
+
+/// Format 3 records the first write-ahead log segment a checkpoint does not hold; a
+/// checkpoint of format 2 (no such field) is still read, and replays every segment.
+#[test]
+fn a_checkpoint_of_format_2_is_still_read_and_replays_every_log_segment() {
+    let cfg = open_config(100, SamplerConfig::Uniform);
+    let mut src = ReplayShard::new(&cfg).unwrap();
+    for i in 0..20 {
+        src.insert(rec(i));
+    }
+    let v3 = checkpoint::encode_covering(&src, 7);
+    assert_eq!(&v3[..8], b"DEADRPL3");
+    // Format 2: its magic, the same header without the segment, the same body.
+    let header_v2 = 8 + 6 * 8 + 1 + 8;
+    let mut v2 = b"DEADRPL2".to_vec();
+    v2.extend_from_slice(&v3[8..header_v2]);
+    v2.extend_from_slice(&v3[header_v2 + 8..v3.len() - 4]);
+    let crc = crc32fast::hash(&v2);
+    v2.extend_from_slice(&crc.to_le_bytes());
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("shard-0.ckpt");
+    for (bytes, wal_from) in [(&v3, 7), (&v2, 0)] {
+        std::fs::write(&path, bytes).unwrap();
+        let mut back = ReplayShard::new(&cfg).unwrap();
+        assert_eq!(checkpoint::restore(&mut back, &path).unwrap(), wal_from);
+        assert_eq!(checkpoint::encode(&back), checkpoint::encode(&src));
+    }
 }

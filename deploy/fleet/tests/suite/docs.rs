@@ -295,7 +295,10 @@ fn no_help_text_carries_history() {
             "deadend-world",
             &["generate", "benchmark", "verify", "render"],
         ),
-        ("deadend-fleet", &[]),
+        (
+            "deadend-fleet",
+            &["run", "print-config", "render-pod-roles"],
+        ),
         ("deadend-actor", &[]),
         ("deadend-replay", &[]),
         ("deadend-router", &[]),
@@ -321,5 +324,5 @@ fn no_help_text_carries_history() {
             read += 1;
         }
     }
-    assert!(read >= 19);
+    assert!(read >= 22);
 }

@@ -3,7 +3,7 @@
 //! base and the GPU overlay offline, and every container they describe must start one
 //! of our binaries with flags that binary has, a config file that is in the ConfigMap
 //! and parses as that role's config, and ports that match what the process listens on.
-//! The ConfigMap's role files must be what `deadend-fleet --render-pod-roles` writes
+//! The ConfigMap's role files must be what `deadend-fleet render-pod-roles` writes
 //! from deploy/k8s/fleet.toml today, and the replica counts what that file says.
 
 use deadend_fleet::config::FleetConfig;
@@ -302,8 +302,8 @@ fn the_kubernetes_manifests_start_our_binaries_with_flags_configs_and_ports_they
         assert_eq!(
             committed,
             std::fs::read_to_string(p).unwrap(),
-            "deploy/k8s/base/config/{} is stale: run deadend-fleet --config \
-             deploy/k8s/fleet.toml --render-pod-roles deploy/k8s/base/config",
+            "deploy/k8s/base/config/{} is stale: run deadend-fleet \
+             render-pod-roles deploy/k8s/base/config --config deploy/k8s/fleet.toml",
             name.to_string_lossy()
         );
     }

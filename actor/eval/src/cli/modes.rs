@@ -7,8 +7,9 @@ use super::args::{
 use super::methods::{
     MethodFactory, check_methods, conditioned_env, load_benchmark, method_factory, sac_weights,
 };
-use crate::eval::sweep::Condition;
-use crate::eval::{self, Trial, report};
+use crate::sweep::Condition;
+use crate as eval;
+use crate::{Trial, report};
 use anyhow::Context;
 use deadend_common::config::evaluator::WatchSettings;
 use deadend_common::net::lifecycle::{self, EvaluatorEvent, EvaluatorReady, EvaluatorStopped};

@@ -2,14 +2,14 @@
 //! change to the simulator, the conditions or the evaluation that alters any of them
 //! (with every condition off) fails here, beside the generator's byte-identical
 //! scenario test. A new shipped policy changes the digest on purpose: print it with
-//! `cargo nextest run -p deadend-actor -E 'test(/shipped_policy_trials/)'
+//! `cargo nextest run -p deadend-eval -E 'test(/shipped_policy_trials/)'
 //! --no-capture` and update it with the policy.
 
-use deadend_actor::eval::run_all;
-use deadend_actor::methods::Method;
-use deadend_actor::methods::learned::{LearnedPolicy, load_policy, trained_observation};
 use deadend_common::sim::env::EnvConfig;
 use deadend_common::world::generator::{GeneratorConfig, benchmark_specs, generate_all};
+use deadend_eval::methods::Method;
+use deadend_eval::methods::learned::{LearnedPolicy, load_policy, trained_observation};
+use deadend_eval::run_all;
 use sha2::{Digest, Sha256};
 
 /// SHA-256 of the 900 trials of `deploy/pretrained` on `deadend-world benchmark`'s
@@ -19,7 +19,7 @@ const SHIPPED_TRIALS_SHA256: &str =
 
 #[test]
 fn the_shipped_policy_trials_on_the_default_benchmark_are_pinned() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/pretrained");
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/pretrained");
     let w = load_policy(&dir).unwrap();
     let cfg = EnvConfig {
         observation: trained_observation(&dir).unwrap(),

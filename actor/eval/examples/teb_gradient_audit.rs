@@ -4,20 +4,20 @@
 //! ended. The first optimisation of a step starts from identical bands, so its final
 //! objectives compare the two optimisers on the same problem.
 //!
-//! cargo run --release -p deadend-actor --example teb_gradient_audit -- \
+//! cargo run --release -p deadend-eval --example teb_gradient_audit -- \
 //!     --per-cell 2 [--iterations 15] [--drive central-differences]
 
 use clap::Parser;
-use deadend_actor::eval::run_trial;
-use deadend_actor::methods::teb::{TebMethod, TebMethodConfig};
-use deadend_actor::methods::{Method, Sensing};
-use deadend_actor::planning::teb::{Band, Optimized, Stop, TebGradient};
 use deadend_common::sim::env::EnvConfig;
 use deadend_common::world::generator::{
     BENCHMARK_GENERATIONS, BENCHMARK_PER_CELL, GeneratorConfig, benchmark_specs,
 };
 use deadend_common::world::scenario::Scenario;
 use deadend_common::world::seeds::BENCHMARK_SEED;
+use deadend_eval::methods::teb::{TebMethod, TebMethodConfig};
+use deadend_eval::methods::{Method, Sensing};
+use deadend_eval::run_trial;
+use deadend_planners::teb::{Band, Optimized, Stop, TebGradient};
 use rayon::prelude::*;
 
 #[derive(Parser)]

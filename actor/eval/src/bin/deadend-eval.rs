@@ -2,7 +2,7 @@
 
 fn main() -> std::process::ExitCode {
     deadend_common::init_logging();
-    match deadend_actor::eval_cli::main_with(deadend_actor::eval_cli::parse()) {
+    match deadend_eval::cli::main_with(deadend_eval::cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("deadend-eval: error: {e:#}");

@@ -2,13 +2,13 @@
 //! with the paper's columns, a learner-format checkpoint becomes the same policy in
 //! pure Rust, the watcher's score lands in the checkpoint, and bad requests are refused.
 
-use deadend_actor::eval::{run_all, watch};
-use deadend_actor::methods::Method;
-use deadend_actor::methods::learned::load_policy;
-use deadend_actor::methods::seed_replay::SeedReplay;
 use deadend_common::policy::{Dense, Policy, PolicyScratch, PolicyWeights};
 use deadend_common::sim::env::EnvConfig;
 use deadend_common::world::generator::{GeneratorConfig, benchmark_specs, generate_all};
+use deadend_eval::methods::Method;
+use deadend_eval::methods::learned::load_policy;
+use deadend_eval::methods::seed_replay::SeedReplay;
+use deadend_eval::{run_all, watch};
 use std::process::Command;
 
 /// The first `per_cell` instances of each tier × realization cell of one benchmark
@@ -81,7 +81,7 @@ fn seed_replay_reaches_every_goal_of_a_benchmark_slice() {
 /// figures (docs/results.md) so only a broken planner or tracker fails them.
 #[test]
 fn hybrid_astar_escapes_most_of_a_benchmark_slice() {
-    use deadend_actor::methods::hybrid_astar::{HybridAStarMethod, HybridAStarMethodConfig};
+    use deadend_eval::methods::hybrid_astar::{HybridAStarMethod, HybridAStarMethodConfig};
     let scenarios = benchmark_slice(2, 6);
     assert!(
         scenarios
@@ -123,7 +123,7 @@ fn hybrid_astar_escapes_most_of_a_benchmark_slice() {
 /// time is measured.
 #[test]
 fn teb_escapes_most_of_a_small_slice() {
-    use deadend_actor::methods::teb::{TebMethod, TebMethodConfig};
+    use deadend_eval::methods::teb::{TebMethod, TebMethodConfig};
     let scenarios = benchmark_slice(3, 2);
     let cfg = EnvConfig::default();
     let make = || -> Box<dyn Method> {
@@ -329,8 +329,8 @@ fn a_learner_checkpoint_loads_as_the_same_policy_and_takes_its_score() {
 
 #[test]
 fn equal_scores_go_to_fewer_collisions_then_fewer_steps_and_auto_picks_the_best() {
-    use deadend_actor::methods::learned::{Pick, checkpoint_folder};
     use deadend_common::net::checkpoint_store::{EvalScore, best, record_eval};
+    use deadend_eval::methods::learned::{Pick, checkpoint_folder};
     let dir = tempfile::tempdir().unwrap();
     let w = small_weights();
     let score = |c: f64, s: f64| EvalScore {
@@ -379,8 +379,8 @@ fn a_checkpoint_trained_on_another_observation_layout_is_refused() {
     };
     std::fs::write(ckpt.join("meta.json"), meta("paper-45")).unwrap();
     assert!(load_policy(&ckpt).is_ok());
-    use deadend_actor::methods::learned::trained_observation;
     use deadend_common::sim::observation::Variant;
+    use deadend_eval::methods::learned::trained_observation;
     assert_eq!(trained_observation(&ckpt).unwrap(), Variant::Paper);
     std::fs::write(ckpt.join("meta.json"), meta("odometry-45")).unwrap();
     assert_eq!(trained_observation(&ckpt).unwrap(), Variant::Odometry);
@@ -405,7 +405,7 @@ fn a_checkpoint_trained_on_another_observation_layout_is_refused() {
 struct Ram;
 impl Method for Ram {
     fn reset(&mut self, _: &deadend_common::world::scenario::Scenario) {}
-    fn act(&mut self, _: &deadend_actor::methods::Sensing) -> [f32; 2] {
+    fn act(&mut self, _: &deadend_eval::methods::Sensing) -> [f32; 2] {
         [-1.0, 0.0]
     }
 }
@@ -420,8 +420,7 @@ fn failed_episodes_are_drawn_with_the_path_and_the_collisions() {
     assert!(failed >= 2, "ramming should fail: {trials:?}");
     let dir = tempfile::tempdir().unwrap();
     let files =
-        deadend_actor::eval::failures::draw(&trials, &scenarios, &mut Ram, &cfg, 2, dir.path())
-            .unwrap();
+        deadend_eval::failures::draw(&trials, &scenarios, &mut Ram, &cfg, 2, dir.path()).unwrap();
     assert_eq!(files.len(), 2);
     let first = trials.iter().find(|t| !t.success).unwrap();
     assert!(files[0].ends_with(format!("ram-{}.svg", first.scenario)));
@@ -440,8 +439,8 @@ fn failed_episodes_are_drawn_with_the_path_and_the_collisions() {
 /// user runs with `deploy/run.sh --pretrained` is a trained policy, not a placeholder.
 #[test]
 fn the_shipped_policy_loads_and_escapes_a_benchmark_slice() {
-    use deadend_actor::methods::learned::LearnedPolicy;
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/pretrained");
+    use deadend_eval::methods::learned::LearnedPolicy;
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/pretrained");
     let w = load_policy(&dir).unwrap();
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("meta.json")).unwrap()).unwrap();
@@ -452,7 +451,7 @@ fn the_shipped_policy_loads_and_escapes_a_benchmark_slice() {
     assert_eq!(w.obs_dim, 46);
     assert!(meta["eval_score"].as_f64().unwrap() > 0.9, "{meta}");
     // Fed the observation it was trained on, as deadend-eval does.
-    let observation = deadend_actor::methods::learned::trained_observation(&dir).unwrap();
+    let observation = deadend_eval::methods::learned::trained_observation(&dir).unwrap();
     assert_eq!(
         observation,
         deadend_common::sim::observation::Variant::ClearanceContact
@@ -510,7 +509,7 @@ fn corrupt_policy_files_are_refused_by_name_never_panic() {
 struct Ahead;
 impl Method for Ahead {
     fn reset(&mut self, _: &deadend_common::world::scenario::Scenario) {}
-    fn act(&mut self, _: &deadend_actor::methods::Sensing) -> [f32; 2] {
+    fn act(&mut self, _: &deadend_eval::methods::Sensing) -> [f32; 2] {
         [1.0, 0.0]
     }
 }
@@ -519,8 +518,8 @@ impl Method for Ahead {
 /// a replay with reverse segments and a crash into the far wall.
 #[test]
 fn recorded_trials_render_with_their_path_reversals_and_collisions() {
-    use deadend_actor::eval::failures::{RecordWhich, record};
     use deadend_common::world::export::episode;
+    use deadend_eval::failures::{RecordWhich, record};
     let scenarios = benchmark_slice(0, 2);
     let cfg = EnvConfig::default();
     let dir = tempfile::tempdir().unwrap();
@@ -745,7 +744,8 @@ fn the_selection_scores_the_top_checkpoints_again_and_decides_best() {
     write_checkpoint(&flattered, &small_weights(), 100);
     let shipped = dir.path().join("step-000000200");
     std::fs::create_dir_all(&shipped).unwrap();
-    let pretrained = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/pretrained");
+    let pretrained =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/pretrained");
     for f in ["model.safetensors", "meta.json"] {
         std::fs::copy(pretrained.join(f), shipped.join(f)).unwrap();
     }
@@ -834,7 +834,8 @@ fn the_ranking_across_runs_puts_the_better_checkpoint_first_and_writes_nothing_i
     let dir = tempfile::tempdir().unwrap();
     let random = dir.path().join("run-a/step-000000100");
     write_checkpoint(&random, &small_weights(), 100);
-    let pretrained = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/pretrained");
+    let pretrained =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/pretrained");
     let metas_before: Vec<Vec<u8>> = [&random, &pretrained]
         .iter()
         .map(|p| std::fs::read(p.join("meta.json")).unwrap())
@@ -1116,7 +1117,8 @@ fn the_clearance_sweep_runs_each_tier_of_the_sweep_benchmark() {
 #[test]
 fn ranking_and_selecting_for_a_robot_keep_the_worse_of_ideal_and_robot() {
     let dir = tempfile::tempdir().unwrap();
-    let pretrained = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/pretrained");
+    let pretrained =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/pretrained");
     let out = dir.path().join("ranking");
     let stdout = run_ok(
         eval_bin()

@@ -237,7 +237,7 @@ mod committed {
     /// docs cannot drift from the data.
     #[test]
     fn the_committed_sweep_tables_are_their_csv() {
-        let docs = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/figures");
+        let docs = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/figures");
         for sweep in ["sweep", "sweep-clearance"] {
             let dir = docs.join(sweep);
             let csv = std::fs::read_to_string(dir.join("sweep.csv")).unwrap();

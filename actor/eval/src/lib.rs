@@ -2,8 +2,18 @@
 //! under the same simulator, sensing and limits (LiDAR, odometry, goal; actions in
 //! [−1, 1]² at 10 Hz; at most 500 steps), with the planning time of every step
 //! measured. One trial per (method, instance); the tables are in [`report`].
+//!
+//! The methods it runs are in [`methods`] (the learned policy, with no libtorch:
+//! `deadend_common::policy`; the classical planners, built on `deadend_planners`); the
+//! `deadend-eval` command line is [`cli`]. The fleet's evaluator role is `deadend-eval
+//! watch` ([`watch`]).
+
+#![forbid(unsafe_code)]
+
+pub mod cli;
 
 pub mod failures;
+pub mod methods;
 pub mod report;
 pub mod select;
 pub mod stats;

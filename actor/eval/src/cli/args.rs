@@ -2,12 +2,12 @@
 //! flat spellings of before the subcommands, still read for a release (docs/eval.md
 //! "Migration").
 
-use crate::eval::failures::RecordWhich;
-use crate::eval::sweep::Condition;
+use crate::failures::RecordWhich;
 use crate::methods::learned::Pick;
-use crate::planning::teb::TebGradient;
+use crate::sweep::Condition;
 use clap::{Args, Parser, Subcommand};
 use deadend_common::world::scenario::Tier;
+use deadend_planners::teb::TebGradient;
 use std::ffi::OsString;
 use std::path::PathBuf;
 
@@ -243,13 +243,13 @@ pub struct SelectArgs {
     /// The run's learner checkpoint folder.
     pub dir: PathBuf,
     /// How many checkpoints, best by validation first, to score again.
-    #[arg(long, alias = "select-top", default_value_t = crate::eval::select::DEFAULT_TOP)]
+    #[arg(long, alias = "select-top", default_value_t = crate::select::DEFAULT_TOP)]
     pub top: usize,
     /// Instances in the selection slice, in generations of 180.
-    #[arg(long, alias = "select-instances", default_value_t = crate::eval::select::DEFAULT_INSTANCES)]
+    #[arg(long, alias = "select-instances", default_value_t = crate::select::DEFAULT_INSTANCES)]
     pub instances: usize,
     /// Master seed of the selection slice (not the validation seed).
-    #[arg(long, alias = "select-seed", default_value_t = crate::eval::select::DEFAULT_SEED)]
+    #[arg(long, alias = "select-seed", default_value_t = crate::select::DEFAULT_SEED)]
     pub seed: u64,
     /// Select for a robot: score each candidate by the worse of the ideal robot's score
     /// and this profile's or file's (default: the `[evaluator.robot]` the run recorded;
@@ -266,10 +266,10 @@ pub struct RankArgs {
     #[arg(required = true)]
     pub checkpoints: Vec<PathBuf>,
     /// Instances in the ranking slice, in generations of 180.
-    #[arg(long, alias = "rank-instances", default_value_t = crate::eval::select::RANK_INSTANCES)]
+    #[arg(long, alias = "rank-instances", default_value_t = crate::select::RANK_INSTANCES)]
     pub instances: usize,
     /// Master seed of the ranking slice (neither the validation nor the selection seed).
-    #[arg(long, alias = "rank-seed", default_value_t = crate::eval::select::RANK_SEED)]
+    #[arg(long, alias = "rank-seed", default_value_t = crate::select::RANK_SEED)]
     pub seed: u64,
     /// Rank for a robot: each checkpoint's score is the worse of the ideal robot's and
     /// this profile's or file's (`robot`, or a TOML file of conditions).

@@ -60,21 +60,18 @@ fn rate_for(full: f64, t: f64) -> f64 {
 }
 
 impl Condition {
-    pub const ALL: [Condition; 13] = [
-        Condition::LidarNoise,
-        Condition::BeamDropout,
-        Condition::OdometryDrift,
-        Condition::ActuationDelay,
-        Condition::SteeringSlew,
-        Condition::SteeringLag,
-        Condition::AccelLimit,
-        Condition::BodyMismatch,
-        Condition::LidarMountYaw,
-        Condition::LidarMountOffset,
-        Condition::DtJitter,
-        Condition::Robot,
-        Condition::Clearance,
-    ];
+    /// Every condition: the robot's one at a time ([`Self::ROBOT`]), the whole profile
+    /// and the clearance tiers.
+    pub const ALL: [Condition; 13] = {
+        let mut all = [Condition::Robot; 13];
+        let mut i = 0;
+        while i < Self::ROBOT.len() {
+            all[i] = Self::ROBOT[i];
+            i += 1;
+        }
+        all[12] = Condition::Clearance;
+        all
+    };
     /// A real robot's conditions one at a time: what `deadend-eval sweep` runs when it
     /// names none.
     pub const ROBOT: [Condition; 11] = [
@@ -273,6 +270,15 @@ mod tests {
             ("lidar_mount_offset", c.lidar_mount_offset.to_string()),
             ("dt_jitter", c.dt_jitter.to_string()),
         ]
+    }
+
+    #[test]
+    fn all_is_the_robots_conditions_then_the_profile_and_the_clearance() {
+        assert_eq!(Condition::ALL[..11], Condition::ROBOT);
+        assert_eq!(
+            Condition::ALL[11..],
+            [Condition::Robot, Condition::Clearance]
+        );
     }
 
     #[test]

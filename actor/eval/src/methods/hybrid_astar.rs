@@ -1,7 +1,7 @@
 //! Hybrid A* as a method: LiDAR returns accumulate, by odometry, into an occupancy
-//! grid in the start frame (0.05 m cells); the planner ([`crate::planning::hybrid_astar`])
+//! grid in the start frame (0.05 m cells); the planner ([`deadend_planners::hybrid_astar`])
 //! plans from the current pose to the goal, and pure pursuit
-//! ([`crate::planning::pure_pursuit`]) tracks the plan through its cusps. It replans
+//! ([`deadend_planners::pure_pursuit`]) tracks the plan through its cusps. It replans
 //! when new returns block the rest of the plan, when the robot strays from it, and
 //! when the plan runs out short of the goal; a failed search is retried after a few
 //! steps standing still, and a step that collided is followed by a short back-up
@@ -11,13 +11,13 @@
 //! instead of building the grid from scans: an upper bound on what mapping costs.
 
 use super::{CollisionRecovery, Method, Sensing, relative_point, relative_pose};
-use crate::planning::hybrid_astar::{HybridAStar, HybridAStarConfig, PathPoint};
-use crate::planning::occupancy::OccupancyGrid;
-use crate::planning::pure_pursuit::{PurePursuit, PurePursuitConfig};
 use deadend_common::geometry::{OrientedBox, Pose, Vec2};
 use deadend_common::sim::kinematics::RobotSpec;
 use deadend_common::sim::lidar::LidarSpec;
 use deadend_common::world::scenario::Scenario;
+use deadend_planners::hybrid_astar::{HybridAStar, HybridAStarConfig, PathPoint};
+use deadend_planners::occupancy::OccupancyGrid;
+use deadend_planners::pure_pursuit::{PurePursuit, PurePursuitConfig};
 use serde::{Deserialize, Serialize};
 
 /// The method's settings; every default is the value shown.

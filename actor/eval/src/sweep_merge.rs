@@ -115,8 +115,8 @@ pub fn unmatched_instances(trials: &[SweepTrial]) -> Vec<(Condition, f64, String
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::Trial;
-    use crate::eval::sweep_report::write;
+    use crate::Trial;
+    use crate::sweep_report::write;
 
     fn trial(c: Condition, value: f64, method: &str, scenario: &str, success: bool) -> SweepTrial {
         SweepTrial {

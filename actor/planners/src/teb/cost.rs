@@ -5,7 +5,7 @@
 //! or analytic ([`TebGradient`]).
 
 use super::{Teb, TebGradient};
-use crate::planning::occupancy::OccupancyGrid;
+use crate::occupancy::OccupancyGrid;
 use argmin::core::{CostFunction, Error as ArgminError, Gradient};
 use deadend_common::geometry::{Pose, Vec2, wrap_angle};
 

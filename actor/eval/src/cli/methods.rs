@@ -8,7 +8,6 @@ use crate::methods::hybrid_astar::{HybridAStarMethod, HybridAStarMethodConfig};
 use crate::methods::learned::{LearnedPolicy, checkpoint_folder, load_policy, trained_observation};
 use crate::methods::seed_replay::SeedReplay;
 use crate::methods::teb::{TebMethod, TebMethodConfig};
-use crate::planning::teb::TebGradient;
 use anyhow::{Context, bail};
 use deadend_common::policy::PolicyWeights;
 use deadend_common::sim::conditions::{PROFILES, RobotConditions};
@@ -18,6 +17,7 @@ use deadend_common::world::generator::{
     BENCHMARK_GENERATIONS, BENCHMARK_PER_CELL, GeneratorConfig, benchmark_specs, generate_all,
 };
 use deadend_common::world::scenario::Scenario;
+use deadend_planners::teb::TebGradient;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -247,11 +247,11 @@ pub fn method_factory(
 /// 0.02 leave; half the cell, no margin, and the 2-D heuristic's clearance and the
 /// expansion budget scaled to match.
 fn fine_hybrid_astar(
-    search: crate::planning::hybrid_astar::HybridAStarConfig,
+    search: deadend_planners::hybrid_astar::HybridAStarConfig,
     robot: &deadend_common::sim::kinematics::RobotSpec,
-) -> crate::planning::hybrid_astar::HybridAStarConfig {
+) -> deadend_planners::hybrid_astar::HybridAStarConfig {
     let resolution = 0.025;
-    crate::planning::hybrid_astar::HybridAStarConfig {
+    deadend_planners::hybrid_astar::HybridAStarConfig {
         resolution,
         footprint_margin: 0.0,
         // The robot's half width less half a cell diagonal (0.122 m for the JetAcker).
@@ -267,7 +267,7 @@ mod tests {
 
     #[test]
     fn the_robot_profile_file_is_the_built_in_profile() {
-        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/conditions/robot.toml");
+        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/conditions/robot.toml");
         assert_eq!(
             conditions_named(file.to_str().unwrap()).unwrap(),
             RobotConditions::robot()

@@ -1,19 +1,19 @@
 //! TEB as a method, as ROS 2 runs it: a global planner gives a 2-D path on the grid
 //! (steepest descent of the obstacle-aware cost-to-go, NavFn's approach) and the
-//! timed elastic band ([`crate::planning::teb`]) optimises the local trajectory to a
+//! timed elastic band ([`deadend_planners::teb`]) optimises the local trajectory to a
 //! goal on that path `max_global_plan_lookahead_dist` ahead; the command comes from the
 //! band's first interval. The grid is built from the scans by odometry, as for Hybrid
 //! A*; after a step that collided the robot backs off for a few steps (Nav2's
 //! recovery) and the band starts afresh.
 
 use super::{CollisionRecovery, Method, Sensing, relative_point};
-use crate::planning::cost_to_go::CostToGo;
-use crate::planning::occupancy::OccupancyGrid;
-use crate::planning::teb::{Band, Optimized, Teb, TebConfig, TebGradient};
 use deadend_common::geometry::{Pose, Vec2};
 use deadend_common::sim::kinematics::RobotSpec;
 use deadend_common::sim::lidar::LidarSpec;
 use deadend_common::world::scenario::Scenario;
+use deadend_planners::cost_to_go::CostToGo;
+use deadend_planners::occupancy::OccupancyGrid;
+use deadend_planners::teb::{Band, Optimized, Teb, TebConfig, TebGradient};
 use serde::{Deserialize, Serialize};
 
 /// The method's settings; every default is the value shown.
@@ -88,7 +88,7 @@ impl TebMethod {
 
     /// [`Teb::gradients`] at the last step's band, on the grid and at the speed it
     /// leaves for the next one (the gradient audit).
-    pub fn gradients(&self) -> crate::planning::teb::BandGradients {
+    pub fn gradients(&self) -> deadend_planners::teb::BandGradients {
         self.teb.gradients(&self.band, &self.grid, self.speed)
     }
 

@@ -69,7 +69,7 @@ pub fn record(
     which: RecordWhich,
     dir: &Path,
 ) -> anyhow::Result<Vec<PathBuf>> {
-    use crate::recorder::EpisodeRecorder;
+    use deadend_common::world::export::recording::EpisodeRecorder;
     std::fs::create_dir_all(dir)?;
     let mut out = Vec::new();
     for (k, t) in trials.iter().enumerate() {

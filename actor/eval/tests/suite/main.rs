@@ -1,0 +1,5 @@
+//! The integration tests of `deadend-eval`, one binary of modules (one link instead of
+//! one per file; the test runner still runs each test in its own process).
+
+mod eval;
+mod shipped_digest;

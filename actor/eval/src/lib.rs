@@ -173,3 +173,22 @@ pub fn run_all(
         })
         .collect()
 }
+
+/// [`run_all`] that gives up once `stop` is set: a trial under way finishes (at most
+/// 500 steps), no new one starts, and the result is `None`. A process told to stop in
+/// the middle of scoring exits within a trial's time, not the whole slice's.
+pub fn run_all_until(
+    name: &str,
+    make: &(dyn Fn() -> Box<dyn Method> + Sync),
+    scenarios: &[Scenario],
+    cfg: &EnvConfig,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Option<Vec<Trial>> {
+    use std::sync::atomic::Ordering;
+    scenarios
+        .par_iter()
+        .map_init(make, |m, s| {
+            (!stop.load(Ordering::Relaxed)).then(|| run_trial(name, m.as_mut(), s, cfg))
+        })
+        .collect()
+}

@@ -7,7 +7,7 @@
 //! like a benchmark generation (tiers × realizations, styles and exits alternating):
 //! choosing checkpoints on the held-out benchmark would leak it into training.
 
-use super::{Trial, run_all};
+use super::{Trial, run_all_until};
 use crate::methods::Method;
 use crate::methods::learned::{LearnedPolicy, LoadError, load_policy, trained_observation};
 use deadend_common::net::checkpoint_store;
@@ -111,10 +111,10 @@ pub fn run(
     let mut last: Option<PathBuf> = None;
     let mut out = WatchSummary::default();
     let mut best_so_far = f64::NEG_INFINITY;
-    // After `stop`, one last look: the learner writes its final checkpoint as it stops
-    // (the fleet stops it first), and that one is scored too.
-    loop {
-        let last_look = stop.load(Ordering::Relaxed);
+    // `stop` ends the loop within a trial's time, also in the middle of scoring (that
+    // checkpoint stays unscored). The fleet has the learner's final checkpoint scored
+    // before it stops the evaluator: it waits for that line of history.jsonl.
+    while !stop.load(Ordering::Relaxed) {
         if let Some(t) = &puller {
             match checkpoint_store::pull_newest(t, &cfg.dir, Duration::from_secs(10)) {
                 Ok(Some(p)) => tracing::info!(path = %p.display(), "checkpoint pulled"),
@@ -124,16 +124,17 @@ pub fn run(
         }
         let newest = checkpoint_store::latest(&cfg.dir).ok();
         let Some(ckpt) = newest.filter(|n| last.as_ref() != Some(n)) else {
-            if last_look {
-                break;
-            }
             sleep_until(&stop, cfg.interval);
             continue;
         };
         last = Some(ckpt.clone());
         let t0 = Instant::now();
-        let scored = match score_for_robot(&ckpt, &cfg.scenarios, cfg.robot.as_ref()) {
-            Ok(s) => s,
+        let scored = match score_for_robot_until(&ckpt, &cfg.scenarios, cfg.robot.as_ref(), &stop) {
+            Ok(Some(s)) => s,
+            Ok(None) => {
+                tracing::info!(path = %ckpt.display(), "stopped while scoring; this checkpoint stays unscored");
+                break;
+            }
             Err(e) => {
                 // Pruned under our feet, or half-written: the next one will do.
                 tracing::warn!(path = %ckpt.display(), error = %e, "cannot load checkpoint");
@@ -215,12 +216,28 @@ pub fn score_for_robot(
     scenarios: &[Scenario],
     robot: Option<&RobotConditions>,
 ) -> Result<ScoredForRobot, LoadError> {
-    let ideal = score_checkpoint(ckpt, scenarios)?;
+    let never = AtomicBool::new(false);
+    Ok(score_for_robot_until(ckpt, scenarios, robot, &never)?.expect("never stopped"))
+}
+
+/// [`score_for_robot`] that gives up once `stop` is set (`None`).
+pub fn score_for_robot_until(
+    ckpt: &Path,
+    scenarios: &[Scenario],
+    robot: Option<&RobotConditions>,
+    stop: &AtomicBool,
+) -> Result<Option<ScoredForRobot>, LoadError> {
+    let Some(ideal) = score_under(ckpt, scenarios, &RobotConditions::default(), stop)? else {
+        return Ok(None);
+    };
     let robot = match robot {
-        Some(c) => Some(score_checkpoint_under(ckpt, scenarios, c)?.score),
+        Some(c) => match score_under(ckpt, scenarios, c, stop)? {
+            Some(s) => Some(s.score),
+            None => return Ok(None),
+        },
         None => None,
     };
-    Ok(ScoredForRobot { ideal, robot })
+    Ok(Some(ScoredForRobot { ideal, robot }))
 }
 
 /// [`score_checkpoint`] under `conditions` (every method's environment, the policy fed
@@ -230,6 +247,16 @@ pub fn score_checkpoint_under(
     scenarios: &[Scenario],
     conditions: &RobotConditions,
 ) -> Result<Scored, LoadError> {
+    let never = AtomicBool::new(false);
+    Ok(score_under(ckpt, scenarios, conditions, &never)?.expect("never stopped"))
+}
+
+fn score_under(
+    ckpt: &Path,
+    scenarios: &[Scenario],
+    conditions: &RobotConditions,
+    stop: &AtomicBool,
+) -> Result<Option<Scored>, LoadError> {
     let weights = load_policy(ckpt)?;
     let observation = trained_observation(ckpt)?;
     let version = weights.version;
@@ -241,9 +268,12 @@ pub fn score_checkpoint_under(
         conditions: *conditions,
         ..EnvConfig::default()
     };
-    let trials: Vec<Trial> = run_all("sac", &make, scenarios, &env, &|| {});
+    let Some(trials): Option<Vec<Trial>> = run_all_until("sac", &make, scenarios, &env, stop)
+    else {
+        return Ok(None);
+    };
     let n = trials.len().max(1) as f64;
-    Ok(Scored {
+    Ok(Some(Scored {
         score: EvalScore {
             success_rate: trials.iter().filter(|t| t.success).count() as f64 / n,
             mean_collisions: trials.iter().map(|t| t.collisions as f64).sum::<f64>() / n,
@@ -252,7 +282,7 @@ pub fn score_checkpoint_under(
         trials: trials.len(),
         version,
         observation,
-    })
+    }))
 }
 
 fn sleep_until(stop: &AtomicBool, d: Duration) {

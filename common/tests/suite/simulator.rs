@@ -72,31 +72,33 @@ proptest! {
     }
 
     /// The simulator's footprint-vs-wall queries (parry2d-f64 underneath) and its own
-    /// footprint-vs-disc code agree with an independent oracle, parry2d in f32.
+    /// footprint-vs-disc code agree with parry's distance on the same shapes: for the
+    /// discs an independent check of our code, for the walls of how the field places
+    /// and sizes them.
     #[test]
     fn collision_tests_agree_with_parry(
         x in -1.0f64..1.0, y in -1.0f64..1.0, yaw in -PI..PI,
         ox in -1.0f64..1.0, oy in -1.0f64..1.0, oyaw in -PI..PI,
         hl in 0.005f64..0.6, hw in 0.005f64..0.3, r in 0.01f64..0.3,
     ) {
-        use parry2d::math::{Isometry, Vector};
-        use parry2d::shape::{Ball, Cuboid};
+        use parry2d_f64::math::{Isometry, Vector};
+        use parry2d_f64::shape::{Ball, Cuboid};
         let robot = RobotSpec::default();
         let fp = robot.footprint(&Pose::new(x, y, yaw));
         let other = OrientedBox { center: Vec2::new(ox, oy), yaw: oyaw, half_length: hl, half_width: hw };
-        let iso = |b: &OrientedBox| Isometry::new(Vector::new(b.center.x as f32, b.center.y as f32), b.yaw as f32);
-        let c1 = Cuboid::new(Vector::new(fp.half_length as f32, fp.half_width as f32));
-        let c2 = Cuboid::new(Vector::new(hl as f32, hw as f32));
-        let d = parry2d::query::distance(&iso(&fp), &c1, &iso(&other), &c2).unwrap() as f64;
+        let iso = |b: &OrientedBox| Isometry::new(Vector::new(b.center.x, b.center.y), b.yaw);
+        let c1 = Cuboid::new(Vector::new(fp.half_length, fp.half_width));
+        let c2 = Cuboid::new(Vector::new(hl, hw));
+        let d = parry2d_f64::query::distance(&iso(&fp), &c1, &iso(&other), &c2).unwrap();
         let wall = Wall { x: ox, y: oy, yaw: oyaw, length: 2.0 * hl, thickness: 2.0 * hw, height: 0.6 };
         let field = ObstacleField::new(&Obstacles { walls: vec![wall], cylinders: vec![] });
         let ours = field.clearance(&fp);
         prop_assert!((d - ours).abs() < 1e-4, "parry {d} ours {ours}");
         if d > 1e-4 { prop_assert!(!field.collides(&fp)); }
         if d == 0.0 { prop_assert!(field.collides(&fp)); }
-        let ball = Ball::new(r as f32);
-        let bi = Isometry::new(Vector::new(ox as f32, oy as f32), 0.0);
-        let db = parry2d::query::distance(&iso(&fp), &c1, &bi, &ball).unwrap() as f64;
+        let ball = Ball::new(r);
+        let bi = Isometry::new(Vector::new(ox, oy), 0.0);
+        let db = parry2d_f64::query::distance(&iso(&fp), &c1, &bi, &ball).unwrap();
         let ours_b = (fp.distance_to_point(Vec2::new(ox, oy)) - r).max(0.0);
         prop_assert!((db - ours_b).abs() < 1e-4, "parry {db} ours {ours_b}");
     }

@@ -1,6 +1,7 @@
-//! The `deadend-fleet` command line: `run | print-config | render-pod-roles`, `run` being
-//! the default (`deadend-fleet --config F` is `deadend-fleet run --config F`). The main
-//! only parses; [`main_with`] does the work, so tests drive the same code.
+//! The `deadend-fleet` command line: `run | print-config | render-pod-roles |
+//! chaos-report`, `run` being the default (`deadend-fleet --config F` is `deadend-fleet
+//! run --config F`). The main only parses; [`main_with`] does the work, so tests drive
+//! the same code.
 
 use crate::config::FleetConfig;
 use clap::{Args, Parser, Subcommand};
@@ -30,6 +31,15 @@ pub enum Command {
     /// coordinator, actor, evaluator) into DIR, and start nothing. The fleet file needs
     /// `namespace` and `[network] router` (docs/kubernetes.md).
     RenderPodRoles(RenderArgs),
+    /// What a `--chaos` run's kills cost, from its run folder: kills, seconds until each
+    /// role was ready again, the learner's updates lost, as a Markdown table.
+    ChaosReport(ChaosReportArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ChaosReportArgs {
+    /// The run folder (its chaos.jsonl, restarts.jsonl and progress.jsonl).
+    pub run_dir: PathBuf,
 }
 
 /// The fleet file and the keys a flag may override.
@@ -62,6 +72,10 @@ pub struct FleetArgs {
     /// One command per host brings the fleet up (docs/hosts.md).
     #[arg(long)]
     pub host: Option<String>,
+    /// Chaos: SIGKILL to a random role of the fleet every 30–90 s, on a schedule this
+    /// seed fixes (the file's `[chaos]` section; docs/usage.md "Chaos").
+    #[arg(long, value_name = "SEED")]
+    pub chaos: Option<u64>,
 }
 
 #[derive(Debug, Args)]
@@ -105,12 +119,15 @@ impl FleetArgs {
         if let Some(d) = &self.bin_dir {
             cfg.bin_dir = Some(d.clone());
         }
+        if let Some(seed) = self.chaos {
+            cfg.chaos.seed = Some(seed);
+        }
         cfg.this_host = self.host.clone();
         Ok(cfg)
     }
 }
 
-const SUBCOMMANDS: [&str; 3] = ["run", "print-config", "render-pod-roles"];
+const SUBCOMMANDS: [&str; 4] = ["run", "print-config", "render-pod-roles", "chaos-report"];
 
 /// The command line in subcommand form. No subcommand means `run`; the old mode flags
 /// `--print-config` and `--render-pod-roles DIR` become their subcommands, and the
@@ -168,6 +185,10 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::PrintConfig(a) => {
             print!("{}", toml::to_string_pretty(&a.load()?.resolved()?)?);
+            Ok(())
+        }
+        Command::ChaosReport(a) => {
+            print!("{}", crate::chaos_report::report(&a.run_dir)?);
             Ok(())
         }
         Command::RenderPodRoles(a) => {

@@ -226,24 +226,80 @@ impl Default for EvaluatorSection {
     }
 }
 
+/// Which roles a chaos schedule may kill.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ChaosRole {
+    Actor,
+    Shard,
+    Learner,
+    Evaluator,
+    Router,
+}
+
+/// Faults on purpose while training (`deadend-fleet run --chaos SEED`; off without a
+/// seed): SIGKILL to a role every `min_interval_s`–`max_interval_s` seconds, seeded.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ChaosConfig {
+    /// Seed of the schedule (none: no chaos).
+    pub seed: Option<u64>,
+    /// Shortest wait between kills, seconds (30).
+    pub min_interval_s: f64,
+    /// Longest wait between kills, seconds (90).
+    pub max_interval_s: f64,
+    /// Share of the kills that take two roles at once (0.2).
+    pub pair_share: f64,
+    /// The roles it may kill (all: actor, shard, learner, evaluator, router).
+    pub roles: Vec<ChaosRole>,
+}
+
+impl Default for ChaosConfig {
+    fn default() -> Self {
+        Self {
+            seed: None,
+            min_interval_s: 30.0,
+            max_interval_s: 90.0,
+            pair_share: 0.2,
+            roles: vec![
+                ChaosRole::Actor,
+                ChaosRole::Shard,
+                ChaosRole::Learner,
+                ChaosRole::Evaluator,
+                ChaosRole::Router,
+            ],
+        }
+    }
+}
+
 /// Restarts and start-up.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SuperviseConfig {
-    /// Restarts of one process before the run gives up (3).
+    /// Restarts of one process within `restart_window_s` before the run gives up (3):
+    /// a budget by rate, so a long run survives many faults and a crash loop still
+    /// stops.
     pub max_restarts: u32,
+    /// The window, in seconds, that `max_restarts` counts restarts in (600; 0: the
+    /// whole run).
+    pub restart_window_s: f64,
     /// Seconds a process may take to print its ready line (120).
     pub ready_timeout_s: f64,
     /// Seconds a process may take to exit after SIGTERM before it is killed (60).
     pub stop_timeout_s: f64,
+    /// On the way out, seconds to wait for the evaluator to score the learner's final
+    /// checkpoint before it is stopped (300; 0: do not wait, that one goes unscored).
+    pub final_score_timeout_s: f64,
 }
 
 impl Default for SuperviseConfig {
     fn default() -> Self {
         Self {
             max_restarts: 3,
+            restart_window_s: 600.0,
             ready_timeout_s: 120.0,
             stop_timeout_s: 60.0,
+            final_score_timeout_s: 300.0,
         }
     }
 }
@@ -273,6 +329,7 @@ pub struct FleetConfig {
     pub curriculum: CurriculumConfig,
     pub evaluator: EvaluatorSection,
     pub supervise: SuperviseConfig,
+    pub chaos: ChaosConfig,
     /// Across hosts: the router and which host runs what (none: every role on this
     /// host over iceoryx2). docs/hosts.md.
     pub network: Option<crate::hosts::NetworkConfig>,
@@ -296,6 +353,7 @@ impl Default for FleetConfig {
             curriculum: CurriculumConfig::default(),
             evaluator: EvaluatorSection::default(),
             supervise: SuperviseConfig::default(),
+            chaos: ChaosConfig::default(),
             network: None,
             this_host: None,
         }
@@ -353,6 +411,29 @@ impl FleetConfig {
                     "evaluator.robot.randomise: a robot to select for has fixed conditions",
                 );
             }
+        }
+        let s = &self.supervise;
+        for (key, v) in [
+            ("restart_window_s", s.restart_window_s),
+            ("ready_timeout_s", s.ready_timeout_s),
+            ("stop_timeout_s", s.stop_timeout_s),
+            ("final_score_timeout_s", s.final_score_timeout_s),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return bad(&format!(
+                    "supervise.{key} must be a number of seconds ≥ 0, not {v}"
+                ));
+            }
+        }
+        let c = &self.chaos;
+        if !(c.min_interval_s > 0.0
+            && c.min_interval_s <= c.max_interval_s
+            && c.max_interval_s.is_finite())
+        {
+            return bad("chaos.min_interval_s must be > 0 and ≤ chaos.max_interval_s");
+        }
+        if !(0.0..=1.0).contains(&c.pair_share) {
+            return bad("chaos.pair_share must lie in [0, 1]");
         }
         if self.progress_interval_s.is_nan() || self.progress_interval_s <= 0.0 {
             return bad("progress_interval_s must be > 0");

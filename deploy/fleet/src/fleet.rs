@@ -44,6 +44,9 @@ pub fn run(
         }
         std::thread::sleep(fleet.interval.min(Duration::from_millis(200)));
         fleet.supervise()?;
+        if let Some(chaos) = fleet.chaos.as_mut() {
+            chaos.tick(&mut fleet.roles, fleet.progress.clock())?;
+        }
         if let Some(reason) = fleet.sample_progress()? {
             break reason;
         }
@@ -82,6 +85,8 @@ struct Fleet {
     show_progress: bool,
     /// The tier last written to `curriculum.json`.
     saved_tier: String,
+    /// Kills on purpose (`--chaos SEED`).
+    chaos: Option<crate::chaos::Chaos>,
 }
 
 /// The run folder's own files before anything starts: `logs/`, the resolved config
@@ -199,6 +204,7 @@ impl Fleet {
         let bar = progress_bar(show_progress, cfg.budget.env_steps);
         let interval = Duration::from_secs_f64(cfg.progress_interval_s);
         let progress = ProgressSampler::open(&run_dir, resuming, roles.actors.len(), interval)?;
+        let chaos = crate::chaos::Chaos::new(&cfg.chaos, &run_dir, progress.clock());
         Ok(Self {
             specs,
             roles,
@@ -212,13 +218,15 @@ impl Fleet {
             bar,
             show_progress,
             saved_tier: start_tier.name().to_string(),
+            chaos,
             cfg,
         })
     }
 
     /// Restarts what died, each role by its rule: shards and the evaluator as they were,
     /// the learner from its newest checkpoint, an actor at the current tier without the
-    /// warm-up. A role past `max_restarts` ends the run with an error.
+    /// warm-up. A process restarted `max_restarts` times within `restart_window_s` that
+    /// dies again ends the run with an error.
     fn supervise(&mut self) -> anyhow::Result<()> {
         let tier = self.tier();
         for slot in self.roles.slots() {
@@ -230,16 +238,23 @@ impl Fleet {
             let Some(status) = process.exited()? else {
                 continue;
             };
-            if process.restarts >= self.cfg.supervise.max_restarts {
+            let s = &self.cfg.supervise;
+            let window =
+                (s.restart_window_s > 0.0).then(|| Duration::from_secs_f64(s.restart_window_s));
+            let recent = process.restarts_within(window);
+            if recent >= s.max_restarts {
+                let within = window.map_or("in this run".to_string(), |w| {
+                    format!("within {} s", w.as_secs())
+                });
                 bail!(
-                    "{} died ({status}) after {} restarts; giving up. Its last error: {} (log {})",
+                    "{} died ({status}) after {recent} restarts {within}; giving up. Its last error: {} (log {})",
                     process.spec.name,
-                    process.restarts,
                     process.last_error().unwrap_or_else(|| "none logged".into()),
                     process.log.display()
                 );
             }
             tracing::warn!(role = %process.spec.name, %status, "died; restarting");
+            let died_at = self.progress.clock();
             // Shards, the router and the evaluator come back as they were; the learner
             // resumes from its newest checkpoint, an actor at the current tier without
             // the warm-up.
@@ -250,6 +265,11 @@ impl Fleet {
             }
             process.restart(&self.logs)?;
             process.wait_ready(self.ready_timeout)?;
+            // Seconds on the run's clock: when the death was seen, and until the role
+            // was ready again (what `deadend-fleet chaos-report` reads).
+            let line = serde_json::json!({"t_s": died_at, "role": process.spec.name,
+                "down_s": self.progress.clock() - died_at, "restarts": process.restarts});
+            run_folder::append_line(&self.cfg.run_dir.join("restarts.jsonl"), &line)?;
             run_folder::write_targets(self.roles.all(), &self.targets_path)?;
         }
         Ok(())
@@ -302,29 +322,60 @@ impl Fleet {
     }
 
     /// Stops every role in order: actors (no more data), learner (its final checkpoint),
-    /// evaluator (scores that checkpoint before it exits), shards (checkpoint). Returns
+    /// evaluator (once it has scored that checkpoint), shards (checkpoint). Returns
     /// whether every process exited 0.
     fn stop(&mut self, reason: &str) -> anyhow::Result<bool> {
         self.bar.finish_and_clear();
         tracing::info!(%reason, "stopping the fleet");
         let timeout = Duration::from_secs_f64(self.cfg.supervise.stop_timeout_s);
-        let mut clean = true;
         let r = &mut self.roles;
-        for p in r
-            .actors
-            .iter_mut()
-            .chain(r.learner.iter_mut())
-            .chain(r.evaluator.iter_mut())
-            .chain(r.shards.iter_mut())
-            .chain(r.router.iter_mut())
-        {
-            let status = p.stop(timeout)?;
-            if !status.success() {
-                tracing::warn!(role = %p.spec.name, %status, "unclean exit");
-                clean = false;
-            }
-        }
+        let mut clean = stop_all(r.actors.iter_mut().chain(r.learner.iter_mut()), timeout)?;
+        self.await_final_score();
+        let r = &mut self.roles;
+        let rest = r.evaluator.iter_mut().chain(r.shards.iter_mut());
+        clean &= stop_all(rest.chain(r.router.iter_mut()), timeout)?;
         Ok(clean)
+    }
+
+    /// Between the learner's stop and the evaluator's: waits until the evaluator has
+    /// scored the learner's final checkpoint (its line in `eval/history.jsonl`), for
+    /// `supervise.final_score_timeout_s` at most, so that checkpoint can be chosen too.
+    /// The evaluator itself stops within a trial of SIGTERM, scored or not.
+    fn await_final_score(&mut self) {
+        let Some(evaluator) = self.roles.evaluator.as_mut() else {
+            return;
+        };
+        let settings = self.specs.evaluator_config();
+        let final_ckpt = settings
+            .dir
+            .as_deref()
+            .and_then(|d| deadend_common::net::checkpoint_store::latest(d).ok());
+        let Some(name) = final_ckpt.and_then(|c| c.file_name().map(|n| n.to_owned())) else {
+            return;
+        };
+        let history = settings.out.join("history.jsonl");
+        let scored = || {
+            std::fs::read_to_string(&history).is_ok_and(|text| {
+                text.lines().any(|l| {
+                    serde_json::from_str::<serde_json::Value>(l).is_ok_and(|v| {
+                        v["checkpoint"]
+                            .as_str()
+                            .and_then(|p| std::path::Path::new(p).file_name())
+                            == Some(name.as_os_str())
+                    })
+                })
+            })
+        };
+        let timeout = Duration::from_secs_f64(self.cfg.supervise.final_score_timeout_s);
+        let t0 = std::time::Instant::now();
+        while !scored() {
+            if t0.elapsed() >= timeout || !matches!(evaluator.exited(), Ok(None)) {
+                tracing::warn!(checkpoint = ?name, waited_s = t0.elapsed().as_secs_f64(), "the evaluator did not score the final checkpoint; stopping it");
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        tracing::info!(checkpoint = ?name, waited_s = t0.elapsed().as_secs_f64(), "the evaluator scored the final checkpoint");
     }
 
     /// Writes `summary.json` from the roles' stopped lines and the last sample, and
@@ -418,4 +469,21 @@ impl Fleet {
         }
         Ok(summary)
     }
+}
+
+/// SIGTERM to each in turn, each waited for (`timeout`, then killed); whether every one
+/// exited 0.
+fn stop_all<'a>(
+    processes: impl Iterator<Item = &'a mut Supervised>,
+    timeout: Duration,
+) -> anyhow::Result<bool> {
+    let mut clean = true;
+    for p in processes {
+        let status = p.stop(timeout)?;
+        if !status.success() {
+            tracing::warn!(role = %p.spec.name, %status, "unclean exit");
+            clean = false;
+        }
+    }
+    Ok(clean)
 }

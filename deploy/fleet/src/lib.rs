@@ -2,6 +2,8 @@
 //! (`deploy/local.toml`), supervises it, shows progress and shuts it down in order
 //! ([`fleet`]); the curriculum coordinator ([`coordinator`]) runs inside it.
 
+pub mod chaos;
+pub mod chaos_report;
 pub mod cli;
 pub mod config;
 pub mod coordinator;

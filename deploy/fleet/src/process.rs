@@ -50,6 +50,9 @@ pub struct Supervised {
     reader: Option<std::thread::JoinHandle<()>>,
     /// Times this role was restarted after a crash.
     pub restarts: u32,
+    /// When each of those restarts happened, oldest first (the restart budget counts
+    /// those within its window).
+    restarted_at: Vec<Instant>,
     pub metrics: Option<SocketAddr>,
     /// `LOG_DIR/NAME.log`, where its output goes.
     pub log: PathBuf,
@@ -140,6 +143,7 @@ impl Supervised {
             lines,
             reader: Some(reader),
             restarts: 0,
+            restarted_at: Vec::new(),
             metrics: None,
             log: log_path,
         })
@@ -194,11 +198,32 @@ impl Supervised {
     /// Starts the same role again (after a crash), keeping the restart count.
     pub fn restart(&mut self, log_dir: &Path) -> anyhow::Result<()> {
         let restarts = self.restarts + 1;
+        let mut restarted_at = std::mem::take(&mut self.restarted_at);
+        restarted_at.push(Instant::now());
         let fresh = Self::start(self.spec.clone(), log_dir)?;
         let old = std::mem::replace(self, fresh);
         drop(old);
         self.restarts = restarts;
+        self.restarted_at = restarted_at;
         Ok(())
+    }
+
+    /// Restarts within the last `window` (`None`: the whole run).
+    pub fn restarts_within(&self, window: Option<Duration>) -> u32 {
+        match window {
+            None => self.restarts,
+            Some(w) => within(&self.restarted_at, Instant::now(), w),
+        }
+    }
+
+    /// SIGKILL, not waited for (chaos: the supervisor's next walk finds it dead and
+    /// restarts it); returns its pid.
+    pub fn kill_now(&mut self) -> anyhow::Result<u32> {
+        let pid = self.child.id();
+        if self.child.try_wait()?.is_none() {
+            self.child.kill()?;
+        }
+        Ok(pid)
     }
 
     /// Sends SIGTERM and waits up to `timeout` for the exit, then kills.
@@ -236,6 +261,14 @@ impl Drop for Supervised {
             let _ = self.child.wait();
         }
     }
+}
+
+/// How many of `times` lie within `window` before `now`.
+fn within(times: &[Instant], now: Instant, window: Duration) -> u32 {
+    times
+        .iter()
+        .filter(|&&t| now.saturating_duration_since(t) <= window)
+        .count() as u32
 }
 
 #[cfg(test)]
@@ -284,5 +317,18 @@ mod tests {
             .unwrap();
         assert_eq!(started_with_nice(0), own);
         assert_eq!(started_with_nice(7), (own + 7).min(19));
+    }
+
+    #[test]
+    fn the_restart_budget_counts_only_the_window() {
+        let t0 = Instant::now();
+        let s = Duration::from_secs;
+        let times = [t0, t0 + s(100), t0 + s(500), t0 + s(650)];
+        // At 700 s a 600 s window holds the restarts at 100, 500 and 650 s.
+        assert_eq!(within(&times, t0 + s(700), s(600)), 3);
+        // Spread out, the same count no longer reaches a budget of 3.
+        assert_eq!(within(&times, t0 + s(1200), s(600)), 1);
+        assert_eq!(within(&times, t0 + s(2000), s(600)), 0);
+        assert_eq!(within(&[], t0, s(600)), 0);
     }
 }

@@ -108,6 +108,11 @@ impl ProgressSampler {
         self.t0.elapsed().as_secs_f64()
     }
 
+    /// The run's clock, the `t` of `progress.jsonl` (seconds, across resumes).
+    pub(crate) fn clock(&self) -> f64 {
+        self.t_off + self.elapsed()
+    }
+
     /// Whether a sample is due.
     pub(crate) fn due(&self) -> bool {
         self.prev.0.elapsed() >= self.interval

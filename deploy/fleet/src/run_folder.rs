@@ -118,3 +118,15 @@ pub fn write_targets<'a>(
     )?;
     Ok(())
 }
+
+/// Appends one JSON line to `path` (`chaos.jsonl`, `restarts.jsonl`).
+pub fn append_line(path: &Path, line: &serde_json::Value) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .with_context(|| format!("cannot open {}", path.display()))?;
+    writeln!(f, "{line}").with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}

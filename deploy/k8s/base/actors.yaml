@@ -16,6 +16,10 @@ spec:
         prometheus.io/scrape: "true"
         prometheus.io/port: "9100"
     spec:
+      # A pod whose process exits, crashed or killed, is started again (the role
+      # resumes from its volume); the controller's own default, written out.
+      restartPolicy: Always
+      terminationGracePeriodSeconds: 10    # every role stops within 2 s of SIGTERM
       containers:
         - name: actor
           image: deadend-roles

@@ -16,6 +16,9 @@ spec:
         prometheus.io/scrape: "true"
         prometheus.io/port: "9100"
     spec:
+      # A pod whose process exits, crashed or killed, is started again (the role
+      # resumes from its volume); the controller's own default, written out.
+      restartPolicy: Always
       terminationGracePeriodSeconds: 120   # the shard checkpoints on SIGTERM
       containers:
         - name: replay

@@ -7,8 +7,8 @@ use super::args::{
 use super::methods::{
     MethodFactory, check_methods, conditioned_env, load_benchmark, method_factory, sac_weights,
 };
-use crate::sweep::Condition;
 use crate as eval;
+use crate::sweep::Condition;
 use crate::{Trial, report};
 use anyhow::Context;
 use deadend_common::config::evaluator::WatchSettings;

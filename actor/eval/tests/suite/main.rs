@@ -3,3 +3,4 @@
 
 mod eval;
 mod shipped_digest;
+mod stop;

@@ -324,5 +324,5 @@ fn no_help_text_carries_history() {
             read += 1;
         }
     }
-    assert!(read >= 22);
+    assert!(read >= 23);
 }

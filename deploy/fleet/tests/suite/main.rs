@@ -2,6 +2,7 @@
 //! per file; the test runner still runs each test in its own process).
 
 mod access;
+mod chaos;
 mod docs;
 mod e2e;
 mod faults;
@@ -10,6 +11,7 @@ mod hosts;
 mod k8s;
 mod lockfile;
 mod netns;
+mod operators;
 mod prometheus;
 mod stall;
 mod support;

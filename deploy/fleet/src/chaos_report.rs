@@ -1,0 +1,224 @@
+//! `deadend-fleet chaos-report RUN_DIR`: what a chaos run's kills cost, read from its
+//! run folder: for each kind of role the kills, the seconds from a kill until that
+//! process was ready again, and for the learner the updates each kill lost (the
+//! learner's updates in the last progress sample before the kill, less the lowest in
+//! the samples after it: the checkpoint it resumed from).
+//!
+//! ```text
+//!  chaos.jsonl     t_s, role, kind       (the kills)
+//!  restarts.jsonl  t_s, role, down_s     (each death seen, and how long until ready)
+//!  progress.jsonl  t, updates            (the samples)
+//! ```
+
+use anyhow::Context;
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// One kill and what it cost.
+#[derive(Debug, Clone, PartialEq)]
+pub struct KillCost {
+    pub t_s: f64,
+    pub role: String,
+    pub kind: String,
+    /// Seconds from the kill until the process was ready again (none: not restarted).
+    pub down_s: Option<f64>,
+    /// The learner's updates lost (learner kills with samples around them).
+    pub updates_lost: Option<u64>,
+}
+
+fn lines(path: &Path) -> anyhow::Result<Vec<Value>> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
+    };
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| {
+            serde_json::from_str(l)
+                .with_context(|| format!("{} line {}: not JSON", path.display(), i + 1))
+        })
+        .collect()
+}
+
+/// Every kill of the run in `run` and its cost.
+pub fn kill_costs(run: &Path) -> anyhow::Result<Vec<KillCost>> {
+    let chaos = run.join("chaos.jsonl");
+    if !chaos.exists() {
+        anyhow::bail!(
+            "{} has no chaos.jsonl: not a run with --chaos",
+            run.display()
+        );
+    }
+    let kills = lines(&chaos)?;
+    let mut restarts = lines(&run.join("restarts.jsonl"))?;
+    let samples: Vec<(f64, u64)> = lines(&run.join("progress.jsonl"))?
+        .iter()
+        .map(|v| {
+            (
+                v["t"].as_f64().unwrap_or(0.0),
+                v["updates"].as_u64().unwrap_or(0),
+            )
+        })
+        .collect();
+    let mut out = Vec::new();
+    for k in &kills {
+        let t = k["t_s"].as_f64().context("a kill without t_s")?;
+        let role = k["role"].as_str().unwrap_or_default().to_string();
+        // Its restart: the first of that role seen after the kill (the supervisor looks
+        // every 200 ms at most), each restart matched once.
+        let restart = restarts.iter().position(|r| {
+            r["role"] == role.as_str() && r["t_s"].as_f64().is_some_and(|s| s >= t - 0.5)
+        });
+        let down_s = restart.map(|i| {
+            let r = restarts.remove(i);
+            r["t_s"].as_f64().unwrap_or(t) + r["down_s"].as_f64().unwrap_or(0.0) - t
+        });
+        let kind = k["kind"].as_str().unwrap_or_default().to_string();
+        let updates_lost = (kind == "learner").then(|| {
+            let before = samples.iter().rev().find(|s| s.0 <= t)?.1;
+            let until = t + down_s.unwrap_or(0.0) + 5.0;
+            let after = samples
+                .iter()
+                .filter(|s| s.0 > t && s.0 <= until)
+                .map(|s| s.1)
+                .min()?;
+            Some(before.saturating_sub(after))
+        });
+        out.push(KillCost {
+            t_s: t,
+            role,
+            kind,
+            down_s,
+            updates_lost: updates_lost.flatten(),
+        });
+    }
+    Ok(out)
+}
+
+fn mean_max(xs: &[f64]) -> String {
+    if xs.is_empty() {
+        return "–".into();
+    }
+    let max = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    format!(
+        "{:.1} / {:.1}",
+        xs.iter().sum::<f64>() / xs.len() as f64,
+        max
+    )
+}
+
+/// The report as Markdown: a row a kind of role, then the run's totals.
+pub fn report(run: &Path) -> anyhow::Result<String> {
+    let costs = kill_costs(run)?;
+    let restarts = lines(&run.join("restarts.jsonl"))?.len();
+    let mut by_kind: BTreeMap<&str, Vec<&KillCost>> = BTreeMap::new();
+    for c in &costs {
+        by_kind.entry(c.kind.as_str()).or_default().push(c);
+    }
+    let mut s = String::from(
+        "| role | kills | restarted | seconds until ready again, mean / max | updates lost a kill, mean / max |\n|---|---|---|---|---|\n",
+    );
+    for (kind, cs) in &by_kind {
+        let down: Vec<f64> = cs.iter().filter_map(|c| c.down_s).collect();
+        let lost: Vec<f64> = cs
+            .iter()
+            .filter_map(|c| c.updates_lost)
+            .map(|u| u as f64)
+            .collect();
+        s += &format!(
+            "| {kind} | {} | {} | {} | {} |\n",
+            cs.len(),
+            down.len(),
+            mean_max(&down),
+            if *kind == "learner" {
+                mean_max(&lost)
+            } else {
+                "–".into()
+            }
+        );
+    }
+    let pairs = {
+        let mut times: Vec<f64> = costs.iter().map(|c| c.t_s).collect();
+        times.dedup();
+        costs.len() - times.len()
+    };
+    s += &format!(
+        "\n{} kills ({pairs} of them a second role at the same moment), {restarts} restarts in all.\n",
+        costs.len()
+    );
+    Ok(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kills_are_matched_to_their_restarts_and_learner_kills_count_lost_updates() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path();
+        std::fs::write(
+            run.join("chaos.jsonl"),
+            concat!(
+                "{\"t_s\":10.0,\"role\":\"actor-0\",\"kind\":\"actor\"}\n",
+                "{\"t_s\":20.0,\"role\":\"learner\",\"kind\":\"learner\"}\n",
+                "{\"t_s\":20.0,\"role\":\"shard-0\",\"kind\":\"shard\"}\n",
+                "{\"t_s\":40.0,\"role\":\"actor-0\",\"kind\":\"actor\"}\n",
+            ),
+        )
+        .unwrap();
+        std::fs::write(
+            run.join("restarts.jsonl"),
+            concat!(
+                "{\"t_s\":10.1,\"role\":\"actor-0\",\"down_s\":0.9}\n",
+                "{\"t_s\":20.1,\"role\":\"learner\",\"down_s\":2.9}\n",
+                "{\"t_s\":20.2,\"role\":\"shard-0\",\"down_s\":0.3}\n",
+                "{\"t_s\":40.2,\"role\":\"actor-0\",\"down_s\":1.8}\n",
+            ),
+        )
+        .unwrap();
+        let progress: String = [
+            (19.0, 500),
+            (19.5, 520),
+            (21.0, 520),
+            (23.5, 400),
+            (26.0, 450),
+        ]
+        .iter()
+        .map(|(t, u)| format!("{{\"t\":{t},\"updates\":{u}}}\n"))
+        .collect();
+        std::fs::write(run.join("progress.jsonl"), progress).unwrap();
+        let c = kill_costs(run).unwrap();
+        assert_eq!(c.len(), 4);
+        assert!((c[0].down_s.unwrap() - 1.0).abs() < 1e-9);
+        assert!((c[1].down_s.unwrap() - 3.0).abs() < 1e-9);
+        // 520 before the kill, 400 at the lowest after: the resumed checkpoint's.
+        assert_eq!(c[1].updates_lost, Some(120));
+        assert_eq!(c[2].updates_lost, None);
+        assert!(
+            (c[3].down_s.unwrap() - 2.0).abs() < 1e-9,
+            "the second actor kill its own restart"
+        );
+        let r = report(run).unwrap();
+        assert!(r.contains("| actor | 2 | 2 | 1.5 / 2.0 | – |"), "{r}");
+        assert!(
+            r.contains("| learner | 1 | 1 | 3.0 / 3.0 | 120.0 / 120.0 |"),
+            "{r}"
+        );
+        assert!(r.contains("4 kills (1 of them a second role"), "{r}");
+        // A folder of no chaos run, and a damaged line, are refused by name.
+        let empty = tempfile::tempdir().unwrap();
+        assert!(
+            report(empty.path())
+                .unwrap_err()
+                .to_string()
+                .contains("no chaos.jsonl")
+        );
+        std::fs::write(run.join("restarts.jsonl"), "{not json\n").unwrap();
+        let e = format!("{:#}", report(run).unwrap_err());
+        assert!(e.contains("restarts.jsonl line 1"), "{e}");
+    }
+}

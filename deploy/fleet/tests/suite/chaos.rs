@@ -1,0 +1,131 @@
+//! Training under chaos, short (`deadend-fleet run --chaos SEED`): a seeded schedule
+//! kills the fleet's processes with SIGKILL every few seconds, now and then two at once.
+//! Every kind of role is killed at least once, each kill is restarted, training goes on
+//! after every kill, and the run still ends on its budget with a clean stop.
+
+use crate::support::*;
+use deadend_fleet::config::{
+    ActorsConfig, Budget, ChaosConfig, EvaluatorSection, FleetConfig, LearnerSection, ShardsConfig,
+    SuperviseConfig,
+};
+use serde_json::Value;
+use std::collections::BTreeSet;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+#[test]
+fn a_fleet_trains_through_a_chaos_schedule_and_every_role_comes_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let cfg = FleetConfig {
+        run_dir: run.clone(),
+        namespace: Some(format!("chaos-{}", std::process::id())),
+        bin_dir: Some(bin_dir()),
+        progress_interval_s: 0.5,
+        budget: Budget {
+            updates: None,
+            seconds: Some(75.0),
+            env_steps: None,
+        },
+        shards: ShardsConfig {
+            count: 1,
+            capacity: 50_000,
+            min_size: 1_000,
+            checkpoint_interval_s: 2.0,
+            ..Default::default()
+        },
+        actors: ActorsConfig {
+            count: 2,
+            envs: 4,
+            warmup_steps: 400,
+            record_every: 0,
+            pool: deadend_common::pool::PoolConfig {
+                size: 8,
+                refresh_every_steps: 2_000,
+                ..Default::default()
+            },
+            ..Default::default()
+        },
+        learner: LearnerSection {
+            device: deadend_common::config::learner::DeviceChoice::Cpu,
+            checkpoint_every: 100,
+            ..Default::default()
+        },
+        evaluator: EvaluatorSection {
+            instances: 6,
+            interval_s: 0.5,
+            ..Default::default()
+        },
+        // Many kills in a short run: the budget counts restarts within 10 minutes.
+        supervise: SuperviseConfig {
+            max_restarts: 10,
+            ..Default::default()
+        },
+        chaos: ChaosConfig {
+            seed: Some(CHAOS_SEED),
+            min_interval_s: 5.0,
+            max_interval_s: 8.0,
+            pair_share: 0.3,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let summary = deadend_fleet::fleet::run(cfg, Arc::new(AtomicBool::new(false)), false)
+        .expect("the fleet ran through the chaos");
+    let kills: Vec<Value> = std::fs::read_to_string(run.join("chaos.jsonl"))
+        .expect("chaos.jsonl")
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let kinds: BTreeSet<&str> = kills.iter().filter_map(|k| k["kind"].as_str()).collect();
+    eprintln!(
+        "{} kills ({:?}), {:?} restarts, {} updates, clean stop {}",
+        kills.len(),
+        kinds,
+        summary.restarts,
+        summary.updates,
+        summary.clean_shutdown
+    );
+    assert!(kills.len() >= 6, "{} kills", kills.len());
+    for kind in ["actor", "shard", "learner", "evaluator"] {
+        assert!(kinds.contains(kind), "no {kind} was killed: {kinds:?}");
+    }
+    let restarts: u32 = summary.restarts.values().sum();
+    assert!(
+        restarts as usize >= kills.len(),
+        "{restarts} restarts for {} kills",
+        kills.len()
+    );
+    assert!(summary.clean_shutdown, "the stop after the chaos was clean");
+    // Training goes on after each kill: the learner's updates rise in the samples
+    // after it (the learner's own kill sends them back to its newest checkpoint first).
+    let samples: Vec<(f64, u64)> = std::fs::read_to_string(run.join("progress.jsonl"))
+        .unwrap()
+        .lines()
+        .filter_map(|l| serde_json::from_str::<Value>(l).ok())
+        .map(|v| {
+            (
+                v["t"].as_f64().unwrap_or(0.0),
+                v["updates"].as_u64().unwrap_or(0),
+            )
+        })
+        .collect();
+    let end = samples.last().map_or(0.0, |s| s.0);
+    for k in &kills {
+        let t = k["t_s"].as_f64().unwrap();
+        if t > end - 12.0 {
+            continue;
+        }
+        let after: Vec<u64> = samples.iter().filter(|s| s.0 > t).map(|s| s.1).collect();
+        let first = after.first().copied().unwrap_or(0);
+        assert!(
+            after.iter().any(|&u| u > first),
+            "no update after the kill at {t:.1} s ({}): stuck at {first}",
+            k["role"]
+        );
+    }
+}
+
+/// A seed whose schedule takes every kind of role within the run's first kills
+/// (checked by the test above).
+const CHAOS_SEED: u64 = 1;

@@ -278,7 +278,7 @@ impl Default for ChaosConfig {
 pub struct SuperviseConfig {
     /// Restarts of one process within `restart_window_s` before the run gives up (3):
     /// a budget by rate, so a long run survives many faults and a crash loop still
-    /// stops.
+    /// stops. Deaths from `--chaos` kills are not counted.
     pub max_restarts: u32,
     /// The window, in seconds, that `max_restarts` counts restarts in (600; 0: the
     /// whole run).

@@ -226,7 +226,7 @@ impl Fleet {
     /// Restarts what died, each role by its rule: shards and the evaluator as they were,
     /// the learner from its newest checkpoint, an actor at the current tier without the
     /// warm-up. A process restarted `max_restarts` times within `restart_window_s` that
-    /// dies again ends the run with an error.
+    /// dies again ends the run with an error; deaths from chaos kills do not count.
     fn supervise(&mut self) -> anyhow::Result<()> {
         let tier = self.tier();
         for slot in self.roles.slots() {
@@ -242,7 +242,7 @@ impl Fleet {
             let window =
                 (s.restart_window_s > 0.0).then(|| Duration::from_secs_f64(s.restart_window_s));
             let recent = process.restarts_within(window);
-            if recent >= s.max_restarts {
+            if !process.killed_on_purpose() && recent >= s.max_restarts {
                 let within = window.map_or("in this run".to_string(), |w| {
                     format!("within {} s", w.as_secs())
                 });

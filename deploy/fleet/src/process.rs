@@ -50,9 +50,11 @@ pub struct Supervised {
     reader: Option<std::thread::JoinHandle<()>>,
     /// Times this role was restarted after a crash.
     pub restarts: u32,
-    /// When each of those restarts happened, oldest first (the restart budget counts
-    /// those within its window).
+    /// When each restart after a death of its own happened, oldest first (the restart
+    /// budget counts those within its window; a chaos kill is not one).
     restarted_at: Vec<Instant>,
+    /// Killed on purpose ([`Self::kill_now`]) since the last start.
+    killed_on_purpose: bool,
     pub metrics: Option<SocketAddr>,
     /// `LOG_DIR/NAME.log`, where its output goes.
     pub log: PathBuf,
@@ -144,6 +146,7 @@ impl Supervised {
             reader: Some(reader),
             restarts: 0,
             restarted_at: Vec::new(),
+            killed_on_purpose: false,
             metrics: None,
             log: log_path,
         })
@@ -199,7 +202,9 @@ impl Supervised {
     pub fn restart(&mut self, log_dir: &Path) -> anyhow::Result<()> {
         let restarts = self.restarts + 1;
         let mut restarted_at = std::mem::take(&mut self.restarted_at);
-        restarted_at.push(Instant::now());
+        if !self.killed_on_purpose {
+            restarted_at.push(Instant::now());
+        }
         let fresh = Self::start(self.spec.clone(), log_dir)?;
         let old = std::mem::replace(self, fresh);
         drop(old);
@@ -208,12 +213,18 @@ impl Supervised {
         Ok(())
     }
 
-    /// Restarts within the last `window` (`None`: the whole run).
+    /// Restarts after deaths of its own (not chaos kills) within the last `window`
+    /// (`None`: the whole run).
     pub fn restarts_within(&self, window: Option<Duration>) -> u32 {
         match window {
-            None => self.restarts,
+            None => self.restarted_at.len() as u32,
             Some(w) => within(&self.restarted_at, Instant::now(), w),
         }
+    }
+
+    /// Whether its death now is one a chaos kill caused (the budget does not count it).
+    pub fn killed_on_purpose(&self) -> bool {
+        self.killed_on_purpose
     }
 
     /// SIGKILL, not waited for (chaos: the supervisor's next walk finds it dead and
@@ -222,6 +233,7 @@ impl Supervised {
         let pid = self.child.id();
         if self.child.try_wait()?.is_none() {
             self.child.kill()?;
+            self.killed_on_purpose = true;
         }
         Ok(pid)
     }

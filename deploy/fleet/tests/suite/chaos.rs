@@ -1,7 +1,8 @@
 //! Training under chaos, short (`deadend-fleet run --chaos SEED`): a seeded schedule
 //! kills the fleet's processes with SIGKILL every few seconds, now and then two at once.
-//! Every kind of role is killed at least once, each kill is restarted, training goes on
-//! after every kill, and the run still ends on its budget with a clean stop.
+//! Every kind of role is killed at least once, each kill is restarted (the kills do not
+//! use up the crash-loop budget), training goes on after every kill, and the run still
+//! ends on its budget with a clean stop.
 
 use crate::support::*;
 use deadend_fleet::config::{
@@ -56,9 +57,10 @@ fn a_fleet_trains_through_a_chaos_schedule_and_every_role_comes_back() {
             interval_s: 0.5,
             ..Default::default()
         },
-        // Many kills in a short run: the budget counts restarts within 10 minutes.
+        // A budget of one restart: the chaos kills (several a role) must not use it up,
+        // only deaths of a process's own would.
         supervise: SuperviseConfig {
-            max_restarts: 10,
+            max_restarts: 1,
             ..Default::default()
         },
         chaos: ChaosConfig {

@@ -7,6 +7,27 @@ bash deploy/setup.sh
 export PATH="$HOME/.cargo/bin:$PATH"
 # A fresh clone gains nothing from incremental caches; they cost about 1 GB of disk.
 if [[ -n "${CI:-}" ]]; then export CARGO_INCREMENTAL=0; fi
+# In CI the build's target folder lives in the cache that already holds libtorch, keyed
+# by what decides the dependencies' artefacts (Cargo.lock, the profiles, rustc), so a
+# fresh clone recompiles only what its own path reaches: the workspace's crates and
+# those under the patched zenoh-link-tls. A new key starts cold; older folders go.
+# DEADEND_TARGET_CACHE=0 builds in ./target as before.
+if [[ -n "${CI:-}" && -z "${CARGO_TARGET_DIR:-}" && "${DEADEND_TARGET_CACHE:-1}" != 0 ]]; then
+    key=$( { cat Cargo.lock; sed -n '/^\[profile/,$p' Cargo.toml; rustc -vV; } | sha256sum | cut -c1-16)
+    targets="${DEADEND_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/deadend}/target"
+    mkdir -p "$targets"
+    find "$targets" -mindepth 1 -maxdepth 1 -type d ! -name "$key" -exec rm -rf {} +
+    export CARGO_TARGET_DIR="$targets/$key"
+    # Each clone's own artefacts stay behind (their names carry its path): past 8 GB
+    # the folder starts again cold.
+    if [[ -d "$CARGO_TARGET_DIR" ]] && (( $(du -sm "$CARGO_TARGET_DIR" | cut -f1) > 8000 )); then
+        rm -rf "$CARGO_TARGET_DIR"
+    fi
+    # tch's build script reruns when LIBTORCH changes: give it the cache's own path,
+    # the same from every clone, rather than this clone's .deps link.
+    export LIBTORCH="$(readlink -f .deps/libtorch)"
+    echo "test.sh: target folder $CARGO_TARGET_DIR"
+fi
 df -h . | sed 's/^/disk before build: /'
 started=$(date +%s)
 stage() { echo "test.sh: $1 after $(( $(date +%s) - started )) s"; }
@@ -20,8 +41,8 @@ cargo fmt --all -- --check
 # test harness to link (`test = false`).
 export RUSTC_WORKSPACE_WRAPPER="$(command -v clippy-driver)"
 export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
-# In CI the build also writes its timing report (target/cargo-timings/), what a shorter
-# build starts from.
+# In CI the build also writes its timing report (cargo-timings/ in the target folder),
+# what a shorter build starts from.
 cargo test --workspace --lib --tests --benches --examples --locked --no-run ${CI:+--timings}
 stage "clippy and the build"
 # cargo-nextest runs each test in its own process and keeps both cores busy across test

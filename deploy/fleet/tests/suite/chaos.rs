@@ -5,10 +5,7 @@
 //! ends on its budget with a clean stop.
 
 use crate::support::*;
-use deadend_fleet::config::{
-    ActorsConfig, Budget, ChaosConfig, EvaluatorSection, FleetConfig, LearnerSection, ShardsConfig,
-    SuperviseConfig,
-};
+use deadend_fleet::config::{ChaosConfig, FleetConfig, SuperviseConfig};
 use serde_json::Value;
 use std::collections::BTreeSet;
 use std::sync::Arc;
@@ -19,44 +16,6 @@ fn a_fleet_trains_through_a_chaos_schedule_and_every_role_comes_back() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
     let cfg = FleetConfig {
-        run_dir: run.clone(),
-        namespace: Some(format!("chaos-{}", std::process::id())),
-        bin_dir: Some(bin_dir()),
-        progress_interval_s: 0.5,
-        budget: Budget {
-            updates: None,
-            seconds: Some(75.0),
-            env_steps: None,
-        },
-        shards: ShardsConfig {
-            count: 1,
-            capacity: 50_000,
-            min_size: 1_000,
-            checkpoint_interval_s: 2.0,
-            ..Default::default()
-        },
-        actors: ActorsConfig {
-            count: 2,
-            envs: 4,
-            warmup_steps: 400,
-            record_every: 0,
-            pool: deadend_common::pool::PoolConfig {
-                size: 8,
-                refresh_every_steps: 2_000,
-                ..Default::default()
-            },
-            ..Default::default()
-        },
-        learner: LearnerSection {
-            device: deadend_common::config::learner::DeviceChoice::Cpu,
-            checkpoint_every: 100,
-            ..Default::default()
-        },
-        evaluator: EvaluatorSection {
-            instances: 6,
-            interval_s: 0.5,
-            ..Default::default()
-        },
         // A budget of one restart: the chaos kills (several a role) must not use it up,
         // only deaths of a process's own would.
         supervise: SuperviseConfig {
@@ -70,7 +29,7 @@ fn a_fleet_trains_through_a_chaos_schedule_and_every_role_comes_back() {
             pair_share: 0.3,
             ..Default::default()
         },
-        ..Default::default()
+        ..small_fleet(&run, "chaos", 75.0)
     };
     let summary = deadend_fleet::fleet::run(cfg, Arc::new(AtomicBool::new(false)), false)
         .expect("the fleet ran through the chaos");

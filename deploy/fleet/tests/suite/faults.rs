@@ -110,49 +110,11 @@ fn roles_killed_with_sigkill_come_back_and_training_goes_on() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
     let cfg = FleetConfig {
-        run_dir: run.clone(),
-        namespace: Some(format!("faults-{}", std::process::id())),
-        bin_dir: Some(bin_dir()),
-        progress_interval_s: 0.5,
-        budget: Budget {
-            updates: None,
-            seconds: Some(400.0),
-            env_steps: None,
-        },
-        shards: ShardsConfig {
-            count: 1,
-            capacity: 50_000,
-            min_size: 1_000,
-            checkpoint_interval_s: 2.0,
-            ..Default::default()
-        },
-        actors: ActorsConfig {
-            count: 2,
-            envs: 4,
-            warmup_steps: 400,
-            record_every: 0,
-            pool: deadend_common::pool::PoolConfig {
-                size: 8,
-                refresh_every_steps: 2_000,
-                ..Default::default()
-            },
-            ..Default::default()
-        },
-        learner: LearnerSection {
-            device: deadend_common::config::learner::DeviceChoice::Cpu,
-            checkpoint_every: 100,
-            ..Default::default()
-        },
-        evaluator: EvaluatorSection {
-            instances: 6,
-            interval_s: 0.5,
-            ..Default::default()
-        },
         supervise: SuperviseConfig {
             max_restarts: 3,
             ..Default::default()
         },
-        ..Default::default()
+        ..small_fleet(&run, "faults", 400.0)
     };
     let stop = Arc::new(AtomicBool::new(false));
     let fleet = std::thread::spawn({

@@ -1,5 +1,6 @@
 //! Helpers of the tests that run a fleet in this process and poke its processes
-//! (`faults.rs`, `stall.rs`): finding a role's process and `/metrics`, waiting.
+//! (`faults.rs`, `stall.rs`, `chaos.rs`): the small fleet they train, finding a role's
+//! process and `/metrics`, waiting.
 #![allow(dead_code)]
 
 use deadend_common::net::metrics_http::scrape;
@@ -88,4 +89,55 @@ pub fn last_progress(run: &Path) -> Value {
         .rev()
         .find_map(|l| serde_json::from_str(l).ok())
         .unwrap_or(Value::Null)
+}
+
+/// The small fleet the fault tests train (`faults`, `chaos`): one shard checkpointing
+/// every 2 s, two actors of 4 envs on a pool of 8, a CPU learner checkpointing every 100
+/// updates, an evaluator on 6 instances, progress every 0.5 s, for `seconds`. Each test
+/// sets what it changes over it.
+pub fn small_fleet(run: &Path, name: &str, seconds: f64) -> deadend_fleet::config::FleetConfig {
+    use deadend_fleet::config::{
+        ActorsConfig, Budget, EvaluatorSection, FleetConfig, LearnerSection, ShardsConfig,
+    };
+    FleetConfig {
+        run_dir: run.to_path_buf(),
+        namespace: Some(format!("{name}-{}", std::process::id())),
+        bin_dir: Some(bin_dir()),
+        progress_interval_s: 0.5,
+        budget: Budget {
+            updates: None,
+            seconds: Some(seconds),
+            env_steps: None,
+        },
+        shards: ShardsConfig {
+            count: 1,
+            capacity: 50_000,
+            min_size: 1_000,
+            checkpoint_interval_s: 2.0,
+            ..Default::default()
+        },
+        actors: ActorsConfig {
+            count: 2,
+            envs: 4,
+            warmup_steps: 400,
+            record_every: 0,
+            pool: deadend_common::pool::PoolConfig {
+                size: 8,
+                refresh_every_steps: 2_000,
+                ..Default::default()
+            },
+            ..Default::default()
+        },
+        learner: LearnerSection {
+            device: deadend_common::config::learner::DeviceChoice::Cpu,
+            checkpoint_every: 100,
+            ..Default::default()
+        },
+        evaluator: EvaluatorSection {
+            instances: 6,
+            interval_s: 0.5,
+            ..Default::default()
+        },
+        ..Default::default()
+    }
 }

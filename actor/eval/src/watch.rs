@@ -113,7 +113,7 @@ pub fn run(
     let mut best_so_far = f64::NEG_INFINITY;
     // `stop` ends the loop within a trial's time, also in the middle of scoring (that
     // checkpoint stays unscored). The fleet has the learner's final checkpoint scored
-    // before it stops the evaluator: it waits for that line of history.jsonl.
+    // before it stops the evaluator: it waits for that checkpoint's `eval_score`.
     while !stop.load(Ordering::Relaxed) {
         if let Some(t) = &puller {
             match checkpoint_store::pull_newest(t, &cfg.dir, Duration::from_secs(10)) {

@@ -338,44 +338,30 @@ impl Fleet {
     }
 
     /// Between the learner's stop and the evaluator's: waits until the evaluator has
-    /// scored the learner's final checkpoint (its line in `eval/history.jsonl`), for
-    /// `supervise.final_score_timeout_s` at most, so that checkpoint can be chosen too.
-    /// The evaluator itself stops within a trial of SIGTERM, scored or not.
+    /// scored the learner's final checkpoint (its `eval_score` in that checkpoint's
+    /// `meta.json`), for `supervise.final_score_timeout_s` at most, so that checkpoint
+    /// can be chosen too. The evaluator itself stops within a trial of SIGTERM, scored
+    /// or not.
     fn await_final_score(&mut self) {
+        use deadend_common::net::checkpoint_store::{eval_score, latest};
         let Some(evaluator) = self.roles.evaluator.as_mut() else {
             return;
         };
         let settings = self.specs.evaluator_config();
-        let final_ckpt = settings
-            .dir
-            .as_deref()
-            .and_then(|d| deadend_common::net::checkpoint_store::latest(d).ok());
-        let Some(name) = final_ckpt.and_then(|c| c.file_name().map(|n| n.to_owned())) else {
+        let Some(last) = settings.dir.as_deref().and_then(|d| latest(d).ok()) else {
             return;
         };
-        let history = settings.out.join("history.jsonl");
-        let scored = || {
-            std::fs::read_to_string(&history).is_ok_and(|text| {
-                text.lines().any(|l| {
-                    serde_json::from_str::<serde_json::Value>(l).is_ok_and(|v| {
-                        v["checkpoint"]
-                            .as_str()
-                            .and_then(|p| std::path::Path::new(p).file_name())
-                            == Some(name.as_os_str())
-                    })
-                })
-            })
-        };
+        let scored = || matches!(eval_score(&last), Ok(Some(_)));
         let timeout = Duration::from_secs_f64(self.cfg.supervise.final_score_timeout_s);
         let t0 = std::time::Instant::now();
         while !scored() {
             if t0.elapsed() >= timeout || !matches!(evaluator.exited(), Ok(None)) {
-                tracing::warn!(checkpoint = ?name, waited_s = t0.elapsed().as_secs_f64(), "the evaluator did not score the final checkpoint; stopping it");
+                tracing::warn!(checkpoint = %last.display(), waited_s = t0.elapsed().as_secs_f64(), "the evaluator did not score the final checkpoint; stopping it");
                 return;
             }
             std::thread::sleep(Duration::from_millis(100));
         }
-        tracing::info!(checkpoint = ?name, waited_s = t0.elapsed().as_secs_f64(), "the evaluator scored the final checkpoint");
+        tracing::info!(checkpoint = %last.display(), waited_s = t0.elapsed().as_secs_f64(), "the evaluator scored the final checkpoint");
     }
 
     /// Writes `summary.json` from the roles' stopped lines and the last sample, and

@@ -22,7 +22,8 @@ for a in "$@"; do
         *) fleet_args+=("$a") ;;
     esac
 done
-bash deploy/setup.sh
+# The main job runs no Python of its own: the package (docs/python.md) is not built here.
+DEADEND_PYTHON=0 bash deploy/setup.sh
 export PATH="$HOME/.cargo/bin:$PATH"
 cargo build --release --locked -p deadend-common -p deadend-replay -p deadend-learner \
     -p deadend-actor -p deadend-eval -p deadend-fleet --bins

@@ -6,12 +6,16 @@
 #     (libcudart, libcupti), from their PyPI wheels, so CPU-only machines load it too;
 #   - Debian packages the build needs (a C++ compiler for tch's wrapper);
 #   - a Python venv with the independent readers the tests use (deploy/python-requirements.txt),
-#     in the cache and linked at .deps/python.
+#     in the cache and linked at .deps/python;
+#   - the deadend Python package built from this checkout, in a venv of its own linked at
+#     .deps/deadend-python (docs/python.md).
 # A second run only checks stamps and takes about a second.
 #
 # Variables (all optional):
 #   DEADEND_CACHE   where downloads and the unpacked libtorch live
 #                   (default: ${XDG_CACHE_HOME:-$HOME/.cache}/deadend)
+#   DEADEND_PYTHON=0      skip the Python package
+#   DEADEND_PYTHON_SB3=1  put Stable-Baselines3 and PyTorch in its venv (deploy/test.sh)
 #   DEADEND_CUDA=1  also unpack libtorch's CUDA libraries and their PyPI dependencies
 #                   (for GPU machines; the CPU build leaves them out so that nothing
 #                   links against libraries a CPU machine cannot load)
@@ -127,3 +131,45 @@ if [ ! -f "$venv/.deadend-complete" ]; then
 fi
 ln -sfn "$venv" "$repo/.deps/python"
 log "ok: .deps/python -> $venv"
+
+# The deadend Python package (common/python, docs/python.md): a venv of its own, keyed
+# by its requirements (with Stable-Baselines3 and PyTorch when DEADEND_PYTHON_SB3=1, as
+# deploy/test.sh asks), into which the wheel maturin builds from this checkout is
+# installed again whenever a source it is built from changes (the readers' venv above is
+# keyed by its requirements alone and would keep a stale wheel). Its own target folder
+# in the cache keeps the dependencies' artefacts between builds. Venvs unused for two
+# days go. DEADEND_PYTHON=0 skips all of it.
+if [ "${DEADEND_PYTHON:-1}" != 0 ]; then
+  export PATH="$HOME/.cargo/bin:$PATH"
+  preqs=("$repo/common/python/requirements-test.txt")
+  [ "${DEADEND_PYTHON_SB3:-0}" = 1 ] && preqs+=("$repo/common/python/requirements-sb3.txt")
+  pvenv="$cache/deadend-python-$(cat "${preqs[@]}" | sha256sum | cut -c1-12)"
+  find "$cache" -mindepth 1 -maxdepth 1 -name 'deadend-python-*' -mtime +2 ! -path "$pvenv" -exec rm -rf {} +
+  if [ ! -f "$pvenv/.deadend-complete" ]; then
+    py=$(pick_python)
+    log "creating the deadend package's venv $pvenv"
+    rm -rf "$pvenv"
+    "$py" -m venv "$pvenv"
+    for r in "${preqs[@]}"; do
+      "$pvenv/bin/python" -m pip install -q --disable-pip-version-check --only-binary=:all: -r "$r"
+    done
+    touch "$pvenv/.deadend-complete"
+  fi
+  touch "$pvenv"
+  src_hash=$(cd "$repo" && find Cargo.toml Cargo.lock common/Cargo.toml common/src common/python -type f \
+      ! -path 'common/python/tests/*' ! -path 'common/python/bench/*' ! -name '*.pyc' -print0 \
+    | sort -z | xargs -0 sha256sum | sha256sum | cut -c1-12)
+  if [ "$(cat "$pvenv/.deadend-package" 2>/dev/null)" != "$src_hash" ]; then
+    log "building the deadend Python package ($src_hash) into $pvenv"
+    wheels="$cache/python-wheels"
+    rm -rf "$wheels"
+    # The `wheel` profile (Cargo.toml): release optimisation without fat LTO, which
+    # would re-link the whole tree at every change of the Rust code.
+    CARGO_TARGET_DIR="$cache/target-python" "$pvenv/bin/maturin" build --locked --profile wheel \
+      -m "$repo/common/python/Cargo.toml" -i "$pvenv/bin/python" --out "$wheels" -q
+    "$pvenv/bin/python" -m pip install -q --disable-pip-version-check --no-deps --force-reinstall "$wheels"/deadend-*.whl
+    echo "$src_hash" > "$pvenv/.deadend-package"
+  fi
+  ln -sfn "$pvenv" "$repo/.deps/deadend-python"
+  log "ok: .deps/deadend-python -> $pvenv (package $src_hash)"
+fi

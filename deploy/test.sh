@@ -3,19 +3,27 @@
 # clippy with warnings as errors, and the whole test suite.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
-bash deploy/setup.sh
+# The Python package's venv with Stable-Baselines3, for its training test.
+DEADEND_PYTHON_SB3=1 bash deploy/setup.sh
 export PATH="$HOME/.cargo/bin:$PATH"
 # A fresh clone gains nothing from incremental caches; they cost about 1 GB of disk.
 if [[ -n "${CI:-}" ]]; then export CARGO_INCREMENTAL=0; fi
 # In CI the build's target folder lives in the cache that already holds libtorch, keyed
 # by what decides the dependencies' artefacts (Cargo.lock, the profiles, rustc), so a
 # fresh clone recompiles only what its own path reaches: the workspace's crates and
-# those under the patched zenoh-link-tls. A new key starts cold; older folders go.
+# those under the patched zenoh-link-tls.
 # DEADEND_TARGET_CACHE=0 builds in ./target as before.
 if [[ -n "${CI:-}" && -z "${CARGO_TARGET_DIR:-}" && "${DEADEND_TARGET_CACHE:-1}" != 0 ]]; then
     key=$( { cat Cargo.lock; sed -n '/^\[profile/,$p' Cargo.toml; rustc -vV; } | sha256sum | cut -c1-16)
     targets="${DEADEND_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/deadend}/target"
     mkdir -p "$targets"
+    # A new key starts from the newest older folder rather than cold: cargo's own
+    # fingerprints rebuild what the change reaches (a new dependency, a new profile),
+    # the key only keeps one folder per state. The others go.
+    if [[ ! -d "$targets/$key" ]]; then
+        newest=$(ls -1t "$targets" | head -n 1)
+        if [[ -n "$newest" ]]; then mv "$targets/$newest" "$targets/$key"; fi
+    fi
     find "$targets" -mindepth 1 -maxdepth 1 -type d ! -name "$key" -exec rm -rf {} +
     export CARGO_TARGET_DIR="$targets/$key"
     # Each clone's own artefacts stay behind (their names carry its path): past 8 GB
@@ -54,4 +62,11 @@ else
     cargo test --workspace --locked
 fi
 stage "the tests"
+# The Python package (common/python), built by deploy/setup.sh into its own venv: its
+# tests include the byte-for-byte parity with the Rust rollout example built above.
+# `cargo test --examples` built the example as a test harness; this builds its binary.
+cargo build -p deadend-common --example rollout --locked
+DEADEND_ROLLOUT="${CARGO_TARGET_DIR:-target}/debug/examples/rollout" \
+    .deps/deadend-python/bin/python -m pytest -q -p no:cacheprovider common/python/tests
+stage "the Python package's tests"
 df -h . | sed 's/^/disk after tests: /'

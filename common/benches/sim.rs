@@ -1,6 +1,8 @@
 //! Criterion benchmarks: one environment step (360-beam LiDAR, collisions, observation,
 //! reward) on a hard-tier wall instance and on a hard-tier cylinder instance, and
-//! generator throughput, and our contact queries against parry2d-f64's (`contact`).
+//! N environments stepped together into caller buffers (`vec_env_step_into`, the
+//! Python package's path), generator throughput, and our contact queries against
+//! parry2d-f64's (`contact`).
 //! Run: `cargo bench -p deadend-common --bench sim`.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
@@ -59,6 +61,55 @@ fn env_steps(c: &mut Criterion) {
     );
     bench_step(c, "hard_wall_360_beams", &wall);
     bench_step(c, "hard_cylinder_360_beams", &cyl);
+}
+
+/// N environments stepped by `VecEnv::step_into` into caller buffers, as the Python
+/// package's vector env steps them (common/python/bench/throughput.py runs the same
+/// instances and actions from Python): 64 training instances of seed 0, the paper's
+/// tiers drawn per instance, the scripted actions of the parity test.
+fn vec_env_steps(c: &mut Criterion) {
+    use deadend_common::sim::env::Task;
+    use deadend_common::sim::vec_env::{StepBuffers, VecEnv};
+    use deadend_common::world::generator::{generate_all, instance_specs};
+    let cfg = GeneratorConfig::default();
+    let specs = instance_specs(Stream::Training, 0, 0, 64, None, None, &cfg);
+    let tasks: Vec<_> = generate_all(&specs, &cfg)
+        .expect("instances")
+        .iter()
+        .map(|s| std::sync::Arc::new(Task::from_scenario(s)))
+        .collect();
+    let mut g = c.benchmark_group("vec_env_step_into");
+    for n in [1usize, 16, 64] {
+        let mut venv = VecEnv::new(tasks.clone(), n, EnvConfig::default(), 0);
+        let width = 45;
+        let mut obs = vec![0.0f32; n * width];
+        venv.reset_into(0, &mut obs);
+        let (mut rewards, mut fin) = (vec![0.0f32; n], vec![0.0f32; n * width]);
+        let (mut term, mut trunc, mut ended) = (vec![false; n], vec![false; n], vec![false; n]);
+        let script: Vec<Vec<f32>> = (0..99u32)
+            .map(|t| deadend_common::testkit::scripted_actions(t, n).concat())
+            .collect();
+        let mut t = 0usize;
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_function(format!("{n}_envs"), |b| {
+            b.iter(|| {
+                let done = venv.step_into(
+                    &script[t % script.len()],
+                    StepBuffers {
+                        obs: &mut obs,
+                        rewards: &mut rewards,
+                        terminated: &mut term,
+                        truncated: &mut trunc,
+                        final_obs: &mut fin,
+                        ended: &mut ended,
+                    },
+                );
+                t += 1;
+                black_box(done.len())
+            })
+        });
+    }
+    g.finish();
 }
 
 fn generator(c: &mut Criterion) {
@@ -213,5 +264,5 @@ fn contact(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, env_steps, generator, contact);
+criterion_group!(benches, env_steps, vec_env_steps, generator, contact);
 criterion_main!(benches);

@@ -41,6 +41,20 @@ pub fn wait_until(
     }
 }
 
+/// Env i's action at step t of a scripted rollout, (((7t + 3i) mod 11)/5 − 1,
+/// ((5t + i) mod 9)/4 − 1) computed in f32, as N rows of (v̂, δ̂): bounded, varied, and
+/// the same as the Python package's tests compute it (common/python/tests/test_env.py).
+pub fn scripted_actions(t: u32, n: usize) -> Vec<[f32; 2]> {
+    (0..n as u32)
+        .map(|i| {
+            [
+                ((7 * t + 3 * i) % 11) as f32 / 5.0 - 1.0,
+                ((5 * t + i) % 9) as f32 / 4.0 - 1.0,
+            ]
+        })
+        .collect()
+}
+
 /// A topic namespace unique to this process and moment, so concurrent test runs on one
 /// host never hear each other.
 pub fn unique_namespace(tag: &str) -> String {

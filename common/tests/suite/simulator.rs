@@ -648,6 +648,96 @@ fn vec_env_auto_resets_with_final_observation() {
     }
 }
 
+/// The buffer-writing step (the Python package's) plays the same episodes as the
+/// owning one, over generated dead ends under the `robot` profile, through endings,
+/// resets from a new seed and an abandoned episode; rows narrower than OBS_DIM hold
+/// the first `dim()` numbers.
+#[test]
+fn vec_env_step_into_plays_what_step_plays() {
+    use deadend_common::sim::conditions::RobotConditions;
+    use deadend_common::sim::env::Task;
+    use deadend_common::sim::observation::Variant;
+    use deadend_common::sim::vec_env::StepBuffers;
+    use deadend_common::world::generator::{GeneratorConfig, generate_all, instance_specs};
+    use deadend_common::world::seeds::Stream;
+    let specs = instance_specs(
+        Stream::Training,
+        3,
+        0,
+        3,
+        None,
+        None,
+        &GeneratorConfig::default(),
+    );
+    let tasks: Vec<_> = generate_all(&specs, &GeneratorConfig::default())
+        .unwrap()
+        .iter()
+        .map(|s| std::sync::Arc::new(Task::from_scenario(s)))
+        .collect();
+    let cfg = EnvConfig {
+        max_steps: 7,
+        observation: Variant::Odometry,
+        conditions: RobotConditions::robot(),
+        ..EnvConfig::default()
+    };
+    let (n, width) = (4, Variant::Odometry.dim());
+    let mut owning = VecEnv::new(tasks.clone(), n, cfg, 11);
+    let mut writing = VecEnv::new(tasks, n, cfg, 0);
+    let mut obs = vec![0.0f32; n * width];
+    let (mut rewards, mut fin) = (vec![0.0f32; n], vec![f32::NAN; n * width]);
+    let (mut term, mut trunc, mut ended) = (vec![false; n], vec![false; n], vec![false; n]);
+    let rows = |all: &[f32]| -> Vec<f32> {
+        all.chunks(OBS_DIM)
+            .flat_map(|r| r[..width].to_vec())
+            .collect()
+    };
+    assert_eq!(rows(owning.reset()), {
+        writing.reset_into(11, &mut obs);
+        obs.clone()
+    });
+    let mut endings = 0;
+    for t in 0..20u32 {
+        if t == 9 {
+            // Env 2 abandons its episode in both.
+            let a = owning.next_episode(2);
+            let b = writing.next_episode(2);
+            assert_eq!(a, b);
+            obs[2 * width..3 * width].copy_from_slice(&b[..width]);
+        }
+        let actions: Vec<[f32; 2]> = (0..n)
+            .map(|i| [((t + i as u32) % 3) as f32 - 1.0, 0.5 - (t % 2) as f32])
+            .collect();
+        let flat: Vec<f32> = actions.iter().flatten().copied().collect();
+        let want = owning.step(&actions).clone();
+        let finished = writing
+            .step_into(
+                &flat,
+                StepBuffers {
+                    obs: &mut obs,
+                    rewards: &mut rewards,
+                    terminated: &mut term,
+                    truncated: &mut trunc,
+                    final_obs: &mut fin,
+                    ended: &mut ended,
+                },
+            )
+            .to_vec();
+        assert_eq!(obs, rows(&want.obs), "step {t}");
+        assert_eq!(rewards, want.rewards);
+        assert_eq!(term, want.terminated);
+        assert_eq!(trunc, want.truncated);
+        assert_eq!(finished, want.finished);
+        for i in 0..n {
+            assert_eq!(ended[i], want.final_obs[i].is_some());
+            if let Some(f) = want.final_obs[i] {
+                assert_eq!(&fin[i * width..(i + 1) * width], &f[..width]);
+                endings += 1;
+            }
+        }
+    }
+    assert!(endings >= 8, "episodes of 7 steps end within 20: {endings}");
+}
+
 /// Brute force: every beam against every face of every box and every post.
 fn reference_scan(obstacles: &Obstacles, pose: &Pose, spec: &LidarSpec) -> Vec<f64> {
     let origin = pose.transform(Vec2::new(spec.mount_x, 0.0));

@@ -163,6 +163,32 @@ pub fn svg(s: &Scenario, episode: &Episode, caption: &str) -> String {
 
 /// Rasterises an SVG of ours to PNG bytes at its own size times `scale`.
 pub fn png(svg: &str, scale: f32) -> Result<Vec<u8>, RenderError> {
+    rasterise(svg, scale)?
+        .encode_png()
+        .map_err(|x| RenderError::Png(x.to_string()))
+}
+
+/// Rasterises an SVG of ours at its own size times `scale` to (width, height, RGB
+/// bytes row by row) on white: the frame a Gymnasium `render()` returns.
+pub fn rgb(svg: &str, scale: f32) -> Result<(u32, u32, Vec<u8>), RenderError> {
+    let pixmap = rasterise(svg, scale)?;
+    // tiny-skia stores premultiplied RGBA: composite over white, 255·(1 − α) + c.
+    let bytes = pixmap
+        .data()
+        .chunks_exact(4)
+        .flat_map(|p| {
+            let under = 255 - p[3];
+            [
+                p[0].saturating_add(under),
+                p[1].saturating_add(under),
+                p[2].saturating_add(under),
+            ]
+        })
+        .collect();
+    Ok((pixmap.width(), pixmap.height(), bytes))
+}
+
+fn rasterise(svg: &str, scale: f32) -> Result<resvg::tiny_skia::Pixmap, RenderError> {
     let e = |x: &dyn std::fmt::Display| RenderError::Png(x.to_string());
     let tree =
         resvg::usvg::Tree::from_str(svg, &resvg::usvg::Options::default()).map_err(|x| e(&x))?;
@@ -178,5 +204,5 @@ pub fn png(svg: &str, scale: f32) -> Result<Vec<u8>, RenderError> {
         resvg::tiny_skia::Transform::from_scale(scale, scale),
         &mut pixmap.as_mut(),
     );
-    pixmap.encode_png().map_err(|x| e(&x))
+    Ok(pixmap)
 }

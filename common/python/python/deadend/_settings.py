@@ -14,7 +14,8 @@ from deadend import _native
 Conditions = Union[None, str, "os.PathLike[str]", Mapping[str, Any]]
 
 
-def native_kwargs(
+def make_simulator(
+    num_envs: int,
     tier: Optional[str],
     observation: Optional[str],
     conditions: Conditions,
@@ -22,9 +23,13 @@ def native_kwargs(
     instances: Optional[int],
     instance_seed: Optional[int],
     config: Optional[Mapping[str, Any]],
-) -> dict:
-    """`conditions`: a profile name (``"ideal"``, ``"robot"``), a TOML file of
-    conditions, or a mapping of the same keys (``{"actuation_delay": 2}``)."""
+    render_mode: Optional[str],
+) -> Tuple["_native.VecSimulator", spaces.Box, spaces.Box]:
+    """The Rust simulator of `num_envs` envs and one env's observation and action
+    spaces: the layout's width of float32, and (v̂, δ̂) in [−1, 1]²."""
+    if render_mode not in (None, "rgb_array"):
+        raise ValueError(f"render_mode {render_mode!r}: use None or 'rgb_array'")
+    # `conditions`: a profile name, a TOML file, or a mapping of the same keys.
     kw: dict = {
         "tier": tier,
         "split": split,
@@ -44,29 +49,7 @@ def native_kwargs(
             "conditions: a profile name, a TOML file or a mapping of condition keys, "
             f"not {type(conditions).__name__}"
         )
-    return kw
-
-
-def make_simulator(
-    num_envs: int,
-    tier: Optional[str],
-    observation: Optional[str],
-    conditions: Conditions,
-    split: str,
-    instances: Optional[int],
-    instance_seed: Optional[int],
-    config: Optional[Mapping[str, Any]],
-    render_mode: Optional[str],
-) -> Tuple["_native.VecSimulator", spaces.Box, spaces.Box]:
-    """The Rust simulator of `num_envs` envs and one env's observation and action
-    spaces: the layout's width of float32, and (v̂, δ̂) in [−1, 1]²."""
-    if render_mode not in (None, "rgb_array"):
-        raise ValueError(f"render_mode {render_mode!r}: use None or 'rgb_array'")
-    sim = _native.VecSimulator(
-        int(num_envs),
-        **native_kwargs(tier, observation, conditions, split, instances, instance_seed, config),
-        track_paths=render_mode == "rgb_array",
-    )
+    sim = _native.VecSimulator(int(num_envs), **kw, track_paths=render_mode == "rgb_array")
     observation_space = spaces.Box(-np.inf, np.inf, (sim.obs_dim,), np.float32)
     action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
     return sim, observation_space, action_space

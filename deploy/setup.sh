@@ -156,7 +156,10 @@ if [ "${DEADEND_PYTHON:-1}" != 0 ]; then
     touch "$pvenv/.deadend-complete"
   fi
   touch "$pvenv"
-  src_hash=$(cd "$repo" && find Cargo.toml Cargo.lock common/Cargo.toml common/src common/python -type f \
+  # The crates the wheel links: common, and (for deadend.benchmark) the evaluator and the
+  # planners it builds on.
+  src_hash=$(cd "$repo" && find Cargo.toml Cargo.lock common/Cargo.toml common/src common/python \
+      actor/eval/Cargo.toml actor/eval/src actor/planners/Cargo.toml actor/planners/src -type f \
       ! -path 'common/python/tests/*' ! -path 'common/python/bench/*' ! -name '*.pyc' -print0 \
     | sort -z | xargs -0 sha256sum | sha256sum | cut -c1-12)
   if [ "$(cat "$pvenv/.deadend-package" 2>/dev/null)" != "$src_hash" ]; then

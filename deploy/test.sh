@@ -63,12 +63,14 @@ else
 fi
 stage "the tests"
 # The Python package (common/python), built by deploy/setup.sh into its own venv: its
-# tests include the byte-for-byte parity with the Rust rollout example built above.
+# tests include the byte-for-byte parity with the Rust rollout example built above, and
+# deadend.benchmark's trials against those of the deadend-eval binary the tests ran.
 # The rollout example's binary: nextest's build has linked the examples already (this
 # is then a no-op); across the workspace, so the features unify as in the builds above
 # (`-p deadend-common` alone recompiled it: 115 s).
 cargo build --workspace --examples --locked
 DEADEND_ROLLOUT="${CARGO_TARGET_DIR:-target}/debug/examples/rollout" \
+DEADEND_EVAL="${CARGO_TARGET_DIR:-target}/debug/deadend-eval" \
     .deps/deadend-python/bin/python -m pytest -q -p no:cacheprovider common/python/tests
 stage "the Python package's tests"
 df -h . | sed 's/^/disk after tests: /'

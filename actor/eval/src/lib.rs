@@ -7,24 +7,38 @@
 //! `deadend_common::policy`; the classical planners, built on `deadend_planners`); the
 //! `deadend-eval` command line is [`cli`]. The fleet's evaluator role is `deadend-eval
 //! watch` ([`watch`]).
+//!
+//! Features (both default): `net` (checkpoint pulls over zenoh, the watcher, the final
+//! selection, the command line) and `onnx` (ONNX models run by tract). Without them the
+//! crate is the trial loop, the methods, the reports and the sweeps: what the Python
+//! package's `deadend.benchmark` links.
 
 #![forbid(unsafe_code)]
 
+#[cfg(all(feature = "net", feature = "onnx"))]
 pub mod cli;
 
 pub mod failures;
 pub mod methods;
 pub mod report;
+#[cfg(feature = "net")]
 pub mod select;
 pub mod stats;
 pub mod sweep;
 pub mod sweep_condition;
 pub mod sweep_merge;
 pub mod sweep_report;
+#[cfg(feature = "net")]
 pub mod watch;
 
 use crate::methods::{Method, Sensing, relative_point, relative_pose};
+use deadend_common::sim::conditions::RobotConditions;
 use deadend_common::sim::env::{DeadEndEnv, EnvConfig};
+use deadend_common::sim::observation::Variant;
+use deadend_common::world::generator::{
+    BENCHMARK_GENERATIONS, BENCHMARK_PER_CELL, GeneratorConfig, GeneratorError, benchmark_specs,
+    generate_all,
+};
 use deadend_common::world::scenario::Scenario;
 use rayon::prelude::*;
 use serde::{Deserialize, Deserializer, Serialize};
@@ -56,6 +70,37 @@ pub struct Trial {
 /// serde_json writes a NaN as null; read it back as one.
 fn null_as_nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
     Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// Whether an instance is among the first `per_cell` of its tier × realization cell of
+/// [`BENCHMARK_PER_CELL`] in its generation (from its index within the generation).
+pub fn in_first_of_cell(index: u64, per_cell: usize) -> bool {
+    ((index & 0xFFFF_FFFF) as usize) % BENCHMARK_PER_CELL < per_cell
+}
+
+/// The benchmark's instances for master seed `seed`, as `deadend-world benchmark --seed`
+/// generates them: every generation, the first `per_cell` of each cell (30: all 900).
+pub fn benchmark_instances(seed: u64, per_cell: usize) -> Result<Vec<Scenario>, GeneratorError> {
+    let specs: Vec<_> = (0..BENCHMARK_GENERATIONS)
+        .flat_map(|g| benchmark_specs(seed, g))
+        .filter(|s| in_first_of_cell(s.index, per_cell))
+        .collect();
+    generate_all(&specs, &GeneratorConfig::default())
+}
+
+/// The simulator every method is evaluated in under `conditions`, fed `observation`:
+/// the default settings, with the conditions' LiDAR σ made the LiDAR's own, so that
+/// every method and the sweep see one value.
+pub fn evaluation_env(observation: Variant, mut conditions: RobotConditions) -> EnvConfig {
+    let mut cfg = EnvConfig {
+        observation,
+        ..EnvConfig::default()
+    };
+    if let Some(sigma) = conditions.lidar_noise.take() {
+        cfg.lidar.noise_std = sigma;
+    }
+    cfg.conditions = conditions;
+    cfg
 }
 
 /// The benchmark generation of an instance (the high 32 bits of its index).

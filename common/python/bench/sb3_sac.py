@@ -1,14 +1,12 @@
 """Stable-Baselines3's SAC trained on deadend through the SB3 VecEnv, as a user would pick
 it instead of our fleet: for a wall-clock budget (the main job's 19 minutes by default),
 a checkpoint every minute scored on a validation slice of the training stream, the best
-by validation scored on the held-out benchmark's instances (reported, never used to
-choose). Writes RUN/progress.jsonl (one line a minute) and RUN/result.json.
+by validation scored on the held-out benchmark by `deadend.benchmark` (the evaluator's
+own trial loop and instances; reported, never used to choose). Writes
+RUN/progress.jsonl (one line a minute), RUN/benchmark/ (trials.json, trials.csv,
+report.md, as `deadend-eval run` writes them) and RUN/result.json.
 
     .deps/deadend-python/bin/python common/python/bench/sb3_sac.py --out runs/sb3-s0 --seed 0
-
-The benchmark score here plays each of the 900 benchmark instances once through the
-vector env (its own noise seeds), not `deadend-eval`'s trial loop: the same instances,
-not the same trials.
 """
 
 import argparse
@@ -22,6 +20,7 @@ import torch
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
 
+import deadend
 from deadend.sb3 import DeadEndSB3VecEnv
 
 
@@ -91,7 +90,16 @@ def main():
     lines = [json.loads(x) for x in open(a.out / "progress.jsonl")]
     best = max(lines, key=lambda x: (x["validation"]["success"], -x["validation"]["collisions"]))
     chosen = SAC.load(best["checkpoint"], device="cpu")
-    bench = score(chosen, "benchmark", 900, None)
+    played = deadend.benchmark(
+        lambda obs: chosen.predict(obs, deterministic=True)[0], method="sb3-sac", out=a.out / "benchmark"
+    )
+    won = [t for t in played.trials if t["success"]]
+    bench = {
+        "success": played.success_rate,
+        "collisions": float(np.mean([t["collisions"] for t in played.trials])),
+        "steps": float(np.mean([t["steps"] for t in won])) if won else None,
+        "trials": len(played.trials),
+    }
     result = {
         "seed": a.seed,
         "envs": a.envs,

@@ -320,6 +320,30 @@ impl VecSimulator {
         let p = self.venv.envs()[env].odometry();
         Ok((p.x, p.y, p.theta))
     }
+    /// Env `env`'s last LiDAR scan, the simulator's beams (m; +inf no return, NaN
+    /// dropped): what a robot's LaserScan would carry.
+    fn ranges<'py>(&self, py: Python<'py>, env: usize) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        self.check_env(env)?;
+        Ok(PyArray1::from_slice(py, self.venv.envs()[env].ranges()))
+    }
+    /// Env `env`'s motion over the last period as odometry measures it (v, ω; zero after
+    /// a blocked step).
+    fn measured_twist(&self, env: usize) -> PyResult<(f64, f64)> {
+        self.check_env(env)?;
+        let t = self.venv.envs()[env].measured_twist();
+        Ok((t.v, t.omega))
+    }
+    /// Env `env`'s blocked steps in this episode so far.
+    fn blocked_steps(&self, env: usize) -> PyResult<u32> {
+        self.check_env(env)?;
+        Ok(self.venv.envs()[env].blocked_steps())
+    }
+    /// Env `env`'s goal (x, y), in the frame of its poses.
+    fn goal(&self, env: usize) -> PyResult<(f64, f64)> {
+        self.check_env(env)?;
+        let g = self.venv.envs()[env].task().goal;
+        Ok((g.x, g.y))
+    }
 
     /// Env `env`'s instance with this episode's path and footprints drawn over it, as
     /// an H × W × 3 uint8 array (`scale` × the drawing's 400 px on its longer side).

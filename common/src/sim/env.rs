@@ -15,6 +15,7 @@ use crate::sim::kinematics::{Command, RobotSpec, Twist};
 use crate::sim::lidar::{Lidar, LidarSpec};
 use crate::sim::observation::{self, OBS_DIM, Variant};
 use crate::sim::obstacles::ObstacleField;
+use crate::sim::onboard::OnBoardObservation;
 use crate::sim::reward::{RewardConfig, StepEvents};
 use crate::world::scenario::Scenario;
 use rand::SeedableRng;
@@ -135,16 +136,12 @@ pub struct DeadEndEnv {
     true_robot: RobotSpec,
     actuator: Actuator,
     ranges: Vec<f32>,
-    /// [`observation::body_ranges`] for the clearance variant (empty for the others).
-    body: Vec<f32>,
-    /// The scan less `body`, the clearance variant's input.
-    clearances: Vec<f32>,
+    /// Builds each observation from the scan, odometry and commands, as a robot would.
+    onboard: OnBoardObservation,
     pose: Pose,
     odometry: Odometry,
     delay: ActuationDelay,
     prev: Twist,
-    /// The (sanitised) commands sent one and two periods ago, for the commands variant.
-    sent: [[f32; 2]; 2],
     collisions: u32,
     steps: u32,
     done: bool,
@@ -163,17 +160,11 @@ impl DeadEndEnv {
             true_robot: cfg.conditions.true_robot(&cfg.robot),
             actuator: Actuator::new(cfg.conditions.true_robot(&cfg.robot), &cfg.conditions),
             ranges: Vec::with_capacity(cfg.lidar.beams),
-            body: if cfg.observation.measures_clearance() {
-                observation::body_ranges(&cfg.robot, cfg.lidar.mount_x, cfg.lidar.beams)
-            } else {
-                Vec::new()
-            },
-            clearances: Vec::with_capacity(cfg.lidar.beams),
+            onboard: OnBoardObservation::new(&cfg),
             pose: task.start,
             odometry: Odometry::new(task.start, 0.0, &mut Xoshiro256PlusPlus::seed_from_u64(0)),
             delay: ActuationDelay::new(cfg.conditions.actuation_delay),
             prev: Twist::default(),
-            sent: [[0.0; 2]; 2],
             collisions: 0,
             steps: 0,
             done: false,
@@ -203,6 +194,15 @@ impl DeadEndEnv {
     /// The last LiDAR scan (ranges, m).
     pub fn ranges(&self) -> &[f32] {
         &self.ranges
+    }
+    /// The motion odometry measured over the last period (zero after a blocked one):
+    /// what the observation's (v, ω) holds, except the paper's layout's commanded one.
+    pub fn measured_twist(&self) -> Twist {
+        self.prev
+    }
+    /// The episode's blocked steps so far.
+    pub fn blocked_steps(&self) -> u32 {
+        self.collisions
     }
 
     /// Scales the ranges randomised conditions draw from, from the next episode on.
@@ -242,7 +242,7 @@ impl DeadEndEnv {
         };
         self.lidar.set_noise_std(sigma);
         self.prev = Twist::default();
-        self.sent = [[0.0; 2]; 2];
+        self.onboard.reset();
         self.collisions = 0;
         self.steps = 0;
         self.done = false;
@@ -250,7 +250,6 @@ impl DeadEndEnv {
     }
 
     fn observe(&mut self) -> [f32; OBS_DIM] {
-        let mut obs = [0.0f32; OBS_DIM];
         let sensor = self.sensor_pose();
         self.lidar
             .scan_into(&self.task.field, &sensor, &mut self.rng, &mut self.ranges);
@@ -259,37 +258,13 @@ impl DeadEndEnv {
             self.episode.beam_dropout,
             &mut self.conditions_rng,
         );
-        let scan = if self.body.is_empty() {
-            &self.ranges
-        } else {
-            self.clearances.clear();
-            // r − b(φ): a return inside the body's edge reads 0; NaN stays NaN (clip).
-            self.clearances.extend(
-                self.ranges
-                    .iter()
-                    .zip(&self.body)
-                    .map(|(&r, &b)| if r - b < 0.0 { 0.0 } else { r - b }),
-            );
-            &self.clearances
-        };
-        observation::build(
-            self.cfg.observation,
-            scan,
+        self.onboard.build(
+            &self.ranges,
             &self.odometry.pose(),
             self.task.goal,
             self.prev,
-            &mut obs,
-        );
-        if self.cfg.observation.recalls_commands() {
-            let [last, before] = self.sent;
-            obs[observation::COMMANDS].copy_from_slice(&[last[0], last[1], before[0], before[1]]);
-        }
-        if self.cfg.observation.counts_contacts() {
-            // k / K: the blocked steps so far over the limit that ends the episode.
-            obs[observation::CONTACTS] =
-                self.collisions as f32 / self.cfg.max_collisions.max(1) as f32;
-        }
-        obs
+            self.collisions,
+        )
     }
 
     /// Where the scan is cast from: a pose whose LiDAR, mounted `lidar.mount_x` ahead as
@@ -341,8 +316,7 @@ impl DeadEndEnv {
     /// builds and returns a zero-reward terminal outcome otherwise.
     pub fn step(&mut self, action: [f32; 2]) -> StepOutcome {
         debug_assert!(!self.done, "step() on a finished episode: call reset()");
-        let sent = Command::new(action[0] as f64, action[1] as f64).sanitized();
-        self.sent = [[sent.v as f32, sent.steer as f32], self.sent[0]];
+        self.onboard.sent(action);
         let action = self.delay.push(action);
         let cmd = Command::new(action[0] as f64, action[1] as f64).sanitized();
         let dt = self.period();

@@ -11,6 +11,7 @@ pub mod kinematics;
 pub mod lidar;
 pub mod observation;
 pub mod obstacles;
+pub mod onboard;
 pub mod pendulum;
 pub mod reward;
 pub mod vec_env;

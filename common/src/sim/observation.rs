@@ -156,6 +156,47 @@ impl Variant {
         }
     }
 
+    /// What each of the layout's [`Variant::dim`] numbers is, in order: scan bins
+    /// counter-clockwise from straight ahead (`range_min_3`, `clearance_min_3`, …), the
+    /// goal, the previous motion, the commands and the contact count where the layout
+    /// has them. The ONNX exporter writes them into a model's metadata.
+    pub fn slot_names(self) -> Vec<String> {
+        let (bins, maxima) = self.scan_bins();
+        let scan = if self.measures_clearance() {
+            "clearance"
+        } else {
+            "range"
+        };
+        let mut names: Vec<String> = (0..bins).map(|b| format!("{scan}_min_{b}")).collect();
+        if maxima {
+            names.extend((0..bins).map(|b| format!("{scan}_max_{b}")));
+        }
+        if self.recalls_commands() {
+            // env.rs writes the command of one period ago first, then the one before it.
+            names.extend(
+                [
+                    "command_v_t-1",
+                    "command_steer_t-1",
+                    "command_v_t-2",
+                    "command_steer_t-2",
+                ]
+                .map(String::from),
+            );
+        }
+        names.extend(["goal_distance", "goal_cos", "goal_sin"].map(String::from));
+        let motion = if self == Variant::Paper {
+            "commanded"
+        } else {
+            "measured"
+        };
+        names.push(format!("v_{motion}"));
+        names.push(format!("omega_{motion}"));
+        if self.counts_contacts() {
+            names.push("blocked_steps_over_limit".into());
+        }
+        names
+    }
+
     /// The variant a checkpoint's layout name stands for.
     pub fn from_layout(name: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|v| v.layout() == name)
@@ -275,6 +316,27 @@ fn bin_scan(ranges: &[f32], variant: Variant, out: &mut [f32; OBS_DIM]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn slot_names_follow_the_slot_indices() {
+        for v in Variant::ALL {
+            let names = v.slot_names();
+            assert_eq!(names.len(), v.dim(), "{v:?}");
+            assert_eq!(names[GOAL_DISTANCE], "goal_distance", "{v:?}");
+            assert_eq!(names[GOAL_SIN], "goal_sin", "{v:?}");
+            assert!(names[PREV_OMEGA].starts_with("omega_"), "{v:?}");
+            let unique: std::collections::HashSet<_> = names.iter().collect();
+            assert_eq!(unique.len(), names.len(), "{v:?}: names repeat");
+        }
+        let c = Variant::ClearanceCommands.slot_names();
+        assert_eq!(c[COMMANDS.start], "command_v_t-1");
+        assert_eq!(c[CONTACTS], "blocked_steps_over_limit");
+        assert_eq!(Variant::Paper.slot_names()[LIDAR_BINS], "range_max_0");
+        assert_eq!(
+            Variant::ClearanceContact.slot_names()[39],
+            "clearance_min_39"
+        );
+    }
 
     #[test]
     fn variants_name_their_layouts_and_differ_only_after_a_blocked_step() {

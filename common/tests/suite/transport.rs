@@ -137,3 +137,156 @@ fn zenoh_client_mode_reaches_a_listening_peer() {
     let e = Transport::open(&connect).err().unwrap().to_string();
     assert!(e.contains("client mode needs"), "{e}");
 }
+
+/// The certificates `deploy/certs.sh` makes, in a fresh folder; `None` (a skip) without
+/// openssl outside CI.
+fn certificates(roles: &[&str]) -> Option<tempfile::TempDir> {
+    let dir = tempfile::tempdir().unwrap();
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/certs.sh");
+    let out = std::process::Command::new("bash")
+        .arg(&script)
+        .arg(dir.path())
+        .args(roles)
+        .output()
+        .expect("bash runs");
+    if !out.status.success() {
+        let why = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "deploy/certs.sh failed in CI: {why}"
+        );
+        eprintln!("skipped: deploy/certs.sh failed ({why})");
+        return None;
+    }
+    Some(dir)
+}
+
+/// Two sessions over mutual TLS send large messages both ways at once, thousands of
+/// them: the load under which unpatched zenoh-link-tls 1.10.2 raced its reading and
+/// writing tasks on one rustls connection and crashed the process (upstream zenoh
+/// #2557; the patch in common/third_party/zenoh-link-tls). Every message that arrives is
+/// intact, and both sessions still carry a message each way afterwards.
+#[test]
+fn mutual_tls_carries_large_messages_both_ways_at_once() {
+    use deadend_common::config::transport::ZenohTls;
+    let Some(certs) = certificates(&["shard", "learner"]) else {
+        return;
+    };
+    const SIZE: usize = 256 << 10;
+    const COUNT: u32 = 2000;
+    let endpoint = format!("tls/127.0.0.1:{}", free_port());
+    let base = TransportConfig {
+        backend: Backend::Zenoh,
+        namespace: unique_namespace("tls-stress"),
+        queue_depth: 64,
+        max_message_bytes: SIZE + 8,
+        ..Default::default()
+    };
+    let side = |listen: bool, role: &str| TransportConfig {
+        zenoh: ZenohConfig {
+            listen: if listen {
+                vec![endpoint.clone()]
+            } else {
+                vec![]
+            },
+            connect: if listen {
+                vec![]
+            } else {
+                vec![endpoint.clone()]
+            },
+            tls: Some(ZenohTls::in_dir(certs.path(), role)),
+            ..Default::default()
+        },
+        ..base.clone()
+    };
+    let shard = Transport::open(&side(true, "shard")).unwrap();
+    let learner = Transport::open(&side(false, "learner")).unwrap();
+    let t0 = Instant::now();
+    // Each side sends on its topic and receives the other's, all four at once.
+    let run = |tx: &Transport, rx: &Transport, topic_out: Topic, topic_in: Topic| {
+        let publisher = tx.publisher(topic_out).unwrap();
+        let sub = rx.subscriber(topic_in).unwrap();
+        (
+            publisher
+                .wait_for_receivers(Duration::from_secs(20))
+                .unwrap(),
+            publisher,
+            sub,
+        )
+    };
+    let (ready_a, mut to_learner, mut at_learner) =
+        run(&shard, &learner, Topic::Samples(0), Topic::Samples(0));
+    let (ready_b, mut to_shard, mut at_shard) =
+        run(&learner, &shard, Topic::Credits(0), Topic::Credits(0));
+    assert!(ready_a && ready_b, "the sessions found each other over TLS");
+    let send = |p: &mut deadend_common::net::transport::Publisher, tag: u32| {
+        for i in 0..COUNT {
+            let m = message(i ^ tag, SIZE);
+            p.send_with(SIZE + 4, |buf| {
+                buf[..4].copy_from_slice(&i.to_le_bytes());
+                buf[4..].copy_from_slice(&m);
+            })
+            .unwrap();
+        }
+    };
+    let receive = |s: &mut deadend_common::net::transport::Subscriber, tag: u32| -> u32 {
+        let mut intact = 0;
+        let deadline = Instant::now() + Duration::from_secs(120);
+        while Instant::now() < deadline {
+            let Some(ok) = s
+                .recv_timeout_with(Duration::from_secs(5), |b| {
+                    let i = u32::from_le_bytes(b[..4].try_into().unwrap());
+                    assert_eq!(b.len(), SIZE + 4);
+                    assert!(b[4..] == message(i ^ tag, SIZE)[..], "message {i} damaged");
+                    i + 1 == COUNT
+                })
+                .unwrap()
+            else {
+                break; // 5 s of silence: the senders are done
+            };
+            intact += 1;
+            if ok {
+                break;
+            }
+        }
+        intact
+    };
+    let (got_learner, got_shard) = std::thread::scope(|s| {
+        s.spawn(|| send(&mut to_learner, 0xA));
+        s.spawn(|| send(&mut to_shard, 0xB));
+        let a = s.spawn(|| receive(&mut at_learner, 0xA));
+        let b = s.spawn(|| receive(&mut at_shard, 0xB));
+        (a.join().unwrap(), b.join().unwrap())
+    });
+    eprintln!(
+        "{got_learner} and {got_shard} of {COUNT} messages of {} KiB each way arrived intact in {:.1} s",
+        SIZE >> 10,
+        t0.elapsed().as_secs_f64()
+    );
+    assert!(got_learner > COUNT / 10 && got_shard > COUNT / 10);
+    // Both sessions survived the storm: one more message each way.
+    for (p, s, tag) in [
+        (&mut to_learner, &mut at_learner, 0xA),
+        (&mut to_shard, &mut at_shard, 0xB),
+    ] {
+        let m = message(COUNT ^ tag, SIZE);
+        p.send_with(SIZE + 4, |buf| {
+            buf[..4].copy_from_slice(&COUNT.to_le_bytes());
+            buf[4..].copy_from_slice(&m);
+        })
+        .unwrap();
+        // Stragglers of the storm may come first.
+        let deadline = Instant::now() + Duration::from_secs(20);
+        let mut arrived = false;
+        while !arrived && Instant::now() < deadline {
+            arrived = s
+                .recv_timeout_with(Duration::from_secs(1), |b| b[4..] == m[..])
+                .unwrap()
+                .unwrap_or(false);
+        }
+        assert!(
+            arrived,
+            "the session still carries messages after the storm"
+        );
+    }
+}

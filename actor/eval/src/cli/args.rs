@@ -39,13 +39,17 @@ pub enum Command {
     Merge(MergeArgs),
     /// Print a sweep's tables (its sweep.md) from its sweep.csv alone.
     Tables(TablesArgs),
+    /// Export a checkpoint's deterministic actor as an ONNX model and check it against
+    /// the Rust policy with tract.
+    Onnx(OnnxArgs),
 }
 
 /// Which methods, and how the planners that have options plan.
 #[derive(Debug, Args)]
 pub struct MethodArgs {
-    /// Methods, comma-separated: sac, ftg, ftg-goal, hybrid-astar, hybrid-astar-oracle,
-    /// teb, seed-replay, hybrid-astar-fine, hybrid-astar-oracle-fine, teb-fine (docs/eval.md).
+    /// Methods, comma-separated: sac, onnx, ftg, ftg-goal, hybrid-astar,
+    /// hybrid-astar-oracle, teb, seed-replay, hybrid-astar-fine, hybrid-astar-oracle-fine,
+    /// teb-fine (docs/eval.md).
     #[arg(long, value_delimiter = ',', required = true)]
     pub method: Vec<String>,
     /// TEB's gradient: analytic-edges, central-differences or analytic (docs/eval.md).
@@ -69,6 +73,10 @@ pub struct PolicyArgs {
     /// Topic prefix of the learner's run, for pulls.
     #[arg(long, default_value = "deadend")]
     pub namespace: String,
+    /// For onnx: a model written by `deadend-eval onnx`, run by tract and fed the
+    /// observation layout its metadata names.
+    #[arg(long, value_name = "FILE")]
+    pub onnx: Option<PathBuf>,
 }
 
 /// Which benchmark instances.
@@ -299,8 +307,32 @@ pub struct TablesArgs {
     pub csv: PathBuf,
 }
 
-const SUBCOMMANDS: [&str; 8] = [
-    "run", "sweep", "watch", "select", "rank", "merge", "tables", "help",
+/// `onnx`: a checkpoint's actor as an ONNX model.
+#[derive(Debug, Args)]
+pub struct OnnxArgs {
+    /// A checkpoint folder, or a folder of step-N checkpoints (see --pick).
+    #[arg(long)]
+    pub checkpoint: PathBuf,
+    /// In a folder of step-N checkpoints: auto (best if scored, else latest), best or latest.
+    #[arg(long, value_enum, default_value_t = Pick::Auto)]
+    pub pick: Pick,
+    /// The model file to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Observations to compare tract's actions on the written file with the Rust
+    /// policy's (0: no check); the export fails if any differs by more than --tolerance.
+    #[arg(long, default_value_t = 4096)]
+    pub check: usize,
+    /// Largest difference of an action component allowed by the check.
+    #[arg(long, default_value_t = 1e-5)]
+    pub tolerance: f32,
+    /// Seed of the check's observations.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+const SUBCOMMANDS: [&str; 9] = [
+    "run", "sweep", "watch", "select", "rank", "merge", "tables", "onnx", "help",
 ];
 
 /// The command line in the subcommand shape. A flat spelling of before (`--watch DIR`,

@@ -6,6 +6,7 @@ use crate::methods::Method;
 use crate::methods::ftg::{FollowTheGap, FtgConfig};
 use crate::methods::hybrid_astar::{HybridAStarMethod, HybridAStarMethodConfig};
 use crate::methods::learned::{LearnedPolicy, checkpoint_folder, load_policy, trained_observation};
+use crate::methods::onnx::{OnnxModel, OnnxPolicy};
 use crate::methods::seed_replay::SeedReplay;
 use crate::methods::teb::{TebMethod, TebMethodConfig};
 use anyhow::{Context, bail};
@@ -13,9 +14,7 @@ use deadend_common::policy::PolicyWeights;
 use deadend_common::sim::conditions::{PROFILES, RobotConditions};
 use deadend_common::sim::env::EnvConfig;
 use deadend_common::sim::observation::Variant;
-use deadend_common::world::generator::{
-    BENCHMARK_GENERATIONS, BENCHMARK_PER_CELL, GeneratorConfig, benchmark_specs, generate_all,
-};
+use deadend_common::world::generator::BENCHMARK_PER_CELL;
 use deadend_common::world::scenario::Scenario;
 use deadend_planners::teb::TebGradient;
 use std::path::{Path, PathBuf};
@@ -23,8 +22,9 @@ use std::time::Duration;
 
 /// Every method `--method` takes (the last three for the tight tiers); `method_factory`
 /// builds each.
-pub const METHODS: [&str; 10] = [
+pub const METHODS: [&str; 11] = [
     "sac",
+    "onnx",
     "ftg",
     "ftg-goal",
     "hybrid-astar",
@@ -50,25 +50,21 @@ pub fn check_methods(methods: &[String]) -> anyhow::Result<()> {
 /// The benchmark instances the flags name.
 pub fn load_benchmark(a: &InstanceArgs) -> anyhow::Result<Vec<Scenario>> {
     let per_cell = a.per_cell.unwrap_or(BENCHMARK_PER_CELL);
-    // Position within its tier × realization cell, from the index within the generation.
-    let keep = |index: u64| ((index & 0xFFFF_FFFF) as usize) % BENCHMARK_PER_CELL < per_cell;
     let scenarios: Vec<Scenario> = match (&a.benchmark, a.seed) {
         (Some(dir), _) => {
             let mut all = Vec::new();
             for f in deadend_common::world::world_cli::scenario_files(dir)? {
                 let set = deadend_common::world::scenario_io::load(&f)
                     .with_context(|| format!("cannot load {}", f.display()))?;
-                all.extend(set.scenarios.into_iter().filter(|s| keep(s.index)));
+                all.extend(
+                    set.scenarios
+                        .into_iter()
+                        .filter(|s| crate::in_first_of_cell(s.index, per_cell)),
+                );
             }
             all
         }
-        (None, Some(seed)) => {
-            let specs: Vec<_> = (0..BENCHMARK_GENERATIONS)
-                .flat_map(|g| benchmark_specs(seed, g))
-                .filter(|s| keep(s.index))
-                .collect();
-            generate_all(&specs, &GeneratorConfig::default())?
-        }
+        (None, Some(seed)) => crate::benchmark_instances(seed, per_cell)?,
         (None, None) => bail!("name the instances: --benchmark DIR or --seed S"),
     };
     if scenarios.is_empty() {
@@ -117,7 +113,6 @@ pub fn sac_weights(a: &PolicyArgs, out: &Path) -> anyhow::Result<(PolicyWeights,
 /// The simulator under the conditions `--conditions` and the condition flags name
 /// (today's without them): the profile or file first, each flag over it.
 pub fn conditioned_env(a: &ConditionArgs) -> anyhow::Result<EnvConfig> {
-    let mut cfg = EnvConfig::default();
     let mut c = match &a.conditions {
         None => RobotConditions::default(),
         Some(name) => conditions_named(name)?,
@@ -149,12 +144,7 @@ pub fn conditioned_env(a: &ConditionArgs) -> anyhow::Result<EnvConfig> {
         let flag = key.trim_end_matches("_deg").replace('_', "-");
         anyhow::anyhow!("--{flag} {rest}")
     })?;
-    // The LiDAR's own σ carries the noise, so every method and the sweep see one value.
-    if let Some(sigma) = c.lidar_noise.take() {
-        cfg.lidar.noise_std = sigma;
-    }
-    cfg.conditions = c;
-    Ok(cfg)
+    Ok(crate::evaluation_env(Variant::default(), c))
 }
 
 /// The conditions `--conditions NAME` names: a profile, else a file of them.
@@ -186,15 +176,39 @@ fn read_conditions(path: &Path) -> anyhow::Result<RobotConditions> {
 /// Builds one instance of a method for each worker.
 pub type MethodFactory = Box<dyn Fn() -> Box<dyn Method> + Sync>;
 
+/// The model under `--onnx`, for `--method onnx`.
+pub fn onnx_model(a: &PolicyArgs) -> anyhow::Result<OnnxModel> {
+    let path = a
+        .onnx
+        .as_deref()
+        .context("--method onnx needs --onnx FILE (written by `deadend-eval onnx`)")?;
+    let model = OnnxModel::load(path)?;
+    tracing::info!(file = %path.display(), version = model.card.policy_version, observation = model.observation.layout(), "ONNX model loaded");
+    Ok(model)
+}
+
+/// The learned policies a run can hold: the checkpoint's (`sac`) and an ONNX file's.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Learned<'a> {
+    pub weights: Option<&'a PolicyWeights>,
+    pub onnx: Option<&'a OnnxModel>,
+}
+
 /// The factory of method `m` (a name `--method` takes) in environment `cfg`; `sac`
-/// needs `weights`.
+/// needs `learned.weights`, `onnx` needs `learned.onnx`.
 pub fn method_factory(
     m: &str,
     cfg: &EnvConfig,
-    weights: Option<&PolicyWeights>,
+    learned: Learned<'_>,
     teb_gradient: TebGradient,
 ) -> MethodFactory {
+    let weights = learned.weights;
     match m {
+        "onnx" => {
+            let model = learned.onnx.expect("the ONNX model is loaded first");
+            let policy = OnnxPolicy::new(model).expect("a model that loaded plans");
+            Box::new(move || Box::new(policy.clone()) as Box<dyn Method>)
+        }
         "sac" => {
             let w = weights.expect("sac's weights are loaded first").clone();
             Box::new(move || {

@@ -1,4 +1,4 @@
-//! The `deadend-eval` command line: `run | sweep | watch | select | rank | merge | tables`
+//! The `deadend-eval` command line: `run | sweep | watch | select | rank | merge | tables | onnx`
 //! (`args`), the modes (`modes`) and what they share (`methods`).
 
 mod args;
@@ -18,5 +18,6 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
         Command::Rank(a) => modes::rank(a),
         Command::Merge(a) => modes::merge(a),
         Command::Tables(a) => modes::tables(a),
+        Command::Onnx(a) => modes::onnx(a),
     }
 }

@@ -1,13 +1,15 @@
 //! `deadend-eval`'s modes, one function each, from their parsed arguments.
 
 use super::args::{
-    MergeArgs, RankArgs, RunArgs, SelectArgs, SliceArgs, SweepArgs, TablesArgs, TrialArgs,
-    WatchArgs,
+    MergeArgs, OnnxArgs, RankArgs, RunArgs, SelectArgs, SliceArgs, SweepArgs, TablesArgs,
+    TrialArgs, WatchArgs,
 };
 use super::methods::{
-    MethodFactory, check_methods, conditioned_env, load_benchmark, method_factory, sac_weights,
+    Learned, MethodFactory, check_methods, conditioned_env, load_benchmark, method_factory,
+    onnx_model, sac_weights,
 };
 use crate as eval;
+use crate::methods::onnx::OnnxModel;
 use crate::sweep::Condition;
 use crate::{Trial, report};
 use anyhow::Context;
@@ -51,8 +53,18 @@ fn progress_bar(hidden: bool, len: u64) -> indicatif::ProgressBar {
 /// one its checkpoint was trained on).
 struct Prepared {
     weights: Option<(PolicyWeights, Variant)>,
+    onnx: Option<OnnxModel>,
     scenarios: Vec<Scenario>,
     cfg: EnvConfig,
+}
+
+impl Prepared {
+    fn learned(&self) -> Learned<'_> {
+        Learned {
+            weights: self.weights.as_ref().map(|w| &w.0),
+            onnx: self.onnx.as_ref(),
+        }
+    }
 }
 
 fn prepare(a: &TrialArgs) -> anyhow::Result<Prepared> {
@@ -65,14 +77,32 @@ fn prepare(a: &TrialArgs) -> anyhow::Result<Prepared> {
     } else {
         None
     };
+    let onnx = if methods.iter().any(|m| m == "onnx") {
+        Some(onnx_model(&a.policy)?)
+    } else {
+        None
+    };
+    // One simulator for every method: the learned ones must share their observation.
+    let observation = match (&weights, &onnx) {
+        (Some((_, a)), Some(b)) if *a != b.observation => anyhow::bail!(
+            "--checkpoint is fed {} but --onnx {} is fed {}: evaluate them apart",
+            a.layout(),
+            b.path.display(),
+            b.observation.layout()
+        ),
+        (Some((_, v)), _) => *v,
+        (None, Some(m)) => m.observation,
+        (None, None) => Variant::Paper,
+    };
     let scenarios = load_benchmark(&a.instances)?;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let cfg = EnvConfig {
-        observation: weights.as_ref().map_or(Variant::Paper, |w| w.1),
+        observation,
         ..conditioned_env(&a.conditions)?
     };
     Ok(Prepared {
         weights,
+        onnx,
         scenarios,
         cfg,
     })
@@ -87,12 +117,7 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
     let mut trials: Vec<Trial> = Vec::new();
     let mut timing = Vec::new();
     for m in methods {
-        let make = method_factory(
-            m,
-            &p.cfg,
-            p.weights.as_ref().map(|w| &w.0),
-            t.methods.teb_gradient,
-        );
+        let make = method_factory(m, &p.cfg, p.learned(), t.methods.teb_gradient);
         let bar = progress_bar(t.output.no_progress, p.scenarios.len() as u64);
         bar.set_prefix(m.clone());
         let t0 = Instant::now();
@@ -153,10 +178,9 @@ pub fn sweep(a: &SweepArgs) -> anyhow::Result<()> {
     let makers: Vec<(String, MethodFactory)> = methods
         .iter()
         .map(|m| {
-            let w = p.weights.as_ref().map(|w| &w.0);
             (
                 m.clone(),
-                method_factory(m, &p.cfg, w, t.methods.teb_gradient),
+                method_factory(m, &p.cfg, p.learned(), t.methods.teb_gradient),
             )
         })
         .collect();
@@ -349,6 +373,47 @@ fn write_ranking(out: &Path, json: &[u8], md: &[u8]) -> anyhow::Result<()> {
     for (name, bytes) in [("ranking.json", json), ("ranking.md", md)] {
         let path = out.join(name);
         std::fs::write(&path, bytes).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// `onnx`: the checkpoint's deterministic actor written as an ONNX model, then read back
+/// by tract and compared with the Rust policy on `--check` observations.
+pub fn onnx(a: &OnnxArgs) -> anyhow::Result<()> {
+    use crate::methods::learned::{checkpoint_folder, load_policy};
+    use deadend_common::policy::onnx::export_checkpoint;
+    let folder = checkpoint_folder(&a.checkpoint, a.pick)?;
+    let bytes = export_checkpoint(&folder)?;
+    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    deadend_common::atomic_file::write_atomic(&a.out, &bytes)
+        .with_context(|| format!("cannot write {}", a.out.display()))?;
+    let model = OnnxModel::load(&a.out)?;
+    println!(
+        "{}: {} bytes, observation {} ({} inputs), policy version {}, from {}",
+        a.out.display(),
+        bytes.len(),
+        model.card.layout,
+        model.card.obs_dim,
+        model.card.policy_version,
+        folder.display()
+    );
+    if a.check > 0 {
+        let weights = load_policy(&folder)?;
+        let worst = crate::methods::onnx::max_difference(&model, &weights, a.check, a.seed)?;
+        println!(
+            "tract against the Rust policy on {} observations: largest action difference {worst:.3e} (tolerance {:.0e})",
+            a.check, a.tolerance
+        );
+        if worst > a.tolerance {
+            std::fs::remove_file(&a.out).ok();
+            anyhow::bail!(
+                "the exported model's actions differ from the Rust policy's by {worst:.3e}, more than --tolerance {:.0e}; {} removed",
+                a.tolerance,
+                a.out.display()
+            );
+        }
     }
     Ok(())
 }

@@ -6,6 +6,8 @@
 pub mod ftg;
 pub mod hybrid_astar;
 pub mod learned;
+#[cfg(feature = "onnx")]
+pub mod onnx;
 pub mod seed_replay;
 pub mod teb;
 

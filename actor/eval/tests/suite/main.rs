@@ -2,5 +2,6 @@
 //! one per file; the test runner still runs each test in its own process).
 
 mod eval;
+mod onnx;
 mod shipped_digest;
 mod stop;

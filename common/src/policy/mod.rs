@@ -6,7 +6,13 @@
 //!
 //! Layers are applied to a whole batch of observations at once with one GEMM each
 //! (`matrixmultiply`), so an actor stepping N envs pays one pass per layer, not N.
-//! Weights travel as a [`PolicyWeights`] message ([`crate::wire::policy_weights`]).
+//! Weights travel as a [`PolicyWeights`] message ([`crate::wire::policy_weights`]); a
+//! learner checkpoint becomes one through [`checkpoint`], and an ONNX model through
+//! [`onnx`].
+
+pub mod checkpoint;
+pub mod onnx;
+mod onnx_proto;
 
 use crate::sim::gaussian::StandardNormal32;
 use rand::RngCore;

@@ -6,7 +6,7 @@
 use crate::policy::Policy;
 use crate::settings::{self, Conditions};
 use deadend_common::sim::conditions::RobotConditions;
-use deadend_common::sim::env::EnvConfig;
+use deadend_common::sim::observation::Variant;
 use deadend_common::world::generator::BENCHMARK_PER_CELL;
 use deadend_common::world::scenario::Scenario;
 use deadend_common::world::seeds::BENCHMARK_SEED;
@@ -98,46 +98,14 @@ pub fn benchmark(
     sweep: Option<Vec<String>>,
 ) -> PyResult<(String, String)> {
     let native = policy.cast::<Policy>().ok();
-    let variant = match (&native, observation) {
-        (Some(p), Some(name))
-            if settings::variant(name).map_err(value_error)? != p.get().variant() =>
-        {
-            return Err(value_error(format!(
-                "observation {name:?}: the policy was trained on {}",
-                p.get().variant().layout()
-            )));
-        }
-        (Some(p), _) => p.get().variant(),
-        (None, name) => {
-            settings::env_config(name, None, None)
-                .map_err(value_error)?
-                .observation
-        }
-    };
+    let native = native.as_ref().map(|p| p.get());
     if native.is_none() && !policy.is_callable() {
         return Err(value_error(
             "policy: a deadend.Policy or a callable obs -> (v_hat, steer_hat)",
         ));
     }
-    let named = match (conditions, conditions_keys) {
-        (Some(name), _) => Some(Conditions::Named(name)),
-        (None, Some(keys)) => Some(Conditions::Keys(keys)),
-        (None, None) => None,
-    };
-    let robot: RobotConditions = match named {
-        None => RobotConditions::default(),
-        Some(c) => {
-            settings::env_config(None, Some(c), None)
-                .map_err(value_error)?
-                .conditions
-        }
-    };
-    if robot.randomise {
-        return Err(value_error(
-            "conditions: randomise is for training; a benchmark runs fixed conditions",
-        ));
-    }
-    let cfg: EnvConfig = deadend_eval::evaluation_env(variant, robot);
+    let variant = fed_observation(native, observation)?;
+    let cfg = deadend_eval::evaluation_env(variant, fixed_conditions(conditions, conditions_keys)?);
     let per_cell = per_cell.unwrap_or(BENCHMARK_PER_CELL);
     if per_cell == 0 || per_cell > BENCHMARK_PER_CELL {
         return Err(value_error(format!(
@@ -151,11 +119,90 @@ pub fn benchmark(
     let scenarios = py
         .detach(|| deadend_eval::benchmark_instances(seed, per_cell))
         .map_err(|e| value_error(format!("generating the benchmark: {e}")))?;
-
     let error = Arc::new(Mutex::new(None));
-    let (name, make): (String, Maker) = match &native {
+    let (name, make) = method_maker(native, policy, method, variant, &error);
+    if let Some(dir) = &out {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| PyOSError::new_err(format!("cannot create {}: {e}", dir.display())))?;
+    }
+    let t0 = Instant::now();
+    match sweep {
+        None => {
+            let trials =
+                py.detach(|| deadend_eval::run_all(&name, make.as_ref(), &scenarios, &cfg, &|| {}));
+            raise_kept(&error)?;
+            let secs = t0.elapsed().as_secs_f64();
+            let mut md = report::markdown(&trials, false);
+            md.push_str(&format!(
+                "\nWall time per method: {name} {} trials in {secs:.1} s\n",
+                trials.len()
+            ));
+            if let Some(dir) = &out {
+                write_trials(dir, &trials, &md)?;
+            }
+            Ok((serde_json::to_string(&trials).map_err(value_error)?, md))
+        }
+        Some(conditions) => {
+            let refs = [(name.as_str(), make.as_ref())];
+            let run = py
+                .detach(|| deadend_eval::sweep::run(&refs, &scenarios, &cfg, &conditions, &|| {}));
+            raise_kept(&error)?;
+            let md = match &out {
+                Some(dir) => deadend_eval::sweep_report::write(&run.trials, dir)
+                    .map_err(|e| PyOSError::new_err(format!("{e:#}")))?,
+                None => deadend_eval::sweep::markdown(&deadend_eval::sweep::points(&run.trials)),
+            };
+            Ok((serde_json::to_string(&run.trials).map_err(value_error)?, md))
+        }
+    }
+}
+
+/// The observation the policy is fed: a Policy's own (naming another is an error), for
+/// a callable the one named or the actors' default.
+fn fed_observation(native: Option<&Policy>, observation: Option<&str>) -> PyResult<Variant> {
+    match (native, observation) {
+        (Some(p), Some(name)) if settings::variant(name).map_err(value_error)? != p.variant() => {
+            Err(value_error(format!(
+                "observation {name:?}: the policy was trained on {}",
+                p.variant().layout()
+            )))
+        }
+        (Some(p), _) => Ok(p.variant()),
+        (None, name) => Ok(settings::env_config(name, None, None)
+            .map_err(value_error)?
+            .observation),
+    }
+}
+
+/// The conditions named by profile or file, or by keys (JSON); fixed ones only.
+fn fixed_conditions(named: Option<&str>, keys: Option<&str>) -> PyResult<RobotConditions> {
+    let which = match (named, keys) {
+        (Some(name), _) => Conditions::Named(name),
+        (None, Some(keys)) => Conditions::Keys(keys),
+        (None, None) => return Ok(RobotConditions::default()),
+    };
+    let c = settings::env_config(None, Some(which), None)
+        .map_err(value_error)?
+        .conditions;
+    if c.randomise {
+        return Err(value_error(
+            "conditions: randomise is for training; a benchmark runs fixed conditions",
+        ));
+    }
+    Ok(c)
+}
+
+/// The method's name and its factory: the Policy's network in Rust, or the callable.
+fn method_maker(
+    native: Option<&Policy>,
+    policy: &Bound<'_, PyAny>,
+    method: Option<&str>,
+    variant: Variant,
+    error: &Arc<Mutex<Option<PyErr>>>,
+) -> (String, Maker) {
+    match native {
         Some(p) => {
-            let w = p.get().weights().clone();
+            let w = p.weights().clone();
             (
                 method.unwrap_or("sac").to_owned(),
                 Box::new(move || {
@@ -178,42 +225,7 @@ pub fn benchmark(
                 }),
             )
         }
-    };
-    if let Some(dir) = &out {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| PyOSError::new_err(format!("cannot create {}: {e}", dir.display())))?;
     }
-    let t0 = Instant::now();
-    let result = match sweep {
-        None => {
-            let trials =
-                py.detach(|| deadend_eval::run_all(&name, make.as_ref(), &scenarios, &cfg, &|| {}));
-            raise_kept(&error)?;
-            let secs = t0.elapsed().as_secs_f64();
-            let mut md = report::markdown(&trials, false);
-            md.push_str(&format!(
-                "\nWall time per method: {name} {} trials in {secs:.1} s\n",
-                trials.len()
-            ));
-            if let Some(dir) = &out {
-                write_trials(dir, &trials, &md)?;
-            }
-            (serde_json::to_string(&trials).map_err(value_error)?, md)
-        }
-        Some(conditions) => {
-            let refs = [(name.as_str(), make.as_ref())];
-            let run = py
-                .detach(|| deadend_eval::sweep::run(&refs, &scenarios, &cfg, &conditions, &|| {}));
-            raise_kept(&error)?;
-            let md = match &out {
-                Some(dir) => deadend_eval::sweep_report::write(&run.trials, dir)
-                    .map_err(|e| PyOSError::new_err(format!("{e:#}")))?,
-                None => deadend_eval::sweep::markdown(&deadend_eval::sweep::points(&run.trials)),
-            };
-            (serde_json::to_string(&run.trials).map_err(value_error)?, md)
-        }
-    };
-    Ok(result)
 }
 
 /// Reraises the first exception the callable raised, if it did.

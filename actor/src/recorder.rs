@@ -18,7 +18,8 @@ pub(crate) struct EnvZeroRecording {
 
 impl EnvZeroRecording {
     pub(crate) fn due(&self, episode: u64) -> bool {
-        self.dir.is_some() && episode.is_multiple_of(self.every)
+        // Every K-th episode of this incarnation (the id's low 32 bits).
+        self.dir.is_some() && (episode & 0xFFFF_FFFF).is_multiple_of(self.every)
     }
 
     /// Starts recording env 0's episode `episode` (a warning, not an error, if the file
@@ -34,7 +35,9 @@ impl EnvZeroRecording {
             return;
         };
         let id = cfg.actor_id;
-        let path = dir.join(format!("actor-{id}-episode-{episode:08}.mcap"));
+        // The incarnation in the name, so that a restarted actor keeps what the last wrote.
+        let (incarnation, n) = (episode >> 32, episode & 0xFFFF_FFFF);
+        let path = dir.join(format!("actor-{id}-{incarnation:08x}-episode-{n:08}.mcap"));
         let env0 = &venv.envs()[0];
         let scenario = pool.scenario(venv.task_index(0) % pool.len());
         let r = std::fs::create_dir_all(dir)

@@ -88,9 +88,17 @@ pub fn run(
     actor.finish(&stop)
 }
 
+/// Episode ids: this process's incarnation (its start in ms, low 32 bits) above the
+/// episode's number within it, so that a restarted actor's records never repeat an
+/// earlier incarnation's (actor, episode, env, step): the shards' ledger counts any
+/// record held twice.
+fn first_episode_id() -> u64 {
+    (deadend_common::net::lifecycle::incarnation_now() & 0xFFFF_FFFF) << 32
+}
+
 /// Who started each env's current episode, and the running episode totals.
 struct EpisodeBook {
-    /// Per env: episode number within this actor, the tier it started at.
+    /// Per env: episode id ([`first_episode_id`] and up), the tier it started at.
     episode_of: Vec<u64>,
     tier_of: Vec<Tier>,
     next_episode: u64,
@@ -228,12 +236,13 @@ impl Actor {
             id as u64,
             u64::MAX,
         ));
+        let first = first_episode_id();
         let book = EpisodeBook {
-            episode_of: (0..n as u64).collect(),
+            episode_of: (0..n as u64).map(|i| first + i).collect(),
             tier_of: (0..n)
                 .map(|i| pool.scenario(venv.task_index(i)).tier)
                 .collect(),
-            next_episode: n as u64,
+            next_episode: first + n as u64,
             recent_goals: VecDeque::with_capacity(100),
             episodes: 0,
             goals: 0,

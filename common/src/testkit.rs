@@ -21,6 +21,21 @@ pub fn free_endpoint() -> String {
     format!("tcp/127.0.0.1:{}", free_port())
 }
 
+/// One side of a two-session zenoh test: listening on `endpoint`, or connecting to it.
+pub fn zenoh_side(listen: bool, endpoint: &str) -> crate::config::transport::ZenohConfig {
+    let here = vec![endpoint.to_owned()];
+    let (listen, connect) = if listen {
+        (here, vec![])
+    } else {
+        (vec![], here)
+    };
+    crate::config::transport::ZenohConfig {
+        listen,
+        connect,
+        ..Default::default()
+    }
+}
+
 /// Polls `done` every `every` until it holds or `timeout` has passed, and says whether
 /// it held: the one way a test waits for an event (never a fixed sleep), with its bound
 /// in time so that a test stops by itself.

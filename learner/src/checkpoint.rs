@@ -397,4 +397,5 @@ pub fn export_policy(ckpt: &Path, out: &Path) -> Result<u64, CheckpointError> {
     Ok(fs::metadata(&dest).map_err(io(&dest))?.len())
 }
 
-pub use deadend_common::net::checkpoint_store::{best, latest, list, prune};
+pub use deadend_common::net::checkpoint_retention::{Retention, prune};
+pub use deadend_common::net::checkpoint_store::{best, latest, list};

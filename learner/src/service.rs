@@ -8,11 +8,15 @@ use crate::sac::{Sac, SacBatch, UpdateStats};
 use crate::thread_tuning::{ThreadTrial, ThreadTuner};
 use anyhow::Context;
 use deadend_common::OBS_DIM;
+use deadend_common::net::checkpoint_retention::{Retention, TRAINED_S};
+use deadend_common::net::checkpoint_store;
 use deadend_common::net::metrics::RoleMetrics;
 use deadend_common::net::metrics_http::MetricsServer;
 use deadend_common::net::replay_client::{LearnerBatch, ReplayClient, ReplayClientConfig};
-use deadend_common::net::transport::{Publisher, Topic, Transport, TransportConfig};
+use deadend_common::net::transport::{Publisher, Subscriber, Topic, Transport, TransportConfig};
 use deadend_common::wire::ACTION_DIM;
+use deadend_common::wire::WireMessage;
+use deadend_common::wire::validation_score::ValidationScore;
 use prometheus::{Gauge, IntCounter, IntCounterVec, IntGauge, Registry};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -72,6 +76,7 @@ impl LearnerMetrics {
                 for reason in ["undecodable", "wrong_shard"] {
                     v.with_label_values(&["samples", reason]);
                 }
+                v.with_label_values(&["scores", "undecodable"]);
                 v
             },
             sample_stream_events: {
@@ -140,6 +145,7 @@ pub fn run(
         learner.record(&batch, &stats);
         learner.maybe_publish()?;
         learner.maybe_checkpoint()?;
+        learner.take_scores()?;
     }
     learner.finish()
 }
@@ -158,21 +164,28 @@ struct Learner {
     /// What the checkpoints record they were trained with.
     trained_with: Option<serde_json::Value>,
     started: Instant,
+    /// Seconds of training of the checkpoint this process resumed from (0: fresh).
+    trained_before: f64,
     /// Start of the current 10-second rate window and the update count then.
     window_start: (Instant, u64),
     checkpointed_at: Instant,
     last_checkpoint: Option<PathBuf>,
     /// The trials of thread counts (`threads = 0`).
     tuner: Option<ThreadTuner>,
+    /// Scores of pulled checkpoints from evaluators on other hosts (where checkpoints
+    /// are served), and the run's slice they must be measured on to count.
+    scores_in: Option<Subscriber>,
+    scores_slice: Option<serde_json::Value>,
     // Kept alive for the ports and endpoints above; dropped last.
     _metrics_server: MetricsServer,
     _checkpoint_server: Option<(Transport, deadend_common::net::transport::QueryServer)>,
     _transport: Transport,
 }
 
-/// The SAC state and policy version to start from: `resume`'s checkpoint (a folder, or
-/// the newest in it), after a restart the newest one that loads, or fresh networks.
-fn load_or_create(cfg: &LearnerConfig) -> anyhow::Result<(Sac, u64)> {
+/// The SAC state, policy version and seconds of training to start from: `resume`'s
+/// checkpoint (a folder, or the newest in it), after a restart the newest one that
+/// loads, or fresh networks.
+fn load_or_create(cfg: &LearnerConfig) -> anyhow::Result<(Sac, u64, f64)> {
     let resumed = match (&cfg.resume, &cfg.checkpoint.dir) {
         (Some(p), _) => {
             let p = if p.join("meta.json").exists() {
@@ -195,11 +208,13 @@ fn load_or_create(cfg: &LearnerConfig) -> anyhow::Result<(Sac, u64)> {
     Ok(match resumed {
         Some((p, sac, meta)) => {
             tracing::info!(path = %p.display(), updates = meta.updates, "resumed");
-            (sac, meta.policy_version)
+            let trained_s = meta.metrics.get(TRAINED_S).copied().unwrap_or(0.0);
+            (sac, meta.policy_version, trained_s)
         }
         None => (
             Sac::new(cfg.sac.clone(), cfg.observation.dim(), ACTION_DIM),
             0,
+            0.0,
         ),
     })
 }
@@ -231,7 +246,7 @@ impl Learner {
     /// Loads or creates the SAC state, opens the shards' streams and the weights topic,
     /// serves checkpoints and `/metrics`, and broadcasts the first weights.
     fn start(cfg: LearnerConfig, ready: Option<ReadyHook>) -> anyhow::Result<Self> {
-        let (mut sac, version) = load_or_create(&cfg)?;
+        let (mut sac, version, trained_before) = load_or_create(&cfg)?;
         // The thread count belongs to the machine, not the run: a resumed learner takes
         // this config's, not its checkpoint's.
         sac.cfg.threads = cfg.sac.threads;
@@ -259,6 +274,18 @@ impl Learner {
         )?;
         let weights_out = transport.publisher(Topic::Weights)?;
         let checkpoint_server = serve_checkpoints(&cfg)?;
+        // Evaluators that pull checkpoints reach the session that serves them.
+        let scores_in = checkpoint_server
+            .as_ref()
+            .map(|(t, _)| t.subscriber(Topic::Scores))
+            .transpose()?;
+        let scores_slice = cfg
+            .checkpoint
+            .scores_slice
+            .as_deref()
+            .map(serde_json::from_str)
+            .transpose()
+            .context("checkpoint.scores_slice is not JSON")?;
         let metrics = LearnerMetrics::new()?;
         let server = MetricsServer::start(&cfg.metrics_addr, metrics.registry.clone())?;
         tracing::info!(device = ?sac.device, threads, trial = tuner.is_some(), metrics = %server.addr(), "learner up");
@@ -281,10 +308,13 @@ impl Learner {
             metrics,
             trained_with,
             started: Instant::now(),
+            trained_before,
             window_start: (Instant::now(), updates),
             checkpointed_at: Instant::now(),
             last_checkpoint: None,
             tuner,
+            scores_in,
+            scores_slice,
             _metrics_server: server,
             _checkpoint_server: checkpoint_server,
             _transport: transport,
@@ -458,13 +488,53 @@ impl Learner {
         Ok(())
     }
 
+    /// Records into its checkpoints the scores evaluators on other hosts sent for them.
+    /// A score that does not decode, or names a checkpoint pruned since, is logged and
+    /// skipped.
+    fn take_scores(&mut self) -> anyhow::Result<()> {
+        let (Some(sub), Some(dir)) = (self.scores_in.as_mut(), &self.cfg.checkpoint.dir) else {
+            return Ok(());
+        };
+        while let Some(msg) = sub.try_recv_with(ValidationScore::decode)? {
+            let score = match msg {
+                Ok(s) => s,
+                Err(e) => {
+                    self.metrics
+                        .bad_messages
+                        .with_label_values(&["scores", "undecodable"])
+                        .inc();
+                    tracing::warn!(error = %e, "a score that does not decode, skipped");
+                    continue;
+                }
+            };
+            match checkpoint_store::record_remote_eval(dir, &score, self.scores_slice.as_ref()) {
+                Ok(true) => tracing::info!(
+                    updates = score.updates,
+                    success_rate = score.success_rate,
+                    "remote score recorded"
+                ),
+                Ok(false) => {
+                    tracing::warn!(updates = score.updates, slice = %score.slice, "a score on another slice: kept under other_evals, not ranked")
+                }
+                Err(e) => tracing::warn!(error = %e, "cannot record a remote score"),
+            }
+        }
+        Ok(())
+    }
+
     /// Writes a checkpoint (none without a checkpoint folder) and prunes old ones.
     fn save(&self) -> anyhow::Result<Option<PathBuf>> {
         let Some(dir) = &self.cfg.checkpoint.dir else {
             return Ok(None);
         };
         let t0 = Instant::now();
-        let m = BTreeMap::from([("alpha".to_string(), self.sac.alpha())]);
+        // The seconds of training so far, over restarts: where a checkpoint sits on the
+        // time-to-target curve, which the retention rule keeps a point a minute of.
+        let trained_s = self.trained_before + self.started.elapsed().as_secs_f64();
+        let m = BTreeMap::from([
+            ("alpha".to_string(), self.sac.alpha()),
+            (TRAINED_S.to_string(), trained_s),
+        ]);
         let p = checkpoint::save_with(
             &self.sac,
             dir,
@@ -473,7 +543,19 @@ impl Learner {
             m,
             self.trained_with.clone(),
         )?;
-        checkpoint::prune(dir, self.cfg.checkpoint.keep_last)?;
+        let c = &self.cfg.checkpoint;
+        let rule = Retention {
+            keep_last: c.keep_last,
+            keep_top: c.keep_top,
+            curve_s: c.keep_curve_s,
+        };
+        let removed = checkpoint::prune(dir, &rule)?;
+        if !removed.is_empty() {
+            tracing::info!(
+                removed = removed.len(),
+                "checkpoints pruned by the retention rule"
+            );
+        }
         self.metrics
             .checkpoint_seconds
             .set(t0.elapsed().as_secs_f64());

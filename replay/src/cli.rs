@@ -66,6 +66,11 @@ pub struct Cli {
     #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
     #[serde(rename = "checkpoint.write_ahead_log")]
     pub write_ahead_log: Option<bool>,
+    /// Write the acknowledged-transition ledger, checked after each restart against what
+    /// was restored (docs/replay.md "Ledger"; needs --checkpoint-dir).
+    #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
+    #[serde(rename = "checkpoint.ledger")]
+    pub ledger: Option<bool>,
     /// Address of the Prometheus `/metrics` endpoint (default 127.0.0.1, free port).
     #[arg(long)]
     pub metrics_addr: Option<String>,

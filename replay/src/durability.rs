@@ -19,6 +19,7 @@
 //! The checkpoint on shutdown must succeed, or the shard exits with the error.
 
 use crate::checkpoint;
+use crate::ledger::{self, Ledger};
 use crate::metrics::ShardMetrics;
 use crate::shard::ReplayShard;
 use crate::snapshot::{BackgroundCheckpoint, CHUNK_RECORDS, Progress};
@@ -37,16 +38,20 @@ pub(crate) struct Durability {
     /// does not hold.
     in_progress: Option<(BackgroundCheckpoint, Option<u64>)>,
     wal: Option<WriteAheadLog>,
+    /// The acknowledged-transition ledger of this incarnation.
+    ledger: Option<Ledger>,
     /// Checkpoints written.
     pub(crate) checkpoints: u64,
 }
 
 impl Durability {
-    /// Restores the checkpoint, then the log's batches, into `store`; returns the
+    /// Restores the checkpoint, then the log's batches, into `store`, checks earlier
+    /// incarnations' ledgers against that and starts incarnation `epoch`'s; returns the
     /// transitions it then holds.
     pub(crate) fn open(
         cfg: &ServiceConfig,
         store: &mut ReplayShard,
+        epoch: u64,
     ) -> anyhow::Result<(Self, usize)> {
         let path = cfg.checkpoint_path();
         let mut wal_from = 0;
@@ -88,12 +93,17 @@ impl Durability {
             }
             None => None,
         };
+        let ledger = match cfg.ledger_dir() {
+            Some(dir) => Some(open_ledger(&dir, epoch, store)?),
+            None => None,
+        };
         let durability = Self {
             path,
             interval: Duration::from_secs_f64(cfg.checkpoint.interval_s),
             last_begun: Instant::now(),
             in_progress: None,
             wal,
+            ledger,
             checkpoints: 0,
         };
         Ok((durability, store.len()))
@@ -109,6 +119,28 @@ impl Durability {
             .inspect_err(|e| {
                 metrics.wal_failures.inc();
                 tracing::error!(error = %e, "write-ahead log append failed");
+            })
+            .is_ok()
+    }
+
+    /// Notes in the ledger, when it is on, that `count` records of batch `seq` of
+    /// `actor` were stored from key `first_key` on; whether the batch may be
+    /// acknowledged (a line the ledger could not write leaves it unacknowledged).
+    pub(crate) fn note_stored(
+        &mut self,
+        store: &ReplayShard,
+        (actor, seq): (u32, u32),
+        first_key: u64,
+        count: u32,
+        metrics: &ShardMetrics,
+    ) -> bool {
+        let Some(l) = self.ledger.as_mut() else {
+            return true;
+        };
+        l.append(store.ring(), actor, seq, first_key, count)
+            .inspect_err(|e| {
+                metrics.wal_failures.inc();
+                tracing::error!(error = %e, path = %l.path().display(), "ledger append failed");
             })
             .is_ok()
     }
@@ -236,4 +268,31 @@ impl Durability {
         tracing::info!(path = %path.display(), size = store.len(), secs, "checkpoint written");
         Ok(())
     }
+}
+
+/// Checks the earlier incarnations' ledgers in `dir` against the restored `store`, then
+/// opens incarnation `epoch`'s.
+fn open_ledger(dir: &std::path::Path, epoch: u64, store: &ReplayShard) -> anyhow::Result<Ledger> {
+    let verdict = ledger::check_restored(dir, epoch, store.ring())
+        .with_context(|| format!("cannot check the ledgers in {}", dir.display()))?;
+    if let Some(v) = verdict {
+        if v.clean() {
+            tracing::info!(
+                acked = v.acked_records,
+                present = v.present,
+                evicted = v.evicted,
+                "ledger: every acknowledged transition restored"
+            );
+        } else {
+            tracing::error!(
+                acked = v.acked_records,
+                lost = v.lost,
+                altered = v.altered,
+                duplicates = v.duplicates,
+                "ledger: acknowledged transitions missing or changed after the restore"
+            );
+        }
+    }
+    Ledger::create(dir, epoch)
+        .with_context(|| format!("cannot start a ledger in {}", dir.display()))
 }

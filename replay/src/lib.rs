@@ -8,6 +8,7 @@
 pub mod checkpoint;
 pub mod cli;
 mod durability;
+pub mod ledger;
 pub mod metrics;
 pub mod rate_limiter;
 pub mod ring;

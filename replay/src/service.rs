@@ -114,13 +114,13 @@ pub fn run(
 ) -> anyhow::Result<RunSummary> {
     cfg.validate().context("invalid replay config")?;
     let mut store = ReplayShard::new(&cfg.storage).context("invalid replay config")?;
-    let (durability, restored) = Durability::open(&cfg, &mut store)?;
+    let epoch = fresh_epoch();
+    let (durability, restored) = Durability::open(&cfg, &mut store, epoch)?;
     let transport = Transport::open(&cfg.transport)?;
     let metrics = ShardMetrics::new(cfg.shard)?;
     metrics.capacity.set(cfg.storage.capacity as i64);
     metrics.size.set(store.len() as i64);
     let server = MetricsServer::start(&cfg.metrics_addr, metrics.registry.clone())?;
-    let epoch = fresh_epoch();
     let mut shard = Shard {
         transitions: transport.subscriber(Topic::Transitions(cfg.shard))?,
         samples: transport.publisher(Topic::Samples(cfg.shard))?,
@@ -438,10 +438,16 @@ impl Shard {
                 return false;
             }
         }
+        let first_key = store.ring().inserted();
         let out = store.insert_batch(bytes).expect("parsed above");
-        // Logged before it is acknowledged; a batch the log refused (a full disk) is
-        // kept in memory but not acknowledged, so its sender is not told it is safe.
-        let logged = out.accepted == 0 || durability.log(bytes, metrics);
+        // Logged (and in the ledger) before it is acknowledged; a batch the log refused
+        // (a full disk) is kept in memory but not acknowledged, so its sender is not
+        // told it is safe.
+        let logged = out.accepted == 0
+            || (durability.log(bytes, metrics)
+                && sender.is_none_or(|s| {
+                    durability.note_stored(store, s, first_key, out.accepted as u32, metrics)
+                }));
         if let Some((actor, seq)) = sender
             && logged
             && (stored_through.len() < MAX_ACKED_SENDERS || stored_through.contains_key(&actor))

@@ -9,7 +9,7 @@
 
 use super::{Trial, run_all_until};
 use crate::methods::Method;
-use crate::methods::learned::{LearnedPolicy, LoadError, load_policy, trained_observation};
+use crate::methods::learned::{LearnedPolicy, LoadError, load_trained};
 use deadend_common::net::checkpoint_store;
 use deadend_common::net::metrics::RoleMetrics;
 use deadend_common::net::metrics_http::MetricsServer;
@@ -58,6 +58,8 @@ pub fn validation_scenarios(seed: u64, count: usize, last: Tier) -> anyhow::Resu
 /// Writes `eval_score` into a checkpoint's meta.json, atomically.
 pub use deadend_common::net::checkpoint_store::record_eval_score as record_score;
 use deadend_common::net::checkpoint_store::{EvalScore, record_eval};
+use deadend_common::wire::WireMessage;
+use deadend_common::wire::validation_score::ValidationScore;
 
 /// Settings of the watch loop.
 #[derive(Debug, Clone)]
@@ -72,6 +74,11 @@ pub struct WatchConfig {
     /// Select for a robot: score each checkpoint under these conditions too, and record
     /// the worse of the two scores.
     pub robot: Option<RobotConditions>,
+    /// The slice and robot the scores are measured on ([`WatchSettings::slice`]), sent
+    /// with each score of a pulled checkpoint.
+    ///
+    /// [`WatchSettings::slice`]: deadend_common::config::evaluator::WatchSettings::slice
+    pub slice: serde_json::Value,
 }
 
 /// What the watcher did.
@@ -108,6 +115,11 @@ pub fn run(
         )?),
         None => None,
     };
+    // A pulled checkpoint's score goes home too: the learner records it into its own.
+    let mut scores_out = puller
+        .as_ref()
+        .map(|t| t.publisher(deadend_common::net::transport::Topic::Scores))
+        .transpose()?;
     let mut last: Option<PathBuf> = None;
     let mut out = WatchSummary::default();
     let mut best_so_far = f64::NEG_INFINITY;
@@ -154,6 +166,19 @@ pub fn run(
             .ok()
             .and_then(|m| m["updates"].as_u64())
             .unwrap_or(0);
+        if let Some(p) = &mut scores_out {
+            let report = ValidationScore {
+                updates: step,
+                policy_version: v,
+                success_rate: measured.success_rate,
+                mean_collisions: measured.mean_collisions,
+                mean_steps: measured.mean_steps,
+                slice: cfg.slice.to_string(),
+            };
+            if let Err(e) = p.send(&report.encode()) {
+                tracing::warn!(error = %e, "cannot send the score to the learner");
+            }
+        }
         best_so_far = best_so_far.max(rate);
         score.set(rate);
         best.set(best_so_far);
@@ -257,8 +282,8 @@ fn score_under(
     conditions: &RobotConditions,
     stop: &AtomicBool,
 ) -> Result<Option<Scored>, LoadError> {
-    let weights = load_policy(ckpt)?;
-    let observation = trained_observation(ckpt)?;
+    let trained = load_trained(ckpt)?;
+    let (weights, observation) = (trained.weights, trained.observation);
     let version = weights.version;
     let make = move || -> Box<dyn Method> {
         Box::new(LearnedPolicy::new(weights.clone()).expect("validated weights"))

@@ -59,14 +59,16 @@ impl Method for PyCallable {
     fn reset(&mut self, _scenario: &Scenario) {}
 
     fn act(&mut self, s: &Sensing) -> [f32; 2] {
-        let mut error = self.error.lock().unwrap_or_else(|p| p.into_inner());
-        if error.is_some() {
+        // The lock is held only to read or store the error, never across the call: a
+        // callable that releases the GIL (torch does) runs beside the other workers'.
+        let failed = || self.error.lock().unwrap_or_else(|p| p.into_inner());
+        if failed().is_some() {
             return [0.0, 0.0];
         }
         Python::attach(|py| match self.call(py, &s.obs[..self.dim]) {
             Ok(a) => a,
             Err(e) => {
-                *error = Some(e);
+                failed().get_or_insert(e);
                 [0.0, 0.0]
             }
         })
@@ -168,9 +170,8 @@ fn fed_observation(native: Option<&Policy>, observation: Option<&str>) -> PyResu
             )))
         }
         (Some(p), _) => Ok(p.variant()),
-        (None, name) => Ok(settings::env_config(name, None, None)
-            .map_err(value_error)?
-            .observation),
+        (None, Some(name)) => settings::variant(name).map_err(value_error),
+        (None, None) => Ok(deadend_common::config::actor::training_env().observation),
     }
 }
 

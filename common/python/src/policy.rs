@@ -3,9 +3,7 @@
 //! the evaluator runs, and its ONNX export and model card.
 
 use crate::settings;
-use deadend_common::policy::checkpoint::{
-    Pick, checkpoint_folder, load_policy, trained_observation,
-};
+use deadend_common::policy::checkpoint::{Pick, checkpoint_folder, load_trained};
 use deadend_common::policy::onnx::{self, ModelCard};
 use deadend_common::policy::{Policy as RustPolicy, PolicyScratch};
 use deadend_common::sim::observation::Variant;
@@ -54,11 +52,10 @@ impl Policy {
             }
         };
         let folder = checkpoint_folder(&checkpoint, pick).map_err(value_error)?;
-        let weights = load_policy(&folder).map_err(value_error)?;
-        let observation = trained_observation(&folder).map_err(value_error)?;
+        let trained = load_trained(&folder).map_err(value_error)?;
         Ok(Self {
-            policy: RustPolicy::new(weights).map_err(value_error)?,
-            observation,
+            policy: RustPolicy::new(trained.weights).map_err(value_error)?,
+            observation: trained.observation,
             folder,
         })
     }

@@ -52,10 +52,13 @@ def success_rate(act, episodes=60):
 def test_sb3_sac_learns_the_easy_tier_beyond_a_random_policy():
     import torch
     from stable_baselines3 import SAC
+    from stable_baselines3.common.logger import Logger
 
     torch.set_num_threads(int(os.environ.get("DEADEND_SB3_THREADS", "2")))
     env = DeadEndSB3VecEnv(8, tier="easy", instances=128, seed=0)
     model = SAC("MlpPolicy", env, learning_rate=1e-3, learning_starts=2_000, batch_size=256, seed=0, device="cpu", verbose=0)
+    # A logger with no outputs: SB3's default makes an empty /tmp/SB3-<time> folder per run.
+    model.set_logger(Logger(folder=None, output_formats=[]))
     model.learn(total_timesteps=int(os.environ.get("DEADEND_SB3_STEPS", "40000")))
     trained = success_rate(lambda obs: model.predict(obs, deterministic=True)[0])
     rng = np.random.default_rng(0)

@@ -14,7 +14,8 @@ use std::path::PathBuf;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RecordConfig {
-    /// Folder for `actor-A-episode-N.mcap` files (none: no recording).
+    /// Folder for `actor-A-I-episode-N.mcap` files (I: the actor's incarnation, in hex;
+    /// none: no recording).
     pub dir: Option<PathBuf>,
     /// Record env 0's every K-th episode (500).
     pub every: u64,

@@ -62,6 +62,21 @@ impl Default for WatchSettings {
 }
 
 impl WatchSettings {
+    /// The validation slice and robot the scores are measured on, as JSON: two
+    /// evaluators whose slices are equal score checkpoints comparably (a learner ranks
+    /// only its run's slice's scores: docs/eval.md "Remote scores").
+    pub fn slice(&self) -> serde_json::Value {
+        let mut s = serde_json::json!({
+            "validation_seed": self.validation_seed,
+            "validation_instances": self.validation_instances,
+            "validation_last_tier": self.validation_last_tier,
+        });
+        if let Some(r) = &self.robot {
+            s["robot"] = serde_json::to_value(r).unwrap_or_default();
+        }
+        s
+    }
+
     /// Refuses settings the watcher cannot run with, naming the field.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let bad = |m: &str| Err(ConfigError::new("evaluator", m));

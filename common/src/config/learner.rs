@@ -171,12 +171,25 @@ pub struct LearnerCheckpointConfig {
     /// Seconds between checkpoints besides `every_updates` (60: one a minute, for the
     /// time-to-target curve; 0: off).
     pub every_seconds: f64,
-    /// Checkpoints kept besides the best (0: all, about 4 MB each for 2×256).
+    /// The newest checkpoints kept (0: all, about 4 MB each for 2×256). Above 0 the
+    /// retention rule of docs/learner.md "Checkpoints" applies: also kept are the
+    /// `keep_top` best by validation, every one that was ever the best, and one a minute
+    /// of the first `keep_curve_s` seconds of training.
     pub keep_last: usize,
+    /// The best by validation score kept besides the newest (5: what the final
+    /// selection rescores).
+    pub keep_top: usize,
+    /// Seconds of training whose checkpoints are kept one a minute, the time-to-target
+    /// curve's points (1800).
+    pub keep_curve_s: f64,
     /// Serve the checkpoints on a zenoh queryable (`NAMESPACE/checkpoints/latest`,
     /// `.../best`, `.../step/N`) with these endpoints, e.g. listen on
     /// `tcp/127.0.0.1:7448` (none: not served).
     pub serve: Option<ZenohConfig>,
+    /// The run's validation slice, as `WatchSettings::slice` writes it (JSON): scores
+    /// that evaluators on other hosts send count for `best` only when measured on it
+    /// (none: any score counts; `deadend-fleet` sets its evaluator's).
+    pub scores_slice: Option<String>,
     /// Continue from the newest checkpoint in `dir` when there is one, and start
     /// fresh when there is none (false): what a restarted pod needs, where `resume`
     /// would refuse an empty folder.
@@ -190,7 +203,10 @@ impl Default for LearnerCheckpointConfig {
             every_updates: 0,
             every_seconds: 60.0,
             keep_last: 0,
+            keep_top: 5,
+            keep_curve_s: 1800.0,
             serve: None,
+            scores_slice: None,
             resume_newest: false,
         }
     }

@@ -25,6 +25,10 @@ pub struct CheckpointConfig {
     /// Seconds between fsyncs of the log (1.0; 0: every batch), which bounds what a
     /// power loss, rather than a crash, takes.
     pub fsync_interval_s: f64,
+    /// Write the acknowledged-transition ledger in `DIR/ledger-I/` (false): a line per
+    /// batch before it is acknowledged, which a restarted shard checks against what it
+    /// restored (docs/replay.md "Ledger"; chaos runs turn it on). Needs `dir`.
+    pub ledger: bool,
 }
 
 impl Default for CheckpointConfig {
@@ -34,6 +38,7 @@ impl Default for CheckpointConfig {
             interval_s: 300.0,
             write_ahead_log: false,
             fsync_interval_s: 1.0,
+            ledger: false,
         }
     }
 }
@@ -118,6 +123,12 @@ impl ServiceConfig {
                 "checkpoint.write_ahead_log needs checkpoint.dir (the log lives beside the checkpoint)".into(),
             ));
         }
+        if self.checkpoint.ledger && self.checkpoint.dir.is_none() {
+            return Err(bad(
+                "checkpoint.ledger needs checkpoint.dir (the ledger lives beside the checkpoint)"
+                    .into(),
+            ));
+        }
         if self.max_batches_per_turn == 0 {
             return Err(bad("max_batches_per_turn must be ≥ 1".into()));
         }
@@ -130,6 +141,14 @@ impl ServiceConfig {
         self.checkpoint
             .write_ahead_log
             .then(|| dir.join(format!("wal-{}", self.shard)))
+    }
+
+    /// The acknowledged-transition ledger's folder, when it is on.
+    pub fn ledger_dir(&self) -> Option<PathBuf> {
+        let dir = self.checkpoint.dir.as_ref()?;
+        self.checkpoint
+            .ledger
+            .then(|| dir.join(format!("ledger-{}", self.shard)))
     }
 
     pub fn checkpoint_path(&self) -> Option<PathBuf> {

@@ -8,8 +8,8 @@
 //! |---|---|---|---|
 //! | `actor` | transitions/I, episodes | weights, acks/I, curriculum | |
 //! | `shard` | samples/I, acks/I | transitions/I, credits/I, priorities/I | |
-//! | `learner` | weights, credits/I, priorities/I | samples/I | serves checkpoints/** |
-//! | `evaluator` | | | queries checkpoints/** |
+//! | `learner` | weights, credits/I, priorities/I | samples/I, scores | serves checkpoints/** |
+//! | `evaluator` | scores | | queries checkpoints/** |
 //! | `coordinator` | curriculum | episodes | |
 //!
 //! So an actor's certificate cannot publish weights or priorities, and a shard's cannot
@@ -42,13 +42,13 @@ pub const RIGHTS: &[RoleRights] = &[
     RoleRights {
         role: "learner",
         publishes: &["weights", "credits/*", "priorities/*"],
-        receives: &["samples/*"],
+        receives: &["samples/*", "scores"],
         queries: &[],
         serves: &["checkpoints", "checkpoints/**"],
     },
     RoleRights {
         role: "evaluator",
-        publishes: &[],
+        publishes: &["scores"],
         receives: &[],
         queries: &["checkpoints", "checkpoints/**"],
         serves: &[],

@@ -12,6 +12,9 @@ pub const MODEL_FILE: &str = "model.safetensors";
 pub const META_FILE: &str = "meta.json";
 /// The query path under the namespace: `NAMESPACE/checkpoints/{latest,best,step/N}`.
 pub const QUERY_PATH: &str = "checkpoints";
+/// The key in `meta.json` that says a checkpoint was its folder's best when it was
+/// scored (the retention rule keeps every such one).
+pub const WAS_BEST: &str = "was_best";
 
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
@@ -165,14 +168,67 @@ pub fn record_eval_score(ckpt: &Path, score: f64) -> Result<(), StoreError> {
     )
 }
 
-/// Writes a whole [`EvalScore`] into a checkpoint's `meta.json`, atomically.
+/// Writes a whole [`EvalScore`] into a checkpoint's `meta.json`, atomically; when that
+/// makes it its folder's [`best`], marks it so (`was_best`), which retention keeps.
 pub fn record_eval(ckpt: &Path, score: &EvalScore) -> Result<(), StoreError> {
     let mut v = read_meta(ckpt)?;
     v["eval_score"] = serde_json::json!(score.success_rate);
     v["eval_collisions"] = serde_json::json!(score.mean_collisions);
     v["eval_steps"] = serde_json::json!(score.mean_steps);
+    write_meta(ckpt, &v)?;
+    let folder = ckpt.parent().unwrap_or(Path::new("."));
+    if best(folder).is_ok_and(|b| b.file_name() == ckpt.file_name()) {
+        v[WAS_BEST] = serde_json::json!(true);
+        write_meta(ckpt, &v)?;
+    }
+    Ok(())
+}
+
+/// Records a score an evaluator on another host measured on checkpoint `step-N` of
+/// `dir` (`N`: the score's updates): as its `eval_*`, which `best` ranks, when it was
+/// measured on `run_slice` (the run's own evaluator settings) or when none is given;
+/// else under `other_evals`, kept but never ranked, since scores on different slices do
+/// not compare. Returns whether it became the checkpoint's score.
+pub fn record_remote_eval(
+    dir: &Path,
+    score: &crate::wire::validation_score::ValidationScore,
+    run_slice: Option<&serde_json::Value>,
+) -> Result<bool, StoreError> {
+    let ckpt = dir.join(step_name(score.updates));
+    let slice: serde_json::Value =
+        serde_json::from_str(&score.slice).map_err(|e| StoreError::Invalid {
+            path: ckpt.clone(),
+            detail: format!("a score whose slice is not JSON: {e}"),
+        })?;
+    if !ckpt.join(META_FILE).exists() {
+        return Err(missing(dir, &format!("step/{}", score.updates)));
+    }
+    let measured = EvalScore {
+        success_rate: score.success_rate,
+        mean_collisions: score.mean_collisions,
+        mean_steps: score.mean_steps,
+    };
+    if run_slice.is_none_or(|s| *s == slice) {
+        record_eval(&ckpt, &measured)?;
+        let mut v = read_meta(&ckpt)?;
+        v["eval_slice"] = slice;
+        write_meta(&ckpt, &v)?;
+        return Ok(true);
+    }
+    let mut v = read_meta(&ckpt)?;
+    let entry = serde_json::json!({"slice": slice, "success_rate": measured.success_rate,
+        "mean_collisions": measured.mean_collisions, "mean_steps": measured.mean_steps});
+    match v["other_evals"].as_array_mut() {
+        Some(list) => list.push(entry),
+        None => v["other_evals"] = serde_json::json!([entry]),
+    }
+    write_meta(&ckpt, &v)?;
+    Ok(false)
+}
+
+fn write_meta(ckpt: &Path, v: &serde_json::Value) -> Result<(), StoreError> {
     let path = ckpt.join(META_FILE);
-    let bytes = serde_json::to_vec_pretty(&v).expect("JSON value serialises");
+    let bytes = serde_json::to_vec_pretty(v).expect("JSON value serialises");
     crate::atomic_file::write_atomic(&path, &bytes).map_err(io(&path))
 }
 
@@ -215,22 +271,6 @@ pub fn resolve(dir: &Path, what: &str) -> Result<PathBuf, StoreError> {
             }
         }
     }
-}
-
-/// Deletes all but the newest `keep_last` checkpoints and the best one (0: keeps all).
-pub fn prune(dir: &Path, keep_last: usize) -> Result<(), StoreError> {
-    if keep_last == 0 {
-        return Ok(());
-    }
-    let all = list(dir)?;
-    let best = best(dir).ok();
-    let cut = all.len().saturating_sub(keep_last);
-    for p in &all[..cut] {
-        if Some(p) != best.as_ref() {
-            fs::remove_dir_all(p).map_err(io(p))?;
-        }
-    }
-    Ok(())
 }
 
 /// One checkpoint as one message ([`CheckpointBundle`]).

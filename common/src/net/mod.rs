@@ -6,6 +6,7 @@
 
 #[cfg(feature = "net")]
 pub mod access;
+pub mod checkpoint_retention;
 pub mod checkpoint_store;
 pub mod lifecycle;
 pub mod log_every;

@@ -3,6 +3,7 @@
 //! evaluator, the Python package and the ONNX exporter alike).
 
 use super::{Dense, PolicyError, PolicyWeights};
+use crate::sim::kinematics::RobotSpec;
 use crate::sim::observation::Variant;
 use std::path::{Path, PathBuf};
 
@@ -50,10 +51,42 @@ pub fn checkpoint_folder(path: &Path, pick: Pick) -> Result<PathBuf, LoadError> 
     })
 }
 
+/// A learner checkpoint folder read once: what a policy needs to act as it was trained.
+#[derive(Debug, Clone)]
+pub struct TrainedPolicy {
+    /// The actor network.
+    pub weights: PolicyWeights,
+    /// The observation layout it was trained on, which it must be fed.
+    pub observation: Variant,
+    /// The robot its fleet file described (the simulator's JetAcker when it names none).
+    pub robot: RobotSpec,
+}
+
+/// Reads a learner checkpoint folder: its actor network, observation layout and robot,
+/// with `meta.json` read once.
+pub fn load_trained(folder: &Path) -> Result<TrainedPolicy, LoadError> {
+    let meta = read_meta(folder)?;
+    let observation = observation_in(&meta, folder)?;
+    let weights = read_actor(folder, &meta, observation)?;
+    Ok(TrainedPolicy {
+        weights,
+        observation,
+        robot: robot_in(&meta),
+    })
+}
+
 /// Reads the actor network of a learner checkpoint folder (`model.safetensors`:
 /// `actor.fc{i}.{weight,bias}`, `actor.mean.*`, `actor.log_std.*`; the version from
 /// `meta.json`).
 pub fn load_policy(folder: &Path) -> Result<PolicyWeights, LoadError> {
+    Ok(load_trained(folder)?.weights)
+}
+
+fn read_actor(
+    folder: &Path,
+    meta: &serde_json::Value,
+    observation: Variant,
+) -> Result<PolicyWeights, LoadError> {
     let model = folder.join("model.safetensors");
     let bytes = std::fs::read(&model).map_err(|source| LoadError::Io {
         path: model.clone(),
@@ -107,8 +140,6 @@ pub fn load_policy(folder: &Path) -> Result<PolicyWeights, LoadError> {
     }
     let mean = dense("actor.mean")?;
     let log_std = dense("actor.log_std")?;
-    let observation = trained_observation(folder)?;
-    let meta = read_meta(folder)?;
     let w = PolicyWeights {
         incarnation: 0,
         version: meta["policy_version"].as_u64().unwrap_or(0),
@@ -142,7 +173,10 @@ fn read_meta(folder: &Path) -> Result<serde_json::Value, LoadError> {
 /// `meta.json`; the paper's when it names none), which the evaluator must feed it. A
 /// layout this build does not know is refused.
 pub fn trained_observation(folder: &Path) -> Result<Variant, LoadError> {
-    let meta = read_meta(folder)?;
+    observation_in(&read_meta(folder)?, folder)
+}
+
+fn observation_in(meta: &serde_json::Value, folder: &Path) -> Result<Variant, LoadError> {
     let Some(layout) = meta["trained_with"]["observation"].as_str() else {
         return Ok(Variant::Paper);
     };
@@ -153,4 +187,10 @@ pub fn trained_observation(folder: &Path) -> Result<Variant, LoadError> {
             Variant::ALL.map(Variant::layout).join(" or ")
         ),
     })
+}
+
+/// The robot a checkpoint's fleet file describes (`trained_with.fleet.actors.env.robot`).
+fn robot_in(meta: &serde_json::Value) -> RobotSpec {
+    serde_json::from_value(meta["trained_with"]["fleet"]["actors"]["env"]["robot"].clone())
+        .unwrap_or_default()
 }

@@ -21,7 +21,7 @@
 //! | `deadend.policy_version` | the learner's policy version |
 
 use super::PolicyWeights;
-use super::checkpoint::{LoadError, load_policy, trained_observation};
+use super::checkpoint::{LoadError, TrainedPolicy, load_trained};
 use super::onnx_proto::*;
 use crate::sim::kinematics::RobotSpec;
 use crate::sim::observation::Variant;
@@ -196,20 +196,12 @@ pub fn export(weights: &PolicyWeights, observation: Variant, robot: &RobotSpec) 
 /// The ONNX model of a learner checkpoint folder (`model.safetensors` and `meta.json`),
 /// for the robot it was trained for (the simulator's JetAcker when its meta names none).
 pub fn export_checkpoint(folder: &Path) -> Result<Vec<u8>, LoadError> {
-    let weights = load_policy(folder)?;
-    let observation = trained_observation(folder)?;
-    Ok(export(&weights, observation, &trained_robot(folder)))
+    Ok(export_trained(&load_trained(folder)?))
 }
 
-/// The robot a checkpoint's fleet file describes (`trained_with.fleet.actors.env.robot`).
-fn trained_robot(folder: &Path) -> RobotSpec {
-    crate::net::checkpoint_store::read_meta(folder)
-        .ok()
-        .and_then(|m| {
-            serde_json::from_value(m["trained_with"]["fleet"]["actors"]["env"]["robot"].clone())
-                .ok()
-        })
-        .unwrap_or_default()
+/// The ONNX model of a checkpoint already read.
+pub fn export_trained(trained: &TrainedPolicy) -> Vec<u8> {
+    export(&trained.weights, trained.observation, &trained.robot)
 }
 
 /// Reads a model's card: its metadata and input width. A model without deadend's

@@ -12,6 +12,7 @@
 //! | [`episode_report`] | `DEADEPIS` | actor → coordinator |
 //! | [`tier_announcement`] | `DEADTIER` | coordinator → actors |
 //! | [`checkpoint_bundle`] | `DEADCKPT` | learner → evaluator (a pulled checkpoint) |
+//! | [`validation_score`] | `DEADSCOR` | evaluator → learner (a pulled checkpoint's score) |
 //!
 //! All little-endian. Each starts with an 8-byte magic; all but the bundle follow it with
 //! a u16 format version. One header reader ([`read_header`]) checks both, one set of
@@ -26,6 +27,7 @@ pub mod priority_update;
 pub mod sample_batch;
 pub mod tier_announcement;
 pub mod transition;
+pub mod validation_score;
 
 pub use transition::*;
 

@@ -35,6 +35,8 @@ pub enum ProtocolError {
         expected: usize,
         actual: usize,
     },
+    #[error("{what}: {detail}")]
+    Value { what: &'static str, detail: String },
 }
 
 impl From<HeaderError> for ProtocolError {

@@ -153,6 +153,10 @@ fn a_batch_counting_on_a_shard_that_went_silent_is_drawn_again_among_the_live() 
     // Both shards report the same size, so the mix of 4 items counts on shard 1 unless
     // the draw gave shard 0 all of them (1 in 16); the seed is one where it does not.
     send(&mut samples[0], 0, 1, 0, 0);
+    // Shard 1's last word: the client, which hears it after this, cannot count the shard
+    // silent until `timeout` after it. (Measured from here, not from the loop's start:
+    // on a loaded machine the steps between take time the client's clock already counts.)
+    let last_word = Instant::now();
     send(&mut samples[1], 1, 1, 0, 0);
     client.poll().unwrap();
     assert!(
@@ -176,7 +180,7 @@ fn a_batch_counting_on_a_shard_that_went_silent_is_drawn_again_among_the_live() 
         }
     };
     assert!(
-        start.elapsed() >= timeout,
+        last_word.elapsed() >= timeout,
         "drawn again before shard 1 was silent for {timeout:?}"
     );
     assert_eq!(batch.shards, vec![0; ITEMS], "only the live shard");

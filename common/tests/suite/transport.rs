@@ -4,7 +4,7 @@
 use deadend_common::net::transport::{Backend, Topic, Transport, TransportConfig, ZenohConfig};
 use std::time::{Duration, Instant};
 
-use deadend_common::testkit::{free_port, unique_namespace};
+use deadend_common::testkit::{free_port, unique_namespace, zenoh_side};
 
 fn ipc_config(tag: &str, depth: usize) -> TransportConfig {
     TransportConfig {
@@ -27,17 +27,11 @@ fn zenoh_pair(tag: &str) -> (TransportConfig, TransportConfig) {
         ..Default::default()
     };
     let listen = TransportConfig {
-        zenoh: ZenohConfig {
-            listen: vec![endpoint.clone()],
-            ..Default::default()
-        },
+        zenoh: zenoh_side(true, &endpoint),
         ..base.clone()
     };
     let connect = TransportConfig {
-        zenoh: ZenohConfig {
-            connect: vec![endpoint],
-            ..Default::default()
-        },
+        zenoh: zenoh_side(false, &endpoint),
         ..base
     };
     (listen, connect)
@@ -184,18 +178,8 @@ fn mutual_tls_carries_large_messages_both_ways_at_once() {
     };
     let side = |listen: bool, role: &str| TransportConfig {
         zenoh: ZenohConfig {
-            listen: if listen {
-                vec![endpoint.clone()]
-            } else {
-                vec![]
-            },
-            connect: if listen {
-                vec![]
-            } else {
-                vec![endpoint.clone()]
-            },
             tls: Some(ZenohTls::in_dir(certs.path(), role)),
-            ..Default::default()
+            ..zenoh_side(listen, &endpoint)
         },
         ..base.clone()
     };

@@ -1,13 +1,17 @@
 //! `deadend-fleet chaos-report RUN_DIR`: what a chaos run's kills cost, read from its
 //! run folder: for each kind of role the kills, the seconds from a kill until that
-//! process was ready again, and for the learner the updates each kill lost (the
-//! learner's updates in the last progress sample before the kill, less the lowest in
-//! the samples after it: the checkpoint it resumed from).
+//! process was ready again, and for the learner (and the supervisor, whose death stops
+//! it) the updates each kill lost (the learner's updates in the last progress sample
+//! before the kill, less the lowest in the samples after it: the checkpoint it resumed
+//! from). `deploy/experiments/chaos-run.sh` logs its kill of the supervisor (kind
+//! `supervisor`) into the same two files.
 //!
 //! ```text
 //!  chaos.jsonl     t_s, role, kind       (the kills)
 //!  restarts.jsonl  t_s, role, down_s     (each death seen, and how long until ready)
 //!  progress.jsonl  t, updates            (the samples)
+//!  shard-I/ledger-I/verdict-E.json        (what each restart of a shard found of the
+//!                                          transitions it had acknowledged)
 //! ```
 
 use anyhow::Context;
@@ -77,7 +81,8 @@ pub fn kill_costs(run: &Path) -> anyhow::Result<Vec<KillCost>> {
             r["t_s"].as_f64().unwrap_or(t) + r["down_s"].as_f64().unwrap_or(0.0) - t
         });
         let kind = k["kind"].as_str().unwrap_or_default().to_string();
-        let updates_lost = (kind == "learner").then(|| {
+        // The supervisor's kill stops the learner too (its last checkpoint on SIGTERM).
+        let updates_lost = (kind == "learner" || kind == "supervisor").then(|| {
             let before = samples.iter().rev().find(|s| s.0 <= t)?.1;
             let until = t + down_s.unwrap_or(0.0) + 5.0;
             let after = samples
@@ -110,7 +115,63 @@ fn mean_max(xs: &[f64]) -> String {
     )
 }
 
-/// The report as Markdown: a row a kind of role, then the run's totals.
+/// The ledger's columns, as `deadend-replay` writes them into each verdict.
+const LEDGER_COLUMNS: [&str; 7] = [
+    "acked_records",
+    "present",
+    "evicted",
+    "lost",
+    "altered",
+    "duplicates",
+    "torn_lines",
+];
+
+/// Each shard's restarts checked against its ledger, with the verdicts' counts summed
+/// (`shard-I/ledger-I/verdict-*.json`); empty where the run had no ledger.
+pub fn ledger_verdicts(run: &Path) -> anyhow::Result<BTreeMap<String, (usize, [u64; 7])>> {
+    let mut out = BTreeMap::new();
+    let Ok(listing) = std::fs::read_dir(run) else {
+        return Ok(out);
+    };
+    for item in listing {
+        let shard_dir = item?.path();
+        let Some(shard) = shard_dir
+            .file_name()
+            .and_then(|n| n.to_str())
+            .and_then(|n| n.strip_prefix("shard-"))
+            .map(str::to_owned)
+        else {
+            continue;
+        };
+        let Ok(verdicts) = std::fs::read_dir(shard_dir.join(format!("ledger-{shard}"))) else {
+            continue;
+        };
+        let entry = out
+            .entry(format!("shard-{shard}"))
+            .or_insert((0, [0u64; 7]));
+        for v in verdicts {
+            let path = v?.path();
+            let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            if !(name.starts_with("verdict-") && name.ends_with(".json")) {
+                continue;
+            }
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            let v: Value = serde_json::from_str(&text)
+                .with_context(|| format!("{}: not JSON", path.display()))?;
+            entry.0 += 1;
+            for (sum, key) in entry.1.iter_mut().zip(LEDGER_COLUMNS) {
+                *sum += v[key]
+                    .as_u64()
+                    .with_context(|| format!("{}: no {key}", path.display()))?;
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The report as Markdown: a row a kind of role, then the run's totals, then the
+/// ledger's verdicts where the shards kept one.
 pub fn report(run: &Path) -> anyhow::Result<String> {
     let costs = kill_costs(run)?;
     let restarts = lines(&run.join("restarts.jsonl"))?.len();
@@ -133,7 +194,7 @@ pub fn report(run: &Path) -> anyhow::Result<String> {
             cs.len(),
             down.len(),
             mean_max(&down),
-            if *kind == "learner" {
+            if *kind == "learner" || *kind == "supervisor" {
                 mean_max(&lost)
             } else {
                 "–".into()
@@ -149,6 +210,16 @@ pub fn report(run: &Path) -> anyhow::Result<String> {
         "\n{} kills ({pairs} of them a second role at the same moment), {restarts} restarts in all.\n",
         costs.len()
     );
+    let ledgers = ledger_verdicts(run)?;
+    if !ledgers.is_empty() {
+        s += "\n| shard | restarts checked | acknowledged, summed over the checks | present | evicted by the ring | lost | altered | held twice | torn ledger lines |\n|---|---|---|---|---|---|---|---|---|\n";
+        for (shard, (checks, c)) in &ledgers {
+            s += &format!(
+                "| {shard} | {checks} | {} | {} | {} | {} | {} | {} | {} |\n",
+                c[0], c[1], c[2], c[3], c[4], c[5], c[6]
+            );
+        }
+    }
     Ok(s)
 }
 
@@ -209,6 +280,23 @@ mod tests {
             "{r}"
         );
         assert!(r.contains("4 kills (1 of them a second role"), "{r}");
+        assert!(!r.contains("restarts checked"), "no ledger, no table: {r}");
+        // Two checks of shard 0 (the counts of `deadend-replay`'s verdicts) sum up.
+        let ledger = run.join("shard-0").join("ledger-0");
+        std::fs::create_dir_all(&ledger).unwrap();
+        for (epoch, present, lost) in [(5, 100, 0), (9, 300, 2)] {
+            std::fs::write(
+                ledger.join(format!("verdict-{epoch}.json")),
+                format!("{{\"epoch\":{epoch},\"acked_records\":{},\"present\":{present},\"evicted\":0,\"lost\":{lost},\"altered\":0,\"duplicates\":0,\"torn_lines\":1}}", present + lost),
+            )
+            .unwrap();
+        }
+        std::fs::write(ledger.join("epoch-5.log"), "not a verdict").unwrap();
+        let r = report(run).unwrap();
+        assert!(
+            r.contains("| shard-0 | 2 | 402 | 400 | 0 | 2 | 0 | 0 | 2 |"),
+            "{r}"
+        );
         // A folder of no chaos run, and a damaged line, are refused by name.
         let empty = tempfile::tempdir().unwrap();
         assert!(

@@ -55,6 +55,10 @@ pub struct ShardsConfig {
     pub write_ahead_log: bool,
     /// Seconds between fsyncs of that log (1.0; 0: every batch).
     pub fsync_interval_s: f64,
+    /// Each shard writes the acknowledged-transition ledger (false), which a restarted
+    /// shard checks against what it restored; `deadend-fleet chaos-report` tables the
+    /// verdicts. docs/replay.md "Ledger".
+    pub ledger: bool,
     /// Sampling seed of shard 0; shard I uses this + I (1000).
     pub seed: u64,
 }
@@ -73,6 +77,7 @@ impl Default for ShardsConfig {
             checkpoint_interval_s: shard.checkpoint.interval_s,
             write_ahead_log: shard.checkpoint.write_ahead_log,
             fsync_interval_s: shard.checkpoint.fsync_interval_s,
+            ledger: shard.checkpoint.ledger,
             seed: shard.seed,
         }
     }
@@ -155,9 +160,15 @@ pub struct LearnerSection {
     /// Seconds between checkpoints besides `checkpoint_every` (60; 0: off): one a
     /// minute gives the time-to-target curve.
     pub checkpoint_every_s: f64,
-    /// Checkpoints kept besides the best (0: all; 0 keeps every minute's for scoring
-    /// afterwards, about 4 MB each for 2×256).
+    /// The newest checkpoints kept (0: all; 0 keeps every minute's for scoring
+    /// afterwards, about 4 MB each for 2×256). Above 0 the learner's retention rule
+    /// also keeps the `keep_top` best, every one ever the best and one a minute of the
+    /// first `keep_curve_s` seconds (docs/learner.md "Checkpoints").
     pub keep_last: usize,
+    /// The best by validation kept besides the newest (5).
+    pub keep_top: usize,
+    /// Seconds of training kept one checkpoint a minute (1800).
+    pub keep_curve_s: f64,
     /// SAC hyperparameters laid over the preset's (`[learner.sac]`, for example
     /// `hidden = [1024, 1024]` or `lr = 3e-4`; empty). Keys are SacConfig's
     /// (docs/learner.md); a wrong one stops the learner with its name.
@@ -176,6 +187,8 @@ impl Default for LearnerSection {
             seed: sac.seed,
             checkpoint_every_s: ckpt.every_seconds,
             keep_last: ckpt.keep_last,
+            keep_top: ckpt.keep_top,
+            keep_curve_s: ckpt.keep_curve_s,
             sac: toml::Table::new(),
         }
     }

@@ -170,6 +170,22 @@ impl RoleSpecs {
         }
     }
 
+    /// A shard's transport, its subscriber deep enough for every batch its actors may
+    /// have in flight: each of the `ceil(actors / shards)` actors that write to it keeps
+    /// up to `ack_window` batches unacknowledged over zenoh, and a zenoh subscriber whose
+    /// queue is full holds up its whole session (acknowledgements and samples too). So
+    /// the depth grows with the fleet instead of capping it at queue_depth / ack_window
+    /// (16) actors a shard.
+    fn shard_transport(&self) -> TransportConfig {
+        let t = self.transport("shard");
+        let per_shard = self.cfg.actors.count.div_ceil(self.cfg.shards.count.max(1)) as usize;
+        let in_flight = per_shard * ActorConfig::default().ack_window as usize;
+        TransportConfig {
+            queue_depth: t.queue_depth.max(in_flight + 16),
+            ..t
+        }
+    }
+
     fn router_client(&self, n: &crate::hosts::NetworkConfig, role: &str) -> ZenohConfig {
         ZenohConfig {
             mode: ZenohMode::Client,
@@ -242,12 +258,13 @@ impl RoleSpecs {
                 },
                 ..ShardConfig::default()
             },
-            transport: self.transport("shard"),
+            transport: self.shard_transport(),
             checkpoint: CheckpointConfig {
                 dir: Some(self.cfg.run_dir.join(format!("shard-{i}"))),
                 interval_s: s.checkpoint_interval_s,
                 write_ahead_log: s.write_ahead_log,
                 fsync_interval_s: s.fsync_interval_s,
+                ledger: s.ledger,
             },
             seed: s.seed.wrapping_add(i as u64),
             metrics_addr: self.metrics_addr(),
@@ -282,6 +299,9 @@ impl RoleSpecs {
                 every_updates: l.checkpoint_every,
                 every_seconds: l.checkpoint_every_s,
                 keep_last: l.keep_last,
+                keep_top: l.keep_top,
+                keep_curve_s: l.keep_curve_s,
+                scores_slice: Some(self.evaluator_config().slice().to_string()),
                 // Across hosts the evaluator pulls checkpoints through the router.
                 serve: self
                     .cfg
@@ -422,6 +442,27 @@ mod tests {
         extra.into_iter().map(|k| format!("{role}: {k}")).collect()
     }
 
+    #[test]
+    fn a_shard_queue_holds_every_batch_its_actors_may_have_in_flight() {
+        let specs = |actors: u32| {
+            let mut cfg: FleetConfig = toml::from_str("").unwrap();
+            cfg.actors.count = actors;
+            RoleSpecs {
+                cfg,
+                namespace: "ns".into(),
+                roles_dir: "roles".into(),
+                bin_dir: "bin".into(),
+                pods: false,
+            }
+        };
+        let depth = |actors| specs(actors).shard_config(0).transport.queue_depth;
+        let default = TransportConfig::default().queue_depth;
+        assert_eq!(depth(2), default, "a small fleet keeps the default");
+        // 64 actors, 2 shards: 32 a shard, 4 batches each in flight.
+        assert!(depth(64) >= 32 * 4, "{}", depth(64));
+        assert!(depth(128) >= 64 * 4, "{}", depth(128));
+    }
+
     /// One source of defaults: a fleet file that sets nothing runs every role as its
     /// binary runs by hand, but for the wiring.
     #[test]
@@ -445,7 +486,11 @@ mod tests {
             "learner",
             &specs.learner_config().unwrap(),
             &LearnerConfig::default(),
-            &[&wiring[..], &["checkpoint.dir", "trained_with"]].concat(),
+            &[
+                &wiring[..],
+                &["checkpoint.dir", "checkpoint.scores_slice", "trained_with"],
+            ]
+            .concat(),
         ));
         extra.extend(holds(
             "actor",

@@ -91,7 +91,12 @@ fn retention_keeps_the_last_n_and_the_best() {
         s.update(&bs[0]);
         checkpoint::save(&s, dir.path(), s.updates, Some(score), BTreeMap::new()).unwrap();
     }
-    checkpoint::prune(dir.path(), 2).unwrap();
+    let rule = checkpoint::Retention {
+        keep_last: 2,
+        keep_top: 0,
+        curve_s: 0.0,
+    };
+    checkpoint::prune(dir.path(), &rule).unwrap();
     let left: Vec<String> = checkpoint::list(dir.path())
         .unwrap()
         .iter()
@@ -155,7 +160,7 @@ print(json.dumps({"n": len(t), "actor_fc0": list(t["actor.fc0.weight"].shape),
 fn evaluators_pull_latest_best_and_a_step_over_zenoh() {
     let _turn = TORCH_RNG.lock().unwrap_or_else(|e| e.into_inner());
     use deadend_common::net::checkpoint_store;
-    use deadend_common::net::transport::{Backend, Transport, TransportConfig, ZenohConfig};
+    use deadend_common::net::transport::{Backend, Transport, TransportConfig};
     use std::time::Duration;
     let bs = batches();
     let dir = tempfile::tempdir().unwrap();
@@ -169,19 +174,7 @@ fn evaluators_pull_latest_best_and_a_step_over_zenoh() {
     let zenoh = |listen: bool| TransportConfig {
         backend: Backend::Zenoh,
         namespace: ns.clone(),
-        zenoh: ZenohConfig {
-            listen: if listen {
-                vec![endpoint.clone()]
-            } else {
-                vec![]
-            },
-            connect: if listen {
-                vec![]
-            } else {
-                vec![endpoint.clone()]
-            },
-            ..Default::default()
-        },
+        zenoh: deadend_common::testkit::zenoh_side(listen, &endpoint),
         ..Default::default()
     };
     let learner = Transport::open(&zenoh(true)).unwrap();

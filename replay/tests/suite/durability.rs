@@ -2,8 +2,9 @@
 //! shard and notes what the shard acknowledged (`acks/I`); the shard is killed with
 //! SIGKILL and started again on the same folder. With the write-ahead log, everything
 //! acknowledged comes back; without it, everything since the last checkpoint is gone
-//! (here no periodic checkpoint ran, so all of it). The figures are printed
-//! (`--nocapture`).
+//! (here no periodic checkpoint ran, so all of it). The restarted shard's check of its
+//! predecessor's acknowledged-transition ledger says the same, record by record. The
+//! figures are printed (`--nocapture`).
 
 use deadend_common::net::lifecycle::ShardReady;
 use deadend_common::net::transport::{Backend, Topic, Transport, TransportConfig};
@@ -11,6 +12,7 @@ use deadend_common::testkit::{RoleProcess, spawn_role};
 use deadend_common::wire::WireMessage;
 use deadend_common::wire::insert_ack::InsertAck;
 use deadend_common::wire::{TransitionRecord, encode_batch};
+use deadend_replay::ledger::{Verdict, ledger_dir};
 use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -28,7 +30,8 @@ fn shard_command(ns: &str, dir: &Path, wal: bool, checkpoint_interval: &str) -> 
             checkpoint_interval,
             "--checkpoint-dir",
         ])
-        .arg(dir);
+        .arg(dir)
+        .arg("--ledger");
     if wal {
         cmd.arg("--write-ahead-log");
     }
@@ -75,8 +78,27 @@ fn send_and_collect_acks(ns: &str) -> Option<u32> {
     acked
 }
 
-/// Transitions the shard holds after kill -9 and a restart, and what it acknowledged.
-fn kill_and_restart(wal: bool) -> (u32, usize) {
+/// The verdict the restarted shard wrote on its predecessor's ledger.
+fn verdict_in(dir: &Path) -> Verdict {
+    let ledgers = ledger_dir(dir, 0);
+    let found: Vec<_> = std::fs::read_dir(&ledgers)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            p.file_name()
+                .unwrap()
+                .to_str()
+                .unwrap()
+                .starts_with("verdict-")
+        })
+        .collect();
+    assert_eq!(found.len(), 1, "one restart, one verdict: {found:?}");
+    serde_json::from_slice(&std::fs::read(&found[0]).unwrap()).unwrap()
+}
+
+/// Transitions the shard holds after kill -9 and a restart, what it acknowledged, and
+/// the restarted shard's verdict on its ledger.
+fn kill_and_restart(wal: bool) -> (u32, usize, Verdict) {
     let ns = format!("durable-{wal}-{}", std::process::id());
     let dir = tempfile::tempdir().unwrap();
     let mut shard = start(&ns, dir.path(), wal);
@@ -88,18 +110,20 @@ fn kill_and_restart(wal: bool) -> (u32, usize) {
     let mut again = again;
     let _ = again.child.kill();
     let _ = again.child.wait();
+    let verdict = verdict_in(dir.path());
     let acknowledged = (acked + 1) * PER_BATCH;
     eprintln!(
         "write-ahead log {}: {acknowledged} transitions acknowledged, {restored} back after kill -9, {} lost",
         if wal { "on" } else { "off" },
         acknowledged as usize - restored.min(acknowledged as usize)
     );
-    (acknowledged, restored)
+    eprintln!("ledger verdict: {verdict:?}");
+    (acknowledged, restored, verdict)
 }
 
 #[test]
 fn acknowledged_batches_survive_kill_9_with_the_write_ahead_log() {
-    let (acknowledged, restored) = kill_and_restart(true);
+    let (acknowledged, restored, verdict) = kill_and_restart(true);
     assert_eq!(
         acknowledged,
         BATCHES * PER_BATCH,
@@ -109,13 +133,21 @@ fn acknowledged_batches_survive_kill_9_with_the_write_ahead_log() {
         restored >= acknowledged as usize,
         "{restored} restored of {acknowledged} acknowledged"
     );
+    // The ledger holds each batch stored before it was acknowledged; all are back, byte
+    // for byte, none twice.
+    assert_eq!(verdict.acked_records, acknowledged as u64);
+    assert_eq!(verdict.present, acknowledged as u64);
+    assert!(verdict.clean(), "{verdict:?}");
 }
 
 #[test]
 fn without_the_log_kill_9_loses_what_came_after_the_last_checkpoint() {
-    let (acknowledged, restored) = kill_and_restart(false);
+    let (acknowledged, restored, verdict) = kill_and_restart(false);
     assert_eq!(acknowledged, BATCHES * PER_BATCH);
     assert_eq!(restored, 0, "no checkpoint was written before the kill");
+    // The negative control of the ledger's check: it sees the loss.
+    assert_eq!(verdict.lost, acknowledged as u64, "{verdict:?}");
+    assert!(!verdict.clean());
 }
 
 /// A disk that fills up under a running shard's checkpoints: the periodic checkpoint

@@ -5,7 +5,7 @@ use super::args::{ConditionArgs, InstanceArgs, PolicyArgs};
 use crate::methods::Method;
 use crate::methods::ftg::{FollowTheGap, FtgConfig};
 use crate::methods::hybrid_astar::{HybridAStarMethod, HybridAStarMethodConfig};
-use crate::methods::learned::{LearnedPolicy, checkpoint_folder, load_policy, trained_observation};
+use crate::methods::learned::{LearnedPolicy, checkpoint_folder, load_trained};
 use crate::methods::onnx::{OnnxModel, OnnxPolicy};
 use crate::methods::seed_replay::SeedReplay;
 use crate::methods::teb::{TebMethod, TebMethodConfig};
@@ -104,8 +104,8 @@ pub fn sac_weights(a: &PolicyArgs, out: &Path) -> anyhow::Result<(PolicyWeights,
         deadend_common::net::checkpoint_store::pull(&t, what, &dest, Duration::from_secs(30))?
             .with_context(|| format!("the learner at {endpoint} has no checkpoint {what}"))?
     };
-    let w = load_policy(&folder)?;
-    let observation = trained_observation(&folder)?;
+    let trained = load_trained(&folder)?;
+    let (w, observation) = (trained.weights, trained.observation);
     tracing::info!(folder = %folder.display(), version = w.version, observation = observation.layout(), "policy loaded");
     Ok((w, observation))
 }
@@ -206,7 +206,7 @@ pub fn method_factory(
     match m {
         "onnx" => {
             let model = learned.onnx.expect("the ONNX model is loaded first");
-            let policy = OnnxPolicy::new(model).expect("a model that loaded plans");
+            let policy = OnnxPolicy::new(model);
             Box::new(move || Box::new(policy.clone()) as Box<dyn Method>)
         }
         "sac" => {

@@ -266,6 +266,7 @@ pub fn watch(a: &WatchArgs) -> anyhow::Result<()> {
             metrics_addr: settings.metrics_addr.clone(),
             pull: settings.pull.clone(),
             robot: settings.robot,
+            slice: settings.slice(),
         },
         stop,
         Some(Box::new(move |metrics| {
@@ -380,10 +381,11 @@ fn write_ranking(out: &Path, json: &[u8], md: &[u8]) -> anyhow::Result<()> {
 /// `onnx`: the checkpoint's deterministic actor written as an ONNX model, then read back
 /// by tract and compared with the Rust policy on `--check` observations.
 pub fn onnx(a: &OnnxArgs) -> anyhow::Result<()> {
-    use crate::methods::learned::{checkpoint_folder, load_policy};
-    use deadend_common::policy::onnx::export_checkpoint;
+    use crate::methods::learned::{checkpoint_folder, load_trained};
+    use deadend_common::policy::onnx::export_trained;
     let folder = checkpoint_folder(&a.checkpoint, a.pick)?;
-    let bytes = export_checkpoint(&folder)?;
+    let trained = load_trained(&folder)?;
+    let bytes = export_trained(&trained);
     if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
@@ -400,8 +402,8 @@ pub fn onnx(a: &OnnxArgs) -> anyhow::Result<()> {
         folder.display()
     );
     if a.check > 0 {
-        let weights = load_policy(&folder)?;
-        let worst = crate::methods::onnx::max_difference(&model, &weights, a.check, a.seed)?;
+        let worst =
+            crate::methods::onnx::max_difference(&model, &trained.weights, a.check, a.seed)?;
         println!(
             "tract against the Rust policy on {} observations: largest action difference {worst:.3e} (tolerance {:.0e})",
             a.check, a.tolerance

@@ -4,7 +4,8 @@
 
 use super::{Method, Sensing};
 pub use deadend_common::policy::checkpoint::{
-    LoadError, Pick, checkpoint_folder, load_policy, trained_observation,
+    LoadError, Pick, TrainedPolicy, checkpoint_folder, load_policy, load_trained,
+    trained_observation,
 };
 use deadend_common::policy::{Policy, PolicyError, PolicyScratch, PolicyWeights};
 use deadend_common::world::scenario::Scenario;

@@ -24,13 +24,15 @@ pub enum OnnxLoadError {
     Tract { path: PathBuf, detail: String },
 }
 
-/// An ONNX model read and checked: its card, its bytes, and the layout it is fed.
+/// An ONNX model read and checked: its card, its bytes, the layout it is fed, and
+/// tract's plan for one observation at a time (what a policy runs).
 #[derive(Debug, Clone)]
 pub struct OnnxModel {
     pub path: PathBuf,
     pub card: ModelCard,
     pub observation: Variant,
     bytes: Arc<Vec<u8>>,
+    single: OnnxPlan,
 }
 
 impl OnnxModel {
@@ -47,31 +49,40 @@ impl OnnxModel {
         };
         let card = describe(&bytes).map_err(card_error)?;
         let observation = card.observation().map_err(card_error)?;
-        let model = Self {
+        // tract refuses now, not in a worker
+        let single = build_plan(path, &bytes, card.obs_dim, 1)?;
+        Ok(Self {
             path: path.into(),
             card,
             observation,
             bytes: Arc::new(bytes),
-        };
-        model.plan(1)?; // tract refuses now, not in a worker
-        Ok(model)
+            single,
+        })
     }
 
     /// tract's plan for batches of `batch` observations.
     pub fn plan(&self, batch: usize) -> Result<OnnxPlan, OnnxLoadError> {
-        let tract = |e: anyhow::Error| OnnxLoadError::Tract {
-            path: self.path.clone(),
-            detail: format!("{e:#}"),
-        };
-        let dim = self.card.obs_dim;
-        let plan = tract_onnx::onnx()
-            .model_for_read(&mut self.bytes.as_slice())
-            .and_then(|m| m.with_input_fact(0, f32::fact([batch, dim]).into()))
-            .and_then(|m| m.into_optimized())
-            .and_then(|m| m.into_runnable())
-            .map_err(tract)?;
-        Ok(OnnxPlan { plan, batch, dim })
+        build_plan(&self.path, &self.bytes, self.card.obs_dim, batch)
     }
+}
+
+fn build_plan(
+    path: &Path,
+    mut bytes: &[u8],
+    dim: usize,
+    batch: usize,
+) -> Result<OnnxPlan, OnnxLoadError> {
+    let tract = |e: anyhow::Error| OnnxLoadError::Tract {
+        path: path.into(),
+        detail: format!("{e:#}"),
+    };
+    let plan = tract_onnx::onnx()
+        .model_for_read(&mut bytes)
+        .and_then(|m| m.with_input_fact(0, f32::fact([batch, dim]).into()))
+        .and_then(|m| m.into_optimized())
+        .and_then(|m| m.into_runnable())
+        .map_err(tract)?;
+    Ok(OnnxPlan { plan, batch, dim })
 }
 
 /// A runnable plan for a fixed batch size.
@@ -94,10 +105,19 @@ impl std::fmt::Debug for OnnxPlan {
 impl OnnxPlan {
     /// The actions (`batch × 2`) for `batch` observations of `dim` numbers each.
     pub fn run(&self, obs: &[f32]) -> anyhow::Result<Vec<f32>> {
+        self.run_with(obs, |actions| actions.to_vec())
+    }
+
+    /// Hands the actions to `read` without collecting them (tract takes its input
+    /// tensor by value, so that one copy per call stays).
+    fn run_with<T>(&self, obs: &[f32], read: impl FnOnce(&[f32]) -> T) -> anyhow::Result<T> {
         let input = Tensor::from_shape(&[self.batch, self.dim], obs)?;
         let out = self.plan.run(tvec!(input.into_tvalue()))?;
         let actions = out[0].to_plain_array_view::<f32>()?;
-        Ok(actions.iter().copied().collect())
+        Ok(match actions.as_slice() {
+            Some(contiguous) => read(contiguous),
+            None => read(&actions.iter().copied().collect::<Vec<f32>>()),
+        })
     }
 }
 
@@ -108,10 +128,11 @@ pub struct OnnxPolicy {
 }
 
 impl OnnxPolicy {
-    pub fn new(model: &OnnxModel) -> Result<Self, OnnxLoadError> {
-        Ok(Self {
-            plan: model.plan(1)?,
-        })
+    /// Shares the model's plan (built once, at [`OnnxModel::load`]).
+    pub fn new(model: &OnnxModel) -> Self {
+        Self {
+            plan: model.single.clone(),
+        }
     }
 }
 
@@ -119,11 +140,9 @@ impl Method for OnnxPolicy {
     fn reset(&mut self, _scenario: &Scenario) {}
 
     fn act(&mut self, s: &Sensing) -> [f32; 2] {
-        let a = self
-            .plan
-            .run(&s.obs[..self.plan.dim])
-            .expect("a plan tract built runs on its own input shape");
-        [a[0], a[1]]
+        self.plan
+            .run_with(&s.obs[..self.plan.dim], |a| [a[0], a[1]])
+            .expect("a plan tract built runs on its own input shape")
     }
 }
 

@@ -100,7 +100,7 @@ fn tract_acts_as_the_rust_policy_and_scores_the_same_trials() {
         .fold(0.0f32, f32::max);
     assert!(worst <= 1e-5, "{n} episode observations: {worst:e}");
 
-    let policy = OnnxPolicy::new(&model).unwrap();
+    let policy = OnnxPolicy::new(&model);
     let make = move || -> Box<dyn Method> { Box::new(policy.clone()) };
     let exported = run_all("onnx", &make, &scenarios, &cfg, &|| {});
     let differ: Vec<String> = native

@@ -35,6 +35,9 @@ pub enum Topic {
     Episodes,
     /// The training tier, from the coordinator to every actor.
     Curriculum,
+    /// Validation scores of pulled checkpoints, from evaluators on other hosts to the
+    /// learner.
+    Scores,
 }
 
 impl Topic {
@@ -49,6 +52,7 @@ impl Topic {
             Topic::Weights => format!("{namespace}/weights"),
             Topic::Episodes => format!("{namespace}/episodes"),
             Topic::Curriculum => format!("{namespace}/curriculum"),
+            Topic::Scores => format!("{namespace}/scores"),
         }
     }
 
@@ -77,6 +81,11 @@ impl Topic {
             Topic::Curriculum => PortLimits {
                 max_message_bytes: 256,
                 queue_depth: 4,
+            },
+            // One a checkpoint scored, a minute or so apart.
+            Topic::Scores => PortLimits {
+                max_message_bytes: 8 << 10,
+                queue_depth: 16,
             },
         }
     }

@@ -1,8 +1,9 @@
 //! Training under chaos, short (`deadend-fleet run --chaos SEED`): a seeded schedule
 //! kills the fleet's processes with SIGKILL every few seconds, now and then two at once.
 //! Every kind of role is killed at least once, each kill is restarted (the kills do not
-//! use up the crash-loop budget), training goes on after every kill, and the run still
-//! ends on its budget with a clean stop.
+//! use up the crash-loop budget), training goes on after every kill, the run still
+//! ends on its budget with a clean stop, and every restart of a shard (write-ahead log
+//! and ledger on) finds every transition it had acknowledged, none twice.
 
 use crate::support::*;
 use deadend_fleet::config::{ChaosConfig, FleetConfig, SuperviseConfig};
@@ -31,6 +32,14 @@ fn a_fleet_trains_through_a_chaos_schedule_and_every_role_comes_back() {
         },
         ..small_fleet(&run, "chaos", 75.0)
     };
+    let cfg = FleetConfig {
+        shards: deadend_fleet::config::ShardsConfig {
+            write_ahead_log: true,
+            ledger: true,
+            ..cfg.shards.clone()
+        },
+        ..cfg
+    };
     let summary = deadend_fleet::fleet::run(cfg, Arc::new(AtomicBool::new(false)), false)
         .expect("the fleet ran through the chaos");
     let kills: Vec<Value> = std::fs::read_to_string(run.join("chaos.jsonl"))
@@ -58,6 +67,21 @@ fn a_fleet_trains_through_a_chaos_schedule_and_every_role_comes_back() {
         kills.len()
     );
     assert!(summary.clean_shutdown, "the stop after the chaos was clean");
+    // Nothing acknowledged lost: each shard restart checked its predecessors' ledgers.
+    let shard_kills = kills.iter().filter(|k| k["kind"] == "shard").count();
+    let ledgers = deadend_fleet::chaos_report::ledger_verdicts(&run).unwrap();
+    let (checks, c) = ledgers.get("shard-0").copied().unwrap_or_default();
+    eprintln!(
+        "ledger: {checks} restarts checked, acknowledged / present / evicted / lost / altered / twice / torn = {c:?}"
+    );
+    // A restart killed again before it opened its store leaves no verdict of its own.
+    assert!(
+        checks >= 1 && checks <= shard_kills,
+        "{checks} verdicts for {shard_kills} shard kills"
+    );
+    assert!(c[0] > 0, "the checks saw acknowledged transitions");
+    assert_eq!(c[0], c[1] + c[2] + c[3] + c[4], "every one accounted for");
+    assert_eq!((c[3], c[4], c[5]), (0, 0, 0), "lost, altered, held twice");
     // Training goes on after each kill: the learner's updates rise in the samples
     // after it (the learner's own kill sends them back to its newest checkpoint first).
     let samples: Vec<(f64, u64)> = std::fs::read_to_string(run.join("progress.jsonl"))

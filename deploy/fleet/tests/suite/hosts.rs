@@ -6,9 +6,14 @@
 //! is one of the namespaces' (10.231.X.0/24) or loopback.
 //!
 //! Asserted: transitions cross (the shards store them), weights come back to the actors
-//! with rising versions, the evaluator scores a pulled checkpoint, and the actor host,
+//! with rising versions, the evaluator scores a pulled checkpoint and its score reaches
+//! the learner's own checkpoint (issue 39, remote scores), and the actor host,
 //! killed with SIGKILL, rejoins when started again: its actors act with the learner's
-//! weights again and the shards store more. The test tears its namespaces down itself.
+//! weights again and the shards store more. Then two network faults (issue 39): the
+//! actor host's link goes down for 20 s and comes back, and the router is killed with
+//! SIGKILL (its host's fleet starts it again on the same endpoint); after each the
+//! actors reconnect on their own, weights reach them again and the shards store more.
+//! The test tears its namespaces down itself.
 //!
 //! Needs root and iproute2; it skips with a message otherwise, and fails instead of
 //! skipping when `CI=true`.
@@ -120,6 +125,23 @@ fn a_fleet_across_three_hosts_trains_over_zenoh_and_an_actor_host_rejoins() {
     );
     let history = std::fs::read_to_string(run("eval").join("eval/history.jsonl")).unwrap();
     assert!(history.contains("learner-pulled"), "{history}");
+    // Its score came home: the learner wrote it into its own checkpoint, on the run's
+    // slice, so the trainer host's `best` sees it.
+    let home_scored = || {
+        use deadend_common::net::checkpoint_store::{eval_score, list, read_meta};
+        list(&run("trainer").join("learner"))
+            .unwrap_or_default()
+            .iter()
+            .any(|c| {
+                eval_score(c).ok().flatten().is_some()
+                    && read_meta(c).is_ok_and(|m| m["eval_slice"]["validation_seed"].is_u64())
+            })
+    };
+    assert!(
+        wait_for(Duration::from_secs(30), home_scored),
+        "no remote score reached the learner's checkpoints\n{}",
+        logs()
+    );
 
     // The actor host dies the hard way, comes back, and rejoins.
     kill_group(&mut actors.0, libc::SIGKILL);
@@ -140,6 +162,52 @@ fn a_fleet_across_three_hosts_trains_over_zenoh_and_an_actor_host_rejoins() {
          after {stored_before})\n{}",
         logs()
     );
+
+    // A partition: the actor host's cable out for 20 s (the fault itself, not a wait for
+    // an event), then back; the actors find the router again by themselves.
+    let rejoined = |what: &str, logs: &dyn Fn() -> String| {
+        let version = field(&last_progress(&run("trainer")), "policy_version");
+        let stored = field(&last_progress(&run("trainer")), "stored");
+        assert!(
+            wait_for(Duration::from_secs(90), || {
+                field(&last_progress(&run("actors")), "actor_version_min") > version
+                    && field(&last_progress(&run("trainer")), "stored") > stored + 2_000
+            }),
+            "after {what}, the actors did not get weights past {version} or the shards \
+             stored no more than {stored}\n{}",
+            logs()
+        );
+        eprintln!(
+            "after {what}: weights past version {version} reached the actors, stored past {stored}"
+        );
+    };
+    // Seconds the actors were cut off from a shard, for the losses' bound below.
+    let mut faults_s = 0.0;
+    let fault = std::time::Instant::now();
+    net.set_link(1, false).unwrap();
+    std::thread::sleep(Duration::from_secs(20));
+    net.set_link(1, true).unwrap();
+    rejoined("a 20 s partition of the actor host", &logs);
+    faults_s += fault.elapsed().as_secs_f64();
+    // The router killed: the trainer's fleet restarts it; every session reconnects.
+    let router = |pids: &mut Vec<i32>| {
+        *pids = crate::support::role_pids(&run("trainer"), "router");
+        !pids.is_empty()
+    };
+    let mut before = Vec::new();
+    assert!(router(&mut before), "no router process\n{}", logs());
+    let fault = std::time::Instant::now();
+    // SAFETY: kill(2) on the router's pid, read from /proc a moment ago.
+    assert_eq!(unsafe { libc::kill(before[0], libc::SIGKILL) }, 0);
+    let mut after = Vec::new();
+    assert!(
+        wait_for(Duration::from_secs(60), || router(&mut after)
+            && after != before),
+        "the router was not started again\n{}",
+        logs()
+    );
+    rejoined("the router's kill -9 and restart", &logs);
+    faults_s += fault.elapsed().as_secs_f64();
 
     let (t, a, e) = (
         last_progress(&run("trainer")),
@@ -169,7 +237,9 @@ fn a_fleet_across_three_hosts_trains_over_zenoh_and_an_actor_host_rejoins() {
         "{summary}"
     );
     // Over zenoh the actors follow the shards' acknowledgements: what the shards lose
-    // on the way stays under 5 % of what reaches them.
+    // on the way stays under 5 % of what reaches them, but for the faults: cut off, an
+    // actor has at most `ack_window` (4) batches in flight and then sends one a second
+    // to find its shard again (sender.rs ACK_SILENCE), each lost until the link is back.
     let (mut batches, mut dropped) = (0, 0);
     for i in 0..2 {
         let text =
@@ -181,9 +251,11 @@ fn a_fleet_across_three_hosts_trains_over_zenoh_and_an_actor_host_rejoins() {
     }
     eprintln!("shards: {batches} batches in, {dropped} lost on the way");
     assert!(batches > 0);
+    let allowance = 2 * (2 * 4 + faults_s.ceil() as u64);
+    eprintln!("faults: {faults_s:.1} s cut off, so up to {allowance} batches may be lost to them");
     assert!(
-        dropped * 20 <= batches + dropped,
-        "{dropped} of {} batches lost",
+        dropped * 20 <= batches + dropped + 20 * allowance,
+        "{dropped} of {} batches lost, {allowance} of them allowed for the faults",
         batches + dropped
     );
     drop(net);

@@ -89,6 +89,14 @@ impl TestNetwork {
         Ok(net)
     }
 
+    /// Pulls host `i`'s cable out of the switch (`up` false) or plugs it back in: its
+    /// processes keep running, but nothing reaches it or leaves it meanwhile.
+    pub fn set_link(&self, i: usize, up: bool) -> Result<(), String> {
+        let (sw, port) = (format!("{}-sw", self.tag), format!("{}s{i}", self.tag));
+        let state = if up { "up" } else { "down" };
+        sh(&["ip", "-n", &sw, "link", "set", &port, state])
+    }
+
     /// The address of host `i`.
     pub fn address(&self, i: usize) -> String {
         format!("10.231.{}.{}", self.subnet, i + 1)

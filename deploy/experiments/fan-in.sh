@@ -4,7 +4,8 @@
 # namespaces on one bridge (10.231.S.0/24, nothing else reachable): `trainer` runs the
 # zenoh router, both shards and the learner; `actors` runs ACTORS actors of one env
 # each, every batch over zenoh through the router. No evaluator (it would only compete
-# for the two cores). Each minute the script scrapes every shard's and actor's
+# for the two cores). The trainer's budget is SECONDS plus 3 s an actor, the time the
+# fleet takes to start them one after another. Each minute the script scrapes every shard's and actor's
 # /metrics inside its namespace and the shards' RSS, into NAME/samples.jsonl; at the
 # end NAME/report.md: per shard the insert and sample rates, the batches lost in transit
 # (sequence gaps at the shard) against the batches the actors dropped on purpose after
@@ -14,6 +15,7 @@ set -uo pipefail
 name=$1
 actors=$2
 seconds=$3
+budget=$((seconds + 3 * actors))
 bin=$(realpath "${BIN:-target/release}")
 dir=runs/exp/$name
 mkdir -p "$dir"
@@ -29,6 +31,7 @@ cleanup() {
     for ns in "${hosts[@]}" "$sw"; do ip netns delete "$ns" 2>/dev/null; done
 }
 trap cleanup EXIT
+trap 'exit 1' INT TERM
 ip netns add "$sw"
 ip -n "$sw" link add br0 type bridge
 ip -n "$sw" link set br0 up
@@ -52,11 +55,14 @@ cat > "$dir/fleet.toml" <<EOF
 extends = "$(realpath deploy/local.toml)"
 namespace = "fan-in-$$"
 [budget]
-seconds = $seconds
+seconds = $budget
 [actors]
 count = $actors
 envs = 1
 record_every = 0
+[actors.pool]
+size = 16                       # the fleet starts actors one after another: a small pool
+                                # each keeps 128 of them from taking minutes to come up
 [evaluator]
 enabled = false
 [network]
@@ -97,7 +103,7 @@ PY
 }
 t0=$(date +%s)
 : > "$dir/samples.txt"
-while kill -0 "${pids[0]}" 2>/dev/null && [ $(($(date +%s) - t0)) -lt $((seconds + 120)) ]; do
+while kill -0 "${pids[0]}" 2>/dev/null && [ $(($(date +%s) - t0)) -lt $((budget + 120)) ]; do
     sleep 60
     t=$(($(date +%s) - t0))
     { scrape "${hosts[0]}" "$dir/trainer" shard; scrape "${hosts[1]}" "$dir/actors" actor; } | sed "s/^/$t /" >> "$dir/samples.txt"

@@ -67,27 +67,67 @@ pub fn kill_costs(run: &Path) -> anyhow::Result<Vec<KillCost>> {
             )
         })
         .collect();
+    let time = |v: &Value| v["t_s"].as_f64().unwrap_or(f64::INFINITY);
+    let supervisor_kills: Vec<f64> = kills
+        .iter()
+        .filter(|k| k["kind"] == "supervisor")
+        .map(time)
+        .collect();
+    let supervisor_restarts: Vec<(f64, f64)> = restarts
+        .iter()
+        .filter(|r| r["role"] == "deadend-fleet")
+        .map(|r| (time(r), r["down_s"].as_f64().unwrap_or(0.0)))
+        .collect();
+    let supervisor_down = |at: f64| {
+        supervisor_restarts
+            .iter()
+            .find(|(t, _)| (t - at).abs() < 0.5)
+            .map(|&(_, d)| d)
+    };
     let mut out = Vec::new();
-    for k in &kills {
+    for (i, k) in kills.iter().enumerate() {
         let t = k["t_s"].as_f64().context("a kill without t_s")?;
         let role = k["role"].as_str().unwrap_or_default().to_string();
-        // Its restart: the first of that role seen after the kill (the supervisor looks
-        // every 200 ms at most), each restart matched once.
-        let restart = restarts.iter().position(|r| {
-            r["role"] == role.as_str() && r["t_s"].as_f64().is_some_and(|s| s >= t - 0.5)
-        });
-        let down_s = restart.map(|i| {
-            let r = restarts.remove(i);
-            r["t_s"].as_f64().unwrap_or(t) + r["down_s"].as_f64().unwrap_or(0.0) - t
-        });
         let kind = k["kind"].as_str().unwrap_or_default().to_string();
+        // Its restart: the first of that role seen after the kill (the supervisor looks
+        // every 200 ms at most) and before the role's next kill or the supervisor's
+        // own, each restart matched once.
+        let next_kill = kills[i + 1..]
+            .iter()
+            .filter(|n| n["role"] == role.as_str())
+            .map(time)
+            .fold(f64::INFINITY, f64::min);
+        // The supervisor's kill is logged at the newest progress sample's clock, up to a
+        // sample interval (1 s) before it landed.
+        let next_supervisor = supervisor_kills
+            .iter()
+            .copied()
+            .filter(|&s| s >= t - 1.0 && kind != "supervisor")
+            .fold(f64::INFINITY, f64::min);
+        let bound = next_kill.min(next_supervisor);
+        let restart = restarts
+            .iter()
+            .position(|r| r["role"] == role.as_str() && time(r) >= t - 0.5 && time(r) < bound);
+        // Not restarted before the supervisor itself was killed: the resumed fleet
+        // started it again, as it started every role.
+        let down_s = match restart {
+            Some(i) => {
+                let r = restarts.remove(i);
+                Some(time(&r) + r["down_s"].as_f64().unwrap_or(0.0) - t)
+            }
+            None if next_supervisor.is_finite() => {
+                supervisor_down(next_supervisor).map(|d| next_supervisor - t + d)
+            }
+            None => None,
+        };
         // The supervisor's kill stops the learner too (its last checkpoint on SIGTERM).
+        // A sample of 0 updates is a scrape that found no learner, not a count.
         let updates_lost = (kind == "learner" || kind == "supervisor").then(|| {
-            let before = samples.iter().rev().find(|s| s.0 <= t)?.1;
+            let before = samples.iter().rev().find(|s| s.0 <= t && s.1 > 0)?.1;
             let until = t + down_s.unwrap_or(0.0) + 5.0;
             let after = samples
                 .iter()
-                .filter(|s| s.0 > t && s.0 <= until)
+                .filter(|s| s.0 > t && s.0 <= until && s.1 > 0)
                 .map(|s| s.1)
                 .min()?;
             Some(before.saturating_sub(after))
@@ -254,6 +294,7 @@ mod tests {
         let progress: String = [
             (19.0, 500),
             (19.5, 520),
+            (20.1, 0), // the learner's scrape failed while it was down
             (21.0, 520),
             (23.5, 400),
             (26.0, 450),
@@ -308,5 +349,36 @@ mod tests {
         std::fs::write(run.join("restarts.jsonl"), "{not json\n").unwrap();
         let e = format!("{:#}", report(run).unwrap_err());
         assert!(e.contains("restarts.jsonl line 1"), "{e}");
+    }
+
+    #[test]
+    fn a_kill_just_before_the_supervisors_own_counts_the_resumed_fleets_start() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path();
+        std::fs::write(
+            run.join("chaos.jsonl"),
+            concat!(
+                "{\"t_s\":50.0,\"role\":\"evaluator\",\"kind\":\"evaluator\"}\n",
+                "{\"t_s\":50.5,\"role\":\"deadend-fleet\",\"kind\":\"supervisor\"}\n",
+                "{\"t_s\":100.0,\"role\":\"evaluator\",\"kind\":\"evaluator\"}\n",
+            ),
+        )
+        .unwrap();
+        std::fs::write(
+            run.join("restarts.jsonl"),
+            concat!(
+                "{\"t_s\":100.2,\"role\":\"evaluator\",\"down_s\":19.8}\n",
+                "{\"t_s\":50.5,\"role\":\"deadend-fleet\",\"down_s\":30.0}\n",
+            ),
+        )
+        .unwrap();
+        std::fs::write(run.join("progress.jsonl"), "").unwrap();
+        let c = kill_costs(run).unwrap();
+        let down: Vec<f64> = c.iter().map(|k| k.down_s.unwrap()).collect();
+        // The first evaluator kill: back with the resumed fleet, 0.5 + 30 s later; the
+        // later restart belongs to the later kill.
+        assert!((down[0] - 30.5).abs() < 1e-9, "{down:?}");
+        assert!((down[1] - 30.0).abs() < 1e-9, "{down:?}");
+        assert!((down[2] - 20.0).abs() < 1e-9, "{down:?}");
     }
 }

@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# deploy/experiments/soak.sh NAME: the long-run resources soak (issue 39, Deliver 5) into
+# runs/exp/NAME: the fleet of deploy/experiments/s-soak.toml (30 minutes, checkpoints 10x
+# as often as the default, the retention rule on), and each minute, for every role's
+# process, its RSS, open file descriptors and threads, and the disk of the run folder's
+# parts (learner checkpoints, each shard's checkpoint and log), into NAME/samples.csv.
+# NAME/report.md then says, per role and measure, the range after the warm-up (minute 5
+# on) and whether it stays within 10 % (disk: within 10 % or 10 MiB of its median, since
+# checkpoints come and go). Not in CI. BIN names the binaries (default target/release).
+set -uo pipefail
+name=$1
+bin=${BIN:-target/release}
+cfg=deploy/experiments/s-soak.toml
+dir=runs/exp/$name
+run=$dir/run
+mkdir -p "$dir"
+cp "$cfg" "$dir/fleet.toml"
+git rev-parse HEAD > "$dir/commit.txt"
+echo "$bin/deadend-fleet run --config $cfg --run-dir $run --no-progress" > "$dir/command.txt"
+"$bin/deadend-fleet" run --config "$cfg" --run-dir "$run" --no-progress > "$dir/fleet.log" 2>&1 &
+pid=$!
+echo "t_s,role,pid,rss_kib,fds,threads,disk_kib" > "$dir/samples.csv"
+t0=$(date +%s)
+while kill -0 "$pid" 2>/dev/null; do
+    sleep 60
+    t=$(($(date +%s) - t0))
+    for spec in "$run"/roles/*.toml; do
+        role=$(basename "$spec" .toml)
+        p=$(pgrep -f -- "$spec" | head -1)
+        [ -z "$p" ] && continue
+        rss=$(awk '/^VmRSS/{print $2}' "/proc/$p/status" 2>/dev/null)
+        threads=$(awk '/^Threads/{print $2}' "/proc/$p/status" 2>/dev/null)
+        fds=$(ls "/proc/$p/fd" 2>/dev/null | wc -l)
+        case $role in
+            learner) disk=$(du -sk "$run/learner" 2>/dev/null | cut -f1) ;;
+            shard-*) disk=$(du -sk "$run/$role" 2>/dev/null | cut -f1) ;;
+            *) disk=0 ;;
+        esac
+        echo "$t,$role,$p,${rss:-0},$fds,${threads:-0},${disk:-0}" >> "$dir/samples.csv"
+    done
+done
+wait "$pid"
+echo "rc=$?" >> "$dir/fleet.log"
+python3 - "$dir/samples.csv" > "$dir/report.md" <<'PY'
+import collections, csv, statistics, sys
+rows = list(csv.DictReader(open(sys.argv[1])))
+by = collections.defaultdict(list)
+for r in rows:
+    if int(r["t_s"]) >= 300:  # after the warm-up
+        by[r["role"]].append(r)
+print("# Soak: every role a minute, from minute 5 on\n")
+print("| role | RSS MiB min–max | fds min–max | threads min–max | disk MiB min–max | restarts seen (pids) | flat |")
+print("|---|---|---|---|---|---|---|")
+for role, rs in sorted(by.items()):
+    col = lambda k: [float(r[k]) for r in rs]
+    flat = []
+    for k in ("rss_kib", "fds", "threads"):
+        v = col(k)
+        flat.append(max(v) <= 1.1 * min(v) + (2 if k != "rss_kib" else 0))
+    d = col("disk_kib")
+    med = statistics.median(d)
+    flat.append(all(abs(x - med) <= max(0.1 * med, 10 * 1024) for x in d))
+    rng = lambda v, s=1: f"{min(v) / s:.0f}–{max(v) / s:.0f}"
+    print(f"| {role} | {rng(col('rss_kib'), 1024)} | {rng(col('fds'))} | {rng(col('threads'))} | "
+          f"{rng(d, 1024)} | {len({r['pid'] for r in rs})} | {'yes' if all(flat) else 'no'} |")
+PY
+cat "$dir/report.md"

@@ -21,6 +21,7 @@ pub struct ActorMetrics {
     pub bad_messages: IntCounterVec,
     pub batches_sent: IntCounter,
     pub batches_undelivered: IntCounter,
+    pub batches_lost: IntCounter,
     pub transitions_sent: IntCounter,
     /// Seconds spent waiting for room in the shard's queue.
     pub send_wait_seconds: prometheus::Counter,
@@ -60,6 +61,7 @@ impl ActorMetrics {
             bad_messages: r.counter_vec(n::BAD_MESSAGES, &["topic"])?,
             batches_sent: r.counter(n::BATCHES_SENT)?,
             batches_undelivered: r.counter(n::BATCHES_UNDELIVERED)?,
+            batches_lost: r.counter(n::BATCHES_LOST)?,
             transitions_sent: r.counter(n::TRANSITIONS_SENT)?,
             send_wait_seconds: r.float_counter(n::SEND_WAIT_SECONDS)?,
             recorded_episodes: r.counter(n::RECORDED_EPISODES)?,

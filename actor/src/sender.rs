@@ -51,8 +51,12 @@ pub(crate) struct AckWindow {
     start: u32,
     last_heard: Instant,
     last_probe: Option<Instant>,
+    /// When the newest batch went out.
+    last_sent: Option<Instant>,
     /// Acknowledgements that did not decode or named another shard.
     pub(crate) bad: u64,
+    /// Batches given up as lost on the way: a caught-up shard never stored them.
+    pub(crate) lost: u64,
 }
 
 impl AckWindow {
@@ -66,7 +70,9 @@ impl AckWindow {
             start: 0,
             last_heard: Instant::now(),
             last_probe: None,
+            last_sent: None,
             bad: 0,
+            lost: 0,
         }
     }
 
@@ -100,6 +106,17 @@ impl AckWindow {
             && s.wrapping_sub(self.start) <= next.wrapping_sub(self.start)
         {
             self.start = s;
+        }
+        // A shard that has read all it got, a second or more after our newest batch went
+        // out, and still lacks batches of ours will never store them: they were lost
+        // on the way (a partition, a full queue). Waiting on would shut the window for
+        // good while the shard's heartbeats keep the probes away.
+        if ack.caught_up
+            && self.start != next
+            && self.last_sent.is_some_and(|t| t.elapsed() >= ACK_SILENCE)
+        {
+            self.lost += u64::from(next.wrapping_sub(self.start));
+            self.start = next;
         }
     }
 
@@ -177,12 +194,13 @@ impl BatchSender {
         let mut held_back = false;
         let delivered = loop {
             if let Some(w) = self.acks.as_mut() {
-                let bad = w.bad;
+                let (bad, lost) = (w.bad, w.lost);
                 w.drain(seq)?;
                 // Undecodable acknowledgements, or another shard's, counted by topic.
                 m.bad_messages
                     .with_label_values(&["acks"])
                     .inc_by(w.bad - bad);
+                m.batches_lost.inc_by(w.lost - lost);
                 if !w.admits(seq) {
                     if started.elapsed() >= self.max_wait || stop.load(Ordering::Relaxed) {
                         held_back = true;
@@ -216,6 +234,9 @@ impl BatchSender {
             return Ok(());
         }
         self.seq = self.seq.wrapping_add(1);
+        if let Some(w) = self.acks.as_mut() {
+            w.last_sent = Some(Instant::now());
+        }
         m.batches_sent.inc();
         m.transitions_sent.inc_by(records.len() as u64);
         if !delivered {
@@ -235,6 +256,7 @@ mod tests {
             shard: 0,
             epoch,
             stored_through: entries.to_vec(),
+            caught_up: false,
         }
     }
 
@@ -277,6 +299,21 @@ mod tests {
         let mut fresh = window();
         fresh.observe(&ack(8, &[(3, 5000)]), 0);
         assert!(fresh.admits(3) && !fresh.admits(4));
+        // Batches 6..10 out and never stored: a caught-up shard gives them up only a
+        // second after the newest went out (before that they may still be on the way).
+        let caught_up = |entries: &[(u32, u32)]| InsertAck {
+            caught_up: true,
+            ..ack(8, entries)
+        };
+        w.last_sent = Some(Instant::now());
+        w.observe(&caught_up(&[(3, 5)]), 10);
+        assert!(!w.admits(10) && w.lost == 0);
+        w.last_sent = Some(Instant::now() - ACK_SILENCE);
+        w.observe(&ack(8, &[(3, 5)]), 10);
+        assert!(!w.admits(10), "a shard still reading is waited for");
+        w.observe(&caught_up(&[(3, 5)]), 10);
+        assert_eq!(w.lost, 4);
+        assert!(w.admits(13) && !w.admits(14));
         // Numbers wrap.
         let mut wrap = window();
         wrap.observe(&ack(1, &[(3, u32::MAX - 1)]), u32::MAX);

@@ -61,6 +61,8 @@ struct Shard {
     stored_through: std::collections::BTreeMap<u32, u32>,
     acks_due: bool,
     last_ack: Option<Instant>,
+    /// The last turn read the transitions queue empty and holds no batch back.
+    caught_up: bool,
     /// Transition batches that parsed (stored whole or in part).
     batches_in: u64,
     gaps: GapCounter,
@@ -130,6 +132,7 @@ pub fn run(
         stored_through: Default::default(),
         acks_due: false,
         last_ack: None,
+        caught_up: false,
         batches_in: 0,
         rng: Xoshiro256PlusPlus::seed_from_u64(
             cfg.seed ^ (cfg.shard as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
@@ -201,6 +204,10 @@ impl Shard {
         self.report_status()?;
         self.send_acks()?;
         self.metrics.size.set(self.store.len() as i64);
+        let overflowed = self.transitions.overflowed();
+        self.metrics
+            .queue_overflow
+            .inc_by(overflowed.saturating_sub(self.metrics.queue_overflow.get()));
         Ok(busy)
     }
 
@@ -251,6 +258,7 @@ impl Shard {
             shard: self.cfg.shard,
             epoch: self.epoch,
             stored_through: self.stored_through.iter().map(|(&a, &s)| (a, s)).collect(),
+            caught_up: self.caught_up,
         };
         self.acks.send(&ack.to_bytes())?;
         Ok(())
@@ -316,6 +324,7 @@ impl Shard {
     }
 
     fn take_transitions(&mut self) -> anyhow::Result<bool> {
+        self.caught_up = false;
         if let Some(held) = self.held.take() {
             if !self.store.can_insert(Self::records_in(&held)) {
                 self.held = Some(held);
@@ -375,7 +384,10 @@ impl Shard {
                 }
             })?;
             match got {
-                None => break,
+                None => {
+                    self.caught_up = self.held.is_none();
+                    break;
+                }
                 Some(None) => {
                     any = true;
                     self.acks_due = true;

@@ -43,6 +43,7 @@ pub mod names {
             BAD_MESSAGES = "actor_bad_messages_total", "Messages refused, by topic";
             BATCHES_SENT = "actor_batches_sent_total", "Transition batches sent";
             BATCHES_UNDELIVERED = "actor_batches_undelivered_total", "Batches no shard took (none listening, or its queue full)";
+            BATCHES_LOST = "actor_batches_lost_total", "Batches sent over zenoh that a caught-up shard never stored, given up a second after they went out (lost on the way)";
             TRANSITIONS_SENT = "actor_transitions_sent_total", "Transitions sent";
             SEND_WAIT_SECONDS = "actor_send_wait_seconds_total", "Seconds waiting for room in the shard's queue (its rate limiter holding inserts back)";
             RECORDED_EPISODES = "actor_recorded_episodes_total", "Episodes written to MCAP";
@@ -61,6 +62,7 @@ pub mod names {
             REJECTED_RECORDS = "replay_rejected_records_total", "Records refused by validation, by reason";
             REFUSED_BATCHES = "replay_refused_batches_total", "Whole transition batches refused, by reason (truncated, bad_magic, schema_version, layout, length, wrong_shard: an actor of another shard)";
             DROPPED_BATCHES = "replay_dropped_batches_total", "Transition batches lost between actors and the shard (sequence gaps)";
+            QUEUE_OVERFLOW = "replay_queue_overflow_batches_total", "Transition batches dropped on arrival because the shard's queue was full (a part of dropped_batches: they leave gaps)";
             SEQUENCE_JUMPS = "replay_sequence_jumps_total", "Sequence jumps too large to be losses (a restarted or forged sender), not counted as drops";
             BAD_MESSAGES = "replay_bad_messages_total", "Credit or priority messages refused, by topic and reason (undecodable, wrong_shard)";
             PRIORITY_UPDATES = "replay_priority_updates_total", "Priorities updated from the learner";

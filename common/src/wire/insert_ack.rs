@@ -21,6 +21,10 @@ pub struct InsertAck {
     pub epoch: u64,
     /// (actor id, sequence number of the newest batch of that actor stored).
     pub stored_through: Vec<(u32, u32)>,
+    /// The shard had read every batch that had reached it and held none back when it
+    /// sent this: a batch an actor sent well before and that is not stored was lost on
+    /// the way (flag bit 0 at offset 28; zero from shards that predate it).
+    pub caught_up: bool,
 }
 
 impl InsertAck {
@@ -31,6 +35,7 @@ impl InsertAck {
         le::put_u32(&mut b, 12, self.shard);
         le::put_u64(&mut b, 16, self.epoch);
         le::put_u32(&mut b, 24, n as u32);
+        le::put_u32(&mut b, 28, u32::from(self.caught_up));
         for (i, &(actor, seq)) in self.stored_through.iter().enumerate() {
             let o = ACK_HEADER_SIZE + 8 * i;
             le::put_u32(&mut b, o, actor);
@@ -60,6 +65,7 @@ impl InsertAck {
                 .chunks_exact(8)
                 .map(|c| (u32_at(c, 0), u32_at(c, 4)))
                 .collect(),
+            caught_up: u32_at(b, 28) & 1 != 0,
         })
     }
 
@@ -95,10 +101,15 @@ mod tests {
             shard: 1,
             epoch: 77,
             stored_through: vec![(0, 5), (3, u32::MAX)],
+            caught_up: true,
         };
         let b = a.to_bytes();
         assert_eq!(b.len(), 32 + 16);
         assert_eq!(InsertAck::from_bytes(&b).unwrap(), a);
+        // An acknowledgement of a shard that predates the flag reads as not caught up.
+        let mut old = b.clone();
+        le::put_u32(&mut old, 28, 0);
+        assert!(!InsertAck::from_bytes(&old).unwrap().caught_up);
         assert_eq!(a.for_actor(3), Some(u32::MAX));
         assert_eq!(a.for_actor(2), None);
         assert!(InsertAck::from_bytes(&b[..40]).is_err());

@@ -70,6 +70,7 @@ fn acks() -> Vec<u8> {
         shard: 1,
         epoch: 2,
         stored_through: vec![(0, 9), (1, 4)],
+        caught_up: true,
     }
     .encode()
 }

@@ -121,6 +121,63 @@ fn nothing_is_delivered_without_a_subscriber_and_that_is_counted() {
     assert_eq!(publisher.undelivered(), 1);
 }
 
+/// A full zenoh subscriber queue drops what arrives and counts it; it does not hold back
+/// the session's link, so the process's other topics keep arriving. Before, zenoh's
+/// blocking FIFO handler parked the session's receive task: a shard whose transitions
+/// queue was full while its rate limiter waited for the learner never heard the
+/// learner's credits again, and a 64-actor fleet stalled for good.
+#[test]
+fn zenoh_full_subscriber_queue_drops_and_the_session_hears_its_other_topics() {
+    let (listen, connect) = zenoh_pair("hol");
+    let shard = Transport::open(&listen).unwrap();
+    let actors = Transport::open(&connect).unwrap();
+    let mut transitions = shard.subscriber(Topic::Transitions(0)).unwrap();
+    let mut credits = shard.subscriber(Topic::Credits(0)).unwrap();
+    let mut to_shard = actors.publisher(Topic::Transitions(0)).unwrap();
+    let mut credit_out = actors.publisher(Topic::Credits(0)).unwrap();
+    assert!(
+        to_shard
+            .wait_for_receivers(Duration::from_secs(10))
+            .unwrap()
+    );
+    assert!(
+        credit_out
+            .wait_for_receivers(Duration::from_secs(10))
+            .unwrap()
+    );
+    // Ten times the queue's depth (16), none read.
+    let sent = 160;
+    for i in 0..sent {
+        to_shard.send(&message(i, 4096)).unwrap();
+    }
+    // A credit sent after them arrives (again each 100 ms: zenoh's own sender may drop
+    // under the burst).
+    let heard = (0..100).any(|_| {
+        credit_out.send(b"credit").unwrap();
+        credits
+            .recv_timeout_with(Duration::from_millis(100), |b| b == b"credit")
+            .unwrap()
+            .unwrap_or(false)
+    });
+    assert!(heard, "a full transitions queue held back the credits");
+    let mut queued = 0;
+    while transitions.try_recv_with(|_| ()).unwrap().is_some() {
+        queued += 1;
+    }
+    assert_eq!(queued, 16, "the queue holds its depth");
+    let overflowed = transitions.overflowed();
+    assert!(
+        overflowed >= 1 && queued + overflowed <= sent as u64,
+        "{overflowed} counted as dropped on arrival, {queued} queued, {sent} sent"
+    );
+    // Read out, the queue takes messages again.
+    to_shard.send(&message(999, 64)).unwrap();
+    let again = transitions
+        .recv_timeout_with(Duration::from_secs(10), |b| b.len())
+        .unwrap();
+    assert_eq!(again, Some(64));
+}
+
 #[test]
 fn zenoh_client_mode_reaches_a_listening_peer() {
     let (listen, mut connect) = zenoh_pair("client");

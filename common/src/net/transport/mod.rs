@@ -56,6 +56,13 @@ impl Topic {
         }
     }
 
+    /// Topics where a reader wants the latest message, not every one: a full queue drops
+    /// its oldest (acknowledgements carry cumulative counts; weights and tiers replace
+    /// what came before).
+    fn newest_only(&self) -> bool {
+        matches!(self, Topic::Acks(_) | Topic::Weights | Topic::Curriculum)
+    }
+
     /// Largest message and queue depth on this topic. Weights are big and only the
     /// newest matters; control messages are small.
     fn limits(&self, cfg: &TransportConfig) -> PortLimits {
@@ -169,11 +176,9 @@ impl Transport {
         let limits = topic.limits(&self.cfg);
         let inner = match &self.inner {
             Inner::Ipc(n) => SubInner::Ipc(n.subscriber(&key, limits)?),
-            Inner::Zenoh(n) => SubInner::Zenoh(n.subscriber(
-                &key,
-                limits.queue_depth,
-                matches!(topic, Topic::Acks(_)),
-            )?),
+            Inner::Zenoh(n) => {
+                SubInner::Zenoh(n.subscriber(&key, limits.queue_depth, topic.newest_only())?)
+            }
         };
         Ok(Subscriber { inner, received: 0 })
     }
@@ -314,6 +319,15 @@ enum SubInner {
 }
 
 impl Subscriber {
+    /// Messages this side dropped on arrival because its queue was full (zenoh FIFO
+    /// topics; on `ipc` the sender sees a full queue and counts it there).
+    pub fn overflowed(&self) -> u64 {
+        match &self.inner {
+            SubInner::Ipc(_) => 0,
+            SubInner::Zenoh(s) => s.overflowed(),
+        }
+    }
+
     /// Hands the next queued message, if any, to `f` without copying it on `ipc`.
     pub fn try_recv_with<R>(
         &mut self,

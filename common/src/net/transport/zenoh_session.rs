@@ -1,12 +1,18 @@
 //! The `zenoh` backend: one zenoh session per process, TCP links to the endpoints named
 //! in the config, multicast scouting off. Publishers drop under congestion instead of
-//! blocking; subscribers queue up to `queue_depth` messages and then hold the link back,
-//! which makes the sender's zenoh queue fill and drop.
+//! blocking. Subscribers queue up to `queue_depth` messages and then drop, never holding
+//! the link back: one session carries every topic of a process over one link, so a
+//! subscriber that blocked zenoh's receive task would starve the others (a shard whose
+//! transitions queue filled while it waited for the learner's credits stopped hearing
+//! the credits, and a 64-actor fleet stalled for good).
 
 use super::{TransportError, ZenohConfig, ZenohMode};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, TryRecvError, sync_channel};
 use std::time::Duration;
 use zenoh::Wait;
-use zenoh::handlers::{FifoChannel, FifoChannelHandler, RingChannel, RingChannelHandler};
+use zenoh::handlers::{RingChannel, RingChannelHandler};
 use zenoh::qos::CongestionControl;
 use zenoh::sample::Sample;
 
@@ -125,10 +131,10 @@ impl ZenohNode {
         })
     }
 
-    /// A subscriber holding up to `queue_depth` messages. A FIFO one holds the link
-    /// back when full (the sender's zenoh queue then drops); a ring one (`newest_only`)
-    /// drops its oldest message instead, for topics where only the newest matters and
-    /// a slow reader must not stall the other topics of the link.
+    /// A subscriber holding up to `queue_depth` messages. When full, a FIFO one drops
+    /// the message arriving (counted in `overflowed`); a ring one (`newest_only`) drops
+    /// its oldest, for topics where only the newest matters. Neither blocks zenoh's
+    /// receive task, which the session's other subscribers share.
     pub(super) fn subscriber(
         &self,
         key: &str,
@@ -145,12 +151,23 @@ impl ZenohNode {
                     .map_err(failed)?,
             )
         } else {
-            ZenohSubscriber::Fifo(
-                declared
-                    .with(FifoChannel::new(queue_depth))
-                    .wait()
-                    .map_err(failed)?,
-            )
+            // zenoh's own FifoChannel blocks its callback when full: hence this queue.
+            let (tx, rx) = sync_channel(queue_depth);
+            let overflowed = Arc::new(AtomicU64::new(0));
+            let count = overflowed.clone();
+            let subscriber = declared
+                .callback(move |sample: Sample| {
+                    if tx.try_send(sample).is_err() {
+                        count.fetch_add(1, Ordering::Relaxed);
+                    }
+                })
+                .wait()
+                .map_err(failed)?;
+            ZenohSubscriber::Fifo {
+                _subscriber: subscriber,
+                queue: rx,
+                overflowed,
+            }
         })
     }
 }
@@ -244,24 +261,39 @@ impl ZenohPublisher {
 }
 
 pub(super) enum ZenohSubscriber {
-    Fifo(zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>),
+    Fifo {
+        _subscriber: zenoh::pubsub::Subscriber<()>,
+        queue: Receiver<Sample>,
+        overflowed: Arc<AtomicU64>,
+    },
     Ring(zenoh::pubsub::Subscriber<RingChannelHandler<Sample>>),
 }
 
 impl ZenohSubscriber {
+    /// Messages dropped on arrival because the queue was full (FIFO subscribers; a ring
+    /// one overwrites its oldest and reports 0).
+    pub(super) fn overflowed(&self) -> u64 {
+        match self {
+            Self::Fifo { overflowed, .. } => overflowed.load(Ordering::Relaxed),
+            Self::Ring(_) => 0,
+        }
+    }
+
     pub(super) fn try_recv_with<R>(
         &mut self,
         f: impl FnOnce(&[u8]) -> R,
     ) -> Result<Option<R>, TransportError> {
         let got = match self {
-            Self::Fifo(s) => s.try_recv(),
-            Self::Ring(s) => s.try_recv(),
+            Self::Fifo { queue, .. } => match queue.try_recv() {
+                Ok(s) => Some(s),
+                Err(TryRecvError::Empty) => None,
+                Err(TryRecvError::Disconnected) => return Err(closed()),
+            },
+            Self::Ring(s) => s
+                .try_recv()
+                .map_err(|e| err("receive failed")(e.to_string()))?,
         };
-        match got {
-            Ok(Some(sample)) => Ok(Some(f(&sample.payload().to_bytes()))),
-            Ok(None) => Ok(None),
-            Err(e) => Err(err("receive failed")(e.to_string())),
-        }
+        Ok(got.map(|sample| f(&sample.payload().to_bytes())))
     }
 
     pub(super) fn recv_timeout_with<R>(
@@ -270,13 +302,19 @@ impl ZenohSubscriber {
         f: impl FnOnce(&[u8]) -> R,
     ) -> Result<Option<R>, TransportError> {
         let got = match self {
-            Self::Fifo(s) => s.recv_timeout(timeout),
-            Self::Ring(s) => s.recv_timeout(timeout),
+            Self::Fifo { queue, .. } => match queue.recv_timeout(timeout) {
+                Ok(s) => Some(s),
+                Err(RecvTimeoutError::Timeout) => None,
+                Err(RecvTimeoutError::Disconnected) => return Err(closed()),
+            },
+            Self::Ring(s) => s
+                .recv_timeout(timeout)
+                .map_err(|e| err("receive failed")(e.to_string()))?,
         };
-        match got {
-            Ok(Some(sample)) => Ok(Some(f(&sample.payload().to_bytes()))),
-            Ok(None) => Ok(None),
-            Err(e) => Err(err("receive failed")(e.to_string())),
-        }
+        Ok(got.map(|sample| f(&sample.payload().to_bytes())))
     }
+}
+
+fn closed() -> TransportError {
+    err("receive failed")("the subscriber's session is closed".into())
 }

@@ -98,7 +98,7 @@ for t in json.load(open(sys.argv[1])):
 PY
         ip netns exec "$1" curl -s --max-time 5 "http://$addr/metrics" |
             awk -v role="$role" '{n = $1; sub(/\{.*/, "", n)}
-                n ~ /^deadend_(replay_(inserts_total|samples_total|dropped_batches_total|size)|actor_batches_(sent|undelivered)_total)$/ {print role, n, $NF}'
+                n ~ /^deadend_(replay_(inserts_total|samples_total|dropped_batches_total|queue_overflow_batches_total|size)|actor_batches_(sent|undelivered|lost)_total)$/ {print role, n, $NF}'
     done
 }
 t0=$(date +%s)
@@ -124,21 +124,37 @@ ts = sorted(rows)
 def total(t, prefix, metric):
     return sum(v for (r, m), v in rows[t].items() if r.startswith(prefix) and m.endswith(metric))
 print(f"# Fan-in: {actors} actors into 2 shards over zenoh, one sample a minute\n")
-print("| minute | shard | stored/s | sampled/s | lost in transit (batches, total) | RSS MiB |")
-print("|---|---|---|---|---|---|")
+print("| minute | shard | stored/s | sampled/s | lost in transit (gaps, total) | of them: queue full | RSS MiB |")
+print("|---|---|---|---|---|---|---|")
 for a, b in zip(ts, ts[1:]):
     for s in ("shard-0", "shard-1"):
         get = lambda t, m: rows[t].get((s, m), 0.0)
         dt = b - a
         print(f"| {b // 60} | {s} | {(get(b, 'deadend_replay_inserts_total') - get(a, 'deadend_replay_inserts_total')) / dt:.0f} "
               f"| {(get(b, 'deadend_replay_samples_total') - get(a, 'deadend_replay_samples_total')) / dt:.0f} "
-              f"| {get(b, 'deadend_replay_dropped_batches_total'):.0f} | {get(b, 'rss_kib') / 1024:.0f} |")
+              f"| {get(b, 'deadend_replay_dropped_batches_total'):.0f} "
+              f"| {get(b, 'deadend_replay_queue_overflow_batches_total'):.0f} | {get(b, 'rss_kib') / 1024:.0f} |")
+# No stalled session: the learner's updates and the shards' stored count, minute by minute.
+import json
+progress = [json.loads(l) for l in open(f"{d}/trainer/progress.jsonl")]
+acting = [json.loads(l) for l in open(f"{d}/actors/progress.jsonl")]
+print("\n| minute | learner updates | stored (both shards) | policy version: learner / actors oldest–newest |")
+print("|---|---|---|---|")
+for m in range(1, int(progress[-1]["t"] // 60) + 1):
+    p = min(progress, key=lambda r: abs(r["t"] - 60 * m))
+    # The actor host started a few seconds after the trainer: its clock is behind.
+    a = min(acting, key=lambda r: abs(r["t"] - 60 * m))
+    print(f"| {m} | {p['updates']} | {p['stored']} | {p['policy_version']} / "
+          f"{a['actor_version_min']}–{a['actor_version_max']} |")
 last = ts[-1]
 sent = total(last, "actor", "batches_sent_total")
 undelivered = total(last, "actor", "batches_undelivered_total")
 lost = total(last, "shard", "dropped_batches_total")
+given_up = total(last, "actor", "batches_lost_total")
 print(f"\nAt the last sample (minute {last // 60}): the actors sent {sent:.0f} batches and dropped "
       f"{undelivered:.0f} on purpose (back-pressure, send_wait_max_s); the shards found {lost:.0f} "
-      f"lost in transit: {100 * lost / max(sent, 1):.3f} % of those sent.")
+      f"lost in transit (sequence gaps): {100 * lost / max(sent, 1):.3f} % of those sent. The actors "
+      f"gave up {given_up:.0f} that a caught-up shard never stored ({100 * given_up / max(sent, 1):.3f} %; "
+      f"a lost batch is seen as a gap, or given up, or both).")
 PY
 cat "$dir/report.md"

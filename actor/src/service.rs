@@ -75,8 +75,14 @@ pub fn run(
     stop: Arc<AtomicBool>,
     ready: Option<ReadyHook>,
 ) -> anyhow::Result<ActorSummary> {
+    let (rate, envs) = (cfg.max_steps_per_s, cfg.envs);
     let mut actor = Actor::start(cfg, ready)?;
+    // After the start, which validated the rate.
+    let mut pace = rate.map(|r| Pace::new(r, envs));
     while !stop.load(Ordering::Relaxed) && actor.wants_more() {
+        if let Some(p) = pace.as_mut() {
+            p.wait(&stop);
+        }
         actor.poll_weights()?;
         actor.poll_tier()?;
         actor.choose_actions();
@@ -86,6 +92,40 @@ pub fn run(
         actor.account_time();
     }
     actor.finish(&stop)
+}
+
+/// Holds the loop to `max_steps_per_s`: each turn of `envs` steps is due `envs / rate`
+/// after the one before. A loop that fell more than a second behind starts afresh
+/// instead of rushing to catch up.
+struct Pace {
+    period: Duration,
+    due: Option<Instant>,
+}
+
+impl Pace {
+    fn new(steps_per_s: f64, envs: usize) -> Self {
+        Self {
+            period: Duration::from_secs_f64(envs as f64 / steps_per_s),
+            due: None,
+        }
+    }
+
+    fn wait(&mut self, stop: &AtomicBool) {
+        let now = Instant::now();
+        let due = match self.due {
+            Some(d) if now.saturating_duration_since(d) < Duration::from_secs(1) => d,
+            _ => now,
+        };
+        // In slices, so that SIGTERM is heard within 100 ms even at a slow pace.
+        while !stop.load(Ordering::Relaxed) {
+            let left = due.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                break;
+            }
+            std::thread::sleep(left.min(Duration::from_millis(100)));
+        }
+        self.due = Some(due + self.period);
+    }
 }
 
 /// Episode ids: this process's incarnation (its start in ms, low 32 bits) above the
@@ -632,6 +672,40 @@ impl Actor {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_pace_holds_the_loop_to_its_rate_and_does_not_rush_to_catch_up() {
+        let stop = AtomicBool::new(false);
+        // 4 envs at 200 steps a second: a turn every 20 ms.
+        let mut pace = Pace::new(200.0, 4);
+        let t0 = Instant::now();
+        for _ in 0..11 {
+            pace.wait(&stop);
+        }
+        let took = t0.elapsed();
+        assert!(
+            took >= Duration::from_millis(200),
+            "{took:?} for 10 periods of 20 ms"
+        );
+        // Far behind (a second and more), the next turn goes at once and the rate
+        // holds from there.
+        pace.due = Some(Instant::now() - Duration::from_secs(5));
+        let t1 = Instant::now();
+        pace.wait(&stop);
+        pace.wait(&stop);
+        let took = t1.elapsed();
+        assert!(
+            took >= Duration::from_millis(20) && took < Duration::from_secs(1),
+            "{took:?}"
+        );
+        // A stop ends a long wait.
+        let mut slow = Pace::new(0.5, 1);
+        slow.wait(&stop);
+        stop.store(true, Ordering::Relaxed);
+        let t2 = Instant::now();
+        slow.wait(&stop);
+        assert!(t2.elapsed() < Duration::from_millis(500));
+    }
 
     #[test]
     fn exploration_switches_after_warmup_and_only_with_weights() {

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# deploy/experiments/fan-in.sh NAME ACTORS SECONDS: fan-in at scale (issue 39, Deliver 4,
+# deploy/experiments/fan-in.sh NAME ACTORS SECONDS [PACE]: fan-in at scale (issue 39, Deliver 4,
 # docs/experiments/2026-12-24-chaos.md) into runs/exp/NAME. Two hosts as Linux network
 # namespaces on one bridge (10.231.S.0/24, nothing else reachable): `trainer` runs the
 # zenoh router, both shards and the learner; `actors` runs ACTORS actors of one env
@@ -10,11 +10,13 @@
 # end NAME/report.md: per shard the insert and sample rates, the batches lost in transit
 # (sequence gaps at the shard) against the batches the actors dropped on purpose after
 # send_wait_max_s (back-pressure), and RSS over time. Needs root and iproute2.
+# PACE: each actor's env steps a second at most ([actors] max_steps_per_s; none: unpaced).
 # Run from the repository root; BIN names the binaries (default target/release).
 set -uo pipefail
 name=$1
 actors=$2
 seconds=$3
+pace=${4:-}
 budget=$((seconds + 3 * actors))
 bin=$(realpath "${BIN:-target/release}")
 dir=runs/exp/$name
@@ -60,6 +62,7 @@ seconds = $budget
 count = $actors
 envs = 1
 record_every = 0
+${pace:+max_steps_per_s = $pace}
 [actors.pool]
 size = 16                       # the fleet starts actors one after another: a small pool
                                 # each keeps 128 of them from taking minutes to come up
@@ -104,7 +107,7 @@ PY
 t0=$(date +%s)
 : > "$dir/samples.txt"
 while kill -0 "${pids[0]}" 2>/dev/null && [ $(($(date +%s) - t0)) -lt $((budget + 120)) ]; do
-    sleep 60
+    sleep 60 & wait $! # in the background, so that INT and TERM reach the cleanup at once
     t=$(($(date +%s) - t0))
     { scrape "${hosts[0]}" "$dir/trainer" shard; scrape "${hosts[1]}" "$dir/actors" actor; } | sed "s/^/$t /" >> "$dir/samples.txt"
     for i in 0 1; do
@@ -113,48 +116,5 @@ while kill -0 "${pids[0]}" 2>/dev/null && [ $(($(date +%s) - t0)) -lt $((budget 
     done
 done
 wait "${pids[0]}"
-python3 - "$dir" "$actors" <<'PY' > "$dir/report.md"
-import collections, sys
-d, actors = sys.argv[1], int(sys.argv[2])
-rows = collections.defaultdict(dict)  # (t, role, metric) -> value
-for line in open(f"{d}/samples.txt"):
-    t, role, metric, v = line.split()
-    rows[int(t)][(role, metric)] = float(v)
-ts = sorted(rows)
-def total(t, prefix, metric):
-    return sum(v for (r, m), v in rows[t].items() if r.startswith(prefix) and m.endswith(metric))
-print(f"# Fan-in: {actors} actors into 2 shards over zenoh, one sample a minute\n")
-print("| minute | shard | stored/s | sampled/s | lost in transit (gaps, total) | of them: queue full | RSS MiB |")
-print("|---|---|---|---|---|---|---|")
-for a, b in zip(ts, ts[1:]):
-    for s in ("shard-0", "shard-1"):
-        get = lambda t, m: rows[t].get((s, m), 0.0)
-        dt = b - a
-        print(f"| {b // 60} | {s} | {(get(b, 'deadend_replay_inserts_total') - get(a, 'deadend_replay_inserts_total')) / dt:.0f} "
-              f"| {(get(b, 'deadend_replay_samples_total') - get(a, 'deadend_replay_samples_total')) / dt:.0f} "
-              f"| {get(b, 'deadend_replay_dropped_batches_total'):.0f} "
-              f"| {get(b, 'deadend_replay_queue_overflow_batches_total'):.0f} | {get(b, 'rss_kib') / 1024:.0f} |")
-# No stalled session: the learner's updates and the shards' stored count, minute by minute.
-import json
-progress = [json.loads(l) for l in open(f"{d}/trainer/progress.jsonl")]
-acting = [json.loads(l) for l in open(f"{d}/actors/progress.jsonl")]
-print("\n| minute | learner updates | stored (both shards) | policy version: learner / actors oldest–newest |")
-print("|---|---|---|---|")
-for m in range(1, int(progress[-1]["t"] // 60) + 1):
-    p = min(progress, key=lambda r: abs(r["t"] - 60 * m))
-    # The actor host started a few seconds after the trainer: its clock is behind.
-    a = min(acting, key=lambda r: abs(r["t"] - 60 * m))
-    print(f"| {m} | {p['updates']} | {p['stored']} | {p['policy_version']} / "
-          f"{a['actor_version_min']}–{a['actor_version_max']} |")
-last = ts[-1]
-sent = total(last, "actor", "batches_sent_total")
-undelivered = total(last, "actor", "batches_undelivered_total")
-lost = total(last, "shard", "dropped_batches_total")
-given_up = total(last, "actor", "batches_lost_total")
-print(f"\nAt the last sample (minute {last // 60}): the actors sent {sent:.0f} batches and dropped "
-      f"{undelivered:.0f} on purpose (back-pressure, send_wait_max_s); the shards found {lost:.0f} "
-      f"lost in transit (sequence gaps): {100 * lost / max(sent, 1):.3f} % of those sent. The actors "
-      f"gave up {given_up:.0f} that a caught-up shard never stored ({100 * given_up / max(sent, 1):.3f} %; "
-      f"a lost batch is seen as a gap, or given up, or both).")
-PY
+python3 "$(dirname "$0")/fan_in_report.py" "$dir" "$actors" > "$dir/report.md"
 cat "$dir/report.md"

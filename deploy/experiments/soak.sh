@@ -2,7 +2,7 @@
 # deploy/experiments/soak.sh NAME: the long-run resources soak (issue 39, Deliver 5) into
 # runs/exp/NAME: the fleet of deploy/experiments/s-soak.toml (30 minutes, checkpoints 10x
 # as often as the default, the retention rule on), and each minute, for every role's
-# process, its RSS, open file descriptors and threads, and the disk of the run folder's
+# process and the supervisor's, its RSS, open file descriptors and threads, and the disk of the run folder's
 # parts (learner checkpoints, each shard's checkpoint and log), into NAME/samples.csv.
 # NAME/report.md then says, per role and measure, the range after the warm-up (minute 5
 # on) and whether it stays within 10 % (disk: within 10 % or 10 MiB of its median, since
@@ -22,11 +22,16 @@ pid=$!
 echo "t_s,role,pid,rss_kib,fds,threads,disk_kib" > "$dir/samples.csv"
 t0=$(date +%s)
 while kill -0 "$pid" 2>/dev/null; do
-    sleep 60
+    sleep 60 & wait $!
     t=$(($(date +%s) - t0))
-    for spec in "$run"/roles/*.toml; do
-        role=$(basename "$spec" .toml)
-        p=$(pgrep -f -- "$spec" | head -1)
+    # The supervisor (deadend-fleet itself) and every role it started.
+    for spec in supervisor "$run"/roles/*.toml; do
+        if [ "$spec" = supervisor ]; then
+            role=supervisor p=$pid
+        else
+            role=$(basename "$spec" .toml)
+            p=$(pgrep -f -- "$spec" | head -1)
+        fi
         [ -z "$p" ] && continue
         rss=$(awk '/^VmRSS/{print $2}' "/proc/$p/status" 2>/dev/null)
         threads=$(awk '/^Threads/{print $2}' "/proc/$p/status" 2>/dev/null)

@@ -139,7 +139,7 @@ impl Durability {
         };
         l.append(store.ring(), actor, seq, first_key, count)
             .inspect_err(|e| {
-                metrics.wal_failures.inc();
+                metrics.ledger_failures.inc();
                 tracing::error!(error = %e, path = %l.path().display(), "ledger append failed");
             })
             .is_ok()

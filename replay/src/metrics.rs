@@ -24,6 +24,7 @@ pub struct ShardMetrics {
     pub checkpoint_pause_seconds: Gauge,
     pub checkpoint_failures: IntCounter,
     pub wal_failures: IntCounter,
+    pub ledger_failures: IntCounter,
     pub credit_window: IntGauge,
 }
 
@@ -64,6 +65,7 @@ impl ShardMetrics {
             checkpoint_pause_seconds: r.gauge(n::CHECKPOINT_PAUSE_SECONDS)?,
             checkpoint_failures: r.counter(n::CHECKPOINT_FAILURES)?,
             wal_failures: r.counter(n::WAL_FAILURES)?,
+            ledger_failures: r.counter(n::LEDGER_FAILURES)?,
             credit_window: r.int_gauge(n::CREDIT_OUTSTANDING)?,
             registry: r.registry,
         };

@@ -294,4 +294,12 @@ fn bad_settings_are_refused_with_the_field_named() {
         ..Default::default()
     };
     assert!(cfg.validate().unwrap_err().to_string().contains("shards"));
+    for rate in [0.0, -5.0, f64::NAN, f64::INFINITY] {
+        let cfg = ActorConfig {
+            max_steps_per_s: Some(rate),
+            ..Default::default()
+        };
+        let e = cfg.validate().unwrap_err().to_string();
+        assert!(e.contains("max_steps_per_s"), "{rate}: {e}");
+    }
 }

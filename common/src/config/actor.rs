@@ -81,6 +81,10 @@ pub struct ActorConfig {
     pub tier: Tier,
     /// Stop after this many env steps (none: until SIGTERM).
     pub max_steps: Option<u64>,
+    /// At most this many env steps a second, summed over the envs (none: as fast as it
+    /// can). Many actors on few cores: paced, they leave the learner its share of the
+    /// CPU instead of stepping episodes whose batches the shard's limiter refuses.
+    pub max_steps_per_s: Option<f64>,
     pub pool: PoolConfig,
     pub record: RecordConfig,
     /// The simulator it trains in ([`training_env`]: `clearance-contact`, blocked step −5).
@@ -105,6 +109,7 @@ impl Default for ActorConfig {
             ack_window: 4,
             tier: Tier::Easy,
             max_steps: None,
+            max_steps_per_s: None,
             pool: PoolConfig::default(),
             record: RecordConfig::default(),
             env: training_env(),
@@ -126,6 +131,11 @@ impl ActorConfig {
         }
         if self.ack_window == 0 {
             return bad("ack_window must be ≥ 1".into());
+        }
+        if let Some(r) = self.max_steps_per_s
+            && !(r.is_finite() && r > 0.0)
+        {
+            return bad(format!("max_steps_per_s {r} must be a positive number"));
         }
         if self.deterministic_envs > self.envs {
             return bad(format!(

@@ -72,6 +72,7 @@ pub mod names {
             CHECKPOINT_PAUSE_SECONDS = "replay_checkpoint_pause_seconds", "Longest that one turn of the shard waited on the latest periodic checkpoint (inserts and samples wait that long)";
             CHECKPOINT_FAILURES = "replay_checkpoint_failures_total", "Periodic checkpoints that could not be written (the previous file stays)";
             WAL_FAILURES = "replay_wal_failures_total", "Write-ahead log appends or fsyncs that failed (those batches are not acknowledged)";
+            LEDGER_FAILURES = "replay_ledger_failures_total", "Ledger lines that could not be written (those batches are not acknowledged)";
             CREDIT_OUTSTANDING = "replay_credit_outstanding_batches", "Sample batches the learner has granted and the shard has not sent yet";
         }
     }

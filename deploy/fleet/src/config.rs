@@ -100,6 +100,9 @@ pub struct ActorsConfig {
     pub seed: u64,
     /// Record every K-th episode of each actor's env 0 to MCAP (500; 0: none).
     pub record_every: u64,
+    /// At most this many env steps a second per actor (none: unpaced). Many actors on
+    /// few cores (deploy/experiments/fan-in.sh): pace them so the learner keeps its share.
+    pub max_steps_per_s: Option<f64>,
     /// The training scenarios each actor holds (`[actors.pool]`: 128 instances, one
     /// replaced every 2,000 env steps).
     pub pool: PoolConfig,
@@ -132,6 +135,7 @@ impl Default for ActorsConfig {
             deterministic_envs: actor.deterministic_envs,
             seed: actor.seed,
             record_every: actor.record.every,
+            max_steps_per_s: actor.max_steps_per_s,
             pool: actor.pool,
             env: actor.env,
         }

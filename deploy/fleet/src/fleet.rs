@@ -442,6 +442,10 @@ impl Fleet {
                 .map_or(p.evaluated, |e| e.evaluated as u64),
             eval_best: evaluator_line.map_or(p.eval_best, |e| e.best),
             clean_shutdown: clean,
+            stop_seconds: roles
+                .all()
+                .filter_map(|r| Some((r.spec.name.clone(), r.stop_seconds?)))
+                .collect(),
             stop_reason,
             run_dir: run_dir.clone(),
         };

@@ -58,6 +58,9 @@ pub struct Supervised {
     pub metrics: Option<SocketAddr>,
     /// `LOG_DIR/NAME.log`, where its output goes.
     pub log: PathBuf,
+    /// Seconds from the last [`Self::stop`]'s SIGTERM to the exit (none: not stopped
+    /// that way, or it had exited already).
+    pub stop_seconds: Option<f64>,
 }
 
 fn open_log(path: &Path) -> anyhow::Result<File> {
@@ -149,6 +152,7 @@ impl Supervised {
             killed_on_purpose: false,
             metrics: None,
             log: log_path,
+            stop_seconds: None,
         })
     }
 
@@ -247,9 +251,11 @@ impl Supervised {
         unsafe {
             libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM);
         }
-        let deadline = Instant::now() + timeout;
+        let sent = Instant::now();
+        let deadline = sent + timeout;
         loop {
             if let Some(s) = self.child.try_wait()? {
+                self.stop_seconds = Some(sent.elapsed().as_secs_f64());
                 if let Some(r) = self.reader.take() {
                     let _ = r.join();
                 }

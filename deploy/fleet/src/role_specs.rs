@@ -336,6 +336,7 @@ impl RoleSpecs {
             seed: a.seed,
             warmup_steps: if warm { 0 } else { a.warmup_steps },
             deterministic_envs: a.deterministic_envs,
+            max_steps_per_s: a.max_steps_per_s,
             tier,
             pool: a.pool,
             record: RecordConfig {

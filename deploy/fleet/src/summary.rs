@@ -45,6 +45,8 @@ pub struct FleetSummary {
     pub eval_best: f64,
     /// Every process exited 0 after SIGTERM.
     pub clean_shutdown: bool,
+    /// Seconds from each role's SIGTERM to its exit at the fleet's stop.
+    pub stop_seconds: BTreeMap<String, f64>,
     pub stop_reason: String,
     pub run_dir: PathBuf,
 }
@@ -111,6 +113,13 @@ pub fn summary_table(s: &FleetSummary) -> String {
             format!("{} ({:.1} %)", s.evaluated, 100.0 * s.eval_best),
         ),
         ("clean shutdown", s.clean_shutdown.to_string()),
+        (
+            "slowest stop after SIGTERM",
+            s.stop_seconds
+                .iter()
+                .max_by(|a, b| a.1.total_cmp(b.1))
+                .map_or("–".into(), |(role, t)| format!("{role}, {t:.2} s")),
+        ),
     ];
     let mut out = String::from("| | |\n|---|---|\n");
     for (k, v) in rows {

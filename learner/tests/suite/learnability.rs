@@ -1,13 +1,20 @@
-//! Learnability in CI: a seeded, bounded SAC run in one process on 8 easy training dead
-//! ends must bring the goal rate of its last 100 episodes to a level a random policy
-//! never reaches, and the same run with the learning rate at 0 (a negative control)
-//! must not. The full fleet's curves are in docs/experiments/.
+//! Learnability in CI: a seeded SAC run in one process on 8 easy training dead ends,
+//! bounded by env steps, must bring the goal rate of its last 100 episodes to a level a
+//! random policy never reaches, and the same run with the learning rate at 0 (a negative
+//! control) must not. Steps, not seconds, bound it: one thread, env steps and updates
+//! interleaved in a fixed order, so the same seed gives the same run on a loaded CI
+//! machine as on an idle one (bounded by 80 s instead, it reached a goal rate of 0.44
+//! under load, after 30,480 env steps). The full fleet's curves are in docs/experiments/.
 
 use deadend_learner::dead_end_run::{DeadEndRun, run};
 use deadend_learner::sac::{DeviceChoice, SacConfig};
 use std::time::Duration;
 
-fn cfg(lr: f64) -> DeadEndRun {
+/// Env steps of the trained run, and of the control (enough for its 100 episodes).
+const TRAINED_STEPS: usize = 40_000;
+const CONTROL_STEPS: usize = 16_000;
+
+fn cfg(lr: f64, steps: usize) -> DeadEndRun {
     DeadEndRun {
         sac: SacConfig {
             device: DeviceChoice::Cpu,
@@ -16,8 +23,9 @@ fn cfg(lr: f64) -> DeadEndRun {
             lr,
             ..Default::default()
         },
-        max_env_steps: 120_000,
-        max_time: Duration::from_secs(80),
+        max_env_steps: steps,
+        // Only a guard against a machine far slower than any CI runner.
+        max_time: Duration::from_secs(400),
         seed: 3,
         ..Default::default()
     }
@@ -25,8 +33,8 @@ fn cfg(lr: f64) -> DeadEndRun {
 
 #[test]
 fn sac_learns_to_escape_easy_dead_ends_and_not_with_lr_zero() {
-    let trained = run(&cfg(3e-4)).unwrap();
-    let control = run(&cfg(0.0)).unwrap();
+    let trained = run(&cfg(3e-4, TRAINED_STEPS)).unwrap();
+    let control = run(&cfg(0.0, CONTROL_STEPS)).unwrap();
     let (t, c) = (trained.recent_goal_rate(100), control.recent_goal_rate(100));
     eprintln!(
         "trained: goal rate {t:.2} over the last 100 of {} episodes, {} env steps, {} updates, {:.0} s; \
@@ -37,6 +45,10 @@ fn sac_learns_to_escape_easy_dead_ends_and_not_with_lr_zero() {
         trained.seconds,
         control.goals.len(),
         control.env_steps
+    );
+    assert!(
+        trained.env_steps >= TRAINED_STEPS && control.env_steps >= CONTROL_STEPS,
+        "stopped by the time guard, not the step bound"
     );
     assert!(trained.goals.len() >= 100 && control.goals.len() >= 100);
     assert!(t >= 0.5, "trained goal rate {t:.2} < 0.5");

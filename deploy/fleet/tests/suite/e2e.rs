@@ -140,6 +140,16 @@ fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
     assert_eq!(summary.restarts.get("actor-1"), Some(&1), "{summary:?}");
     assert_eq!(summary.restarts.values().sum::<u32>(), 1);
     assert!(summary.clean_shutdown, "{summary:?}");
+    // Stopped at the update budget, in the middle of their work: each role exits within
+    // 2 s of its SIGTERM (issue 39, Deliver 8), its final checkpoint written.
+    assert!(
+        summary.stop_seconds.len() >= 5,
+        "actors, learner, shards: {:?}",
+        summary.stop_seconds
+    );
+    for (role, t) in &summary.stop_seconds {
+        assert!(*t <= 2.0, "{role} took {t:.2} s after SIGTERM");
+    }
     // Checkpoints: the learner's (periodic and final) and each shard's at shutdown.
     let ck = PathBuf::from(
         summary

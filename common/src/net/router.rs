@@ -63,7 +63,14 @@ pub fn run(cfg: RouterConfig, stop: Arc<AtomicBool>) -> anyhow::Result<RouterSto
     while !stop.load(Ordering::Relaxed) {
         std::thread::sleep(Duration::from_millis(50));
     }
-    drop(transport);
+    // Closing the session says goodbye on every link, one by one: with 128 actors on a
+    // loaded host that took 2.6 s. The router keeps nothing, so it gives the close a
+    // second and then exits anyway (the peers see their links drop either way).
+    let closing = std::thread::spawn(move || drop(transport));
+    let deadline = Instant::now() + Duration::from_secs(1);
+    while !closing.is_finished() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(10));
+    }
     let stopped = RouterStopped {
         seconds: t0.elapsed().as_secs_f64(),
     };

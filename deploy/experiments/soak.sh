@@ -4,9 +4,10 @@
 # as often as the default, the retention rule on), and each minute, for every role's
 # process and the supervisor's, its RSS, open file descriptors and threads, and the disk of the run folder's
 # parts (learner checkpoints, each shard's checkpoint and log), into NAME/samples.csv.
-# NAME/report.md then says, per role and measure, the range after the warm-up (minute 5
-# on) and whether it stays within 10 % (disk: within 10 % or 10 MiB of its median, since
-# checkpoints come and go). Not in CI. BIN names the binaries (default target/release).
+# NAME/report.md (deploy/experiments/soak_report.py) then says, per role and measure,
+# the range after the warm-up (minute 5 on; a shard's once its ring is full) and whether
+# it stays within 10 % (disk: within 10 % or 10 MiB of its median, since checkpoints come
+# and go). Not in CI. BIN names the binaries (default target/release).
 set -uo pipefail
 name=$1
 bin=${BIN:-target/release}
@@ -46,27 +47,5 @@ while kill -0 "$pid" 2>/dev/null; do
 done
 wait "$pid"
 echo "rc=$?" >> "$dir/fleet.log"
-python3 - "$dir/samples.csv" > "$dir/report.md" <<'PY'
-import collections, csv, statistics, sys
-rows = list(csv.DictReader(open(sys.argv[1])))
-by = collections.defaultdict(list)
-for r in rows:
-    if int(r["t_s"]) >= 300:  # after the warm-up
-        by[r["role"]].append(r)
-print("# Soak: every role a minute, from minute 5 on\n")
-print("| role | RSS MiB min–max | fds min–max | threads min–max | disk MiB min–max | restarts seen (pids) | flat |")
-print("|---|---|---|---|---|---|---|")
-for role, rs in sorted(by.items()):
-    col = lambda k: [float(r[k]) for r in rs]
-    flat = []
-    for k in ("rss_kib", "fds", "threads"):
-        v = col(k)
-        flat.append(max(v) <= 1.1 * min(v) + (2 if k != "rss_kib" else 0))
-    d = col("disk_kib")
-    med = statistics.median(d)
-    flat.append(all(abs(x - med) <= max(0.1 * med, 10 * 1024) for x in d))
-    rng = lambda v, s=1: f"{min(v) / s:.0f}–{max(v) / s:.0f}"
-    print(f"| {role} | {rng(col('rss_kib'), 1024)} | {rng(col('fds'))} | {rng(col('threads'))} | "
-          f"{rng(d, 1024)} | {len({r['pid'] for r in rs})} | {'yes' if all(flat) else 'no'} |")
-PY
+python3 "$(dirname "$0")/soak_report.py" "$dir" > "$dir/report.md"
 cat "$dir/report.md"

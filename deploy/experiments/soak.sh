@@ -23,7 +23,7 @@ pid=$!
 echo "t_s,role,pid,rss_kib,fds,threads,disk_kib" > "$dir/samples.csv"
 t0=$(date +%s)
 while kill -0 "$pid" 2>/dev/null; do
-    sleep 60 & wait $!
+    sleep 60
     t=$(($(date +%s) - t0))
     # The supervisor (deadend-fleet itself) and every role it started.
     for spec in supervisor "$run"/roles/*.toml; do

@@ -267,30 +267,42 @@ pub fn report(run: &Path) -> anyhow::Result<String> {
 mod tests {
     use super::*;
 
+    /// A run folder with the schedule's kills (t_s, role, kind) and the supervisor's
+    /// restarts (t_s, role, down_s) as the fleet writes them.
+    fn run_folder(kills: &[(f64, &str, &str)], restarts: &[(f64, &str, f64)]) -> tempfile::TempDir {
+        let dir = tempfile::tempdir().unwrap();
+        let lines =
+            |rows: Vec<Value>| -> String { rows.iter().map(|v| format!("{v}\n")).collect() };
+        let kills = kills
+            .iter()
+            .map(|&(t, role, kind)| serde_json::json!({"t_s": t, "role": role, "kind": kind}))
+            .collect();
+        let restarts = restarts
+            .iter()
+            .map(|&(t, role, down)| serde_json::json!({"t_s": t, "role": role, "down_s": down}))
+            .collect();
+        std::fs::write(dir.path().join("chaos.jsonl"), lines(kills)).unwrap();
+        std::fs::write(dir.path().join("restarts.jsonl"), lines(restarts)).unwrap();
+        dir
+    }
+
     #[test]
     fn kills_are_matched_to_their_restarts_and_learner_kills_count_lost_updates() {
-        let dir = tempfile::tempdir().unwrap();
+        let dir = run_folder(
+            &[
+                (10.0, "actor-0", "actor"),
+                (20.0, "learner", "learner"),
+                (20.0, "shard-0", "shard"),
+                (40.0, "actor-0", "actor"),
+            ],
+            &[
+                (10.1, "actor-0", 0.9),
+                (20.1, "learner", 2.9),
+                (20.2, "shard-0", 0.3),
+                (40.2, "actor-0", 1.8),
+            ],
+        );
         let run = dir.path();
-        std::fs::write(
-            run.join("chaos.jsonl"),
-            concat!(
-                "{\"t_s\":10.0,\"role\":\"actor-0\",\"kind\":\"actor\"}\n",
-                "{\"t_s\":20.0,\"role\":\"learner\",\"kind\":\"learner\"}\n",
-                "{\"t_s\":20.0,\"role\":\"shard-0\",\"kind\":\"shard\"}\n",
-                "{\"t_s\":40.0,\"role\":\"actor-0\",\"kind\":\"actor\"}\n",
-            ),
-        )
-        .unwrap();
-        std::fs::write(
-            run.join("restarts.jsonl"),
-            concat!(
-                "{\"t_s\":10.1,\"role\":\"actor-0\",\"down_s\":0.9}\n",
-                "{\"t_s\":20.1,\"role\":\"learner\",\"down_s\":2.9}\n",
-                "{\"t_s\":20.2,\"role\":\"shard-0\",\"down_s\":0.3}\n",
-                "{\"t_s\":40.2,\"role\":\"actor-0\",\"down_s\":1.8}\n",
-            ),
-        )
-        .unwrap();
         let progress: String = [
             (19.0, 500),
             (19.5, 520),
@@ -353,25 +365,15 @@ mod tests {
 
     #[test]
     fn a_kill_just_before_the_supervisors_own_counts_the_resumed_fleets_start() {
-        let dir = tempfile::tempdir().unwrap();
+        let dir = run_folder(
+            &[
+                (50.0, "evaluator", "evaluator"),
+                (50.5, "deadend-fleet", "supervisor"),
+                (100.0, "evaluator", "evaluator"),
+            ],
+            &[(100.2, "evaluator", 19.8), (50.5, "deadend-fleet", 30.0)],
+        );
         let run = dir.path();
-        std::fs::write(
-            run.join("chaos.jsonl"),
-            concat!(
-                "{\"t_s\":50.0,\"role\":\"evaluator\",\"kind\":\"evaluator\"}\n",
-                "{\"t_s\":50.5,\"role\":\"deadend-fleet\",\"kind\":\"supervisor\"}\n",
-                "{\"t_s\":100.0,\"role\":\"evaluator\",\"kind\":\"evaluator\"}\n",
-            ),
-        )
-        .unwrap();
-        std::fs::write(
-            run.join("restarts.jsonl"),
-            concat!(
-                "{\"t_s\":100.2,\"role\":\"evaluator\",\"down_s\":19.8}\n",
-                "{\"t_s\":50.5,\"role\":\"deadend-fleet\",\"down_s\":30.0}\n",
-            ),
-        )
-        .unwrap();
         std::fs::write(run.join("progress.jsonl"), "").unwrap();
         let c = kill_costs(run).unwrap();
         let down: Vec<f64> = c.iter().map(|k| k.down_s.unwrap()).collect();

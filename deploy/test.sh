@@ -53,24 +53,39 @@ export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
 # what a shorter build starts from.
 cargo test --workspace --lib --tests --benches --examples --locked --no-run ${CI:+--timings}
 stage "clippy and the build"
-# cargo-nextest runs each test in its own process and keeps both cores busy across test
-# binaries (.config/nextest.toml); plain cargo test where it is not installed. The
-# workspace has no doctests (its code blocks are text), so nothing is skipped.
-if cargo nextest --version >/dev/null 2>&1; then
-    cargo nextest run --workspace --locked
-else
-    cargo test --workspace --locked
-fi
-stage "the tests"
 # The Python package (common/python), built by deploy/setup.sh into its own venv: its
 # tests include the byte-for-byte parity with the Rust rollout example built above, and
 # deadend.benchmark's trials against those of the deadend-eval binary the tests ran.
-# The rollout example's binary: nextest's build has linked the examples already (this
+# They need only those two binaries, so they run beside the Rust tests (about 100 s of
+# one process, mostly SB3's training), not after them.
+# The rollout example's binary: the build above has linked the examples already (this
 # is then a no-op); across the workspace, so the features unify as in the builds above
 # (`-p deadend-common` alone recompiled it: 115 s).
 cargo build --workspace --examples --locked
+py_log=$(mktemp)
 DEADEND_ROLLOUT="${CARGO_TARGET_DIR:-target}/debug/examples/rollout" \
 DEADEND_EVAL="${CARGO_TARGET_DIR:-target}/debug/deadend-eval" \
-    .deps/deadend-python/bin/python -m pytest -q -p no:cacheprovider common/python/tests
+    .deps/deadend-python/bin/python -m pytest -q -p no:cacheprovider common/python/tests \
+    > "$py_log" 2>&1 &
+py_pid=$!
+# cargo-nextest runs each test in its own process and keeps both cores busy across test
+# binaries (.config/nextest.toml); plain cargo test where it is not installed. The
+# workspace has no doctests (its code blocks are text), so nothing is skipped.
+rust=0
+if cargo nextest --version >/dev/null 2>&1; then
+    cargo nextest run --workspace --locked || rust=$?
+else
+    cargo test --workspace --locked || rust=$?
+fi
+stage "the tests"
+py=0
+wait "$py_pid" || py=$?
+echo "--- the Python package's tests (common/python/tests) ---"
+cat "$py_log"
+rm -f "$py_log"
 stage "the Python package's tests"
 df -h . | sed 's/^/disk after tests: /'
+if (( rust != 0 || py != 0 )); then
+    echo "test.sh: failed (Rust tests: exit $rust, Python tests: exit $py)" >&2
+    exit 1
+fi

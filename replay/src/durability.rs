@@ -6,7 +6,7 @@
 //!  start:   restore shard-I.ckpt ─▶ replay wal-I/ segments ─▶ open a new segment
 //!  insert:  store ─▶ append to the log ─▶ acknowledge
 //!  every interval: new segment ─▶ snapshot, a chunk a turn ─▶ file in place ─▶ drop older segments
-//!  stop:    new segment ─▶ checkpoint in one go ─▶ drop older segments
+//!  stop:    fsync the log (without a log: the checkpoint in one go)
 //! ```
 //!
 //! Each checkpoint records the first segment it does not hold, and a restore replays
@@ -16,7 +16,8 @@
 //!
 //! A periodic checkpoint or a log write that fails is logged and counted and the shard
 //! goes on (the previous checkpoint file stays; an unlogged batch is not acknowledged).
-//! The checkpoint on shutdown must succeed, or the shard exits with the error.
+//! The stop's fsync of the log, or without a log its checkpoint, must succeed, or the
+//! shard exits with the error.
 
 use crate::checkpoint;
 use crate::ledger::{self, Ledger};
@@ -244,7 +245,9 @@ impl Durability {
         }
     }
 
-    /// The checkpoint on shutdown, written whole after any in progress.
+    /// The stop: with the log, its fsync (everything since the last checkpoint is in
+    /// it, and a start replays it), so that the shard exits at once; without it, the
+    /// checkpoint, written whole after any in progress.
     pub(crate) fn finish(
         &mut self,
         store: &ReplayShard,
@@ -253,6 +256,18 @@ impl Durability {
         let Some(path) = self.path.clone() else {
             return Ok(());
         };
+        if let Some(w) = self.wal.as_mut() {
+            // A full ring's checkpoint takes seconds (2.8 s for 1 M records here), past
+            // the 2 s a role has after SIGTERM. A periodic one half copied is dropped
+            // (the old file and every segment stay, as after a kill).
+            if let Some((bg, _)) = self.in_progress.take() {
+                bg.abandon();
+            }
+            w.sync()
+                .context("the write-ahead log's fsync on shutdown failed")?;
+            tracing::info!(path = %path.display(), size = store.len(), "stopped on the write-ahead log; the next start replays it");
+            return Ok(());
+        }
         if let Some((bg, _)) = self.in_progress.take() {
             let _ = bg.finish(store);
         }

@@ -262,6 +262,14 @@ impl BackgroundCheckpoint {
         })
     }
 
+    /// Ends it unfinished: a copy is dropped; a write already begun is waited for, since
+    /// it would otherwise land later, over whatever checkpoint comes next.
+    pub fn abandon(self) {
+        if let Stage::Writing(handle, _) = self.stage {
+            let _ = handle.join();
+        }
+    }
+
     /// Advances until written or failed (a shard stopping waits for its last one).
     pub fn finish(mut self, shard: &ReplayShard) -> Result<CheckpointReport, CheckpointError> {
         loop {

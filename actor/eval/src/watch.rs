@@ -140,6 +140,11 @@ pub fn run(
             continue;
         };
         last = Some(ckpt.clone());
+        // The learner's retention keeps a claimed checkpoint until its score is in.
+        if let Err(e) = checkpoint_store::claim_scoring(&ckpt) {
+            tracing::warn!(path = %ckpt.display(), error = %e, "cannot claim the checkpoint for scoring (pruned?)");
+            continue;
+        }
         let t0 = Instant::now();
         let scored = match score_for_robot_until(&ckpt, &cfg.scenarios, cfg.robot.as_ref(), &stop) {
             Ok(Some(s)) => s,

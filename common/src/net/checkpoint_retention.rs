@@ -4,17 +4,22 @@
 //! ```text
 //!  the newest N                          what a restart resumes from
 //!  the `keep_top` best by validation     what the final selection rescores (its top five)
-//!  every one that was ever the best      what `best` named to a reader at some moment
+//!  every one that set a record           what `best` named to a reader at some moment
+//!    success rate when scored            (a tie or a win on collisions alone: top N)
 //!  one a minute of the first `curve_s`   the time-to-target curve's points
 //!  seconds of training
+//!  every one an evaluator is scoring     its score is recorded into it
 //! ```
 //!
 //! and removes the rest, so a run of any length holds at most N + `keep_top` +
-//! `curve_s`/60 + the best's changes. `keep_last` 0 keeps everything (the default: a
+//! `curve_s`/60 + the record's rises (at most the validation slice's size; 12 in the
+//! 30-minute soak) + those being scored. `keep_last` 0 keeps everything (the default: a
 //! 19-minute run writes about 20 checkpoints of 4 MB).
 
 pub use super::checkpoint_store::WAS_BEST;
-use super::checkpoint_store::{StoreError, best, eval_record, list, read_meta};
+use super::checkpoint_store::{
+    SCORING_CLAIM_TTL, StoreError, best, eval_record, list, read_meta, scoring_claimed,
+};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
@@ -47,8 +52,12 @@ fn kept(all: &[PathBuf], rule: &Retention) -> Result<BTreeSet<PathBuf>, StoreErr
         if meta[WAS_BEST].as_bool() == Some(true) {
             keep.insert(p.clone());
         }
-        if let Some(s) = eval_record(p)? {
-            scored.push((s, p));
+        match eval_record(p)? {
+            Some(s) => scored.push((s, p)),
+            None if scoring_claimed(p, SCORING_CLAIM_TTL) => {
+                keep.insert(p.clone());
+            }
+            None => {}
         }
         // The first checkpoint at or past each whole minute of training.
         if let Some(t) = meta["metrics"][TRAINED_S].as_f64()
@@ -98,7 +107,9 @@ pub fn prune(dir: &Path, rule: &Retention) -> Result<Vec<PathBuf>, StoreError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::net::checkpoint_store::{EvalScore, record_eval, step_name};
+    use crate::net::checkpoint_store::{
+        EvalScore, SCORING_FILE, claim_scoring, record_eval, step_name,
+    };
 
     /// A checkpoint folder with only its meta.json: `trained_s` of training.
     fn checkpoint(dir: &Path, step: u64, trained_s: f64) -> PathBuf {
@@ -120,13 +131,13 @@ mod tests {
     }
 
     #[test]
-    fn the_rule_keeps_the_newest_the_top_the_ever_best_and_a_curve_point_a_minute() {
+    fn the_rule_keeps_the_newest_the_top_the_records_and_a_curve_point_a_minute() {
         let dir = tempfile::tempdir().unwrap();
         // A checkpoint every 20 s for 10 minutes: steps 1..=30.
         let all: Vec<PathBuf> = (1..=30)
             .map(|k| checkpoint(dir.path(), k, 20.0 * k as f64))
             .collect();
-        // Scored in order: 5 the best first (ever best), then 12, then 20 best overall;
+        // Scored in order: 5 the first record, then 12, then 20 best overall;
         // 25 and 26 second and third.
         for (k, s) in [
             (5, 0.5),
@@ -153,7 +164,7 @@ mod tests {
         let removed = prune(dir.path(), &rule).unwrap();
         let left = names(&list(dir.path()).unwrap());
         // Curve: 20 s (the first, minute 0), 60, 120, 180 s (steps 1, 3, 6, 9); the
-        // ever-best 5, 12 and 20; the top three 20, 25, 26; the newest 29, 30.
+        // records 5, 12 and 20; the top three 20, 25, 26; the newest 29, 30.
         assert_eq!(left, [1, 3, 5, 6, 9, 12, 20, 25, 26, 29, 30]);
         assert_eq!(removed.len(), 30 - left.len());
         // Pruning again removes nothing; keep_last 0 keeps all.
@@ -163,5 +174,59 @@ mod tests {
             ..rule
         };
         assert!(prune(dir.path(), &off).unwrap().is_empty());
+    }
+
+    /// Near 100 % most checkpoints tie the record or win on collisions alone (the soak:
+    /// 20 of 28 kept were marked): only a rise of the record marks one. A checkpoint an
+    /// evaluator has begun to score stays until its score is in (the soak lost six
+    /// mid-scoring), or until the claim is too old to be a live evaluator's.
+    #[test]
+    fn only_records_are_marked_and_a_claimed_checkpoint_waits_for_its_score() {
+        let dir = tempfile::tempdir().unwrap();
+        let all: Vec<PathBuf> = (1..=9)
+            .map(|k| checkpoint(dir.path(), k, 1000.0 + k as f64))
+            .collect();
+        let score = |k: usize, success_rate: f64, mean_collisions: f64| {
+            let s = EvalScore {
+                success_rate,
+                mean_collisions,
+                ..Default::default()
+            };
+            record_eval(&all[k - 1], &s).unwrap();
+        };
+        score(1, 0.99, 0.5); // a record
+        score(2, 0.99, 0.1); // a tie with fewer collisions: best, not a record
+        score(3, 1.0, 0.2); // a record
+        score(4, 1.0, 0.0); // a tie: best, not a record
+        let marked = |k: usize| read_meta(&all[k - 1]).unwrap()[WAS_BEST].as_bool() == Some(true);
+        assert_eq!(
+            (1..=4).map(marked).collect::<Vec<_>>(),
+            [true, false, true, false]
+        );
+        assert_eq!(best(dir.path()).unwrap(), all[3]);
+        // 6 is being scored; 5 was claimed and then scored; 7's claim is 31 minutes old.
+        for k in [5, 6, 7] {
+            claim_scoring(&all[k - 1]).unwrap();
+        }
+        let old = std::time::SystemTime::now() - std::time::Duration::from_secs(31 * 60);
+        std::fs::File::options()
+            .write(true)
+            .open(all[6].join(SCORING_FILE))
+            .unwrap()
+            .set_modified(old)
+            .unwrap();
+        score(5, 0.5, 0.0);
+        let rule = Retention {
+            keep_last: 2,
+            keep_top: 1,
+            curve_s: 0.0,
+        };
+        prune(dir.path(), &rule).unwrap();
+        // The records 1 and 3, the best 4 (the top one), the claimed 6, the newest 8, 9.
+        assert_eq!(names(&list(dir.path()).unwrap()), [1, 3, 4, 6, 8, 9]);
+        // Once 6 is scored, its claim no longer holds it.
+        score(6, 0.6, 0.0);
+        prune(dir.path(), &rule).unwrap();
+        assert_eq!(names(&list(dir.path()).unwrap()), [1, 3, 4, 8, 9]);
     }
 }

@@ -12,9 +12,15 @@ pub const MODEL_FILE: &str = "model.safetensors";
 pub const META_FILE: &str = "meta.json";
 /// The query path under the namespace: `NAMESPACE/checkpoints/{latest,best,step/N}`.
 pub const QUERY_PATH: &str = "checkpoints";
-/// The key in `meta.json` that says a checkpoint was its folder's best when it was
-/// scored (the retention rule keeps every such one).
+/// The key in `meta.json` that says a checkpoint, when it was scored, set its folder's
+/// record success rate (the retention rule keeps every such one).
 pub const WAS_BEST: &str = "was_best";
+/// The file an evaluator writes into a checkpoint as it begins to score it: the
+/// retention rule keeps the checkpoint until the score is in, or until the claim is
+/// [`SCORING_CLAIM_TTL`] old (its evaluator died).
+pub const SCORING_FILE: &str = "scoring";
+/// How long a claim without a score holds a checkpoint (scoring one takes 20–120 s).
+pub const SCORING_CLAIM_TTL: std::time::Duration = std::time::Duration::from_secs(1800);
 
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
@@ -67,6 +73,19 @@ fn missing(dir: &Path, what: &str) -> StoreError {
 /// The newest checkpoint.
 pub fn latest(dir: &Path) -> Result<PathBuf, StoreError> {
     list(dir)?.pop().ok_or_else(|| missing(dir, "latest"))
+}
+
+/// Notes that an evaluator begins scoring `ckpt` (see [`SCORING_FILE`]).
+pub fn claim_scoring(ckpt: &Path) -> Result<(), StoreError> {
+    let path = ckpt.join(SCORING_FILE);
+    fs::write(&path, std::process::id().to_string()).map_err(io(&path))
+}
+
+/// Whether an evaluator claimed `ckpt` for scoring less than `ttl` ago.
+pub fn scoring_claimed(ckpt: &Path, ttl: std::time::Duration) -> bool {
+    fs::metadata(ckpt.join(SCORING_FILE))
+        .and_then(|m| m.modified())
+        .is_ok_and(|t| t.elapsed().is_ok_and(|age| age < ttl))
 }
 
 /// A checkpoint's `meta.json` as JSON (config, counters, metrics, eval score).
@@ -168,20 +187,40 @@ pub fn record_eval_score(ckpt: &Path, score: f64) -> Result<(), StoreError> {
     )
 }
 
-/// Writes a whole [`EvalScore`] into a checkpoint's `meta.json`, atomically; when that
-/// makes it its folder's [`best`], marks it so (`was_best`), which retention keeps.
+/// Writes a whole [`EvalScore`] into a checkpoint's `meta.json`, atomically; when its
+/// success rate is above every other score in its folder, marks it (`was_best`), which
+/// retention keeps. A checkpoint that only ties the record, or beats it on collisions
+/// or steps, becomes [`best`] but is not marked: near 100 % that happened at most
+/// checkpoints of a soak, and every one kept grew the disk without bound.
 pub fn record_eval(ckpt: &Path, score: &EvalScore) -> Result<(), StoreError> {
+    record_eval_and(ckpt, score, |_| {})
+}
+
+/// [`record_eval`] that also sets what `more` writes into the meta, in the same write.
+fn record_eval_and(
+    ckpt: &Path,
+    score: &EvalScore,
+    more: impl FnOnce(&mut serde_json::Value),
+) -> Result<(), StoreError> {
+    let folder = ckpt.parent().unwrap_or(Path::new("."));
+    let mut record = f64::NEG_INFINITY;
+    for p in list(folder)?
+        .iter()
+        .filter(|p| p.file_name() != ckpt.file_name())
+    {
+        if let Some(s) = eval_record(p)? {
+            record = record.max(s.success_rate);
+        }
+    }
     let mut v = read_meta(ckpt)?;
     v["eval_score"] = serde_json::json!(score.success_rate);
     v["eval_collisions"] = serde_json::json!(score.mean_collisions);
     v["eval_steps"] = serde_json::json!(score.mean_steps);
-    write_meta(ckpt, &v)?;
-    let folder = ckpt.parent().unwrap_or(Path::new("."));
-    if best(folder).is_ok_and(|b| b.file_name() == ckpt.file_name()) {
+    if score.success_rate > record {
         v[WAS_BEST] = serde_json::json!(true);
-        write_meta(ckpt, &v)?;
     }
-    Ok(())
+    more(&mut v);
+    write_meta(ckpt, &v)
 }
 
 /// Records a score an evaluator on another host measured on checkpoint `step-N` of
@@ -209,10 +248,7 @@ pub fn record_remote_eval(
         mean_steps: score.mean_steps,
     };
     if run_slice.is_none_or(|s| *s == slice) {
-        record_eval(&ckpt, &measured)?;
-        let mut v = read_meta(&ckpt)?;
-        v["eval_slice"] = slice;
-        write_meta(&ckpt, &v)?;
+        record_eval_and(&ckpt, &measured, |v| v["eval_slice"] = slice)?;
         return Ok(true);
     }
     let mut v = read_meta(&ckpt)?;

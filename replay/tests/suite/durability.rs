@@ -96,29 +96,83 @@ fn verdict_in(dir: &Path) -> Verdict {
     serde_json::from_slice(&std::fs::read(&found[0]).unwrap()).unwrap()
 }
 
-/// Transitions the shard holds after kill -9 and a restart, what it acknowledged, and
+/// How the shard is stopped before its restart.
+#[derive(Clone, Copy, PartialEq)]
+enum Stop {
+    Kill,
+    Term,
+}
+
+/// Transitions the shard holds after `stop` and a restart, what it acknowledged, and
 /// the restarted shard's verdict on its ledger.
 fn kill_and_restart(wal: bool) -> (u32, usize, Verdict) {
-    let ns = format!("durable-{wal}-{}", std::process::id());
     let dir = tempfile::tempdir().unwrap();
-    let mut shard = start(&ns, dir.path(), wal);
+    stop_and_restart(wal, Stop::Kill, dir.path())
+}
+
+fn stop_and_restart(wal: bool, stop: Stop, dir: &Path) -> (u32, usize, Verdict) {
+    let ns = format!(
+        "durable-{wal}-{}-{}",
+        stop == Stop::Kill,
+        std::process::id()
+    );
+    std::fs::create_dir_all(dir).unwrap();
+    let mut shard = start(&ns, dir, wal);
     let acked = send_and_collect_acks(&ns).expect("the shard acknowledged the batches");
-    shard.child.kill().unwrap(); // SIGKILL
-    shard.child.wait().unwrap();
-    let again = start(&ns, dir.path(), wal);
+    match stop {
+        Stop::Kill => shard.child.kill().unwrap(),
+        Stop::Term => assert!(
+            Command::new("kill")
+                .args(["-TERM", &shard.child.id().to_string()])
+                .status()
+                .unwrap()
+                .success()
+        ),
+    }
+    let status = shard.child.wait().unwrap();
+    if stop == Stop::Term {
+        assert!(status.success(), "SIGTERM: {status}");
+    }
+    let again = start(&ns, dir, wal);
     let restored = again.ready.restored;
     let mut again = again;
     let _ = again.child.kill();
     let _ = again.child.wait();
-    let verdict = verdict_in(dir.path());
+    let verdict = verdict_in(dir);
     let acknowledged = (acked + 1) * PER_BATCH;
     eprintln!(
-        "write-ahead log {}: {acknowledged} transitions acknowledged, {restored} back after kill -9, {} lost",
+        "write-ahead log {}: {acknowledged} transitions acknowledged, {restored} back after {}, {} lost",
         if wal { "on" } else { "off" },
+        if stop == Stop::Kill {
+            "kill -9"
+        } else {
+            "SIGTERM"
+        },
         acknowledged as usize - restored.min(acknowledged as usize)
     );
     eprintln!("ledger verdict: {verdict:?}");
     (acknowledged, restored, verdict)
+}
+
+/// SIGTERM with the log: the shard fsyncs the log and exits 0 without a checkpoint (a
+/// full ring's takes seconds, past the 2 s a role has to stop), and the next start
+/// replays the log: everything acknowledged is back, none twice. Without the log the
+/// stop writes its checkpoint, and everything is back from that.
+#[test]
+fn sigterm_stops_on_the_log_when_there_is_one_and_on_a_checkpoint_when_not() {
+    for wal in [true, false] {
+        let dir = tempfile::tempdir().unwrap();
+        let (acknowledged, restored, verdict) = stop_and_restart(wal, Stop::Term, dir.path());
+        assert_eq!(acknowledged, BATCHES * PER_BATCH, "wal {wal}");
+        assert_eq!(restored, acknowledged as usize, "wal {wal}");
+        assert!(verdict.clean(), "wal {wal}: {verdict:?}");
+        // The restarted shard was killed: only the stop could have written a checkpoint.
+        assert_eq!(
+            dir.path().join("shard-0.ckpt").exists(),
+            !wal,
+            "a checkpoint on stop with the log {wal}"
+        );
+    }
 }
 
 #[test]

@@ -57,7 +57,8 @@ stage "clippy and the build"
 # tests include the byte-for-byte parity with the Rust rollout example built above, and
 # deadend.benchmark's trials against those of the deadend-eval binary the tests ran.
 # They need only those two binaries, so they run beside the Rust tests (about 100 s of
-# one process, mostly SB3's training), not after them.
+# one process, mostly SB3's training), not after them, niced so that they take the
+# cores' idle time rather than slow the Rust tests that bound their stop times.
 # The rollout example's binary: the build above has linked the examples already (this
 # is then a no-op); across the workspace, so the features unify as in the builds above
 # (`-p deadend-common` alone recompiled it: 115 s).
@@ -65,7 +66,7 @@ cargo build --workspace --examples --locked
 py_log=$(mktemp)
 DEADEND_ROLLOUT="${CARGO_TARGET_DIR:-target}/debug/examples/rollout" \
 DEADEND_EVAL="${CARGO_TARGET_DIR:-target}/debug/deadend-eval" \
-    .deps/deadend-python/bin/python -m pytest -q -p no:cacheprovider common/python/tests \
+    nice -n 10 .deps/deadend-python/bin/python -m pytest -q -p no:cacheprovider common/python/tests \
     > "$py_log" 2>&1 &
 py_pid=$!
 # cargo-nextest runs each test in its own process and keeps both cores busy across test

@@ -59,6 +59,11 @@ pub struct RobotConditions {
     pub randomise: bool,
     /// The share of randomised episodes that run the ideal robot (0).
     pub ideal_share: f64,
+    /// The share of the other randomised episodes that keep one condition alone, picked
+    /// uniformly among those set here, at its own draw, the rest off (0). Drawn
+    /// independently, a condition a robot may show by itself (a lagging servo with no
+    /// delay) is rarely trained alone.
+    pub solo_share: f64,
     /// With `randomise`, each actor's draws grow with its own env steps n: every range
     /// is scaled by (n − `ramp_start_steps`) / `ramp_steps`, kept in [0, 1], so
     /// training first learns the ideal robot (both 0: the full ranges from the start;
@@ -66,6 +71,21 @@ pub struct RobotConditions {
     pub ramp_start_steps: u64,
     pub ramp_steps: u64,
 }
+
+/// The conditions a solo draw picks from ([`RobotConditions::solo_share`]), by key.
+pub const SOLO_CONDITIONS: [&str; 11] = [
+    "beam_dropout",
+    "odometry_drift",
+    "lidar_noise",
+    "actuation_delay",
+    "steering_slew",
+    "steering_lag",
+    "accel_limit",
+    "body_mismatch",
+    "lidar_mount_yaw_deg",
+    "lidar_mount_offset",
+    "dt_jitter",
+];
 
 /// The largest actuation delay accepted, control periods (5 s at 10 Hz).
 pub const MAX_ACTUATION_DELAY: u32 = 50;
@@ -204,6 +224,7 @@ impl RobotConditions {
             "a standard deviation in seconds",
         )?;
         range("ideal_share", self.ideal_share, 0.0, 1.0, "a probability")?;
+        range("solo_share", self.solo_share, 0.0, 1.0, "a probability")?;
         Ok(())
     }
 
@@ -251,6 +272,7 @@ impl RobotConditions {
         let fixed = Self {
             randomise: false,
             ideal_share: 0.0,
+            solo_share: 0.0,
             ramp_start_steps: 0,
             ramp_steps: 0,
             ..*self
@@ -289,7 +311,40 @@ impl RobotConditions {
         out.actuation_delay = rng.random_range(0..=delay);
         out.actuation_delay_max = 0;
         out.steering_lag = rng.random_range(0..=periods(fixed.steering_lag));
+        // Last, and only when asked for, so that without it the stream is as it was.
+        if self.solo_share > 0.0 && rng.random::<f64>() < self.solo_share {
+            let set: Vec<&str> = SOLO_CONDITIONS
+                .into_iter()
+                .filter(|k| !fixed.only(k).is_ideal())
+                .collect();
+            if !set.is_empty() {
+                out = out.only(set[rng.random_range(0..set.len())]);
+            }
+        }
         out
+    }
+
+    /// These conditions with every one but `key` (of [`SOLO_CONDITIONS`]) off.
+    pub fn only(&self, key: &str) -> Self {
+        let mut o = Self::default();
+        match key {
+            "beam_dropout" => o.beam_dropout = self.beam_dropout,
+            "odometry_drift" => o.odometry_drift = self.odometry_drift,
+            "lidar_noise" => o.lidar_noise = self.lidar_noise,
+            "actuation_delay" => {
+                o.actuation_delay = self.actuation_delay;
+                o.actuation_delay_max = self.actuation_delay_max;
+            }
+            "steering_slew" => o.steering_slew = self.steering_slew,
+            "steering_lag" => o.steering_lag = self.steering_lag,
+            "accel_limit" => o.accel_limit = self.accel_limit,
+            "body_mismatch" => o.body_mismatch = self.body_mismatch,
+            "lidar_mount_yaw_deg" => o.lidar_mount_yaw_deg = self.lidar_mount_yaw_deg,
+            "lidar_mount_offset" => o.lidar_mount_offset = self.lidar_mount_offset,
+            "dt_jitter" => o.dt_jitter = self.dt_jitter,
+            _ => {}
+        }
+        o
     }
 }
 

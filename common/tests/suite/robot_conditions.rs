@@ -217,6 +217,64 @@ fn the_robot_profile_validates_and_randomising_it_covers_ideal_and_harsh_episode
 }
 
 #[test]
+fn a_solo_share_trains_each_condition_alone() {
+    use deadend_common::sim::conditions::SOLO_CONDITIONS;
+    use rand::SeedableRng;
+    let random = RobotConditions {
+        randomise: true,
+        ideal_share: 0.25,
+        ..RobotConditions::robot()
+    };
+    let draws = |c: RobotConditions| -> Vec<RobotConditions> {
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(9);
+        (0..3000).map(|_| c.draw(&mut rng)).collect()
+    };
+    let on = |d: &RobotConditions| {
+        SOLO_CONDITIONS
+            .iter()
+            .filter(|k| !d.only(k).is_ideal())
+            .count()
+    };
+    let solo = draws(RobotConditions {
+        solo_share: 0.5,
+        ..random
+    });
+    // A quarter ideal; of the rest, half with one condition alone (less those whose
+    // own draw is off: a lag or delay of 0 periods, a slew too fast to matter).
+    let alone = |key: &str| {
+        solo.iter()
+            .filter(|d| on(d) == 1 && !d.only(key).is_ideal())
+            .count()
+    };
+    let singles: usize = SOLO_CONDITIONS.iter().map(|k| alone(k)).sum();
+    assert!((900..1300).contains(&singles), "{singles} of 3000 alone");
+    for k in SOLO_CONDITIONS {
+        assert!(alone(k) > 25, "{k} alone in {} of 3000", alone(k));
+    }
+    // Drawn independently, the lag is never alone: with no delay in 1 of 6 non-ideal
+    // draws, but always beside a slew, a body or a mount that the sweep's "lag 1" lacks.
+    let lag_alone = |ds: &[RobotConditions]| {
+        ds.iter()
+            .filter(|d| d.steering_lag == 1 && on(d) == 1)
+            .count()
+    };
+    let plain = draws(random);
+    assert_eq!(lag_alone(&plain), 0);
+    assert!(lag_alone(&solo) > 25, "{}", lag_alone(&solo));
+    for d in &solo {
+        d.validate().unwrap();
+        assert!(d.actuation_delay <= 2 && d.steering_lag <= 1);
+    }
+    let e = RobotConditions {
+        solo_share: 1.5,
+        ..random
+    }
+    .validate()
+    .unwrap_err();
+    assert!(e.contains("solo_share"), "{e}");
+}
+
+#[test]
 fn conditions_past_a_robots_range_are_refused_by_name() {
     for (c, key) in [
         (

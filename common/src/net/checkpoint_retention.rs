@@ -194,10 +194,13 @@ mod tests {
             };
             record_eval(&all[k - 1], &s).unwrap();
         };
-        score(1, 0.99, 0.5); // a record
-        score(2, 0.99, 0.1); // a tie with fewer collisions: best, not a record
-        score(3, 1.0, 0.2); // a record
-        score(4, 1.0, 0.0); // a tie: best, not a record
+        // Rates as an evaluator computes them, k of 900: some do not survive the trip
+        // through meta.json to the last bit (serde_json reads them one ULP off).
+        let (a, b) = (894.0 / 900.0, 899.0 / 900.0);
+        score(1, a, 0.5); // a record
+        score(2, a, 0.1); // a tie with fewer collisions: best, not a record
+        score(3, b, 0.2); // a record
+        score(4, b, 0.0); // a tie: best, not a record
         let marked = |k: usize| read_meta(&all[k - 1]).unwrap()[WAS_BEST].as_bool() == Some(true);
         assert_eq!(
             (1..=4).map(marked).collect::<Vec<_>>(),

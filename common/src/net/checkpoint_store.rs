@@ -216,7 +216,9 @@ fn record_eval_and(
     v["eval_score"] = serde_json::json!(score.success_rate);
     v["eval_collisions"] = serde_json::json!(score.mean_collisions);
     v["eval_steps"] = serde_json::json!(score.mean_steps);
-    if score.success_rate > record {
+    // A rate read back from meta.json can be one ULP off the one computed (serde_json's
+    // float parsing): a tie must not read as a rise. Rates are k of n trials, n ≪ 10⁹.
+    if score.success_rate > record + 1e-9 {
         v[WAS_BEST] = serde_json::json!(true);
     }
     more(&mut v);

@@ -226,9 +226,13 @@ impl Fleet {
     /// Restarts what died, each role by its rule: shards and the evaluator as they were,
     /// the learner from its newest checkpoint, an actor at the current tier without the
     /// warm-up. A process restarted `max_restarts` times within `restart_window_s` that
-    /// dies again ends the run with an error; deaths from chaos kills do not count.
+    /// dies again ends the run with an error; deaths from chaos kills do not count. A
+    /// restart is not waited for: the loop goes on sampling progress and restarting other
+    /// roles, and notes the restart once its ready line has come (an evaluator takes
+    /// about 25 s; waiting for it held up a learner killed beside it).
     fn supervise(&mut self) -> anyhow::Result<()> {
         let tier = self.tier();
+        let mut ready_again = false;
         for slot in self.roles.slots() {
             let actor_id = match slot {
                 Slot::Actor(i) => Some(self.roles.actor_ids[i]),
@@ -236,6 +240,24 @@ impl Fleet {
             };
             let process = self.roles.get(slot);
             let Some(status) = process.exited()? else {
+                if let Some(r) = process.restarting {
+                    if process.ready_line().is_some() {
+                        process.restarting = None;
+                        ready_again = true;
+                        // Seconds on the run's clock: when the death was seen, and until
+                        // the role was ready again (what `deadend-fleet chaos-report` reads).
+                        let line = serde_json::json!({"t_s": r.died_at, "role": process.spec.name,
+                            "down_s": self.progress.clock() - r.died_at, "restarts": process.restarts});
+                        run_folder::append_line(&self.cfg.run_dir.join("restarts.jsonl"), &line)?;
+                    } else if r.since.elapsed() >= self.ready_timeout {
+                        bail!(
+                            "{} not ready within {:?} of its restart (log {})",
+                            process.spec.name,
+                            self.ready_timeout,
+                            process.log.display()
+                        );
+                    }
+                }
                 continue;
             };
             let s = &self.cfg.supervise;
@@ -264,12 +286,12 @@ impl Fleet {
                 _ => {}
             }
             process.restart(&self.logs)?;
-            process.wait_ready(self.ready_timeout)?;
-            // Seconds on the run's clock: when the death was seen, and until the role
-            // was ready again (what `deadend-fleet chaos-report` reads).
-            let line = serde_json::json!({"t_s": died_at, "role": process.spec.name,
-                "down_s": self.progress.clock() - died_at, "restarts": process.restarts});
-            run_folder::append_line(&self.cfg.run_dir.join("restarts.jsonl"), &line)?;
+            process.restarting = Some(crate::process::Restarting {
+                died_at,
+                since: std::time::Instant::now(),
+            });
+        }
+        if ready_again {
             run_folder::write_targets(self.roles.all(), &self.targets_path)?;
         }
         Ok(())

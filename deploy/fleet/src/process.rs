@@ -61,6 +61,16 @@ pub struct Supervised {
     /// Seconds from the last [`Self::stop`]'s SIGTERM to the exit (none: not stopped
     /// that way, or it had exited already).
     pub stop_seconds: Option<f64>,
+    /// Restarted and not ready yet: the supervisor's loop goes on meanwhile.
+    pub restarting: Option<Restarting>,
+}
+
+/// A restart whose ready line has not come yet.
+#[derive(Debug, Clone, Copy)]
+pub struct Restarting {
+    /// When the death was seen, on the run's clock (seconds).
+    pub died_at: f64,
+    pub since: Instant,
 }
 
 fn open_log(path: &Path) -> anyhow::Result<File> {
@@ -153,15 +163,22 @@ impl Supervised {
             metrics: None,
             log: log_path,
             stop_seconds: None,
+            restarting: None,
         })
+    }
+
+    /// The metrics address of the ready line, once it has come (and kept as `metrics`).
+    pub fn ready_line(&mut self) -> Option<SocketAddr> {
+        let addr = self.lines.lock().unwrap().ready.clone()?.metrics;
+        self.metrics = Some(addr);
+        Some(addr)
     }
 
     /// Waits for the ready line and returns the metrics address it names.
     pub fn wait_ready(&mut self, timeout: Duration) -> anyhow::Result<SocketAddr> {
         let deadline = Instant::now() + timeout;
         loop {
-            if let Some(Up { metrics: addr }) = self.lines.lock().unwrap().ready.clone() {
-                self.metrics = Some(addr);
+            if let Some(addr) = self.ready_line() {
                 return Ok(addr);
             }
             if let Some(status) = self.child.try_wait()? {

@@ -12,8 +12,9 @@
 //! ```
 //!
 //! and removes the rest, so a run of any length holds at most N + `keep_top` +
-//! `curve_s`/60 + the record's rises (at most the validation slice's size; 12 in the
-//! 30-minute soak) + those being scored. `keep_last` 0 keeps everything (the default: a
+//! `curve_s`/60 + the record's rises (at most one per distinct rate of the validation
+//! slice; 23 of the 30-minute soak's 263 scores, the last at minute 15, when the rate
+//! reached 100 %) + those being scored. `keep_last` 0 keeps everything (the default: a
 //! 19-minute run writes about 20 checkpoints of 4 MB).
 
 pub use super::checkpoint_store::WAS_BEST;

@@ -38,6 +38,15 @@ fn shard_command(ns: &str, dir: &Path, wal: bool, checkpoint_interval: &str) -> 
     cmd
 }
 
+/// Sends SIGTERM to a shard process (the stop a supervisor sends).
+fn sigterm(child: &std::process::Child) {
+    let sent = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+}
+
 fn start(ns: &str, dir: &Path, wal: bool) -> RoleProcess<ShardReady> {
     spawn_role::<ShardReady>(&mut shard_command(ns, dir, wal, "0")).drain_stdout()
 }
@@ -121,13 +130,7 @@ fn stop_and_restart(wal: bool, stop: Stop, dir: &Path) -> (u32, usize, Verdict) 
     let acked = send_and_collect_acks(&ns).expect("the shard acknowledged the batches");
     match stop {
         Stop::Kill => shard.child.kill().unwrap(),
-        Stop::Term => assert!(
-            Command::new("kill")
-                .args(["-TERM", &shard.child.id().to_string()])
-                .status()
-                .unwrap()
-                .success()
-        ),
+        Stop::Term => sigterm(&shard.child),
     }
     let status = shard.child.wait().unwrap();
     if stop == Stop::Term {
@@ -279,13 +282,7 @@ fn a_full_disk_fails_checkpoints_cleanly_and_the_last_good_one_stays() {
         "the last good checkpoint is untouched"
     );
     // SIGTERM: the checkpoint on shutdown does not fit either.
-    assert!(
-        Command::new("kill")
-            .args(["-TERM", &shard.child.id().to_string()])
-            .status()
-            .unwrap()
-            .success()
-    );
+    sigterm(&shard.child);
     let status = shard.child.wait().unwrap();
     let mut err = String::new();
     std::io::Read::read_to_string(&mut shard.child.stderr.take().unwrap(), &mut err).unwrap();

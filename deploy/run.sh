@@ -25,10 +25,15 @@ done
 # The main job runs no Python of its own: the package (docs/python.md) is not built here.
 DEADEND_PYTHON=0 bash deploy/setup.sh
 export PATH="$HOME/.cargo/bin:$PATH"
-cargo build --release --locked -p deadend-common -p deadend-replay -p deadend-learner \
-    -p deadend-actor -p deadend-eval -p deadend-fleet --bins
+# The fleet profile (Cargo.toml): optimised, without fat LTO's one-unit links, and the
+# evaluator without tract (its `onnx` feature: the main job runs no ONNX file), so that a
+# cold build takes about half as long as `--release` (docs/architecture.md "The build").
+cargo build --profile fleet --locked -p deadend-common -p deadend-replay -p deadend-learner \
+    -p deadend-actor -p deadend-eval -p deadend-fleet --bins \
+    --no-default-features --features deadend-eval/net
+bin=target/fleet
 bench=runs/benchmark
-world=target/release/deadend-world
+world=$bin/deadend-world
 "$world" benchmark --out "$bench" --svg --svg-limit 4 --sdf
 "$world" verify "$bench"
 echo "SVG drawings: $bench/generation-*/svg/   Gazebo worlds: $bench/generation-*/world.sdf"
@@ -44,14 +49,14 @@ else
         mv "$run_dir" "$kept"
         echo "previous run folder moved to $kept"
     fi
-    target/release/deadend-fleet --config deploy/local.toml --run-dir "$run_dir" \
+    "$bin"/deadend-fleet --config deploy/local.toml --run-dir "$run_dir" \
         ${fleet_args[@]+"${fleet_args[@]}"}
     checkpoint="$run_dir/learner"
     out="$run_dir/eval-benchmark"
     # The final choice: the checkpoints the evaluator's validation slice ranks highest,
     # scored again on a larger slice of the training stream (docs/eval.md).
-    target/release/deadend-eval select "$checkpoint"
+    "$bin"/deadend-eval select "$checkpoint"
 fi
-target/release/deadend-eval run --method sac,hybrid-astar,hybrid-astar-oracle,teb,ftg,ftg-goal,seed-replay \
+"$bin"/deadend-eval run --method sac,hybrid-astar,hybrid-astar-oracle,teb,ftg,ftg-goal,seed-replay \
     --checkpoint "$checkpoint" --pick best \
     --benchmark "$bench" --out "$out" --compare-paper --no-progress

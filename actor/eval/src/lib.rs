@@ -9,13 +9,14 @@
 //! watch` ([`watch`]).
 //!
 //! Features (both default): `net` (checkpoint pulls over zenoh, the watcher, the final
-//! selection, the command line) and `onnx` (ONNX models run by tract). Without them the
-//! crate is the trial loop, the methods, the reports and the sweeps: what the Python
-//! package's `deadend.benchmark` links.
+//! selection, the command line) and `onnx` (ONNX models run by tract; without it,
+//! `--method onnx` and `deadend-eval onnx` refuse with the build named, as in the main
+//! job's build). Without both the crate is the trial loop, the methods, the reports and
+//! the sweeps: what the Python package's `deadend.benchmark` links.
 
 #![forbid(unsafe_code)]
 
-#[cfg(all(feature = "net", feature = "onnx"))]
+#[cfg(feature = "net")]
 pub mod cli;
 
 pub mod failures;

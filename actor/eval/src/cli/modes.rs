@@ -383,6 +383,10 @@ fn write_ranking(out: &Path, json: &[u8], md: &[u8]) -> anyhow::Result<()> {
 pub fn onnx(a: &OnnxArgs) -> anyhow::Result<()> {
     use crate::methods::learned::{checkpoint_folder, load_trained};
     use deadend_common::policy::onnx::export_trained;
+    // Refused before anything is written: the export is checked by reading it back.
+    if !crate::methods::onnx::BUILT {
+        return Err(OnnxModel::load(&a.out).unwrap_err().into());
+    }
     let folder = checkpoint_folder(&a.checkpoint, a.pick)?;
     let trained = load_trained(&folder)?;
     let bytes = export_trained(&trained);

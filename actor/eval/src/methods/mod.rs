@@ -8,6 +8,9 @@ pub mod hybrid_astar;
 pub mod learned;
 #[cfg(feature = "onnx")]
 pub mod onnx;
+#[cfg(not(feature = "onnx"))]
+#[path = "onnx_absent.rs"]
+pub mod onnx;
 pub mod seed_replay;
 pub mod teb;
 

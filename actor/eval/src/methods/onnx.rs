@@ -10,6 +10,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use tract_onnx::prelude::*;
 
+/// Whether this build runs ONNX models (the `onnx` feature; `onnx_absent.rs` without it).
+pub const BUILT: bool = true;
+
 /// Why an ONNX file could not become a policy.
 #[derive(Debug, thiserror::Error)]
 pub enum OnnxLoadError {

@@ -8,7 +8,8 @@
 //!
 //! ```text
 //!  chaos.jsonl     t_s, role, kind       (the kills)
-//!  restarts.jsonl  t_s, role, down_s     (each death seen, and how long until ready)
+//!  restarts.jsonl  t_s, role, down_s     (each death seen, and how long until ready
+//!                                        or, `ready: false`, until it died again)
 //!  progress.jsonl  t, updates            (the samples)
 //!  shard-I/ledger-I/verdict-E.json        (what each restart of a shard found of the
 //!                                          transitions it had acknowledged)

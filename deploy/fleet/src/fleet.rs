@@ -247,7 +247,8 @@ impl Fleet {
                         // Seconds on the run's clock: when the death was seen, and until
                         // the role was ready again (what `deadend-fleet chaos-report` reads).
                         let line = serde_json::json!({"t_s": r.died_at, "role": process.spec.name,
-                            "down_s": self.progress.clock() - r.died_at, "restarts": process.restarts});
+                            "down_s": self.progress.clock() - r.died_at, "restarts": process.restarts,
+                            "ready": true});
                         run_folder::append_line(&self.cfg.run_dir.join("restarts.jsonl"), &line)?;
                     } else if r.since.elapsed() >= self.ready_timeout {
                         bail!(
@@ -277,6 +278,13 @@ impl Fleet {
             }
             tracing::warn!(role = %process.spec.name, %status, "died; restarting");
             let died_at = self.progress.clock();
+            // Died again before its restart was ready: that outage ends here, unready,
+            // and is written now, so that a kill during a restart keeps its own line.
+            if let Some(r) = process.restarting.take() {
+                let line = serde_json::json!({"t_s": r.died_at, "role": process.spec.name,
+                    "down_s": died_at - r.died_at, "restarts": process.restarts, "ready": false});
+                run_folder::append_line(&self.cfg.run_dir.join("restarts.jsonl"), &line)?;
+            }
             // Shards, the router and the evaluator come back as they were; the learner
             // resumes from its newest checkpoint, an actor at the current tier without
             // the warm-up.

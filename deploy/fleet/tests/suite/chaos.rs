@@ -2,8 +2,9 @@
 //! kills the fleet's processes with SIGKILL every few seconds, now and then two at once.
 //! Every kind of role is killed at least once, each kill is restarted (the kills do not
 //! use up the crash-loop budget), training goes on after every kill, the run still
-//! ends on its budget with a clean stop, and every restart of a shard (write-ahead log
-//! and ledger on) finds every transition it had acknowledged, none twice.
+//! ends on its budget with a clean stop, progress is sampled while restarted roles come
+//! back, and every restart of a shard (write-ahead log and ledger on) finds every
+//! transition it had acknowledged, none twice.
 
 use crate::support::*;
 use deadend_fleet::config::{ChaosConfig, FleetConfig, SuperviseConfig};
@@ -95,6 +96,36 @@ fn a_fleet_trains_through_a_chaos_schedule_and_every_role_comes_back() {
             )
         })
         .collect();
+    // The supervisor never waits on a restart: while a role was down for longer than a
+    // few sample intervals, progress was still sampled (a supervisor blocked on the
+    // evaluator's ready line took no sample until it came).
+    let restarts_seen: Vec<Value> = std::fs::read_to_string(run.join("restarts.jsonl"))
+        .expect("restarts.jsonl")
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let long: Vec<(f64, f64)> = restarts_seen
+        .iter()
+        .map(|r| (r["t_s"].as_f64().unwrap(), r["down_s"].as_f64().unwrap()))
+        .filter(|&(_, down)| down >= 3.0)
+        .collect();
+    eprintln!(
+        "{} of {} restarts took 3 s or more",
+        long.len(),
+        restarts_seen.len()
+    );
+    assert!(
+        !long.is_empty(),
+        "no restart took 3 s: nothing here shows a non-blocking supervisor"
+    );
+    for (t, down) in long {
+        assert!(
+            samples
+                .iter()
+                .any(|s| s.0 > t + 1.0 && s.0 < t + down - 1.0),
+            "no progress sample while a role was down from {t:.1} s for {down:.1} s"
+        );
+    }
     let end = samples.last().map_or(0.0, |s| s.0);
     for k in &kills {
         let t = k["t_s"].as_f64().unwrap();

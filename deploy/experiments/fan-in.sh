@@ -94,7 +94,12 @@ start 1 actors
 scrape() { # netns, run folder, role prefix
     python3 - "$2/prometheus-targets.json" "$3" <<'PY' | while read -r role addr; do
 import json, sys
-for t in json.load(open(sys.argv[1])):
+# The actors' host writes its targets as its roles start: none yet is no sample, not an error.
+try:
+    targets = json.load(open(sys.argv[1]))
+except (OSError, ValueError):
+    targets = []
+for t in targets:
     for a in t["targets"]:
         if t["labels"]["instance_name"].startswith(sys.argv[2]):
             print(t["labels"]["instance_name"], a)

@@ -13,6 +13,7 @@ if [[ -n "${CI:-}" ]]; then export CARGO_INCREMENTAL=0; fi
 # fresh clone recompiles only what its own path reaches: the workspace's crates and
 # those under the patched zenoh-link-tls.
 # DEADEND_TARGET_CACHE=0 builds in ./target as before.
+cargo_config=()
 if [[ -n "${CI:-}" && -z "${CARGO_TARGET_DIR:-}" && "${DEADEND_TARGET_CACHE:-1}" != 0 ]]; then
     key=$( { cat Cargo.lock; sed -n '/^\[profile/,$p' Cargo.toml; rustc -vV; } | sha256sum | cut -c1-16)
     targets="${DEADEND_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/deadend}/target"
@@ -35,6 +36,23 @@ if [[ -n "${CI:-}" && -z "${CARGO_TARGET_DIR:-}" && "${DEADEND_TARGET_CACHE:-1}"
     # the same from every clone, rather than this clone's .deps link.
     export LIBTORCH="$(readlink -f .deps/libtorch)"
     echo "test.sh: target folder $CARGO_TARGET_DIR"
+    # The vendored zenoh-link-tls (Cargo.toml's [patch.crates-io]) is a path crate, which
+    # cargo fingerprints by its files' mtimes, and a fresh clone's are all new: it and
+    # the zenoh crates above it (113 s of compilation on the build's critical path,
+    # before deadend-common can start) were rebuilt in every clone. A copy in the cache,
+    # one folder per content, keeps its mtimes from run to run, and a config patch (which
+    # cargo prefers to the manifest's) builds from it: the same bytes, the same crate.
+    vendored=common/third_party/zenoh-link-tls
+    sum=$(git ls-files -z -- "$vendored" | xargs -0 sha256sum | sha256sum | cut -c1-16)
+    tls_copies="$(dirname "$targets")/zenoh-link-tls"
+    if [[ ! -d "$tls_copies/$sum" ]]; then
+        rm -rf "$tls_copies/.new" && mkdir -p "$tls_copies/.new"
+        git ls-files -z -- "$vendored" | tar --null -T - -cf - | tar -xf - -C "$tls_copies/.new"
+        mv "$tls_copies/.new/$vendored" "$tls_copies/$sum" && rm -rf "$tls_copies/.new"
+    fi
+    find "$tls_copies" -mindepth 1 -maxdepth 1 ! -name "$sum" -exec rm -rf {} +
+    cargo_config=(--config "patch.crates-io.zenoh-link-tls.path=\"$tls_copies/$sum\"")
+    echo "test.sh: zenoh-link-tls built from $tls_copies/$sum"
 fi
 df -h . | sed 's/^/disk before build: /'
 started=$(date +%s)
@@ -51,7 +69,7 @@ export RUSTC_WORKSPACE_WRAPPER="$(command -v clippy-driver)"
 export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
 # In CI the build also writes its timing report (cargo-timings/ in the target folder),
 # what a shorter build starts from.
-cargo test --workspace --lib --tests --benches --examples --locked --no-run ${CI:+--timings}
+cargo test --workspace --lib --tests --benches --examples --locked --no-run ${CI:+--timings} "${cargo_config[@]}"
 stage "clippy and the build"
 # The Python package (common/python), built by deploy/setup.sh into its own venv: its
 # tests include the byte-for-byte parity with the Rust rollout example built above, and
@@ -62,11 +80,11 @@ stage "clippy and the build"
 # The rollout example's binary: the build above has linked the examples already (this
 # is then a no-op); across the workspace, so the features unify as in the builds above
 # (`-p deadend-common` alone recompiled it: 115 s).
-cargo build --workspace --examples --locked
+cargo build --workspace --examples --locked "${cargo_config[@]}"
 py_log=$(mktemp)
 DEADEND_ROLLOUT="${CARGO_TARGET_DIR:-target}/debug/examples/rollout" \
 DEADEND_EVAL="${CARGO_TARGET_DIR:-target}/debug/deadend-eval" \
-    nice -n 10 .deps/deadend-python/bin/python -m pytest -q -p no:cacheprovider common/python/tests \
+    nice -n 10 .deps/deadend-python/bin/python -m pytest -q -p no:cacheprovider --durations=8 common/python/tests \
     > "$py_log" 2>&1 &
 py_pid=$!
 # cargo-nextest runs each test in its own process and keeps both cores busy across test
@@ -74,9 +92,9 @@ py_pid=$!
 # workspace has no doctests (its code blocks are text), so nothing is skipped.
 rust=0
 if cargo nextest --version >/dev/null 2>&1; then
-    cargo nextest run --workspace --locked || rust=$?
+    cargo nextest run --workspace --locked "${cargo_config[@]}" || rust=$?
 else
-    cargo test --workspace --locked || rust=$?
+    cargo test --workspace --locked "${cargo_config[@]}" || rust=$?
 fi
 stage "the tests"
 py=0

@@ -1,5 +1,5 @@
 //! Full SAC updates per second (critic, actor, α, targets) on random batches of the
-//! deadend shapes (45-D observation, 2-D action), on the CPU.
+//! deadend shapes (46-D observation, 2-D action), on the CPU.
 //!
 //! With `--beside-actor`, a thread steps a hard dead-end instance (an actor's simulator
 //! loop) the whole time, to show how libtorch's threads fare when the cores are shared.
@@ -19,10 +19,10 @@ use tch::{Device, Kind, Tensor};
 fn batch(n: i64) -> SacBatch {
     let f = (Kind::Float, Device::Cpu);
     SacBatch {
-        obs: Tensor::randn([n, 45], f),
+        obs: Tensor::randn([n, 46], f),
         actions: Tensor::rand([n, 2], f) * 2.0 - 1.0,
         rewards: Tensor::randn([n, 1], f),
-        next_obs: Tensor::randn([n, 45], f),
+        next_obs: Tensor::randn([n, 46], f),
         terminated: Tensor::zeros([n, 1], f),
         weights: None,
     }
@@ -41,7 +41,7 @@ fn measure(
     cfg.device = DeviceChoice::Cpu;
     let n = cfg.batch_size as i64;
     let hidden = cfg.hidden.clone();
-    let mut sac = Sac::new(cfg, 45, 2);
+    let mut sac = Sac::new(cfg, 46, 2);
     let batches: Vec<SacBatch> = (0..8).map(|_| batch(n)).collect();
     for b in batches.iter().cycle().take(30) {
         sac.update(b);

@@ -9,6 +9,7 @@
 
 use deadend_common::config::replay::{SamplerConfig, ShardConfig};
 use deadend_common::testkit::record;
+use deadend_common::wire::{RECORD_SIZE, TransitionRecord};
 use deadend_replay::ReplayShard;
 use deadend_replay::checkpoint;
 use deadend_replay::snapshot::{BackgroundCheckpoint, CHUNK_RECORDS, Progress};
@@ -45,6 +46,35 @@ fn main() {
         "in one go:    {capacity} transitions, {:.1} MB, the shard paused {:.0} ms",
         size as f64 / 1e6,
         whole.as_secs_f64() * 1e3
+    );
+    // The records' part of those bytes, written as before (field by field) and as now.
+    let records: Vec<_> = (0..capacity as u32).map(record).collect();
+    let mut each = Vec::with_capacity(capacity * RECORD_SIZE);
+    let t = Instant::now();
+    for r in &records {
+        r.write_le(&mut each);
+    }
+    let by_field = t.elapsed();
+    let mut all = Vec::with_capacity(capacity * RECORD_SIZE);
+    let t = Instant::now();
+    TransitionRecord::extend_le(&records, &mut all);
+    let one_copy = t.elapsed();
+    assert_eq!(each, all, "the same bytes either way");
+    println!(
+        "              the records' bytes: field by field {:.0} ms, in one copy {:.0} ms",
+        by_field.as_secs_f64() * 1e3,
+        one_copy.as_secs_f64() * 1e3
+    );
+    drop((records, each, all));
+    // Where a shard's stop goes: the bytes (checksum included), then the write and fsync.
+    let t = Instant::now();
+    let bytes = checkpoint::encode(&shard);
+    let encoded = t.elapsed();
+    deadend_common::atomic_file::write_atomic(&path, &bytes).expect("checkpoint");
+    println!(
+        "              of which encoding {:.0} ms, writing and fsync {:.0} ms",
+        encoded.as_secs_f64() * 1e3,
+        (t.elapsed() - encoded).as_secs_f64() * 1e3
     );
 
     let mut next = capacity as u32 + 10_000;

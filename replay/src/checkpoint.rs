@@ -89,9 +89,7 @@ pub fn encode_covering(shard: &ReplayShard, wal_from: u64) -> Vec<u8> {
     let mut out = header(shard, pri.as_ref());
     set_wal_from(&mut out, wal_from);
     out.reserve(records.len() * (RECORD_SIZE + 16) + 4);
-    for r in records {
-        r.write_le(&mut out);
-    }
+    TransitionRecord::extend_le(records, &mut out);
     for k in keys {
         out.extend_from_slice(&k.to_le_bytes());
     }

@@ -31,6 +31,7 @@ fn a_fleet_trains_through_a_chaos_schedule_and_every_role_comes_back() {
             pair_share: 0.3,
             ..Default::default()
         },
+        bin_dir: Some(slow_evaluator(dir.path())),
         ..small_fleet(&run, "chaos", 75.0)
     };
     let cfg = FleetConfig {
@@ -98,8 +99,8 @@ fn a_fleet_trains_through_a_chaos_schedule_and_every_role_comes_back() {
         .collect();
     // The supervisor never waits on a restart: while a role was down for three sample
     // intervals or more, progress was still sampled (a supervisor blocked on a ready
-    // line took no sample until it came). Here most roles are ready again within a
-    // second or two, so the check covers the restarts that took longer, when there are.
+    // line took no sample until it came). The evaluator's restarts take over 2.5 s
+    // (`slow_evaluator`), the other roles' mostly a second or two.
     let restarts_seen: Vec<Value> = std::fs::read_to_string(run.join("restarts.jsonl"))
         .expect("restarts.jsonl")
         .lines()
@@ -114,6 +115,10 @@ fn a_fleet_trains_through_a_chaos_schedule_and_every_role_comes_back() {
         "{} of {} restarts took 1.5 s or more",
         long.len(),
         restarts_seen.len()
+    );
+    assert!(
+        !long.is_empty(),
+        "the evaluator was killed, but no restart took 1.5 s or more"
     );
     for (t, down) in long {
         assert!(
@@ -142,3 +147,33 @@ fn a_fleet_trains_through_a_chaos_schedule_and_every_role_comes_back() {
 /// A seed whose schedule takes every kind of role within the run's first kills
 /// (checked by the test above).
 const CHAOS_SEED: u64 = 1;
+
+/// A folder of the fleet's binaries in which `deadend-eval` waits 2.5 s before it
+/// starts: a role slow to come back (a real evaluator's slice takes 25-35 s to build),
+/// where CI's evaluator of 6 instances is ready again within a second. The wrapper
+/// `exec`s the binary, so the supervisor's pid and the chaos kills reach it.
+fn slow_evaluator(dir: &std::path::Path) -> std::path::PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let real = bin_dir();
+    let bins = dir.join("bin");
+    std::fs::create_dir_all(&bins).unwrap();
+    for e in std::fs::read_dir(&real).unwrap().flatten() {
+        let name = e.file_name();
+        let name = name.to_string_lossy();
+        if name.starts_with("deadend-") && !name.contains('.') && e.path().is_file() {
+            std::os::unix::fs::symlink(e.path(), bins.join(&*name)).unwrap();
+        }
+    }
+    let eval = bins.join("deadend-eval");
+    std::fs::remove_file(&eval).unwrap();
+    std::fs::write(
+        &eval,
+        format!(
+            "#!/bin/sh\nsleep 2.5\nexec '{}' \"$@\"\n",
+            real.join("deadend-eval").display()
+        ),
+    )
+    .unwrap();
+    std::fs::set_permissions(&eval, std::fs::Permissions::from_mode(0o755)).unwrap();
+    bins
+}

@@ -74,19 +74,27 @@ stage "clippy and the build"
 # The Python package (common/python), built by deploy/setup.sh into its own venv: its
 # tests include the byte-for-byte parity with the Rust rollout example built above, and
 # deadend.benchmark's trials against those of the deadend-eval binary the tests ran.
-# They need only those two binaries, so they run beside the Rust tests (about 100 s of
-# one process, mostly SB3's training), not after them, niced so that they take the
-# cores' idle time rather than slow the Rust tests that bound their stop times.
+# They need only those two binaries, so they run beside the Rust tests, not after them,
+# niced so that they take the cores' idle time rather than slow the Rust tests that
+# bound their stop times. SB3's training (about 110 s of one core, the longest) runs as
+# a process of its own beside the others, so that it starts with them rather than last
+# and is not what the run waits for after the Rust tests.
 # The rollout example's binary: the build above has linked the examples already (this
 # is then a no-op); across the workspace, so the features unify as in the builds above
 # (`-p deadend-common` alone recompiled it: 115 s).
 cargo build --workspace --examples --locked "${cargo_config[@]}"
-py_log=$(mktemp)
-DEADEND_ROLLOUT="${CARGO_TARGET_DIR:-target}/debug/examples/rollout" \
-DEADEND_EVAL="${CARGO_TARGET_DIR:-target}/debug/deadend-eval" \
-    nice -n 10 .deps/deadend-python/bin/python -m pytest -q -p no:cacheprovider --durations=8 common/python/tests \
-    > "$py_log" 2>&1 &
-py_pid=$!
+py_logs=()
+py_pids=()
+for part in "--ignore=common/python/tests/test_sb3.py common/python/tests" \
+    common/python/tests/test_sb3.py; do
+    log=$(mktemp)
+    py_logs+=("$log")
+    DEADEND_ROLLOUT="${CARGO_TARGET_DIR:-target}/debug/examples/rollout" \
+    DEADEND_EVAL="${CARGO_TARGET_DIR:-target}/debug/deadend-eval" \
+        nice -n 10 .deps/deadend-python/bin/python -m pytest -q -p no:cacheprovider \
+        --durations=5 $part > "$log" 2>&1 &
+    py_pids+=($!)
+done
 # cargo-nextest runs each test in its own process and keeps both cores busy across test
 # binaries (.config/nextest.toml); plain cargo test where it is not installed. The
 # workspace has no doctests (its code blocks are text), so nothing is skipped.
@@ -98,10 +106,12 @@ else
 fi
 stage "the tests"
 py=0
-wait "$py_pid" || py=$?
+for i in "${!py_pids[@]}"; do
+    wait "${py_pids[$i]}" || py=$?
+done
 echo "--- the Python package's tests (common/python/tests) ---"
-cat "$py_log"
-rm -f "$py_log"
+cat "${py_logs[@]}"
+rm -f "${py_logs[@]}"
 stage "the Python package's tests"
 df -h . | sed 's/^/disk after tests: /'
 if (( rust != 0 || py != 0 )); then

@@ -54,7 +54,9 @@ def test_sb3_sac_learns_the_easy_tier_beyond_a_random_policy():
     from stable_baselines3 import SAC
     from stable_baselines3.common.logger import Logger
 
-    torch.set_num_threads(int(os.environ.get("DEADEND_SB3_THREADS", "2")))
+    # One thread: the test shares the cores with the Rust suite, and a second bought 9 %
+    # of wall time for 74 % more CPU (99 s and 190 s of CPU against 108 s and 109 s alone).
+    torch.set_num_threads(int(os.environ.get("DEADEND_SB3_THREADS", "1")))
     env = DeadEndSB3VecEnv(8, tier="easy", instances=128, seed=0)
     model = SAC("MlpPolicy", env, learning_rate=1e-3, learning_starts=2_000, batch_size=256, seed=0, device="cpu", verbose=0)
     # A logger with no outputs: SB3's default makes an empty /tmp/SB3-<time> folder per run.

@@ -50,9 +50,6 @@ def main(d):
             print(f"| {role} | – (ring never full) | | | | | | – |")
             continue
 
-        def col(k, rs=rs):
-            return [float(r[k]) for r in rs]
-
         def rng(v, s=1):
             return f"{min(v) / s:.0f}–{max(v) / s:.0f}"
 
@@ -64,22 +61,23 @@ def main(d):
             settled = next((int(r["t_s"]) for i, r in enumerate(rs)
                             if len(rs) - i >= 5 and is_flat(rs[i:])), None)
             verdict += f"; flat from minute {settled // 60}" if settled else "; never flat"
-        print(f"| {role} | {warm[role] // 60} | {rng(col('rss_kib'), 1024)} | {rng(col('fds'))} "
-              f"| {rng(col('threads'))} | {rng(col('disk_kib'), 1024)} | {len({r['pid'] for r in rs})} "
+        print(f"| {role} | {warm[role] // 60} | {rng(col(rs, 'rss_kib'), 1024)} | {rng(col(rs, 'fds'))} "
+              f"| {rng(col(rs, 'threads'))} | {rng(col(rs, 'disk_kib'), 1024)} | {len({r['pid'] for r in rs})} "
               f"| {verdict} |")
+
+
+def col(rs, k):
+    return [float(r[k]) for r in rs]
 
 
 def is_flat(rs):
     """RSS within 10 %, descriptors and threads within 10 % + 2, disk within 10 % or
     10 MiB of its median."""
-    def col(k):
-        return [float(r[k]) for r in rs]
-
     flat = []
     for k in ("rss_kib", "fds", "threads"):
-        v = col(k)
+        v = col(rs, k)
         flat.append(max(v) <= 1.1 * min(v) + (2 if k != "rss_kib" else 0))
-    disk = col("disk_kib")
+    disk = col(rs, "disk_kib")
     med = statistics.median(disk)
     flat.append(all(abs(x - med) <= max(0.1 * med, 10 * 1024) for x in disk))
     return all(flat)

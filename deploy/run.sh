@@ -2,10 +2,10 @@
 # The main job: generate and verify the held-out benchmark (5 × 180 instances, SVGs,
 # Gazebo worlds) into runs/benchmark; train with the local fleet of deploy/local.toml
 # (2 shards, the learner, 2 actors, the checkpoint evaluator) from an empty run folder
-# until its budget is spent (19 minutes); then choose the best checkpoint (the top five
+# until its budget is spent (30 minutes); then choose the best checkpoint (the top five
 # by the evaluator's validation score, scored again on a larger training-stream slice;
 # never by the benchmark) and evaluate it against the baselines on the benchmark and
-# print the table.
+# print the table, then the same under the `robot` profile.
 #
 #   deploy/run.sh                 train, then evaluate
 #   deploy/run.sh --quick         a few-minute training budget
@@ -60,3 +60,8 @@ fi
 "$bin"/deadend-eval run --method sac,hybrid-astar,hybrid-astar-oracle,teb,ftg,ftg-goal,seed-replay \
     --checkpoint "$checkpoint" --pick best \
     --benchmark "$bench" --out "$out" --compare-paper --no-progress
+# The same instances on a real robot: every condition of the `robot` profile at once
+# (docs/simulator.md "The robot profile"), for the policy and every planner alike.
+"$bin"/deadend-eval run --method sac,hybrid-astar,hybrid-astar-oracle,teb,ftg-goal \
+    --checkpoint "$checkpoint" --pick best --conditions robot \
+    --benchmark "$bench" --out "$out-robot" --no-progress

@@ -21,6 +21,9 @@ dir=runs/exp/$name
 run=$dir/run
 mkdir -p "$dir"
 cp "$cfg" "$dir/fleet.toml"
+# Both starts run one resolved copy: the second must not read files edited since the first.
+"$bin/deadend-fleet" print-config --config "$cfg" > "$dir/resolved.toml"
+cfg=$dir/resolved.toml
 git rev-parse HEAD > "$dir/commit.txt"
 git diff --stat >> "$dir/commit.txt"
 fleet() {

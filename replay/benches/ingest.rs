@@ -85,8 +85,9 @@ fn run(backend: Backend, args: &Args) -> f64 {
         cmd.args(["--listen", &endpoint]);
     }
     let wal_dir = tempfile::tempdir().unwrap();
+    // Without a checkpoint folder a shard has nothing to log beside.
     if args.wal {
-        cmd.args(["--write-ahead-log", "--checkpoint-interval", "0"])
+        cmd.args(["--write-ahead-log", "true", "--checkpoint-interval", "0"])
             .arg("--checkpoint-dir")
             .arg(wal_dir.path());
     }

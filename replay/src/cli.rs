@@ -62,7 +62,8 @@ pub struct Cli {
     #[serde(rename = "checkpoint.interval_s")]
     pub checkpoint_interval: Option<f64>,
     /// Log every stored batch before acknowledging it, so stored batches survive
-    /// kill -9 (replayed on start, truncated at each checkpoint; needs --checkpoint-dir).
+    /// kill -9 (replayed on start, truncated at each checkpoint; with --checkpoint-dir;
+    /// on by default, `--write-ahead-log false` turns it off).
     #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
     #[serde(rename = "checkpoint.write_ahead_log")]
     pub write_ahead_log: Option<bool>,

@@ -23,9 +23,20 @@ pub enum Conditions<'a> {
 }
 
 /// The simulator settings: what actors train in unless told otherwise
-/// ([`training_env`]: the `clearance-contact` observation, the `progress` reward with
-/// its blocked step at −5), `config` (JSON of [`EnvConfig`] keys, tables merged key by
-/// key) over it, then the observation layout and the conditions when named.
+/// ([`training_env`]: the `clearance-commands` observation, the `progress` reward with
+/// its blocked step at −5) on the ideal robot, `config` (JSON of [`EnvConfig`] keys,
+/// tables merged key by key) over it, then the observation layout and the conditions
+/// when named. The actors' randomised `robot` conditions are left out: they ramp in
+/// over an actor's own steps, which a Gymnasium environment does not count, and drawn
+/// at full range from the first step they cost most of what a short run learns
+/// (docs/experiments/2026-12-23-robot.md, `dr-robot-s0`).
+fn ideal_training_env() -> EnvConfig {
+    EnvConfig {
+        conditions: RobotConditions::default(),
+        ..training_env()
+    }
+}
+
 pub fn env_config(
     observation: Option<&str>,
     conditions: Option<Conditions<'_>>,
@@ -39,7 +50,7 @@ pub fn env_config(
         return Err(format!("config: a mapping of simulator keys, not {keys}"));
     }
     let mut cfg: EnvConfig =
-        deadend_common::config::file::load_layered(&training_env(), None, &keys)
+        deadend_common::config::file::load_layered(&ideal_training_env(), None, &keys)
             .map_err(|e| format!("config: {e}"))?;
     if let Some(name) = observation {
         cfg.observation = variant(name)?;

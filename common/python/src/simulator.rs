@@ -71,7 +71,7 @@ pub struct VecSimulator {
 
 #[pymethods]
 impl VecSimulator {
-    /// `observation`: a layout (unset: the training default, `clearance-contact`);
+    /// `observation`: a layout (unset: the training default, `clearance-commands`);
     /// `conditions`: a profile name or a TOML file; `conditions_keys`: the same keys as
     /// JSON; `config`: JSON of any other simulator keys (`max_steps`, `reward`, …) over
     /// the training defaults.

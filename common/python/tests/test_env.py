@@ -26,9 +26,9 @@ def test_gymnasium_make_passes_the_env_checker():
     env = gymnasium.make("deadend/DeadEnd-v0", tier="easy", instances=4)
     check_env(env.unwrapped, skip_render_check=True)
     obs, info = env.reset(seed=1)
-    # The actors' default layout, clearance-contact.
+    # The actors' default layout, clearance-commands.
     assert obs.shape == (46,) and obs.dtype == np.float32
-    assert env.unwrapped.layout == "clearance40-contact-46"
+    assert env.unwrapped.layout == "clearance36-commands2-contact-46"
     assert env.observation_space.contains(obs)
     assert info["instance"] == 0
 
@@ -145,8 +145,10 @@ def test_render_draws_the_instance_and_the_robot():
 
 def test_the_defaults_are_the_actors_training_settings_and_config_merges_over_them():
     cfg = json.loads(DeadEndEnv(instances=1).simulator.config_json())
-    assert cfg["observation"] == "clearance-contact"
+    assert cfg["observation"] == "clearance-commands"
     assert cfg["reward"]["kind"] == "progress" and cfg["reward"]["collision"] == -5.0
+    # The actors' randomised robot ramps in over their own steps: an env starts ideal.
+    assert cfg["conditions"]["randomise"] is False and cfg["conditions"]["actuation_delay"] == 0
     cfg = json.loads(DeadEndEnv(instances=1, config={"reward": {"time_penalty": 0.1}}).simulator.config_json())
     assert cfg["reward"]["time_penalty"] == 0.1 and cfg["reward"]["collision"] == -5.0
     assert json.loads(DeadEndEnv(instances=1, observation="paper").simulator.config_json())["observation"] == "paper"

@@ -48,24 +48,28 @@ def policy() -> deadend.Policy:
 
 def test_the_builder_rebuilds_the_simulators_observation_from_a_laserscan(policy):
     sim = deadend.VecSimulator(4, observation=policy.observation, tier="hard", conditions="robot")
-    builder = deadend.ObservationBuilder(observation=policy.observation)
-    assert builder.obs_dim == 46 and builder.action_scale == (1.0, 0.645)
+    # One builder per env, told each command it sent, as the robot's node is.
+    builders = [deadend.ObservationBuilder(observation=policy.observation) for _ in range(4)]
+    assert builders[0].obs_dim == 46 and builders[0].action_scale == (1.0, 0.645)
     obs = sim.reset(3)
     rng = np.random.default_rng(0)
     compared = 0
     for _ in range(60):
         for i in range(4):
             scan = laser_scan(sim.ranges(i))
-            resampled = builder.scan(np.asarray(scan.ranges, np.float32), scan.angle_min,
-                                     scan.angle_increment, scan.range_min, scan.range_max)
+            resampled = builders[i].scan(np.asarray(scan.ranges, np.float32), scan.angle_min,
+                                         scan.angle_increment, scan.range_min, scan.range_max)
             np.testing.assert_array_equal(resampled, sim.ranges(i))
-            got = builder.build(sim.odometry(i), sim.goal(i), sim.measured_twist(i), sim.blocked_steps(i))
-            # The builder has not seen env i's commands: compare all but the commands
-            # the clearance-contact layout does not hold anyway.
+            got = builders[i].build(sim.odometry(i), sim.goal(i), sim.measured_twist(i), sim.blocked_steps(i))
             np.testing.assert_array_equal(got, obs[i, :46])
             compared += 1
         actions = np.clip(policy.act(obs) + rng.normal(0, 0.3, (4, 2)), -1, 1).astype(np.float32)
-        obs, *_ = sim.step(actions)
+        obs, _rewards, _terminated, _truncated, _final, ended, _episodes = sim.step(actions)
+        for i in range(4):
+            if ended[i]:
+                builders[i].reset()
+            else:
+                builders[i].sent((float(actions[i, 0]), float(actions[i, 1])))
     assert compared == 240
 
 

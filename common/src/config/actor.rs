@@ -4,6 +4,7 @@
 use super::transport::TransportConfig;
 use super::{ConfigError, DEFAULT_METRICS_ADDR};
 use crate::pool::PoolConfig;
+use crate::sim::conditions::RobotConditions;
 use crate::sim::env::EnvConfig;
 use crate::world::generator::GeneratorConfig;
 use crate::world::scenario::Tier;
@@ -22,18 +23,37 @@ pub struct RecordConfig {
 }
 
 /// What actors train in unless told otherwise: the simulator's defaults with the
-/// on-board observation `clearance-contact` and the `progress` reward's blocked step at
-/// −5 (the kind's own is −3), both chosen on the selection slices at three seeds
-/// (docs/experiments/2026-12-21-clearance-contact-observation.md, 2026-12-22-collision-5.md).
-/// Evaluation keeps the simulator's own defaults and feeds a policy the observation its
-/// checkpoint names.
+/// on-board observation `clearance-commands` (the scan as 36 clearances from the body,
+/// the last two commands sent, the measured motion and the blocked-step count), the
+/// `progress` reward's blocked step at −5 (the kind's own is −3) and the real robot's
+/// conditions of [`training_conditions`]. Chosen on the selection slices at three seeds
+/// (docs/experiments/2026-12-23-robot.md; the observation and reward before it:
+/// 2026-12-21-clearance-contact-observation.md, 2026-12-22-collision-5.md). Evaluation
+/// keeps the simulator's own defaults (the ideal robot) and feeds a policy the
+/// observation its checkpoint names.
 pub fn training_env() -> EnvConfig {
     let mut env = EnvConfig {
-        observation: crate::sim::observation::Variant::ClearanceContact,
+        observation: crate::sim::observation::Variant::ClearanceCommands,
+        conditions: training_conditions(),
         ..EnvConfig::default()
     };
     env.reward.collision = Some(TRAINING_COLLISION);
     env
+}
+
+/// The conditions actors train under: each episode draws every condition of the
+/// `robot` profile between off and the profile's value, a quarter of the episodes the
+/// ideal robot, with the ranges ramped in from 150,000 to 450,000 env steps of each
+/// actor, after the ideal robot is learnt (docs/experiments/2026-12-23-robot.md "The
+/// finalist for 30 minutes").
+pub fn training_conditions() -> RobotConditions {
+    RobotConditions {
+        randomise: true,
+        ideal_share: 0.25,
+        ramp_start_steps: 150_000,
+        ramp_steps: 300_000,
+        ..RobotConditions::robot()
+    }
 }
 
 /// The blocked-step penalty actors train with under the `progress` reward.
@@ -87,7 +107,8 @@ pub struct ActorConfig {
     pub max_steps_per_s: Option<f64>,
     pub pool: PoolConfig,
     pub record: RecordConfig,
-    /// The simulator it trains in ([`training_env`]: `clearance-contact`, blocked step −5).
+    /// The simulator it trains in ([`training_env`]: `clearance-commands`, blocked step −5,
+    /// the `robot` profile randomised and ramped in).
     pub env: EnvConfig,
     pub generator: GeneratorConfig,
     pub transport: TransportConfig,

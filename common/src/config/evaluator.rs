@@ -39,8 +39,13 @@ pub struct WatchSettings {
     /// Select for a robot: score each checkpoint under these conditions too (the keys of
     /// `[actors.env.conditions]`, fixed: no `randomise`), and record the worse of the
     /// ideal robot's score and theirs, which `best` then ranks by (none: the ideal
-    /// robot's alone).
-    #[serde(skip_serializing_if = "Option::is_none")]
+    /// robot's alone). The actors' default is the `robot` profile
+    /// ([`crate::config::actor::training_conditions`]), so the default selects for it;
+    /// `robot = "ideal"` selects on the ideal robot alone.
+    #[serde(
+        serialize_with = "crate::sim::conditions::write_robot_or_ideal",
+        deserialize_with = "crate::sim::conditions::robot_or_profile"
+    )]
     pub robot: Option<RobotConditions>,
 }
 
@@ -56,7 +61,7 @@ impl Default for WatchSettings {
             threads: 1,
             metrics_addr: DEFAULT_METRICS_ADDR.into(),
             pull: None,
-            robot: None,
+            robot: Some(RobotConditions::robot()),
         }
     }
 }

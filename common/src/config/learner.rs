@@ -229,7 +229,7 @@ pub struct LearnerConfig {
     pub max_updates: Option<u64>,
     /// `/metrics` address ("127.0.0.1:0").
     pub metrics_addr: String,
-    /// The observation layout the actors send (`clearance-contact`, as the actors'
+    /// The observation layout the actors send (`clearance-commands`, as the actors'
     /// default; `paper`, `odometry`, `contact`, ...): the
     /// networks take its `dim()` inputs of each stored observation.
     pub observation: Variant,
@@ -249,7 +249,7 @@ impl Default for LearnerConfig {
             resume: None,
             max_updates: None,
             metrics_addr: DEFAULT_METRICS_ADDR.into(),
-            observation: Variant::ClearanceContact,
+            observation: Variant::ClearanceCommands,
             trained_with: toml::Table::new(),
         }
     }

@@ -17,10 +17,13 @@ pub struct CheckpointConfig {
     /// Seconds between periodic checkpoints (300; 0 turns periodic ones off, the one on
     /// shutdown is still written).
     pub interval_s: f64,
-    /// Append every stored batch to a write-ahead log in `DIR/wal-I/` before it is
-    /// acknowledged, replayed on start and truncated at each checkpoint, so that what
-    /// actors were told is stored survives kill -9 (false: a crash loses what came in
-    /// since the last checkpoint). Needs `dir`.
+    /// With `dir`, append every stored batch to a write-ahead log in `DIR/wal-I/` before
+    /// it is acknowledged, replayed on start and truncated at each checkpoint, so that
+    /// what actors were told is stored survives kill -9, and a stop on SIGTERM needs no
+    /// checkpoint of the whole ring, only the log's last fsync (true; false: a crash loses
+    /// what came in since the last checkpoint, and a stop writes the ring: 1.6–2.4 s for
+    /// a million transitions, docs/replay.md). Without `dir` there is nothing to log
+    /// beside, and nothing is restored either.
     pub write_ahead_log: bool,
     /// Seconds between fsyncs of the log (1.0; 0: every batch), which bounds what a
     /// power loss, rather than a crash, takes.
@@ -36,7 +39,7 @@ impl Default for CheckpointConfig {
         Self {
             dir: None,
             interval_s: 300.0,
-            write_ahead_log: false,
+            write_ahead_log: true,
             fsync_interval_s: 1.0,
             ledger: false,
         }
@@ -117,11 +120,6 @@ impl ServiceConfig {
             return Err(bad(format!(
                 "checkpoint.fsync_interval_s must be a number of seconds ≥ 0, not {fsync}"
             )));
-        }
-        if self.checkpoint.write_ahead_log && self.checkpoint.dir.is_none() {
-            return Err(bad(
-                "checkpoint.write_ahead_log needs checkpoint.dir (the log lives beside the checkpoint)".into(),
-            ));
         }
         if self.checkpoint.ledger && self.checkpoint.dir.is_none() {
             return Err(bad(

@@ -31,8 +31,13 @@ pub struct RobotConditions {
     /// draws its delay uniformly from `actuation_delay..=actuation_delay_max` (0: the
     /// delay is `actuation_delay` in every episode).
     pub actuation_delay_max: u32,
-    /// The LiDAR's range noise σ, m, in place of the LiDAR's own `noise_std` (unset).
-    #[serde(skip_serializing_if = "Option::is_none")]
+    /// The LiDAR's range noise σ, m, in place of the LiDAR's own `noise_std` (unset, or
+    /// `"lidar"`: the LiDAR's own). Written as `"lidar"` when unset, so that a config read
+    /// back over defaults that set it (the actors' training conditions) stays unset.
+    #[serde(
+        serialize_with = "write_lidar_noise",
+        deserialize_with = "read_lidar_noise"
+    )]
     pub lidar_noise: Option<f64>,
     /// Fastest the steering angle turns toward its command, rad/s (0: at once). A hobby
     /// servo: 2.15, its 0.645 rad of travel in 0.3 s.
@@ -86,6 +91,103 @@ pub const SOLO_CONDITIONS: [&str; 11] = [
     "lidar_mount_offset",
     "dt_jitter",
 ];
+
+fn write_lidar_noise<S: serde::Serializer>(v: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
+    match v {
+        Some(x) => s.serialize_f64(*x),
+        None => s.serialize_str("lidar"),
+    }
+}
+
+fn read_lidar_noise<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+    struct SigmaOrLidar;
+    impl serde::de::Visitor<'_> for SigmaOrLidar {
+        type Value = Option<f64>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            write!(f, "a σ in metres or \"lidar\" (the LiDAR's own)")
+        }
+        fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Option<f64>, E> {
+            Ok(Some(v))
+        }
+        fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Option<f64>, E> {
+            Ok(Some(v as f64))
+        }
+        fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Option<f64>, E> {
+            Ok(Some(v as f64))
+        }
+        fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Option<f64>, E> {
+            match v {
+                "lidar" => Ok(None),
+                _ => Err(E::custom(format!(
+                    "lidar_noise = {v:?}: a σ in metres or \"lidar\" (the LiDAR's own)"
+                ))),
+            }
+        }
+        fn visit_none<E: serde::de::Error>(self) -> Result<Option<f64>, E> {
+            Ok(None)
+        }
+        fn visit_unit<E: serde::de::Error>(self) -> Result<Option<f64>, E> {
+            Ok(None)
+        }
+    }
+    d.deserialize_any(SigmaOrLidar)
+}
+
+/// Reads conditions from their keys (a table) or from a profile's name (`"ideal"`,
+/// `"robot"`), so that a file laid over one that sets some can say `conditions =
+/// "ideal"` instead of naming every key. Errors inside a table keep serde's wording
+/// (the unknown key's name).
+pub fn keys_or_profile<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<RobotConditions, D::Error> {
+    struct KeysOrName;
+    impl<'de> serde::de::Visitor<'de> for KeysOrName {
+        type Value = RobotConditions;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            write!(
+                f,
+                "a table of conditions or a profile ({})",
+                PROFILES.join(", ")
+            )
+        }
+        fn visit_str<E: serde::de::Error>(self, name: &str) -> Result<RobotConditions, E> {
+            RobotConditions::profile(name).ok_or_else(|| {
+                E::custom(format!(
+                    "{name:?} is not a profile ({}): name one or give the keys",
+                    PROFILES.join(", ")
+                ))
+            })
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(
+            self,
+            map: A,
+        ) -> Result<RobotConditions, A::Error> {
+            RobotConditions::deserialize(serde::de::value::MapAccessDeserializer::new(map))
+        }
+    }
+    d.deserialize_any(KeysOrName)
+}
+
+/// [`keys_or_profile`] for a robot to select for, where the ideal robot (`"ideal"` or
+/// no key set) means none besides the ideal one.
+pub fn robot_or_profile<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<Option<RobotConditions>, D::Error> {
+    let c = keys_or_profile(d)?;
+    Ok((!c.is_ideal()).then_some(c))
+}
+
+/// Writes a robot to select for as [`robot_or_profile`] reads it back: its keys, or
+/// `"ideal"` for none (TOML has no null, and a missing key would read as the default).
+pub fn write_robot_or_ideal<S: serde::Serializer>(
+    robot: &Option<RobotConditions>,
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    match robot {
+        Some(c) => c.serialize(s),
+        None => s.serialize_str("ideal"),
+    }
+}
 
 /// The largest actuation delay accepted, control periods (5 s at 10 Hz).
 pub const MAX_ACTUATION_DELAY: u32 = 50;

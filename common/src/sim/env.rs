@@ -50,7 +50,8 @@ pub struct EnvConfig {
     /// the robot assumed, which the observation and the planners are built for; these
     /// make the true one. The policy and the planners see the drifting odometry and the
     /// scan from the true mount; reward, collisions and the goal use the true pose and
-    /// body.
+    /// body. Its keys, or a profile's name (`conditions = "ideal"`).
+    #[serde(deserialize_with = "crate::sim::conditions::keys_or_profile")]
     pub conditions: RobotConditions,
 }
 

@@ -49,9 +49,10 @@ pub struct ShardsConfig {
     pub error_buffer: f64,
     /// Seconds between periodic shard checkpoints (300; 0: only at shutdown).
     pub checkpoint_interval_s: f64,
-    /// Each shard logs every stored batch before acknowledging it (false), so a shard
-    /// killed with kill -9 comes back with everything it had acknowledged; without the
-    /// log it loses what came in since its last checkpoint. docs/results.md "Faults".
+    /// Each shard logs every stored batch before acknowledging it (true), so a shard
+    /// killed with kill -9 comes back with everything it had acknowledged and a stop
+    /// needs no checkpoint of the ring; without the log it loses what came in since its
+    /// last checkpoint and its stop writes the ring. docs/results.md "Faults".
     pub write_ahead_log: bool,
     /// Seconds between fsyncs of that log (1.0; 0: every batch).
     pub fsync_interval_s: f64,
@@ -108,10 +109,11 @@ pub struct ActorsConfig {
     pub pool: PoolConfig,
     /// The simulator the actors train in (`[actors.env]`, `[actors.env.reward]`, ...;
     /// the actor's own default, `deadend_common::config::actor::training_env`:
-    /// `clearance-contact`, blocked step −5). Evaluation uses the simulator's defaults
+    /// `clearance-commands`, blocked step −5, the `robot` profile randomised and ramped
+    /// in; `conditions = "ideal"` turns them off). Evaluation uses the simulator's defaults
     /// whatever is set here, and feeds a policy the observation its checkpoint names.
     /// Keys given here are laid over the actor's default (not the simulator's), so
-    /// `observation` stays `clearance-contact` unless named; a reward of another `kind`
+    /// `observation` stays `clearance-commands` unless named; a reward of another `kind`
     /// replaces the reward table whole, so `paper` keeps its own penalties.
     #[serde(deserialize_with = "env_over_actor_defaults")]
     pub env: EnvConfig,
@@ -223,8 +225,12 @@ pub struct EvaluatorSection {
     pub nice: i32,
     /// Select for a robot: the evaluator scores each checkpoint under these conditions
     /// too (`[evaluator.robot]`, the keys of `[actors.env.conditions]`) and records the
-    /// worse of the two scores, which `best` ranks by (none: the ideal robot's alone).
-    #[serde(skip_serializing_if = "Option::is_none")]
+    /// worse of the two scores, which `best` ranks by (the `robot` profile, as the
+    /// actors train for; `robot = "ideal"`: the ideal robot's alone).
+    #[serde(
+        serialize_with = "deadend_common::sim::conditions::write_robot_or_ideal",
+        deserialize_with = "deadend_common::sim::conditions::robot_or_profile"
+    )]
     pub robot: Option<RobotConditions>,
 }
 
@@ -578,7 +584,17 @@ mod tests {
         assert_eq!(tight.run_dir, PathBuf::from("runs/tight"));
         assert_eq!(tight.actors.env.observation, Variant::Clearance);
         assert_eq!(tight.budget.seconds, Some(2100.0));
+        // Trained and selected on the ideal robot, over a base that randomises the real one.
+        assert!(tight.actors.env.conditions.is_ideal());
+        assert_eq!(tight.evaluator.robot, None);
         tight.validate().unwrap();
+        let ideal = load_file(&dir.join("experiments/r-ideal.toml"));
+        assert!(ideal.actors.env.conditions.is_ideal());
+        assert_eq!(ideal.actors.env.observation, Variant::ClearanceContact);
+        assert_eq!(
+            (ideal.evaluator.robot, ideal.budget.seconds),
+            (None, Some(1140.0))
+        );
     }
 
     /// A run folder's `config.toml` (the resolved config) runs the same fleet again:
@@ -658,7 +674,7 @@ mod tests {
         let file: FleetConfig = deadend_common::config::file::load(Some(&path)).unwrap();
         let mut expected = FleetConfig {
             budget: Budget {
-                seconds: Some(1140.0),
+                seconds: Some(1800.0),
                 ..Budget::default()
             },
             ..FleetConfig::default()
@@ -673,7 +689,28 @@ mod tests {
         // Other [actors.env] keys keep the fleet's observation; naming it changes it.
         let some: FleetConfig = toml::from_str("[actors.env]\nmax_steps = 300\n").unwrap();
         assert_eq!(some.actors.env.max_steps, 300);
-        assert_eq!(some.actors.env.observation, Variant::ClearanceContact);
+        assert_eq!(some.actors.env.observation, Variant::ClearanceCommands);
+        assert_eq!(
+            some.actors.env.conditions,
+            deadend_common::config::actor::training_conditions()
+        );
+        // A profile's name replaces the table the file below set: the ideal robot, in
+        // training and in selection.
+        let ideal: FleetConfig = toml::from_str(
+            "[actors.env]\nconditions = \"ideal\"\n[evaluator]\nrobot = \"ideal\"\n",
+        )
+        .unwrap();
+        assert!(ideal.actors.env.conditions.is_ideal());
+        assert_eq!(ideal.evaluator.robot, None);
+        assert_eq!(file.evaluator.robot, Some(RobotConditions::robot()));
+        let e = toml::from_str::<FleetConfig>("[actors.env]\nconditions = \"jetacker\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("jetacker") && e.contains("ideal, robot"), "{e}");
+        let e = toml::from_str::<FleetConfig>("[actors.env.conditions]\nsteering_slw = 2.0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("steering_slw"), "{e}");
         let paper: FleetConfig = toml::from_str("[actors.env]\nobservation = \"paper\"\n").unwrap();
         assert_eq!(paper.actors.env.observation, Variant::Paper);
         // The fleet's collision penalty applies to `progress` only: the paper's reward

@@ -32,9 +32,7 @@ fn shard_command(ns: &str, dir: &Path, wal: bool, checkpoint_interval: &str) -> 
         ])
         .arg(dir)
         .arg("--ledger");
-    if wal {
-        cmd.arg("--write-ahead-log");
-    }
+    cmd.args(["--write-ahead-log", if wal { "true" } else { "false" }]);
     cmd
 }
 
@@ -225,7 +223,9 @@ fn a_full_disk_fails_checkpoints_cleanly_and_the_last_good_one_stays() {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_deadend-replay"));
     cmd.args(["--capacity", "2000", "--min-size", "100"])
         .args(["--backend", "ipc", "--namespace", &ns])
-        // Each batch of 1,000 goes in well within one interval.
+        // Each batch of 1,000 goes in well within one interval. Without the log: the
+        // checkpoints are what this test fills the disk with.
+        .args(["--write-ahead-log", "false"])
         .args(["--checkpoint-interval", "1.0", "--checkpoint-dir"])
         .arg(&disk)
         .stderr(std::process::Stdio::piped());

@@ -172,6 +172,8 @@ fn start_shard(backend: &str, ns: &str, listen: Option<&str>, ckpt: &std::path::
         "100000",
     ])
     .args(["--backend", backend, "--namespace", ns])
+    // Without the log, so that SIGTERM writes the checkpoint this file's tests restore.
+    .args(["--write-ahead-log", "false"])
     .args(["--checkpoint-interval", "0", "--checkpoint-dir"])
     .arg(ckpt)
     .stderr(Stdio::inherit());

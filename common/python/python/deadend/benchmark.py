@@ -54,7 +54,7 @@ def benchmark(
     ``deadend-eval run --method sac``) or any callable taking one observation (float32,
     the layout's width) and returning (v_hat, steer_hat) in [-1, 1]; it is called from
     the evaluator's worker threads, one call at a time under the GIL. ``observation``
-    is the layout a callable is fed (the actors' ``clearance-contact`` unless named; a
+    is the layout a callable is fed (the actors' ``clearance-commands`` unless named; a
     Policy is fed its own). ``conditions`` is a profile (``robot``), a TOML file or a
     dict of ``RobotConditions`` keys, applied to every instance; ``seed`` the
     benchmark's master seed (``deadend.BENCHMARK_SEED``); ``sweep`` a list of

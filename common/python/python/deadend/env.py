@@ -14,9 +14,12 @@ class DeadEndEnv(SimulatorOwner, gym.Env):
     """A car-like robot backed into a narrow dead end, to drive out within 500 steps.
 
     Observation: the layout `observation` names; by default what the actors train on,
-    ``clearance-contact`` (46 numbers: 40 LiDAR bin minima measured from the footprint's
-    edge, goal distance, cos and sin of its bearing, the measured (v, ω) of the last
-    step, the blocked steps so far over the limit); ``paper`` is the paper's 45.
+    ``clearance-commands`` (46 numbers: 36 LiDAR bin minima measured from the
+    footprint's edge, the commands sent one and two steps ago, goal distance, cos and
+    sin of its bearing, the measured (v, ω) of the last step, the blocked steps so far
+    over the limit); ``paper`` is the paper's 45. The robot is the ideal one unless
+    ``conditions`` names others (the actors' randomised ``robot`` profile ramps in over
+    their own steps, which an environment does not count).
     Action: (v̂, δ̂) in [−1, 1], speed v̂·v_max and steering δ̂·0.645 rad. Reward: the
     actors' (``progress``: 10 at the goal, −5 a blocked step, 10 per metre gained, −0.05
     a step). The episode terminates at the goal or at the 10th blocked step (a crash)

@@ -208,7 +208,7 @@ fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(ck.join("meta.json")).unwrap()).unwrap();
     assert_eq!(
-        meta["trained_with"]["observation"], "clearance40-contact-46",
+        meta["trained_with"]["observation"], "clearance36-commands2-contact-46",
         "{meta}"
     );
     assert_eq!(meta["trained_with"]["reward"]["kind"], "progress", "{meta}");
@@ -227,7 +227,7 @@ fn a_local_fleet_trains_restarts_a_dead_actor_and_stops_cleanly() {
     assert_eq!(l.shards, 2);
     assert_eq!(
         l.trained_with["observation"].as_str(),
-        Some("clearance40-contact-46")
+        Some("clearance36-commands2-contact-46")
     );
     assert_eq!(
         l.observation.dim(),

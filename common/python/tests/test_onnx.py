@@ -21,8 +21,8 @@ def policy() -> deadend.Policy:
 
 
 def test_the_shipped_policy_loads_and_acts(policy):
-    assert policy.observation == "clearance-contact"
-    assert policy.layout == "clearance40-contact-46"
+    assert policy.observation == "clearance-commands"
+    assert policy.layout == "clearance36-commands2-contact-46"
     assert policy.obs_dim == 46
     assert policy.version > 0
     obs = np.zeros((3, deadend.OBS_DIM), dtype=np.float32)
@@ -62,12 +62,12 @@ def test_onnx_runtime_acts_as_the_rust_policy(policy, tmp_path):
     policy.export_onnx(model)
     assert model.read_bytes() == (SHIPPED / "policy.onnx").read_bytes()
     card = deadend.onnx_card(model)
-    assert card["layout"] == "clearance40-contact-46"
-    assert card["observation"] == "clearance-contact"
+    assert card["layout"] == "clearance36-commands2-contact-46"
+    assert card["observation"] == "clearance-commands"
     assert len(card["slots"]) == card["obs_dim"] == 46
     assert card["slots"][40:] == ["goal_distance", "goal_cos", "goal_sin", "v_measured", "omega_measured", "blocked_steps_over_limit"]
     assert (card["v_max"], card["steer_max"]) == (1.0, 0.645)
-    deadend.check_onnx(model, "clearance-contact")
+    deadend.check_onnx(model, "clearance-commands")
     with pytest.raises(ValueError, match="paper-45"):
         deadend.check_onnx(model, "paper")
 
@@ -75,7 +75,7 @@ def test_onnx_runtime_acts_as_the_rust_policy(policy, tmp_path):
     (inp,) = session.get_inputs()
     assert inp.name == "observation" and inp.shape[1] == 46
     meta = session.get_modelmeta().custom_metadata_map
-    assert meta["deadend.observation.layout"] == "clearance40-contact-46"
+    assert meta["deadend.observation.layout"] == "clearance36-commands2-contact-46"
 
     obs = episode_observations(policy)
     assert len(obs) >= 4096

@@ -446,7 +446,7 @@ fn the_shipped_policy_loads_and_escapes_a_benchmark_slice() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("meta.json")).unwrap()).unwrap();
     assert_eq!(
         meta["trained_with"]["observation"],
-        "clearance40-contact-46"
+        "clearance36-commands2-contact-46"
     );
     assert_eq!(w.obs_dim, 46);
     assert!(meta["eval_score"].as_f64().unwrap() > 0.9, "{meta}");
@@ -454,7 +454,7 @@ fn the_shipped_policy_loads_and_escapes_a_benchmark_slice() {
     let observation = deadend_eval::methods::learned::trained_observation(&dir).unwrap();
     assert_eq!(
         observation,
-        deadend_common::sim::observation::Variant::ClearanceContact
+        deadend_common::sim::observation::Variant::ClearanceCommands
     );
     let cfg = EnvConfig {
         observation,
@@ -860,7 +860,7 @@ fn the_ranking_across_runs_puts_the_better_checkpoint_first_and_writes_nothing_i
             .ends_with("pretrained"),
         "{ranked}"
     );
-    assert_eq!(rows[0]["observation"], "clearance40-contact-46");
+    assert_eq!(rows[0]["observation"], "clearance36-commands2-contact-46");
     assert_eq!(rows[1]["observation"], "paper-45");
     let (first, second) = (
         rows[0]["score"]["success_rate"].as_f64().unwrap(),
@@ -874,7 +874,7 @@ fn the_ranking_across_runs_puts_the_better_checkpoint_first_and_writes_nothing_i
     assert!(
         std::fs::read_to_string(out.join("ranking.md"))
             .unwrap()
-            .contains("clearance40-contact-46")
+            .contains("clearance36-commands2-contact-46")
     );
     let metas_after: Vec<Vec<u8>> = [&random, &pretrained]
         .iter()
@@ -1117,8 +1117,10 @@ fn the_clearance_sweep_runs_each_tier_of_the_sweep_benchmark() {
 #[test]
 fn ranking_and_selecting_for_a_robot_keep_the_worse_of_ideal_and_robot() {
     let dir = tempfile::tempdir().unwrap();
+    // A policy trained on the ideal robot alone, for which the profile is harder (the
+    // shipped one, trained for both, can score them alike on 30 instances).
     let pretrained =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/pretrained");
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/pretrained-tight");
     let out = dir.path().join("ranking");
     let stdout = run_ok(
         eval_bin()

@@ -162,14 +162,14 @@ fn the_command_exports_checks_and_evaluates_and_refuses_another_layout() {
     // A model whose metadata names a layout this build does not feed is refused by name,
     // and so is --method onnx without a model.
     let mut bytes = std::fs::read(&out).unwrap();
-    let from = b"clearance40-contact-46";
+    let from = b"clearance36-commands2-contact-46";
     // Every mention (the doc strings name the layout too), the metadata's among them.
     let at: Vec<usize> = (0..=bytes.len() - from.len())
         .filter(|&i| &bytes[i..i + from.len()] == from)
         .collect();
     assert!(!at.is_empty(), "the layout is in the model");
     for i in at {
-        bytes[i..i + from.len()].copy_from_slice(b"clearance40-contact-47");
+        bytes[i..i + from.len()].copy_from_slice(b"clearance36-commands2-contact-47");
     }
     let bad = tmp.path().join("bad.onnx");
     std::fs::write(&bad, &bytes).unwrap();
@@ -182,7 +182,10 @@ fn the_command_exports_checks_and_evaluates_and_refuses_another_layout() {
         .unwrap();
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(!run.status.success());
-    assert!(stderr.contains("clearance40-contact-47"), "{stderr}");
+    assert!(
+        stderr.contains("clearance36-commands2-contact-47"),
+        "{stderr}"
+    );
     assert!(
         describe(&bytes).unwrap().metadata[KEY_LAYOUT].ends_with("47"),
         "the edit reached the layout key"

@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
-# deploy/experiments/chaos-run.sh NAME SEED [KILL_AT_S]: the main job's 19 minutes under
+# deploy/experiments/chaos-run.sh NAME SEED [KILL_AT_S]: the main job (its budget) under
 # chaos (issue 39, docs/experiments/2026-12-24-chaos.md) into runs/exp/NAME: the fleet of
 # deploy/experiments/c-ledger.toml (the shards' write-ahead log and ledger on) with
 # `--chaos SEED --seed SEED`, and once, KILL_AT_S seconds in (default: drawn from the
 # seed, 300-779 s), the supervisor itself killed with SIGKILL, as a crashed host
 # supervisor would be. The kernel stops its children (PR_SET_PDEATHSIG); the script then
 # starts the same command again on the same run folder, which resumes it (the learner from
-# its newest checkpoint) for the rest of the 1,140 s. The kill and the time until the
+# its newest checkpoint) for the rest of the budget. The kill and the time until the
 # resumed fleet reported progress again go into the run's chaos.jsonl and restarts.jsonl,
 # so `deadend-fleet chaos-report RUN` tables it beside the schedule's kills.
 # Run from the repository root; BIN names the binaries (default target/release).
@@ -16,7 +16,6 @@ seed=$2
 kill_at=${3:-$((300 + (seed * 211 + 97) % 480))}
 bin=${BIN:-target/release}
 cfg=deploy/experiments/c-ledger.toml
-budget=1140
 dir=runs/exp/$name
 run=$dir/run
 mkdir -p "$dir"
@@ -24,6 +23,9 @@ cp "$cfg" "$dir/fleet.toml"
 # Both starts run one resolved copy: the second must not read files edited since the first.
 "$bin/deadend-fleet" print-config --config "$cfg" > "$dir/resolved.toml"
 cfg=$dir/resolved.toml
+# The main job's budget, as the resolved file states it (1,800 s since 4f71879).
+budget=$(sed -n '/^\[budget\]/,/^\[/s/^seconds = \([0-9]*\).*/\1/p' "$cfg" | head -n 1)
+budget=${budget:-1800}
 git rev-parse HEAD > "$dir/commit.txt"
 git diff --stat >> "$dir/commit.txt"
 fleet() {

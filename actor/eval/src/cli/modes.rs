@@ -307,11 +307,12 @@ pub fn select(a: &SelectArgs) -> anyhow::Result<()> {
         a.seed
     );
     let t0 = Instant::now();
-    let scenarios = training_slice(&a.slice, "--instances", a.instances, a.seed)?;
+    // Before the slice is generated: a run folder whose robot cannot be read fails at once.
     let robot = match &a.conditions {
         Some(name) => Some(super::methods::conditions_named(name)?).filter(|c| !c.is_ideal()),
         None => recorded_robot(&a.dir)?,
     };
+    let scenarios = training_slice(&a.slice, "--instances", a.instances, a.seed)?;
     if let Some(c) = &robot {
         tracing::info!(conditions = ?c, "selecting for a robot: the worse of ideal and these");
     }
@@ -328,13 +329,21 @@ fn recorded_robot(dir: &std::path::Path) -> anyhow::Result<Option<RobotCondition
         return Ok(None);
     };
     let meta = deadend_common::net::checkpoint_store::read_meta(&newest)?;
+    robot_of_meta(&meta)
+        .with_context(|| format!("{}: trained_with.fleet.evaluator.robot", newest.display()))
+}
+
+/// `[evaluator] robot` as a checkpoint's meta.json records it: absent (a run before
+/// selection for a robot), its keys, or a profile's name (`"ideal"`: none), read as the
+/// fleet file reads it.
+fn robot_of_meta(meta: &serde_json::Value) -> anyhow::Result<Option<RobotConditions>> {
     let robot = &meta["trained_with"]["fleet"]["evaluator"]["robot"];
     if robot.is_null() {
         return Ok(None);
     }
-    let c: RobotConditions = serde_json::from_value(robot.clone())
-        .with_context(|| format!("{}: trained_with.fleet.evaluator.robot", newest.display()))?;
-    Ok(Some(c))
+    Ok(deadend_common::sim::conditions::robot_or_profile(
+        robot.clone(),
+    )?)
 }
 
 /// `rank`: checkpoints of several runs on one more slice, best first.
@@ -422,4 +431,33 @@ pub fn onnx(a: &OnnxArgs) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn meta(robot: serde_json::Value) -> serde_json::Value {
+        serde_json::json!({"trained_with": {"fleet": {"evaluator": {"robot": robot}}}})
+    }
+
+    #[test]
+    fn a_recorded_robot_reads_as_keys_a_profile_name_or_nothing() {
+        // deploy/tight.toml records `robot = "ideal"`: the ideal robot alone, no error.
+        assert_eq!(robot_of_meta(&meta("ideal".into())).unwrap(), None);
+        assert_eq!(
+            robot_of_meta(&meta("robot".into())).unwrap(),
+            Some(RobotConditions::robot())
+        );
+        let keys = serde_json::to_value(RobotConditions::robot()).unwrap();
+        assert_eq!(
+            robot_of_meta(&meta(keys)).unwrap(),
+            Some(RobotConditions::robot())
+        );
+        assert_eq!(robot_of_meta(&serde_json::json!({})).unwrap(), None);
+        let err = robot_of_meta(&meta("servo".into()))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("\"servo\" is not a profile"), "{err}");
+    }
 }

@@ -21,6 +21,8 @@ pub struct TrainingPool {
     tier: Tier,
     /// Fraction of draws from the tiers below `tier` ([`PoolConfig::review`]).
     review: f64,
+    /// Which tiers train under the randomised conditions ([`PoolConfig::conditions_scale`]).
+    settings: PoolConfig,
     /// Next index to draw, within this actor's range.
     next: u64,
     scenarios: Vec<Arc<Scenario>>,
@@ -46,6 +48,7 @@ impl TrainingPool {
             generator,
             tier,
             review: pool.review,
+            settings: *pool,
             next: 0,
             scenarios: Vec::with_capacity(size),
             tasks: Vec::with_capacity(size),
@@ -54,7 +57,7 @@ impl TrainingPool {
         };
         while pool.scenarios.len() < size.max(1) {
             let s = pool.draw();
-            pool.tasks.push(Arc::new(Task::from_scenario(&s)));
+            pool.tasks.push(Arc::new(pool.task_of(&s)));
             pool.scenarios.push(Arc::new(s));
         }
         pool
@@ -102,8 +105,18 @@ impl TrainingPool {
         }
     }
 
+    /// The simulator's task for `s`, told how much of the randomised conditions its tier
+    /// trains under.
+    fn task_of(&self, s: &Scenario) -> Task {
+        Task::from_scenario(s).with_conditions_scale(self.settings.conditions_scale(s.tier))
+    }
+
     pub fn tier(&self) -> Tier {
         self.tier
+    }
+    /// The simulator's task at pool index `i`.
+    pub fn task(&self, i: usize) -> &Arc<Task> {
+        &self.tasks[i]
     }
     pub fn tasks(&self) -> Vec<Arc<Task>> {
         self.tasks.clone()
@@ -129,7 +142,7 @@ impl TrainingPool {
     /// Replaces the oldest instance with a new one.
     pub fn refresh_one(&mut self) {
         let s = self.draw();
-        self.tasks[self.oldest] = Arc::new(Task::from_scenario(&s));
+        self.tasks[self.oldest] = Arc::new(self.task_of(&s));
         self.scenarios[self.oldest] = Arc::new(s);
         self.oldest = (self.oldest + 1) % self.scenarios.len();
     }
@@ -196,5 +209,45 @@ mod tests {
         assert!(t.iter().all(|t| *t <= Tier::Hard));
         let again = TrainingPool::new(5, 0, g, Tier::Hard, &cfg(0.25));
         assert_eq!(tiers(&again), t, "the same seed draws the same tiers");
+    }
+
+    #[test]
+    fn tiers_past_the_conditions_last_tier_train_the_ideal_robot() {
+        let g = GeneratorConfig::default();
+        let cfg = |last| PoolConfig {
+            size: 40,
+            review: 0.5,
+            conditions_last_tier: last,
+            ..PoolConfig::default()
+        };
+        let scales = |p: &TrainingPool| {
+            (0..p.len())
+                .map(|i| (p.scenario(i).tier, p.task(i).conditions_scale))
+                .collect::<Vec<_>>()
+        };
+        let mut split = TrainingPool::new(5, 0, g, Tier::Tight, &cfg(Some(Tier::Hard)));
+        let s = scales(&split);
+        assert!(
+            s.iter().any(|(t, _)| *t == Tier::Tight) && s.iter().any(|(t, _)| *t <= Tier::Hard)
+        );
+        for (tier, scale) in &s {
+            assert_eq!(
+                *scale,
+                if *tier > Tier::Hard { 0.0 } else { 1.0 },
+                "{tier:?}"
+            );
+        }
+        // Refreshed and regenerated instances keep the rule.
+        split.switch_tier(Tier::Extreme);
+        for (tier, scale) in scales(&split) {
+            assert_eq!(scale, if tier > Tier::Hard { 0.0 } else { 1.0 }, "{tier:?}");
+        }
+        // Unset, every tier trains under the conditions, the instances unchanged.
+        let all = TrainingPool::new(5, 0, g, Tier::Tight, &cfg(None));
+        assert!(scales(&all).iter().all(|(_, scale)| *scale == 1.0));
+        assert_eq!(
+            scales(&all).iter().map(|(t, _)| *t).collect::<Vec<_>>(),
+            s.iter().map(|(t, _)| *t).collect::<Vec<_>>()
+        );
     }
 }

@@ -77,6 +77,10 @@ pub struct Task {
     pub start: Pose,
     pub goal: Vec2,
     pub field: ObstacleField,
+    /// How much of the randomised conditions' ranges this task's episodes draw from, in
+    /// [0, 1], on top of the ramp (1; 0: the ideal robot): a training pool can keep its
+    /// tightest tiers on the ideal robot (`[actors.pool] conditions_last_tier`).
+    pub conditions_scale: f64,
 }
 
 impl Task {
@@ -85,7 +89,14 @@ impl Task {
             start: s.start,
             goal: s.goal,
             field: ObstacleField::new(&s.obstacles),
+            conditions_scale: 1.0,
         }
+    }
+
+    /// This task with its episodes' randomised ranges scaled by `scale` (kept in [0, 1]).
+    pub fn with_conditions_scale(mut self, scale: f64) -> Self {
+        self.conditions_scale = scale.clamp(0.0, 1.0);
+        self
     }
 }
 
@@ -205,6 +216,10 @@ impl DeadEndEnv {
     pub fn blocked_steps(&self) -> u32 {
         self.collisions
     }
+    /// The conditions this episode runs under (its draw when they randomise).
+    pub fn episode_conditions(&self) -> &RobotConditions {
+        &self.episode
+    }
 
     /// Scales the ranges randomised conditions draw from, from the next episode on.
     pub fn set_randomise_scale(&mut self, scale: f64) {
@@ -224,10 +239,11 @@ impl DeadEndEnv {
         self.dynamics_rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0xD7_1177E4);
         self.pose = self.task.start;
         // Draws nothing unless the conditions randomise, so fixed ones keep the stream.
+        let scale = self.randomise_scale * self.task.conditions_scale;
         let c = self
             .cfg
             .conditions
-            .draw_scaled(&mut self.conditions_rng, self.randomise_scale);
+            .draw_scaled(&mut self.conditions_rng, scale);
         self.episode = c;
         self.odometry = Odometry::new(self.pose, c.odometry_drift, &mut self.conditions_rng);
         // Drawn after the odometry error, so randomising the delay leaves that unchanged.

@@ -379,6 +379,40 @@ fn a_ramp_starts_at_the_ideal_robot_and_reaches_the_full_ranges() {
 }
 
 #[test]
+fn a_task_scaled_to_zero_trains_the_ideal_robot_and_one_scaled_to_one_the_draws() {
+    let c = RobotConditions {
+        randomise: true,
+        ..RobotConditions::robot()
+    };
+    let cfg = EnvConfig {
+        conditions: c,
+        ..EnvConfig::default()
+    };
+    let room = square_room_task();
+    let ideal = std::sync::Arc::new((*room).clone().with_conditions_scale(0.0));
+    let mut off = DeadEndEnv::new(ideal, cfg);
+    let mut on = DeadEndEnv::new(room, cfg);
+    let mut drawn = 0;
+    for seed in 0..50 {
+        off.reset(seed);
+        assert!(off.episode_conditions().is_ideal(), "seed {seed}");
+        on.reset(seed);
+        drawn += !on.episode_conditions().is_ideal() as usize;
+    }
+    // The same env's draws with the task's scale at 1 are the conditions' own.
+    assert!(drawn > 25, "{drawn} of 50 episodes drew a real robot");
+    // The scale multiplies the ramp's, and is kept in [0, 1].
+    assert_eq!(
+        square_room_task()
+            .as_ref()
+            .clone()
+            .with_conditions_scale(3.0)
+            .conditions_scale,
+        1.0
+    );
+}
+
+#[test]
 fn a_seed_path_stops_proving_an_extreme_instance_for_a_much_wider_true_body() {
     use deadend_common::world::generator::{GeneratorConfig, benchmark_specs_of, generate_all};
     use deadend_common::world::scenario::Tier;

@@ -45,6 +45,7 @@ fn task(obstacles: Obstacles, start: Pose, goal: Vec2) -> Arc<Task> {
         start,
         goal,
         field: ObstacleField::new(&obstacles),
+        conditions_scale: 1.0,
     })
 }
 

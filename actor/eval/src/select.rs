@@ -36,8 +36,14 @@ pub struct Candidate {
     pub updates: u64,
     /// The evaluator's score during the run (validation slice).
     pub validation: ScoreRow,
-    /// The selection slice's.
+    /// The selection slice's (for a robot: the worse of the two below).
     pub selection: ScoreRow,
+    /// For a robot: the ideal robot's score on the selection slice (none otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ideal: Option<ScoreRow>,
+    /// For a robot: its score on the selection slice (none otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robot: Option<ScoreRow>,
     pub chosen: bool,
 }
 
@@ -92,7 +98,8 @@ pub fn select(
     ranked.truncate(top);
     let mut out = Vec::with_capacity(ranked.len());
     for (p, validation) in ranked {
-        let score = score_for_robot(&p, scenarios, robot)?.worth();
+        let scored = score_for_robot(&p, scenarios, robot)?;
+        let score = scored.worth();
         record_final(&p, Some(&score))?;
         tracing::info!(checkpoint = %p.display(), validation = validation.success_rate,
             selection = score.success_rate, "scored for the selection");
@@ -104,6 +111,8 @@ pub fn select(
                 updates,
                 validation: validation.into(),
                 selection: score.into(),
+                ideal: scored.robot.map(|_| scored.ideal.score.into()),
+                robot: scored.robot.map(Into::into),
                 chosen: false,
             },
         ));
@@ -223,21 +232,33 @@ fn better_first(a: &EvalScore, b: &EvalScore) -> std::cmp::Ordering {
 }
 
 /// The candidates as a Markdown table.
+/// Selected for a robot, the ideal robot's and the robot's scores stand beside the worse.
 pub fn table(candidates: &[Candidate], instances: usize) -> String {
+    let for_robot = candidates.iter().any(|c| c.robot.is_some());
     let mut s = format!(
-        "| checkpoint | updates | validation % (collisions) | selection, {instances} instances % (collisions) | chosen |\n|---|---|---|---|---|\n"
+        "| checkpoint | updates | validation % (collisions) | selection, {instances} instances % (collisions) |{} chosen |\n|---|---|---|---|{}---|\n",
+        if for_robot {
+            " ideal % (collisions) | robot % (collisions) |"
+        } else {
+            ""
+        },
+        if for_robot { "---|---|" } else { "" },
     );
+    let cell = |r: &ScoreRow| format!("{:.2} ({:.3})", 100.0 * r.success_rate, r.mean_collisions);
     for c in candidates {
+        let both = match (&c.ideal, &c.robot) {
+            (Some(i), Some(r)) => format!(" {} | {} |", cell(i), cell(r)),
+            _ if for_robot => " | |".to_string(),
+            _ => String::new(),
+        };
         s.push_str(&format!(
-            "| {} | {} | {:.2} ({:.3}) | {:.2} ({:.3}) | {} |\n",
+            "| {} | {} | {} | {} |{both} {} |\n",
             c.checkpoint
                 .file_name()
                 .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
             c.updates,
-            100.0 * c.validation.success_rate,
-            c.validation.mean_collisions,
-            100.0 * c.selection.success_rate,
-            c.selection.mean_collisions,
+            cell(&c.validation),
+            cell(&c.selection),
             if c.chosen { "**yes**" } else { "" }
         ));
     }

@@ -1148,7 +1148,7 @@ fn ranking_and_selecting_for_a_robot_keep_the_worse_of_ideal_and_robot() {
         std::fs::copy(pretrained.join(f), ckpt.join(f)).unwrap();
     }
     let select = |conditions: &str| {
-        run_ok(eval_bin().arg("select").arg(&run).args([
+        let stdout = run_ok(eval_bin().arg("select").arg(&run).args([
             "--instances",
             "30",
             "--top",
@@ -1159,8 +1159,33 @@ fn ranking_and_selecting_for_a_robot_keep_the_worse_of_ideal_and_robot() {
         let meta: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(ckpt.join("meta.json")).unwrap())
                 .unwrap();
-        meta["final_score"].as_f64().unwrap()
+        let selection: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(run.join("selection.json")).unwrap())
+                .unwrap();
+        (
+            meta["final_score"].as_f64().unwrap(),
+            selection[0].clone(),
+            stdout,
+        )
     };
-    let (ideal, robot) = (select("ideal"), select("robot"));
+    let (ideal, alone, alone_out) = select("ideal");
+    let (robot, both, both_out) = select("robot");
     assert!(robot < ideal, "ideal {ideal}, robot {robot}");
+    // Selected for the robot, both scores are kept and shown beside the worse one.
+    let rate = |row: &serde_json::Value, k: &str| row[k]["success_rate"].as_f64().unwrap();
+    assert_eq!(rate(&both, "selection"), robot, "{both}");
+    assert_eq!(rate(&both, "ideal"), ideal, "{both}");
+    assert_eq!(
+        rate(&both, "selection"),
+        rate(&both, "ideal").min(rate(&both, "robot"))
+    );
+    assert!(
+        both_out.contains("ideal % (collisions) | robot % (collisions) |"),
+        "{both_out}"
+    );
+    assert!(
+        alone.get("robot").is_none() && alone.get("ideal").is_none(),
+        "{alone}"
+    );
+    assert!(!alone_out.contains("robot %"), "{alone_out}");
 }

@@ -383,7 +383,9 @@ impl RobotConditions {
             return Self::default();
         }
         let mut u = |x: f64| k * x * rng.random::<f64>();
-        let lidar_noise = fixed.lidar_noise.map(&mut u);
+        // A σ drawn at 0 is the LiDAR's own (reset keeps the larger): none says so, and an
+        // episode drawn at scale 0 then reads as the ideal robot it is.
+        let lidar_noise = fixed.lidar_noise.map(&mut u).filter(|s| *s > 0.0);
         let mut out = Self {
             beam_dropout: u(fixed.beam_dropout),
             odometry_drift: u(fixed.odometry_drift),

@@ -2,6 +2,7 @@
 //! mean action, log σ and sampled action (for the same noise) agree to 1e-5 on random
 //! inputs, for both presets' widths, at initial weights and after training steps.
 
+use deadend_common::config::learner::MatmulPrecision;
 use deadend_common::policy::{Policy, PolicyScratch, PolicyWeights};
 use deadend_learner::sac::{Sac, SacBatch, SacConfig};
 use tch::{Device, Kind, Tensor};
@@ -84,6 +85,9 @@ fn check(hidden: Vec<i64>) {
             device: deadend_learner::sac::DeviceChoice::Cpu,
             seed: 11,
             lr: 3e-3,
+            // The actors' policy multiplies in f32; `auto` picks bf16 on CPUs with bf16
+            // units, whose 8-bit products differ by about 2 %, not by a layout error.
+            matmul: MatmulPrecision::F32,
             ..Default::default()
         },
         45,

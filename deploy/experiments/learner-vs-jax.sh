@@ -6,8 +6,9 @@
 # batch 256, observation 46) in f32, `cargo bench -p deadend-learner --bench
 # sac_update`'s binary against learner/benches/jax_sac_step.py. JAX, flax and optax go
 # in a throwaway venv (JAX_VENV, default /tmp/jaxvenv), made here when missing: they are
-# no dependency of the project. Run from the repository root; every line it prints is
-# one timing.
+# no dependency of the project. MATMUL lists our precisions to time in each pair
+# (default "f32"; "f32 bf16" on a CPU with bf16 units, where `auto` takes bf16). Run
+# from the repository root; every line it prints is one timing.
 set -euo pipefail
 pairs=${1:-4}
 venv=${JAX_VENV:-/tmp/jaxvenv}
@@ -27,6 +28,8 @@ fi
 echo "ours: $bench"
 export XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 for _ in $(seq 1 "$pairs"); do
-    taskset -c 0 "$bench" --preset default --threads 1 --matmul f32 --seconds 4
+    for m in ${MATMUL:-f32}; do
+        taskset -c 0 "$bench" --preset default --threads 1 --matmul "$m" --seconds 4
+    done
     taskset -c 0 "$venv/bin/python" learner/benches/jax_sac_step.py --seconds 4
 done

@@ -22,6 +22,7 @@ use deadend_common::net::log_every::LogEvery;
 use deadend_common::net::metrics_http::MetricsServer;
 use deadend_common::net::transport::{Backend, Publisher, Subscriber, Topic, Transport};
 use deadend_common::policy::{Policy, PolicyScratch, PolicyWeights};
+use deadend_common::sim::privileged::PRIVILEGED_BYTES;
 use deadend_common::sim::vec_env::{EpisodeStats, VecEnv};
 use deadend_common::wire::episode_report::EpisodeReport;
 use deadend_common::wire::tier_announcement::TierAnnouncement;
@@ -182,6 +183,9 @@ struct Actor {
     scratch: PolicyScratch,
     flat_actions: Vec<f32>,
     actions: Vec<[f32; 2]>,
+    /// Each env's episode conditions as a record's privileged bytes, read before the step
+    /// (an env whose episode ends resets, and draws anew, inside it).
+    privileged: Vec<[u8; PRIVILEGED_BYTES]>,
     /// The policy version that chose this step's actions (0: random).
     acting_version: u64,
     /// The newest tier announcement followed: (incarnation, sequence).
@@ -308,6 +312,7 @@ impl Actor {
             scratch: PolicyScratch::default(),
             flat_actions: vec![0.0f32; n * ACTION_DIM],
             actions: vec![[0.0f32; 2]; n],
+            privileged: vec![[0; PRIVILEGED_BYTES]; n],
             acting_version: 0,
             tier_seq: None,
             bad_weights_log: LogEvery::default(),
@@ -479,6 +484,9 @@ impl Actor {
             // Episodes that start in this step draw from the ramp's ranges so far.
             self.venv.set_randomise_scale(c.ramp_scale(self.steps_done));
         }
+        for (p, env) in self.privileged.iter_mut().zip(self.venv.envs()) {
+            *p = env.privileged_conditions();
+        }
         let step = self.venv.step(&self.actions);
         self.clock.sim += t_sim.elapsed().as_secs_f64();
         for i in 0..n {
@@ -499,7 +507,7 @@ impl Actor {
                     next_obs,
                     terminated: step.terminated[i] as u8,
                     truncated: step.truncated[i] as u8,
-                    _pad: [0; 6],
+                    privileged: self.privileged[i],
                 },
                 &self.metrics,
                 stop,

@@ -19,7 +19,7 @@ RECORD = np.dtype([
     ("episode_id", "<u8"), ("policy_version", "<u8"), ("actor_id", "<u4"),
     ("env_id", "<u4"), ("step", "<u4"), ("obs", "<f4", 46), ("action", "<f4", 2),
     ("reward", "<f4"), ("next_obs", "<f4", 46), ("terminated", "u1"),
-    ("truncated", "u1"), ("pad", "u1", 6),
+    ("truncated", "u1"), ("privileged", "u1", 6),
 ])
 assert RECORD.itemsize == 416
 
@@ -30,8 +30,8 @@ def decode(batch: bytes):
         raise ValueError("not a deadend transition batch")
     version, obs_dim, action_dim, record_size = np.frombuffer(batch, "<u2", 4, 8)
     count, seq = np.frombuffer(batch, "<u4", 2, 16)
-    if (version, obs_dim, action_dim, record_size) != (3, 46, 2, 416):
-        raise ValueError(f"layout {version, obs_dim, action_dim, record_size} is not schema 3")
+    if version not in (3, 4) or (obs_dim, action_dim, record_size) != (46, 2, 416):
+        raise ValueError(f"layout {version, obs_dim, action_dim, record_size} is not schema 3 or 4")
     if len(batch) != HEADER + 416 * int(count):
         raise ValueError("length does not match the header's count")
     return int(seq), np.frombuffer(batch, RECORD, int(count), HEADER)

@@ -25,6 +25,7 @@ fn batch(n: i64) -> SacBatch {
         next_obs: Tensor::randn([n, 46], f),
         terminated: Tensor::zeros([n, 1], f),
         weights: None,
+        critic_inputs: None,
     }
 }
 

@@ -107,6 +107,10 @@ pub fn run(cfg: &DeadEndRun) -> anyhow::Result<DeadEndReport> {
     let mut obs = venv.reset().to_vec();
     // The networks take the layout's own inputs; observations are stored OBS_DIM wide.
     let dim = cfg.env.observation.dim();
+    anyhow::ensure!(
+        !cfg.sac.privileged_critic,
+        "privileged_critic needs the fleet's transitions, which carry the conditions: this in-process run has none"
+    );
     let mut sac = Sac::new(cfg.sac.clone(), dim, ACT_DIM);
     let mut version = 0u64;
     let mut policy = Policy::new(sac.policy_weights(version))?;

@@ -87,6 +87,10 @@ struct Buffer {
 }
 
 pub fn run(cfg: &PendulumRun) -> PendulumReport {
+    assert!(
+        !cfg.sac.privileged_critic,
+        "privileged_critic needs the fleet's transitions, which carry the conditions: this in-process run has none"
+    );
     let mut sac = Sac::new(cfg.sac.clone(), OBS_DIM, ACT_DIM);
     let mut version = 0u64;
     let mut policy = Policy::new(sac.policy_weights(version)).expect("fresh weights");

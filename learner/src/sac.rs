@@ -12,6 +12,7 @@ use crate::adam::Adam;
 use crate::precision::Matmul;
 use crate::twin_critic::TwinCritic;
 use deadend_common::policy::{Dense, LOG_STD_MAX, LOG_STD_MIN, PolicyWeights};
+use deadend_common::sim::privileged::PRIVILEGED_DIM;
 use tch::nn::{self, Module};
 use tch::{Device, Kind, Tensor};
 
@@ -36,6 +37,9 @@ pub struct SacBatch {
     /// Importance weights of prioritized replay; `None` for uniform replay (then no
     /// priorities are computed).
     pub weights: Option<Tensor>,
+    /// What the critics take in place of `obs` and `next_obs` with `privileged_critic`:
+    /// each observation followed by its episode's privileged inputs.
+    pub critic_inputs: Option<(Tensor, Tensor)>,
 }
 
 impl SacBatch {
@@ -63,6 +67,27 @@ impl SacBatch {
             next_obs: t(next_obs, next_obs.len() / n),
             terminated: t(terminated, 1),
             weights: weights.map(|w| t(w, 1)),
+            critic_inputs: None,
+        }
+    }
+
+    /// The critics' inputs, row-major `n × (obs + privileged)`, for a privileged critic.
+    pub fn with_critic_inputs(mut self, obs: &[f32], next_obs: &[f32]) -> Self {
+        let n = self.obs.size()[0];
+        let t = |x: &[f32]| {
+            Tensor::from_slice(x)
+                .view([n, x.len() as i64 / n])
+                .to_device(self.obs.device())
+        };
+        self.critic_inputs = Some((t(obs), t(next_obs)));
+        self
+    }
+
+    /// What the critics see of s and s′: the observations, or with privileged inputs those.
+    fn critic_views(&self) -> (&Tensor, &Tensor) {
+        match &self.critic_inputs {
+            Some((o, n)) => (o, n),
+            None => (&self.obs, &self.next_obs),
         }
     }
 }
@@ -195,8 +220,15 @@ impl Sac {
         let actor_vs = nn::VarStore::new(device);
         let matmul = Matmul::new(crate::precision::effective(cfg.matmul, device));
         let actor = Actor::new(actor_vs.root() / "actor", o, &cfg.hidden, a, matmul);
-        let critic = TwinCritic::with_matmul(device, o, &cfg.hidden, a, matmul);
-        let mut critic_target = TwinCritic::with_matmul(device, o, &cfg.hidden, a, matmul);
+        // An asymmetric actor-critic: the critics may also read the true conditions, which
+        // exist only in training; the actor, which runs on the robot, never does.
+        let c = o + if cfg.privileged_critic {
+            PRIVILEGED_DIM as i64
+        } else {
+            0
+        };
+        let critic = TwinCritic::with_matmul(device, c, &cfg.hidden, a, matmul);
+        let mut critic_target = TwinCritic::with_matmul(device, c, &cfg.hidden, a, matmul);
         critic_target
             .vs
             .copy(&critic.vs)
@@ -257,14 +289,20 @@ impl Sac {
         }
         let alpha = self.log_alpha.exp().detach();
         let batch = b.obs.size()[0] as f64;
+        assert_eq!(
+            b.critic_inputs.is_some(),
+            self.cfg.privileged_critic,
+            "a privileged critic takes batches with critic inputs, and only it"
+        );
+        let (critic_obs, critic_next_obs) = b.critic_views();
         // Critic target, without gradients.
         let y = tch::no_grad(|| {
             let (next_a, next_logp) = self.actor.sample(&b.next_obs);
-            let (q1t, q2t) = self.critic_target.q(&b.next_obs, &next_a);
+            let (q1t, q2t) = self.critic_target.q(critic_next_obs, &next_a);
             let soft = q1t.minimum(&q2t) - &alpha * next_logp;
             &b.rewards + (1.0 - &b.terminated) * self.cfg.gamma * soft
         });
-        let pass = self.critic.forward(&b.obs, &b.actions);
+        let pass = self.critic.forward(critic_obs, &b.actions);
         let [q1, q2] = &pass.q;
         let (e1, e2) = (q1 - &y, q2 - &y);
         // L_Q = Σ_j mean(w·e_j²),  ∂L_Q/∂Q_j = 2w·e_j/B
@@ -306,7 +344,7 @@ impl Sac {
             // The critics are only a path for gradients here: ∂L_π/∂ã through them by
             // hand, then ∇θ L_π = ∇θ mean(α log π) + Σ (∂L_π/∂ã)·∇θ ã by autograd.
             let (a, logp) = self.actor.sample(&b.obs);
-            let pass = self.critic.forward(&b.obs, &a.detach());
+            let pass = self.critic.forward(critic_obs, &a.detach());
             let [q1p, q2p] = &pass.q;
             let min_q = q1p.minimum(q2p);
             // ∂(−mean min_j Q_j)/∂Q_j = −[Q_j is the smaller]/B, a tie split in half

@@ -14,6 +14,7 @@ use deadend_common::net::metrics::RoleMetrics;
 use deadend_common::net::metrics_http::MetricsServer;
 use deadend_common::net::replay_client::{LearnerBatch, ReplayClient, ReplayClientConfig};
 use deadend_common::net::transport::{Publisher, Subscriber, Topic, Transport, TransportConfig};
+use deadend_common::sim::privileged::{self, PRIVILEGED_DIM};
 use deadend_common::wire::ACTION_DIM;
 use deadend_common::wire::WireMessage;
 use deadend_common::wire::validation_score::ValidationScore;
@@ -106,8 +107,15 @@ pub struct LearnerSummary {
 pub type ReadyHook = Box<dyn FnOnce(std::net::SocketAddr, u64) + Send>;
 
 /// A replay batch as the networks take it: each observation's first `dim` numbers (the
-/// layout's; records store them [`OBS_DIM`] wide).
-fn to_sac_batch(b: &LearnerBatch, dim: usize, prioritized: bool, device: tch::Device) -> SacBatch {
+/// layout's; records store them [`OBS_DIM`] wide), and with `privileged` the critics'
+/// inputs: each followed by its record's privileged conditions.
+fn to_sac_batch(
+    b: &LearnerBatch,
+    dim: usize,
+    prioritized: bool,
+    privileged: bool,
+    device: tch::Device,
+) -> SacBatch {
     debug_assert!(dim <= OBS_DIM);
     let n = b.records.len();
     let mut obs = Vec::with_capacity(n * dim);
@@ -124,7 +132,21 @@ fn to_sac_batch(b: &LearnerBatch, dim: usize, prioritized: bool, device: tch::De
         term.push(r.terminated as f32);
     }
     let weights = prioritized.then_some(&b.weights[..]);
-    SacBatch::from_slices(n, &obs, &act, &rew, &next, &term, weights, device)
+    let batch = SacBatch::from_slices(n, &obs, &act, &rew, &next, &term, weights, device);
+    if !privileged {
+        return batch;
+    }
+    let wide = dim + PRIVILEGED_DIM;
+    let (mut cobs, mut cnext) = (Vec::with_capacity(n * wide), Vec::with_capacity(n * wide));
+    for (i, r) in b.records.iter().enumerate() {
+        // s and s′ are of one episode: the same conditions beside both.
+        let p = privileged::inputs(r.privileged);
+        cobs.extend_from_slice(&obs[i * dim..(i + 1) * dim]);
+        cobs.extend_from_slice(&p);
+        cnext.extend_from_slice(&next[i * dim..(i + 1) * dim]);
+        cnext.extend_from_slice(&p);
+    }
+    batch.with_critic_inputs(&cobs, &cnext)
 }
 
 /// Trains until `stop` is set or `max_updates` is reached, then checkpoints.
@@ -261,6 +283,13 @@ impl Learner {
             cfg.observation.layout(),
             cfg.observation.dim()
         );
+        anyhow::ensure!(
+            sac.cfg.privileged_critic == cfg.sac.privileged_critic,
+            "the checkpoint's critics were trained with privileged_critic = {}, this config asks for {}: \
+             their inputs differ, so start a new run folder",
+            sac.cfg.privileged_critic,
+            cfg.sac.privileged_critic
+        );
         let transport = Transport::open(&cfg.transport)?;
         let client = ReplayClient::new(
             &transport,
@@ -339,6 +368,7 @@ impl Learner {
             batch,
             self.sac.obs_dim,
             prioritized,
+            self.sac.cfg.privileged_critic,
             self.sac.device,
         ));
         if prioritized {

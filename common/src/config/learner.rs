@@ -99,6 +99,11 @@ pub struct SacConfig {
     pub matmul: MatmulPrecision,
     /// Seed of libtorch's RNG (initial weights and actor noise) (0).
     pub seed: u64,
+    /// The critics also take the episode's true conditions (delay, lag, actuator limits,
+    /// body mismatch: `sim::privileged`), which actors write into each transition; the
+    /// actor network never does, so the policy stays on-board (false; the paper: no).
+    /// Fleet learners only; an asymmetric actor-critic for the robot's latency.
+    pub privileged_critic: bool,
 }
 
 impl Default for SacConfig {
@@ -121,6 +126,7 @@ impl Default for SacConfig {
             device: DeviceChoice::Auto,
             matmul: MatmulPrecision::Auto,
             seed: 0,
+            privileged_critic: false,
         }
     }
 }

@@ -221,6 +221,12 @@ impl DeadEndEnv {
         &self.episode
     }
 
+    /// The episode's conditions as the critic's privileged bytes (`sim::privileged`):
+    /// training-only, never part of an observation.
+    pub fn privileged_conditions(&self) -> [u8; crate::sim::privileged::PRIVILEGED_BYTES] {
+        crate::sim::privileged::encode(&self.episode, &self.cfg.robot)
+    }
+
     /// Scales the ranges randomised conditions draw from, from the next episode on.
     pub fn set_randomise_scale(&mut self, scale: f64) {
         self.randomise_scale = scale;
@@ -247,7 +253,11 @@ impl DeadEndEnv {
         self.episode = c;
         self.odometry = Odometry::new(self.pose, c.odometry_drift, &mut self.conditions_rng);
         // Drawn after the odometry error, so randomising the delay leaves that unchanged.
-        self.delay = ActuationDelay::new(c.draw_actuation_delay(&mut self.conditions_rng));
+        let delay = c.draw_actuation_delay(&mut self.conditions_rng);
+        self.delay = ActuationDelay::new(delay);
+        // The episode's record holds the delay it runs, also where only the delay is drawn.
+        self.episode.actuation_delay = delay;
+        self.episode.actuation_delay_max = 0;
         self.true_robot = c.true_robot(&self.cfg.robot);
         self.actuator = Actuator::new(self.true_robot, &c);
         let own = self.cfg.lidar.noise_std;

@@ -13,6 +13,7 @@ pub mod observation;
 pub mod obstacles;
 pub mod onboard;
 pub mod pendulum;
+pub mod privileged;
 pub mod reward;
 pub mod vec_env;
 pub(crate) mod wall_faces;

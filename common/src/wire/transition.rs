@@ -9,14 +9,20 @@
 
 use super::{HeaderError, WireMessage, le, read_header};
 use crate::sim::observation::OBS_DIM;
+use crate::sim::privileged::{self, PRIVILEGED_BYTES};
 
 /// Action dimension (v̂, δ̂).
 pub const ACTION_DIM: usize = 2;
 /// First eight bytes of every batch.
 pub const BATCH_MAGIC: [u8; 8] = *b"DEADTRNS";
 /// Bumped on any change of the header or record layout (2: the header carries the
-/// sender's batch sequence number; 3: observations 46 wide, for the contact variant).
-pub const SCHEMA_VERSION: u16 = 3;
+/// sender's batch sequence number; 3: observations 46 wide, for the contact variant;
+/// 4: the six bytes at offset 410, zero before, carry the episode's true conditions for a
+/// privileged critic).
+pub const SCHEMA_VERSION: u16 = 4;
+/// The oldest schema still read: 3's records are 4's with the condition bytes zero,
+/// which reads as "conditions unknown".
+pub const OLDEST_SCHEMA_VERSION: u16 = 3;
 
 /// One transition (s, a, r, s', terminated, truncated) with its provenance.
 // Pod: the derive checks at compile time that the layout has no implicit padding and
@@ -47,8 +53,9 @@ pub struct TransitionRecord {
     pub terminated: u8,
     /// 1 if the episode was cut by the step limit (offset 409).
     pub truncated: u8,
-    /// Zero (offset 410).
-    pub _pad: [u8; 6],
+    /// The episode's true conditions, training-only: what a privileged critic may see and
+    /// no policy does (`sim::privileged`; all zero: unknown, as in schema 3) (offset 410).
+    pub privileged: [u8; PRIVILEGED_BYTES],
 }
 
 /// Size of one record on the wire.
@@ -104,7 +111,7 @@ pub enum WireError {
     Truncated(usize),
     #[error("bad magic {0:?}: not a deadend transition batch")]
     BadMagic([u8; 8]),
-    #[error("schema version {found}, this build speaks {SCHEMA_VERSION}")]
+    #[error("schema version {found}, this build reads {OLDEST_SCHEMA_VERSION} to {SCHEMA_VERSION}")]
     SchemaVersion { found: u16 },
     #[error(
         "layout mismatch: peer sends obs {obs}, action {action}, record {record} bytes; expected obs {OBS_DIM}, action {ACTION_DIM}, record {RECORD_SIZE}"
@@ -142,8 +149,9 @@ pub enum RejectReason {
     /// Finite but far outside anything the simulator produces: an observation value
     /// beyond ±[`MAX_ABS_OBSERVATION`] or a reward beyond ±[`MAX_ABS_REWARD`].
     OutOfRange,
-    /// The six padding bytes at the record's end are not zero (a sender that does not
-    /// write this layout).
+    /// The six condition bytes at the record's end are neither all zero nor a known
+    /// encoding (a sender that does not write this layout). Named for schema 3, where
+    /// they were padding, so that dashboards keep their label.
     BadPadding,
 }
 
@@ -188,7 +196,7 @@ impl TransitionRecord {
             next_obs: [0.0; OBS_DIM],
             terminated: 0,
             truncated: 0,
-            _pad: [0; 6],
+            privileged: [0; PRIVILEGED_BYTES],
         }
     }
 
@@ -228,9 +236,9 @@ impl TransitionRecord {
     }
 
     /// Reads one record of a batch (`bytes.len() == RECORD_SIZE`) and checks it, its
-    /// padding bytes included: what a shard stores.
+    /// condition bytes included: what a shard stores.
     pub fn read_checked(bytes: &[u8]) -> Result<Self, RejectReason> {
-        if bytes[RECORD_SIZE - 6..].iter().any(|&b| b != 0) {
+        if !privileged::valid(&bytes[RECORD_SIZE - PRIVILEGED_BYTES..]) {
             return Err(RejectReason::BadPadding);
         }
         let r = Self::read_le(bytes);
@@ -241,12 +249,8 @@ impl TransitionRecord {
     pub fn write_to(&self, out: &mut [u8]) {
         assert_eq!(out.len(), RECORD_SIZE);
         #[cfg(target_endian = "little")]
-        {
-            let mut clean = *self;
-            clean._pad = [0; 6];
-            // On little-endian targets the memory image is the wire image.
-            out.copy_from_slice(bytemuck::bytes_of(&clean));
-        }
+        // On little-endian targets the memory image is the wire image.
+        out.copy_from_slice(bytemuck::bytes_of(self));
         #[cfg(not(target_endian = "little"))]
         {
             let mut v = Vec::with_capacity(RECORD_SIZE);
@@ -274,23 +278,16 @@ impl TransitionRecord {
         }
         out.push(self.terminated);
         out.push(self.truncated);
-        out.extend_from_slice(&[0u8; 6]);
+        out.extend_from_slice(&self.privileged);
     }
 
     /// Appends the wire images of `records` to `out`, each as [`Self::write_le`] writes
     /// it. On a little-endian machine the records' memory is that image (the layout is
-    /// `Pod`, its padding zero), so this is one copy: a shard's million records go out
+    /// `Pod`, without implicit padding), so this is one copy: a shard's million records go out
     /// in about a tenth of the time field-by-field writes take.
     pub fn extend_le(records: &[Self], out: &mut Vec<u8>) {
         #[cfg(target_endian = "little")]
-        {
-            let start = out.len();
-            out.extend_from_slice(bytemuck::cast_slice(records));
-            // Padding is zero on the wire whatever a record in memory holds there.
-            for image in out[start..].chunks_exact_mut(RECORD_SIZE) {
-                image[RECORD_SIZE - 6..].fill(0);
-            }
-        }
+        out.extend_from_slice(bytemuck::cast_slice(records));
         #[cfg(not(target_endian = "little"))]
         for r in records {
             r.write_le(out);
@@ -303,9 +300,7 @@ impl TransitionRecord {
         #[cfg(target_endian = "little")]
         {
             // Unaligned, because message buffers need not be.
-            let mut r: Self = bytemuck::pod_read_unaligned(bytes);
-            r._pad = [0; 6];
-            r
+            bytemuck::pod_read_unaligned(bytes)
         }
         #[cfg(not(target_endian = "little"))]
         Self::read_le_fields(bytes)
@@ -332,6 +327,7 @@ impl TransitionRecord {
         }
         r.terminated = bytes[408];
         r.truncated = bytes[409];
+        r.privileged.copy_from_slice(&bytes[410..RECORD_SIZE]);
         r
     }
 }
@@ -363,7 +359,13 @@ pub fn encode_batch_into(records: &[TransitionRecord], seq: u32, out: &mut [u8])
 
 /// Checks a batch's header and length; returns the header and the records' bytes.
 pub fn parse_batch(bytes: &[u8]) -> Result<(BatchHeader, &[u8]), WireError> {
-    read_header::<TransitionBatch>(bytes, HEADER_SIZE)?;
+    match read_header::<TransitionBatch>(bytes, HEADER_SIZE) {
+        Ok(()) => {}
+        // An older sender's records are this layout with the condition bytes zero.
+        Err(HeaderError::Version { found, .. })
+            if (OLDEST_SCHEMA_VERSION..SCHEMA_VERSION).contains(&found) => {}
+        Err(e) => return Err(e.into()),
+    }
     let header = BatchHeader {
         schema_version: le::u16_at(bytes, 8),
         obs_dim: le::u16_at(bytes, 10),
@@ -467,9 +469,9 @@ mod tests {
     }
 
     #[test]
-    fn records_extend_as_each_writes_itself_with_zero_padding() {
+    fn records_extend_as_each_writes_itself_with_their_condition_bytes() {
         let mut records: Vec<TransitionRecord> = (0..5).map(sample).collect();
-        records[2]._pad = [9; 6];
+        records[2].privileged = [1, 2, 1, 30, 50, 30];
         let mut each = vec![1u8, 2];
         for r in &records {
             r.write_le(&mut each);
@@ -477,11 +479,53 @@ mod tests {
         let mut all = vec![1u8, 2];
         TransitionRecord::extend_le(&records, &mut all);
         assert_eq!(all, each);
-        assert!(
-            all[2 + 3 * RECORD_SIZE - 6..2 + 3 * RECORD_SIZE]
-                .iter()
-                .all(|&b| b == 0)
+        assert_eq!(
+            &all[2 + 3 * RECORD_SIZE - 6..2 + 3 * RECORD_SIZE],
+            &[1, 2, 1, 30, 50, 30]
         );
+        assert_eq!(
+            TransitionRecord::read_le(&all[2 + 2 * RECORD_SIZE..2 + 3 * RECORD_SIZE]),
+            records[2]
+        );
+        assert_eq!(
+            TransitionRecord::read_le_fields(&all[2 + 2 * RECORD_SIZE..2 + 3 * RECORD_SIZE]),
+            records[2]
+        );
+    }
+
+    #[test]
+    fn a_schema_3_batch_is_still_read_with_its_conditions_unknown() {
+        let batch: Vec<_> = (0..3).map(sample).collect();
+        let mut bytes = encode_batch(&batch, 5);
+        bytes[8..10].copy_from_slice(&3u16.to_le_bytes());
+        let (header, body) = parse_batch(&bytes).unwrap();
+        assert_eq!(header.schema_version, 3);
+        let r = TransitionRecord::read_checked(&body[..RECORD_SIZE]).unwrap();
+        assert_eq!(privileged::inputs(r.privileged), [0.0; 6]);
+        bytes[8..10].copy_from_slice(&2u16.to_le_bytes());
+        assert!(matches!(
+            parse_batch(&bytes),
+            Err(WireError::SchemaVersion { found: 2 })
+        ));
+    }
+
+    #[test]
+    fn malformed_condition_bytes_are_refused() {
+        let mut r = sample(0);
+        let mut enc = Vec::new();
+        r.write_le(&mut enc);
+        assert!(TransitionRecord::read_checked(&enc).is_ok());
+        r.privileged = [0, 3, 0, 0, 0, 0];
+        enc.clear();
+        r.write_le(&mut enc);
+        assert_eq!(
+            TransitionRecord::read_checked(&enc),
+            Err(RejectReason::BadPadding)
+        );
+        r.privileged = [1, 3, 0, 0, 0, 0];
+        enc.clear();
+        r.write_le(&mut enc);
+        assert_eq!(TransitionRecord::read_checked(&enc), Ok(r));
     }
 
     #[test]

@@ -436,3 +436,29 @@ fn a_seed_path_stops_proving_an_extreme_instance_for_a_much_wider_true_body() {
         assert!(!seed_path_fits(s, &with(0.2)), "{}", s.id);
     }
 }
+
+#[test]
+fn an_episode_reports_the_conditions_it_runs_as_the_critics_privileged_bytes() {
+    // The delay-randomised variant draws only the delay, apart from the other draws:
+    // the bytes hold the drawn delay, which is what the robot runs.
+    let mut env = env_with(RobotConditions {
+        actuation_delay: 0,
+        actuation_delay_max: 3,
+        steering_lag: 1,
+        ..RobotConditions::default()
+    });
+    let mut delays = std::collections::BTreeSet::new();
+    for seed in 0..40 {
+        env.reset(seed);
+        let b = env.privileged_conditions();
+        assert_eq!(b[0], 1, "known");
+        assert_eq!(b[2], 1, "the lag");
+        assert_eq!(u32::from(b[1]), env.episode_conditions().actuation_delay);
+        delays.insert(b[1]);
+    }
+    assert_eq!(delays.into_iter().collect::<Vec<_>>(), [0, 1, 2, 3]);
+    // The ideal robot: known, every condition zero.
+    let mut ideal = env_with(RobotConditions::default());
+    ideal.reset(0);
+    assert_eq!(ideal.privileged_conditions(), [1, 0, 0, 0, 0, 0]);
+}

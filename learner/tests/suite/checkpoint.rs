@@ -22,6 +22,7 @@ fn batches() -> Vec<SacBatch> {
             next_obs: Tensor::randn([32, 5], f),
             terminated: Tensor::zeros([32, 1], f),
             weights: None,
+            critic_inputs: None,
         })
         .collect()
 }

@@ -15,6 +15,7 @@ fn batch() -> SacBatch {
         next_obs: Tensor::randn([32, 5], f),
         terminated: Tensor::zeros([32, 1], f),
         weights: None,
+        critic_inputs: None,
     }
 }
 

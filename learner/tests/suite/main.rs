@@ -7,5 +7,6 @@ mod learnability;
 mod lr_schedule;
 mod pendulum;
 mod policy_parity;
+mod privileged_critic;
 mod probe_binary;
 mod train_service;

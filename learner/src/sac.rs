@@ -71,15 +71,18 @@ impl SacBatch {
         }
     }
 
-    /// The critics' inputs, row-major `n × (obs + privileged)`, for a privileged critic.
-    pub fn with_critic_inputs(mut self, obs: &[f32], next_obs: &[f32]) -> Self {
+    /// The critics' inputs for a privileged critic: each observation and next observation
+    /// followed by its episode's privileged inputs (`conditions`, row-major
+    /// `n × PRIVILEGED_DIM`; s and s′ are of one episode, so both take the same row).
+    pub fn with_privileged(mut self, conditions: &[f32]) -> Self {
         let n = self.obs.size()[0];
-        let t = |x: &[f32]| {
-            Tensor::from_slice(x)
-                .view([n, x.len() as i64 / n])
-                .to_device(self.obs.device())
-        };
-        self.critic_inputs = Some((t(obs), t(next_obs)));
+        let p = Tensor::from_slice(conditions)
+            .view([n, PRIVILEGED_DIM as i64])
+            .to_device(self.obs.device());
+        self.critic_inputs = Some((
+            Tensor::cat(&[&self.obs, &p], 1),
+            Tensor::cat(&[&self.next_obs, &p], 1),
+        ));
         self
     }
 

@@ -14,7 +14,7 @@ use deadend_common::net::metrics::RoleMetrics;
 use deadend_common::net::metrics_http::MetricsServer;
 use deadend_common::net::replay_client::{LearnerBatch, ReplayClient, ReplayClientConfig};
 use deadend_common::net::transport::{Publisher, Subscriber, Topic, Transport, TransportConfig};
-use deadend_common::sim::privileged::{self, PRIVILEGED_DIM};
+use deadend_common::sim::privileged;
 use deadend_common::wire::ACTION_DIM;
 use deadend_common::wire::WireMessage;
 use deadend_common::wire::validation_score::ValidationScore;
@@ -136,17 +136,12 @@ fn to_sac_batch(
     if !privileged {
         return batch;
     }
-    let wide = dim + PRIVILEGED_DIM;
-    let (mut cobs, mut cnext) = (Vec::with_capacity(n * wide), Vec::with_capacity(n * wide));
-    for (i, r) in b.records.iter().enumerate() {
-        // s and s′ are of one episode: the same conditions beside both.
-        let p = privileged::inputs(r.privileged);
-        cobs.extend_from_slice(&obs[i * dim..(i + 1) * dim]);
-        cobs.extend_from_slice(&p);
-        cnext.extend_from_slice(&next[i * dim..(i + 1) * dim]);
-        cnext.extend_from_slice(&p);
-    }
-    batch.with_critic_inputs(&cobs, &cnext)
+    let conditions: Vec<f32> = b
+        .records
+        .iter()
+        .flat_map(|r| privileged::inputs(r.privileged))
+        .collect();
+    batch.with_privileged(&conditions)
 }
 
 /// Trains until `stop` is set or `max_updates` is reached, then checkpoints.

@@ -142,6 +142,8 @@ pub struct DeadEndEnv {
     normal: StandardNormal32,
     /// This episode's conditions (a draw of `cfg.conditions` when they randomise).
     episode: RobotConditions,
+    /// `episode` as the critic's privileged bytes.
+    privileged: [u8; crate::sim::privileged::PRIVILEGED_BYTES],
     /// The randomised ranges' scale for the next draws ([`RobotConditions::ramp_scale`]).
     randomise_scale: f64,
     /// The robot the simulator moves: the assumed `cfg.robot` unless the body mismatches.
@@ -168,6 +170,7 @@ impl DeadEndEnv {
             dynamics_rng: Xoshiro256PlusPlus::seed_from_u64(0),
             normal: StandardNormal32::default(),
             episode: cfg.conditions,
+            privileged: crate::sim::privileged::encode(&cfg.conditions, &cfg.robot),
             randomise_scale: 1.0,
             true_robot: cfg.conditions.true_robot(&cfg.robot),
             actuator: Actuator::new(cfg.conditions.true_robot(&cfg.robot), &cfg.conditions),
@@ -224,7 +227,7 @@ impl DeadEndEnv {
     /// The episode's conditions as the critic's privileged bytes (`sim::privileged`):
     /// training-only, never part of an observation.
     pub fn privileged_conditions(&self) -> [u8; crate::sim::privileged::PRIVILEGED_BYTES] {
-        crate::sim::privileged::encode(&self.episode, &self.cfg.robot)
+        self.privileged
     }
 
     /// Scales the ranges randomised conditions draw from, from the next episode on.
@@ -258,6 +261,8 @@ impl DeadEndEnv {
         // The episode's record holds the delay it runs, also where only the delay is drawn.
         self.episode.actuation_delay = delay;
         self.episode.actuation_delay_max = 0;
+        // Encoded once an episode: actors read it every step.
+        self.privileged = crate::sim::privileged::encode(&self.episode, &self.cfg.robot);
         self.true_robot = c.true_robot(&self.cfg.robot);
         self.actuator = Actuator::new(self.true_robot, &c);
         let own = self.cfg.lidar.noise_std;

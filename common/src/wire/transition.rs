@@ -327,7 +327,8 @@ impl TransitionRecord {
         }
         r.terminated = bytes[408];
         r.truncated = bytes[409];
-        r.privileged.copy_from_slice(&bytes[410..RECORD_SIZE]);
+        r.privileged
+            .copy_from_slice(&bytes[RECORD_SIZE - PRIVILEGED_BYTES..]);
         r
     }
 }

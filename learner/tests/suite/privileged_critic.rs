@@ -43,9 +43,8 @@ fn batch(privileged: bool) -> SacBatch {
     let mut p = Tensor::zeros([N, PRIVILEGED_DIM as i64], f);
     p = p.index_fill(1, &Tensor::from_slice(&[0i64]), 1.0);
     p.narrow(1, 1, 1).copy_(&delayed);
-    let wide = Tensor::cat(&[&obs, &p], 1);
-    let flat = Vec::<f32>::try_from(wide.flatten(0, -1)).unwrap();
-    b.with_critic_inputs(&flat, &flat)
+    let flat = Vec::<f32>::try_from(p.flatten(0, -1)).unwrap();
+    b.with_privileged(&flat)
 }
 
 fn sac(privileged: bool) -> Sac {

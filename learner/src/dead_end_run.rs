@@ -109,7 +109,7 @@ pub fn run(cfg: &DeadEndRun) -> anyhow::Result<DeadEndReport> {
     let dim = cfg.env.observation.dim();
     anyhow::ensure!(
         !cfg.sac.privileged_critic,
-        "privileged_critic needs the fleet's transitions, which carry the conditions: this in-process run has none"
+        crate::sac::IN_PROCESS_HAS_NO_CONDITIONS
     );
     let mut sac = Sac::new(cfg.sac.clone(), dim, ACT_DIM);
     let mut version = 0u64;

@@ -89,7 +89,8 @@ struct Buffer {
 pub fn run(cfg: &PendulumRun) -> PendulumReport {
     assert!(
         !cfg.sac.privileged_critic,
-        "privileged_critic needs the fleet's transitions, which carry the conditions: this in-process run has none"
+        "{}",
+        crate::sac::IN_PROCESS_HAS_NO_CONDITIONS
     );
     let mut sac = Sac::new(cfg.sac.clone(), OBS_DIM, ACT_DIM);
     let mut version = 0u64;

@@ -42,6 +42,9 @@ pub struct SacBatch {
     pub critic_inputs: Option<(Tensor, Tensor)>,
 }
 
+/// Why an in-process run (no fleet, no transition records) refuses `privileged_critic`.
+pub(crate) const IN_PROCESS_HAS_NO_CONDITIONS: &str = "privileged_critic needs the fleet's transitions, which carry the conditions: this in-process run has none";
+
 impl SacBatch {
     /// From row-major host arrays of `n` transitions.
     #[allow(clippy::too_many_arguments)]

@@ -14,7 +14,7 @@ use deadend_common::net::metrics::RoleMetrics;
 use deadend_common::net::metrics_http::MetricsServer;
 use deadend_common::net::replay_client::{LearnerBatch, ReplayClient, ReplayClientConfig};
 use deadend_common::net::transport::{Publisher, Subscriber, Topic, Transport, TransportConfig};
-use deadend_common::sim::privileged;
+use deadend_common::sim::privileged::{self, PRIVILEGED_DIM};
 use deadend_common::wire::ACTION_DIM;
 use deadend_common::wire::WireMessage;
 use deadend_common::wire::validation_score::ValidationScore;
@@ -123,6 +123,7 @@ fn to_sac_batch(
     let mut act = Vec::with_capacity(n * ACTION_DIM);
     let mut rew = Vec::with_capacity(n);
     let mut term = Vec::with_capacity(n);
+    let mut conditions = Vec::with_capacity(if privileged { n * PRIVILEGED_DIM } else { 0 });
     for r in &b.records {
         obs.extend_from_slice(&r.obs[..dim]);
         next.extend_from_slice(&r.next_obs[..dim]);
@@ -130,18 +131,17 @@ fn to_sac_batch(
         rew.push(r.reward);
         // Truncated episodes still bootstrap; only real ends stop the return.
         term.push(r.terminated as f32);
+        if privileged {
+            conditions.extend_from_slice(&privileged::inputs(r.privileged));
+        }
     }
     let weights = prioritized.then_some(&b.weights[..]);
     let batch = SacBatch::from_slices(n, &obs, &act, &rew, &next, &term, weights, device);
-    if !privileged {
-        return batch;
+    if privileged {
+        batch.with_privileged(&conditions)
+    } else {
+        batch
     }
-    let conditions: Vec<f32> = b
-        .records
-        .iter()
-        .flat_map(|r| privileged::inputs(r.privileged))
-        .collect();
-    batch.with_privileged(&conditions)
 }
 
 /// Trains until `stop` is set or `max_updates` is reached, then checkpoints.

@@ -3,6 +3,7 @@
 //! prove libtorch is installed and loadable.
 
 pub mod adam;
+mod batch;
 pub mod checkpoint;
 pub mod dead_end_run;
 pub mod fused;

@@ -3,18 +3,17 @@
 //! shards sample by priority, broadcasts the actor's weights with a rising policy
 //! version every `publish_every` updates, exports metrics and checkpoints.
 
+use crate::batch::to_sac_batch;
 use crate::checkpoint;
-use crate::sac::{Sac, SacBatch, UpdateStats};
+use crate::sac::{Sac, UpdateStats};
 use crate::thread_tuning::{ThreadTrial, ThreadTuner};
 use anyhow::Context;
-use deadend_common::OBS_DIM;
 use deadend_common::net::checkpoint_retention::{Retention, TRAINED_S};
 use deadend_common::net::checkpoint_store;
 use deadend_common::net::metrics::RoleMetrics;
 use deadend_common::net::metrics_http::MetricsServer;
 use deadend_common::net::replay_client::{LearnerBatch, ReplayClient, ReplayClientConfig};
 use deadend_common::net::transport::{Publisher, Subscriber, Topic, Transport, TransportConfig};
-use deadend_common::sim::privileged::{self, PRIVILEGED_DIM};
 use deadend_common::wire::ACTION_DIM;
 use deadend_common::wire::WireMessage;
 use deadend_common::wire::validation_score::ValidationScore;
@@ -105,44 +104,6 @@ pub struct LearnerSummary {
 
 /// Called when the learner is up: the metrics address and the update count it starts at.
 pub type ReadyHook = Box<dyn FnOnce(std::net::SocketAddr, u64) + Send>;
-
-/// A replay batch as the networks take it: each observation's first `dim` numbers (the
-/// layout's; records store them [`OBS_DIM`] wide), and with `privileged` the critics'
-/// inputs: each followed by its record's privileged conditions.
-fn to_sac_batch(
-    b: &LearnerBatch,
-    dim: usize,
-    prioritized: bool,
-    privileged: bool,
-    device: tch::Device,
-) -> SacBatch {
-    debug_assert!(dim <= OBS_DIM);
-    let n = b.records.len();
-    let mut obs = Vec::with_capacity(n * dim);
-    let mut next = Vec::with_capacity(n * dim);
-    let mut act = Vec::with_capacity(n * ACTION_DIM);
-    let mut rew = Vec::with_capacity(n);
-    let mut term = Vec::with_capacity(n);
-    let mut conditions = Vec::with_capacity(if privileged { n * PRIVILEGED_DIM } else { 0 });
-    for r in &b.records {
-        obs.extend_from_slice(&r.obs[..dim]);
-        next.extend_from_slice(&r.next_obs[..dim]);
-        act.extend_from_slice(&r.action);
-        rew.push(r.reward);
-        // Truncated episodes still bootstrap; only real ends stop the return.
-        term.push(r.terminated as f32);
-        if privileged {
-            conditions.extend_from_slice(&privileged::inputs(r.privileged));
-        }
-    }
-    let weights = prioritized.then_some(&b.weights[..]);
-    let batch = SacBatch::from_slices(n, &obs, &act, &rew, &next, &term, weights, device);
-    if privileged {
-        batch.with_privileged(&conditions)
-    } else {
-        batch
-    }
-}
 
 /// Trains until `stop` is set or `max_updates` is reached, then checkpoints.
 pub fn run(
@@ -285,6 +246,13 @@ impl Learner {
             sac.cfg.privileged_critic,
             cfg.sac.privileged_critic
         );
+        anyhow::ensure!(
+            sac.cfg.privileged_hidden == cfg.sac.privileged_hidden,
+            "the checkpoint's critics were trained with privileged_hidden = {:?}, this config asks for {:?}: \
+             their inputs differ, so start a new run folder",
+            sac.cfg.privileged_hidden,
+            cfg.sac.privileged_hidden
+        );
         let transport = Transport::open(&cfg.transport)?;
         let client = ReplayClient::new(
             &transport,
@@ -363,7 +331,10 @@ impl Learner {
             batch,
             self.sac.obs_dim,
             prioritized,
-            self.sac.cfg.privileged_critic,
+            self.sac
+                .cfg
+                .privileged_critic
+                .then_some(&self.sac.cfg.privileged_hidden[..]),
             self.sac.device,
         ));
         if prioritized {

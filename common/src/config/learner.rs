@@ -6,6 +6,7 @@
 use super::transport::{TransportConfig, ZenohConfig};
 use super::{ConfigError, DEFAULT_METRICS_ADDR};
 use crate::sim::observation::Variant;
+use crate::sim::privileged::PrivilegedInput;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -104,6 +105,11 @@ pub struct SacConfig {
     /// actor network never does, so the policy stays on-board (false; the paper: no).
     /// Fleet learners only; an asymmetric actor-critic for the robot's latency.
     pub privileged_critic: bool,
+    /// Privileged inputs the critics read as 0, the ideal robot's value, whatever the
+    /// episode ran under: any of "delay", "lag", "lock", "acceleration", "mismatch"
+    /// ([]: all seen). With `privileged_critic` only; an ablation of which condition the
+    /// privileged critic's gains and losses come from.
+    pub privileged_hidden: Vec<PrivilegedInput>,
 }
 
 impl Default for SacConfig {
@@ -127,6 +133,7 @@ impl Default for SacConfig {
             matmul: MatmulPrecision::Auto,
             seed: 0,
             privileged_critic: false,
+            privileged_hidden: Vec::new(),
         }
     }
 }
@@ -300,6 +307,11 @@ impl LearnerConfig {
             }
             _ => {}
         }
+        if !self.sac.privileged_hidden.is_empty() && !self.sac.privileged_critic {
+            return bad(
+                "sac.privileged_hidden hides inputs of the privileged critic: it needs sac.privileged_critic = true",
+            );
+        }
         Ok(())
     }
 }
@@ -346,5 +358,34 @@ mod tests {
         assert!(e.contains("lr_decay_updates ≥ 1"), "{e}");
         with(Some(1e-4), 100).validate().unwrap();
         with(None, 0).validate().unwrap();
+    }
+
+    #[test]
+    fn hidden_privileged_inputs_need_the_privileged_critic_and_known_names() {
+        let with = |privileged_critic| LearnerConfig {
+            sac: SacConfig {
+                privileged_critic,
+                privileged_hidden: vec![PrivilegedInput::Delay],
+                ..SacConfig::default()
+            },
+            ..LearnerConfig::default()
+        };
+        let e = with(false).validate().unwrap_err().to_string();
+        assert!(
+            e.contains("privileged_hidden") && e.contains("privileged_critic"),
+            "{e}"
+        );
+        with(true).validate().unwrap();
+        let read: SacConfig =
+            toml::from_str("privileged_critic = true\nprivileged_hidden = [\"delay\", \"lag\"]")
+                .unwrap();
+        assert_eq!(
+            read.privileged_hidden,
+            vec![PrivilegedInput::Delay, PrivilegedInput::Lag]
+        );
+        let e = toml::from_str::<SacConfig>("privileged_hidden = [\"latency\"]")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("latency") && e.contains("delay"), "{e}");
     }
 }

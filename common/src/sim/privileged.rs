@@ -54,6 +54,49 @@ pub fn inputs(b: [u8; PRIVILEGED_BYTES]) -> [f32; PRIVILEGED_DIM] {
     ]
 }
 
+/// One of the critic's privileged inputs after the "known" flag, by what it measures:
+/// the names a config uses to hide some of them (`privileged_hidden`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PrivilegedInput {
+    /// The actuation delay, periods.
+    Delay,
+    /// The steering lag, periods.
+    Lag,
+    /// The steering's time to full lock (its slew limit).
+    Lock,
+    /// The time from rest to full speed (the acceleration limit).
+    Acceleration,
+    /// The body mismatch.
+    Mismatch,
+}
+
+impl PrivilegedInput {
+    /// Its position in [`inputs`]' array.
+    pub fn index(self) -> usize {
+        match self {
+            PrivilegedInput::Delay => 1,
+            PrivilegedInput::Lag => 2,
+            PrivilegedInput::Lock => 3,
+            PrivilegedInput::Acceleration => 4,
+            PrivilegedInput::Mismatch => 5,
+        }
+    }
+}
+
+/// [`inputs`] with each of `hidden` read as 0, the ideal robot's value: a critic that
+/// knows every condition but those (an ablation of which input does what).
+pub fn inputs_hiding(
+    b: [u8; PRIVILEGED_BYTES],
+    hidden: &[PrivilegedInput],
+) -> [f32; PRIVILEGED_DIM] {
+    let mut x = inputs(b);
+    for h in hidden {
+        x[h.index()] = 0.0;
+    }
+    x
+}
+
 /// Whether six record bytes are a valid encoding: unknown (all zero) or known.
 pub fn valid(b: &[u8]) -> bool {
     match b.first() {
@@ -99,6 +142,35 @@ mod tests {
             "unknown with values is malformed"
         );
         assert!(!valid(&[2, 0, 0, 0, 0, 0]), "a flag other than 0 or 1");
+    }
+
+    #[test]
+    fn a_hidden_input_reads_as_the_ideal_robots_and_the_others_stay() {
+        let robot = RobotSpec::default();
+        let c = RobotConditions::profile("robot").expect("the robot profile");
+        let b = encode(&c, &robot);
+        let all = inputs(b);
+        let no_delay = inputs_hiding(b, &[PrivilegedInput::Delay]);
+        assert_eq!(no_delay[1], 0.0);
+        assert_eq!(all[1], 1.0);
+        for i in [0, 2, 3, 4, 5] {
+            assert_eq!(no_delay[i], all[i], "input {i} kept");
+        }
+        let two = inputs_hiding(b, &[PrivilegedInput::Lag, PrivilegedInput::Mismatch]);
+        assert_eq!((two[1], two[2], two[5]), (all[1], 0.0, 0.0));
+        assert_eq!(inputs_hiding(b, &[]), all);
+        // Each name hides its own position, and no two share one.
+        let every = [
+            PrivilegedInput::Delay,
+            PrivilegedInput::Lag,
+            PrivilegedInput::Lock,
+            PrivilegedInput::Acceleration,
+            PrivilegedInput::Mismatch,
+        ];
+        let mut seen: Vec<usize> = every.iter().map(|h| h.index()).collect();
+        seen.sort_unstable();
+        assert_eq!(seen, vec![1, 2, 3, 4, 5]);
+        assert_eq!(inputs_hiding(b, &every), [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
     }
 
     #[test]

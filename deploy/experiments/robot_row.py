@@ -19,7 +19,10 @@ def updates(run):
         with open(os.path.join(run, 'run', 'summary.json')) as f:
             s = json.load(f)
     except OSError:
-        return '–'
+        # An at-updates.sh folder: no summary, its newest linked checkpoint instead.
+        steps = [int(d[5:]) for d in os.listdir(os.path.join(run, 'run', 'learner'))
+                 if d.startswith('step-')] if os.path.isdir(os.path.join(run, 'run', 'learner')) else []
+        return f'≤ {max(steps):,}' if steps else '–'
     u = s.get('updates')
     return f'{u:,}' if isinstance(u, int) else '–'
 
@@ -95,7 +98,7 @@ def main(names):
     print('| ' + ' | '.join(COLUMNS) + ' |')
     print('|' + '---|' * len(COLUMNS))
     for n in names:
-        if not re.fullmatch(r'[\w.-]+', n):
+        if not re.fullmatch(r'[\w.-]+(/at-\d+)?', n):
             sys.exit(f'{n!r}: not a run name under runs/exp')
         print('| ' + ' | '.join(row(n)) + ' |')
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # deploy/experiments/at-updates.sh NAME UPDATES: a finished real-robot run (issue 37) scored
 # as if it had stopped at UPDATES learner updates, for comparing runs whose learners ran at
-# different speeds: runs/exp/NAME/at-UPDATES/learner links the run's checkpoints of at most
+# different speeds: runs/exp/NAME/at-UPDATES/run/learner links the run's checkpoints of at most
 # UPDATES updates, and robot-finish.sh's selection, benchmarks and sweeps run on that folder
 # (the selection's top 5 by validation among them; report only, as there). BIN names the
 # binaries (default target/release). Then `python3 deploy/experiments/robot_row.py

@@ -6,6 +6,7 @@ benchmark on the ideal robot and under the `robot` profile (success %, collision
 the sweep slice's values the study's tables quote. Reads files only; prints a Markdown
 table (a missing file gives a dash, so a run still finishing prints what it has)."""
 import csv
+import glob
 import json
 import os
 import re
@@ -20,8 +21,8 @@ def updates(run):
             s = json.load(f)
     except OSError:
         # An at-updates.sh folder: no summary, its newest linked checkpoint instead.
-        steps = [int(d[5:]) for d in os.listdir(os.path.join(run, 'run', 'learner'))
-                 if d.startswith('step-')] if os.path.isdir(os.path.join(run, 'run', 'learner')) else []
+        linked = glob.glob(os.path.join(run, 'run', 'learner', 'step-*'))
+        steps = [int(os.path.basename(d)[len('step-'):]) for d in linked]
         return f'≤ {max(steps):,}' if steps else '–'
     u = s.get('updates')
     return f'{u:,}' if isinstance(u, int) else '–'

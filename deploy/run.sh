@@ -2,7 +2,7 @@
 # The main job: generate and verify the held-out benchmark (5 × 180 instances, SVGs,
 # Gazebo worlds) into runs/benchmark; train with the local fleet of deploy/local.toml
 # (2 shards, the learner, 2 actors, the checkpoint evaluator) from an empty run folder
-# until its budget is spent (30 minutes); then choose the best checkpoint (the top five
+# until its budget is spent (4.8 M env steps, at most 30 minutes); then choose the best checkpoint (the top five
 # by the evaluator's validation score, scored again on a larger training-stream slice;
 # never by the benchmark) and evaluate it against the baselines on the benchmark and
 # print the table, then the same under the `robot` profile.

@@ -28,10 +28,12 @@ budget=$(sed -n '/^\[budget\]/,/^\[/s/^seconds = \([0-9]*\).*/\1/p' "$cfg" | hea
 budget=${budget:-1800}
 git rev-parse HEAD > "$dir/commit.txt"
 git diff --stat >> "$dir/commit.txt"
+# The clock alone ends a chaos run (`--env-steps none`): the resumed fleet counts its env
+# steps afresh, and the kills cost time, not data.
 fleet() {
-    echo "$bin/deadend-fleet run --config $cfg --run-dir $run --no-progress --chaos $seed --seed $seed --seconds $1" >> "$dir/command.txt"
+    echo "$bin/deadend-fleet run --config $cfg --run-dir $run --no-progress --chaos $seed --seed $seed --env-steps none --seconds $1" >> "$dir/command.txt"
     "$bin/deadend-fleet" run --config "$cfg" --run-dir "$run" --no-progress \
-        --chaos "$seed" --seed "$seed" --seconds "$1" >> "$dir/fleet.log" 2>&1 &
+        --chaos "$seed" --seed "$seed" --env-steps none --seconds "$1" >> "$dir/fleet.log" 2>&1 &
     pid=$!
 }
 # The run's own clock: the newest progress sample's t (a resumed run goes on from it).

@@ -239,19 +239,20 @@ impl Learner {
             cfg.observation.layout(),
             cfg.observation.dim()
         );
+        // What the critics take in beside the observation: the privileged flag and the
+        // inputs hidden from them, compared as one.
+        let critic_inputs = |c: &deadend_common::config::learner::SacConfig| {
+            (c.privileged_critic, c.privileged_hidden.clone())
+        };
+        let (trained, asked) = (critic_inputs(&sac.cfg), critic_inputs(&cfg.sac));
         anyhow::ensure!(
-            sac.cfg.privileged_critic == cfg.sac.privileged_critic,
-            "the checkpoint's critics were trained with privileged_critic = {}, this config asks for {}: \
-             their inputs differ, so start a new run folder",
-            sac.cfg.privileged_critic,
-            cfg.sac.privileged_critic
-        );
-        anyhow::ensure!(
-            sac.cfg.privileged_hidden == cfg.sac.privileged_hidden,
-            "the checkpoint's critics were trained with privileged_hidden = {:?}, this config asks for {:?}: \
-             their inputs differ, so start a new run folder",
-            sac.cfg.privileged_hidden,
-            cfg.sac.privileged_hidden
+            trained == asked,
+            "the checkpoint's critics were trained with privileged_critic = {}, privileged_hidden = {:?}; \
+             this config asks for {}, {:?}: their inputs differ, so start a new run folder",
+            trained.0,
+            trained.1,
+            asked.0,
+            asked.1
         );
         let transport = Transport::open(&cfg.transport)?;
         let client = ReplayClient::new(

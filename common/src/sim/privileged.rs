@@ -27,31 +27,41 @@ fn quantise(x: f64, unit: f64) -> u8 {
 pub fn encode(c: &RobotConditions, robot: &RobotSpec) -> [u8; PRIVILEGED_BYTES] {
     // t = swing / rate: the sweep's own axes, and 0 for an instant actuator.
     let time = |swing: f64, rate: f64| if rate > 0.0 { swing / rate } else { 0.0 };
-    [
-        1,
-        c.actuation_delay.min(255) as u8,
-        c.steering_lag.min(255) as u8,
-        quantise(time(robot.max_steer, c.steering_slew), 0.01),
-        quantise(time(robot.max_speed, c.accel_limit), 0.02),
-        quantise(c.body_mismatch, 0.001),
-    ]
+    let mut b = [0; PRIVILEGED_BYTES];
+    b[0] = 1;
+    for i in PrivilegedInput::ALL {
+        b[i.index()] = match i {
+            PrivilegedInput::Delay => c.actuation_delay.min(255) as u8,
+            PrivilegedInput::Lag => c.steering_lag.min(255) as u8,
+            PrivilegedInput::Lock => quantise(time(robot.max_steer, c.steering_slew), 0.01),
+            PrivilegedInput::Acceleration => quantise(time(robot.max_speed, c.accel_limit), 0.02),
+            PrivilegedInput::Mismatch => quantise(c.body_mismatch, 0.001),
+        };
+    }
+    b
 }
 
 /// What the critic takes from a record's six bytes, each scaled to about [0, 1] at the
 /// `robot` profile's values: known, delay / 2, lag, lock time / 0.3 s, rest to full speed
 /// / 1 s, mismatch / 3 %. Unknown conditions (schema 3 records) read as all zero.
 pub fn inputs(b: [u8; PRIVILEGED_BYTES]) -> [f32; PRIVILEGED_DIM] {
+    let mut x = [0.0; PRIVILEGED_DIM];
     if b[0] == 0 {
-        return [0.0; PRIVILEGED_DIM];
+        return x;
     }
-    [
-        1.0,
-        f32::from(b[1]) / 2.0,
-        f32::from(b[2]),
-        f32::from(b[3]) * 0.01 / 0.3,
-        f32::from(b[4]) * 0.02,
-        f32::from(b[5]) * 0.001 / 0.03,
-    ]
+    x[0] = 1.0;
+    // Each input at its byte's position: the layout of [`encode`], in one place.
+    for i in PrivilegedInput::ALL {
+        let byte = f32::from(b[i.index()]);
+        x[i.index()] = match i {
+            PrivilegedInput::Delay => byte / 2.0,
+            PrivilegedInput::Lag => byte,
+            PrivilegedInput::Lock => byte * 0.01 / 0.3,
+            PrivilegedInput::Acceleration => byte * 0.02,
+            PrivilegedInput::Mismatch => byte * 0.001 / 0.03,
+        };
+    }
+    x
 }
 
 /// One of the critic's privileged inputs after the "known" flag, by what it measures:
@@ -72,7 +82,16 @@ pub enum PrivilegedInput {
 }
 
 impl PrivilegedInput {
-    /// Its position in [`inputs`]' array.
+    /// Every input, in their order in [`inputs`]' array.
+    pub const ALL: [PrivilegedInput; 5] = [
+        PrivilegedInput::Delay,
+        PrivilegedInput::Lag,
+        PrivilegedInput::Lock,
+        PrivilegedInput::Acceleration,
+        PrivilegedInput::Mismatch,
+    ];
+
+    /// Its position in [`inputs`]' array and in the record's bytes ([`encode`]).
     pub fn index(self) -> usize {
         match self {
             PrivilegedInput::Delay => 1,
@@ -160,13 +179,7 @@ mod tests {
         assert_eq!((two[1], two[2], two[5]), (all[1], 0.0, 0.0));
         assert_eq!(inputs_hiding(b, &[]), all);
         // Each name hides its own position, and no two share one.
-        let every = [
-            PrivilegedInput::Delay,
-            PrivilegedInput::Lag,
-            PrivilegedInput::Lock,
-            PrivilegedInput::Acceleration,
-            PrivilegedInput::Mismatch,
-        ];
+        let every = PrivilegedInput::ALL;
         let mut seen: Vec<usize> = every.iter().map(|h| h.index()).collect();
         seen.sort_unstable();
         assert_eq!(seen, vec![1, 2, 3, 4, 5]);

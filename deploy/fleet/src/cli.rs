@@ -52,12 +52,14 @@ pub struct FleetArgs {
     /// A few-minute budget: 200,000 env steps or 240 s, whichever first.
     #[arg(long)]
     pub quick: bool,
-    /// Stop after this many env steps (overrides the file).
-    #[arg(long)]
-    pub env_steps: Option<u64>,
-    /// Stop after this many seconds (overrides the file).
-    #[arg(long)]
-    pub seconds: Option<f64>,
+    /// Stop after this many env steps, or `none` for no such limit (overrides the
+    /// file's `env_steps`; its other limits still apply, whichever comes first).
+    #[arg(long, value_name = "N|none", value_parser = limit_flag::<u64>)]
+    pub env_steps: Option<Limit<u64>>,
+    /// Stop after this many seconds, or `none` for no such limit (overrides the file's
+    /// `seconds`; its other limits still apply, whichever comes first).
+    #[arg(long, value_name = "S|none", value_parser = limit_flag::<f64>)]
+    pub seconds: Option<Limit<f64>>,
     /// One seed for the whole run: derives the actors', learner's and shards' seeds
     /// (overrides the file's `seed`).
     #[arg(long)]
@@ -76,6 +78,14 @@ pub struct FleetArgs {
     /// seed fixes (the file's `[chaos]` section; docs/usage.md "Chaos").
     #[arg(long, value_name = "SEED")]
     pub chaos: Option<u64>,
+}
+
+/// A budget flag's value: a limit, or none (`none`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limit<T>(pub Option<T>);
+
+fn limit_flag<T: crate::config::limit::Number>(s: &str) -> Result<Limit<T>, String> {
+    crate::config::limit::parse(s).map(Limit)
 }
 
 #[derive(Debug, Args)]
@@ -104,11 +114,11 @@ impl FleetArgs {
             cfg.budget.env_steps = Some(200_000);
             cfg.budget.seconds = Some(240.0);
         }
-        if let Some(n) = self.env_steps {
-            cfg.budget.env_steps = Some(n);
+        if let Some(Limit(n)) = self.env_steps {
+            cfg.budget.env_steps = n;
         }
-        if let Some(s) = self.seconds {
-            cfg.budget.seconds = Some(s);
+        if let Some(Limit(s)) = self.seconds {
+            cfg.budget.seconds = s;
         }
         if let Some(s) = self.seed {
             cfg.seed = Some(s);
@@ -302,6 +312,31 @@ mod tests {
             (Some(200_000), Some(240.0))
         );
         assert!(a.fleet.load().is_ok());
+        // `none` lifts the file's limit; the file's other limits stay.
+        std::fs::write(&base, "[budget]\nenv_steps = 10\nseconds = 60.0\n").unwrap();
+        let (args, _) = modernise(
+            [
+                "f",
+                "--config",
+                base.to_str().unwrap(),
+                "--env-steps",
+                "none",
+            ]
+            .map(OsString::from)
+            .to_vec(),
+        );
+        let Command::Run(a) = Cli::parse_from(args).command else {
+            panic!("not run")
+        };
+        let cfg = a.fleet.load().unwrap();
+        assert_eq!(
+            (cfg.budget.env_steps, cfg.budget.seconds),
+            (None, Some(60.0))
+        );
+        let e = Cli::try_parse_from(["f", "run", "--seconds", "soon"])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("soon") && e.contains("none"), "{e}");
         let missing = Cli::parse_from(["f", "run", "--config", "/nonexistent/fleet.toml"]);
         let Command::Run(a) = missing.command else {
             panic!("not run")

@@ -17,16 +17,117 @@ use deadend_common::world::scenario::Tier;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
-/// When the run ends (whichever comes first; none set: at Ctrl-C only).
+/// When the run ends (whichever comes first; none set: at Ctrl-C only). Each limit is
+/// a number or `"none"`: an overlay lifts a limit its base file sets by naming it
+/// `"none"` (tables merge key by key, so leaving it out keeps the base's).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Budget {
     /// Env steps summed over all actors (none).
+    #[serde(deserialize_with = "limit::deserialize")]
     pub env_steps: Option<u64>,
     /// Learner updates (none).
+    #[serde(deserialize_with = "limit::deserialize")]
     pub updates: Option<u64>,
     /// Wall-clock seconds from the moment every process is up (none).
+    #[serde(deserialize_with = "limit::deserialize")]
     pub seconds: Option<f64>,
+}
+
+/// A budget limit: a number, or the word `none` (a file's `"none"`, a flag's `none`).
+pub mod limit {
+    use serde::de::{self, Deserializer, Visitor};
+    use std::marker::PhantomData;
+
+    /// A limit's number from its integer or float form (`None`: not a limit of this kind).
+    pub trait Number: Sized + std::str::FromStr {
+        fn from_u64(x: u64) -> Option<Self>;
+        fn from_f64(x: f64) -> Option<Self>;
+        /// Whether a parsed value is a limit (finite and not negative).
+        fn is_limit(&self) -> bool;
+    }
+
+    impl Number for u64 {
+        fn from_u64(x: u64) -> Option<Self> {
+            Some(x)
+        }
+        fn from_f64(_: f64) -> Option<Self> {
+            None
+        }
+        fn is_limit(&self) -> bool {
+            true
+        }
+    }
+
+    impl Number for f64 {
+        fn from_u64(x: u64) -> Option<Self> {
+            Some(x as f64)
+        }
+        fn from_f64(x: f64) -> Option<Self> {
+            Some(x).filter(Number::is_limit)
+        }
+        fn is_limit(&self) -> bool {
+            self.is_finite() && *self >= 0.0
+        }
+    }
+
+    /// `N` or `none`, as a command-line flag takes it.
+    pub fn parse<T: Number>(s: &str) -> Result<Option<T>, String> {
+        if s == "none" {
+            return Ok(None);
+        }
+        match s.parse::<T>() {
+            Ok(x) if x.is_limit() => Ok(Some(x)),
+            _ => Err(format!(
+                "`{s}` is not a limit: a non-negative number or `none`"
+            )),
+        }
+    }
+
+    struct LimitVisitor<T>(PhantomData<T>);
+
+    impl<'de, T: Number> Visitor<'de> for LimitVisitor<T> {
+        type Value = Option<T>;
+
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a non-negative number or \"none\"")
+        }
+        fn visit_u64<E: de::Error>(self, x: u64) -> Result<Self::Value, E> {
+            T::from_u64(x)
+                .map(Some)
+                .ok_or_else(|| E::invalid_value(de::Unexpected::Unsigned(x), &self))
+        }
+        fn visit_i64<E: de::Error>(self, x: i64) -> Result<Self::Value, E> {
+            u64::try_from(x)
+                .map_err(|_| E::invalid_value(de::Unexpected::Signed(x), &self))
+                .and_then(|u| self.visit_u64(u))
+        }
+        fn visit_f64<E: de::Error>(self, x: f64) -> Result<Self::Value, E> {
+            T::from_f64(x)
+                .map(Some)
+                .ok_or_else(|| E::invalid_value(de::Unexpected::Float(x), &self))
+        }
+        fn visit_str<E: de::Error>(self, s: &str) -> Result<Self::Value, E> {
+            match s {
+                "none" => Ok(None),
+                _ => Err(E::invalid_value(de::Unexpected::Str(s), &self)),
+            }
+        }
+        // JSON's null (a run folder's meta.json) is none too.
+        fn visit_unit<E: de::Error>(self) -> Result<Self::Value, E> {
+            Ok(None)
+        }
+        fn visit_none<E: de::Error>(self) -> Result<Self::Value, E> {
+            Ok(None)
+        }
+        fn visit_some<D: Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
+            d.deserialize_any(self)
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>, T: Number>(d: D) -> Result<Option<T>, D::Error> {
+        d.deserialize_option(LimitVisitor(PhantomData))
+    }
 }
 
 /// The replay shards.
@@ -583,7 +684,11 @@ mod tests {
         assert_eq!(tight.evaluator.last_tier, Tier::Extreme);
         assert_eq!(tight.run_dir, PathBuf::from("runs/tight"));
         assert_eq!(tight.actors.env.observation, Variant::Clearance);
-        assert_eq!(tight.budget.seconds, Some(2100.0));
+        // Its own clock budget, the base's env-step limit lifted.
+        assert_eq!(
+            (tight.budget.env_steps, tight.budget.seconds),
+            (None, Some(2100.0))
+        );
         // Trained and selected on the ideal robot, over a base that randomises the real one.
         assert!(tight.actors.env.conditions.is_ideal());
         assert_eq!(tight.evaluator.robot, None);
@@ -595,6 +700,43 @@ mod tests {
             (ideal.evaluator.robot, ideal.budget.seconds),
             (None, Some(1140.0))
         );
+    }
+
+    #[test]
+    fn a_budget_limit_is_a_number_or_none_and_anything_else_is_named() {
+        let b: FleetConfig =
+            toml::from_str("[budget]\nenv_steps = \"none\"\nupdates = 7\nseconds = 60\n").unwrap();
+        assert_eq!(
+            b.budget,
+            Budget {
+                env_steps: None,
+                updates: Some(7),
+                seconds: Some(60.0),
+            }
+        );
+        // As a run folder's meta.json stores it: null is none.
+        let j: Budget =
+            serde_json::from_str(r#"{"env_steps":null,"updates":null,"seconds":1.5}"#).unwrap();
+        assert_eq!((j.env_steps, j.seconds), (None, Some(1.5)));
+        for (text, named) in [
+            ("env_steps = \"never\"", "never"),
+            ("env_steps = -3", "-3"),
+            ("env_steps = 2.5", "2.5"),
+            ("seconds = -1.0", "-1"),
+            ("seconds = \"1800\"", "1800"),
+        ] {
+            let e = toml::from_str::<FleetConfig>(&format!("[budget]\n{text}\n"))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(named) && e.contains("\"none\""), "{text}: {e}");
+        }
+        assert_eq!(limit::parse::<u64>("none"), Ok(None));
+        assert_eq!(limit::parse::<f64>("90"), Ok(Some(90.0)));
+        for bad in ["-1", "inf", "NaN", "ten"] {
+            let e = limit::parse::<f64>(bad).unwrap_err();
+            assert!(e.contains(bad) && e.contains("none"), "{e}");
+        }
+        assert!(limit::parse::<u64>("1.5").is_err());
     }
 
     /// A run folder's `config.toml` (the resolved config) runs the same fleet again:
@@ -674,8 +816,9 @@ mod tests {
         let file: FleetConfig = deadend_common::config::file::load(Some(&path)).unwrap();
         let mut expected = FleetConfig {
             budget: Budget {
+                env_steps: Some(4_800_000),
                 seconds: Some(1800.0),
-                ..Budget::default()
+                updates: None,
             },
             ..FleetConfig::default()
         };

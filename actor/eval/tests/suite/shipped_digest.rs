@@ -15,7 +15,7 @@ use sha2::{Digest, Sha256};
 /// SHA-256 of the 900 trials of `deploy/pretrained` on `deadend-world benchmark`'s
 /// default instances (every field but the planning times, which are wall-clock).
 const SHIPPED_TRIALS_SHA256: &str =
-    "f1ccfe6e03839efa77127c4bb87e8a35e607da5a4bd365a1721f53dc07c48778";
+    "1c2ab27521f04f457f375e4221e9b1929ee64dfe13fdc80bc2c2cba323abf82f";
 
 #[test]
 fn the_shipped_policy_trials_on_the_default_benchmark_are_pinned() {

@@ -589,7 +589,21 @@ impl FleetConfig {
                 }
                 n.validate(self.actors.count, self.evaluator.enabled)
                     .map_err(|e| FleetConfigError(e.to_string()))?;
-                n.host(h).map_err(|e| FleetConfigError(e.to_string()))?;
+                let host = n.host(h).map_err(|e| FleetConfigError(e.to_string()))?;
+                // The fleet counts env steps from its own host's actors, so on the host
+                // whose budget ends the run an env-step limit would never be reached.
+                let elsewhere = self.actors.count as usize - host.actors.len();
+                if self.budget.env_steps.is_some()
+                    && host.runs(crate::hosts::HostRole::Learner)
+                    && elsewhere > 0
+                {
+                    return bad(&format!(
+                        "budget.env_steps counts this host's actors only, and {elsewhere} of the \
+                         {} run on other hosts: on the learner's host ({h}) end the run by \
+                         `updates` or `seconds` (env_steps = \"none\" lifts a base file's)",
+                        self.actors.count
+                    ));
+                }
             }
         }
         Ok(())

@@ -224,6 +224,18 @@ mod tests {
         }
         assert_eq!(cfg.actor_ids(), Vec::<u32>::new());
         assert!(cfg.runs(HostRole::Evaluator) && !cfg.runs(HostRole::Learner));
+        // An env-step budget on the learner's host, whose actors run elsewhere, would
+        // never end the run: refused there, by key; an actors' host may keep its own.
+        cfg.budget.env_steps = Some(4_800_000);
+        cfg.this_host = Some("trainer".into());
+        let e = cfg.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("budget.env_steps") && e.contains("trainer"),
+            "{e}"
+        );
+        cfg.this_host = Some("actors-1".into());
+        cfg.validate().unwrap();
+        cfg.budget.env_steps = None;
         cfg.this_host = None;
         let e = cfg.validate().unwrap_err().to_string();
         assert!(e.contains("--host"), "{e}");

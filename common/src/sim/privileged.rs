@@ -12,10 +12,16 @@
 use crate::sim::conditions::RobotConditions;
 use crate::sim::kinematics::RobotSpec;
 
-/// Number of privileged inputs the critic takes ([`inputs`]).
-pub const PRIVILEGED_DIM: usize = 6;
-/// Bytes a record holds them in.
+/// Number of privileged inputs the critic takes ([`inputs`]): the "known" flag and one
+/// per [`PrivilegedInput`].
+pub const PRIVILEGED_DIM: usize = 1 + PrivilegedInput::ALL.len();
+/// Bytes a record holds them in: part of the wire format (docs/wire.md), so stated
+/// here rather than derived, and held to one byte per input at compile time.
 pub const PRIVILEGED_BYTES: usize = 6;
+const _: () = assert!(
+    PRIVILEGED_BYTES == PRIVILEGED_DIM,
+    "one record byte per input"
+);
 
 /// A quantity in `unit`s, saturating at 255 (NaN and negatives read 0).
 fn quantise(x: f64, unit: f64) -> u8 {

@@ -290,21 +290,17 @@ mod tests {
         };
         let cfg = a.load().unwrap();
         assert_eq!((cfg.seed, cfg.budget.seconds), (Some(5), Some(60.0)));
-        let (args, _) = modernise(
-            [
-                "f",
-                "--config",
-                base.to_str().unwrap(),
-                "--quick",
-                "--seed",
-                "9",
-            ]
-            .map(OsString::from)
-            .to_vec(),
-        );
-        let Command::Run(a) = Cli::parse_from(args).command else {
-            panic!("not run")
+        // A bare command line as a user types it (no subcommand), parsed as `run`.
+        let run = |flags: &[&str]| {
+            let head = ["f", "--config", base.to_str().unwrap()];
+            let line = head.iter().chain(flags);
+            let (args, _) = modernise(line.map(OsString::from).collect());
+            let Command::Run(a) = Cli::parse_from(args).command else {
+                panic!("not run")
+            };
+            a
         };
+        let a = run(&["--quick", "--seed", "9"]);
         let cfg = a.fleet.load().unwrap();
         assert_eq!(cfg.seed, Some(9));
         assert_eq!(
@@ -314,21 +310,7 @@ mod tests {
         assert!(a.fleet.load().is_ok());
         // `none` lifts the file's limit; the file's other limits stay.
         std::fs::write(&base, "[budget]\nenv_steps = 10\nseconds = 60.0\n").unwrap();
-        let (args, _) = modernise(
-            [
-                "f",
-                "--config",
-                base.to_str().unwrap(),
-                "--env-steps",
-                "none",
-            ]
-            .map(OsString::from)
-            .to_vec(),
-        );
-        let Command::Run(a) = Cli::parse_from(args).command else {
-            panic!("not run")
-        };
-        let cfg = a.fleet.load().unwrap();
+        let cfg = run(&["--env-steps", "none"]).fleet.load().unwrap();
         assert_eq!(
             (cfg.budget.env_steps, cfg.budget.seconds),
             (None, Some(60.0))
